@@ -1,0 +1,49 @@
+# The whole developer workflow. `make demo` runs the main job, `make test` runs every check.
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.deps-installed
+
+.PHONY: demo test build lint lint-rust lint-python test-rust test-python bench bench-compare clean
+
+$(STAMP): pyproject.toml
+	python3 -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet "maturin>=1.9,<2"
+	touch $(STAMP)
+
+# Builds the native module (release) into the venv, with the package's and dev dependencies.
+build: $(STAMP)
+	VIRTUAL_ENV=$(abspath $(VENV)) $(VENV)/bin/maturin develop --release --quiet --extras dev
+
+demo: build
+	$(VENV)/bin/stereo-sketch demo
+
+lint-rust:
+	cargo fmt --all --check
+	cargo clippy --workspace --all-targets -- -D warnings
+
+lint-python: build
+	$(VENV)/bin/ruff format --check python tests benches
+	$(VENV)/bin/ruff check python tests benches
+	$(VENV)/bin/mypy
+	$(PY) -m mypy.stubtest stereo_sketch._native
+
+test-rust:
+	cargo test --workspace
+
+test-python: build
+	$(PY) -m pytest
+
+lint: lint-rust lint-python
+
+test: lint test-rust test-python
+
+bench: build
+	cargo bench -p sketch_vision
+
+bench-compare: build
+	$(PY) -m pip install --quiet ".[bench]" --no-deps opencv-python-headless
+	$(PY) benches/compare_matchers.py
+
+clean:
+	rm -rf $(VENV) target

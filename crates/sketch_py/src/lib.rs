@@ -1,0 +1,74 @@
+//! `stereo_sketch._native`: thin PyO3 bindings of `sketch_vision`.
+//!
+//! Inputs are checked (type, dtype, ndim, emptiness, contiguity, size) before any pointer is
+//! taken; a C-contiguous uint8 array is read in place, and the interpreter lock is released while
+//! matching. Every failure is a `VisionError` (a `ValueError`) with a message naming the problem.
+
+mod arrays;
+mod config;
+mod matchers;
+
+use pyo3::prelude::*;
+
+pyo3::create_exception!(
+    _native,
+    VisionError,
+    pyo3::exceptions::PyValueError,
+    "Bad input to the vision core: wrong dtype, shape or size, or an invalid config value."
+);
+
+/// Wraps the core error so it can become a Python exception (the orphan rule forbids
+/// `impl From<sketch_vision::VisionError> for PyErr`).
+pub(crate) struct CoreError(sketch_vision::VisionError);
+
+impl From<sketch_vision::VisionError> for CoreError {
+    fn from(e: sketch_vision::VisionError) -> Self {
+        CoreError(e)
+    }
+}
+
+impl From<CoreError> for PyErr {
+    fn from(e: CoreError) -> PyErr {
+        VisionError::new_err(e.0.to_string())
+    }
+}
+
+/// A `VisionError` with a message.
+pub(crate) fn vision_error(msg: impl Into<String>) -> PyErr {
+    VisionError::new_err(msg.into())
+}
+
+/// Whether this CPU can run the SIMD (AVX2) kernel.
+#[pyfunction]
+fn simd_available() -> bool {
+    sketch_vision::simd_available()
+}
+
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("VisionError", m.py().get_type::<VisionError>())?;
+    m.add("NO_SAD", sketch_vision::NO_SAD)?;
+    m.add("REASON_VALID", sketch_vision::Reason::Valid as u8)?;
+    m.add(
+        "REASON_OUT_OF_IMAGE",
+        sketch_vision::Reason::OutOfImage as u8,
+    )?;
+    m.add(
+        "REASON_LOW_TEXTURE",
+        sketch_vision::Reason::LowTexture as u8,
+    )?;
+    m.add("REASON_NOT_UNIQUE", sketch_vision::Reason::NotUnique as u8)?;
+    m.add(
+        "REASON_LR_INCONSISTENT",
+        sketch_vision::Reason::LrInconsistent as u8,
+    )?;
+    m.add_function(wrap_pyfunction!(simd_available, m)?)?;
+    m.add_class::<config::StereoConfig>()?;
+    m.add_class::<config::MotionConfig>()?;
+    m.add_class::<matchers::StereoMatcher>()?;
+    m.add_class::<matchers::MotionMatcher>()?;
+    m.add_class::<matchers::StereoResult>()?;
+    m.add_class::<matchers::StereoPairResult>()?;
+    m.add_class::<matchers::MotionResult>()?;
+    Ok(())
+}

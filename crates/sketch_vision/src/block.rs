@@ -1,0 +1,609 @@
+//! The block matcher shared by stereo and motion: a grid of cells, a window of candidate
+//! displacements per cell, the best and second-best SAD, texture, validity and sub-pixel refinement.
+//!
+//! The exact definition (margins, scan order, ties, reasons) is `docs/matching.md`; the numpy
+//! reference in `tests/reference_matchers.py` implements the same text.
+
+use crate::error::{Result, VisionError};
+use crate::image::GrayImage;
+use crate::kernel::{scan_window, Kernel, Scan};
+
+/// `second_sad` / `min_sad` when there is no such candidate.
+pub const NO_SAD: u32 = u32::MAX;
+
+/// Why a cell is (in)valid. The numeric codes cross the Python boundary.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
+pub enum Reason {
+    /// The match can be trusted.
+    Valid = 0,
+    /// No candidate of the window lies inside the searched image.
+    OutOfImage = 1,
+    /// The template's mean absolute gradient is below `min_texture`.
+    LowTexture = 2,
+    /// The second best SAD (outside ±1 of the best) is too close to the best.
+    NotUnique = 3,
+    /// The other reference direction disagrees (stereo `match_both` only).
+    LrInconsistent = 4,
+}
+
+/// Size of one level: its grid of cells and its search area, all in pixels of that level.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LevelConfig {
+    /// Number of cell columns. More columns cover more of the image width at the same block size.
+    pub cols: usize,
+    /// Number of cell rows.
+    pub rows: usize,
+    /// Side of a square block (template) in pixels. Larger blocks match more robustly but blur
+    /// depth edges.
+    pub block: usize,
+    /// Width of the search area in which the block is placed: `search_w − block + 1` horizontal
+    /// displacements.
+    pub search_w: usize,
+    /// Height of the search area: `search_h − block + 1` vertical displacements.
+    pub search_h: usize,
+}
+
+impl LevelConfig {
+    /// Checks the ranges: at least one cell, a block of 2..=128 px, a search area no smaller than
+    /// the block and at most 1024 px a side.
+    pub fn validate(&self, level: &'static str) -> Result<()> {
+        let bad = |field: &'static str, value: usize, why: &'static str| {
+            Err(VisionError::InvalidConfig {
+                field,
+                value: format!("{value} (level {level})"),
+                why,
+            })
+        };
+        if self.cols == 0 || self.cols > 1024 {
+            return bad("cols", self.cols, "must be 1..=1024");
+        }
+        if self.rows == 0 || self.rows > 1024 {
+            return bad("rows", self.rows, "must be 1..=1024");
+        }
+        if !(2..=128).contains(&self.block) {
+            return bad("block", self.block, "must be 2..=128 pixels");
+        }
+        if self.search_w < self.block || self.search_w > 1024 {
+            return bad("search_w", self.search_w, "must be block..=1024 pixels");
+        }
+        if self.search_h < self.block || self.search_h > 1024 {
+            return bad("search_h", self.search_h, "must be block..=1024 pixels");
+        }
+        Ok(())
+    }
+
+    /// Checks that an image of this size holds the grid and the search area.
+    pub fn check_fits(
+        &self,
+        what: &'static str,
+        level: &'static str,
+        w: usize,
+        h: usize,
+    ) -> Result<()> {
+        let too_small = |need_w, need_h, why| {
+            Err(VisionError::TooSmall {
+                what,
+                level,
+                width: w,
+                height: h,
+                need_w,
+                need_h,
+                why,
+            })
+        };
+        let (gw, gh) = (self.cols * self.block, self.rows * self.block);
+        if gw > w || gh > h {
+            return too_small(gw, gh, "grid");
+        }
+        if self.search_w > w || self.search_h > h {
+            return too_small(self.search_w, self.search_h, "search area");
+        }
+        Ok(())
+    }
+
+    /// Horizontal and vertical displacement counts of the search area.
+    pub fn counts(&self) -> (usize, usize) {
+        (
+            self.search_w - self.block + 1,
+            self.search_h - self.block + 1,
+        )
+    }
+
+    /// The grid centred on an image of this size (call after [`Self::check_fits`]).
+    pub fn grid(&self, width: usize, height: usize) -> Grid {
+        Grid {
+            cols: self.cols,
+            rows: self.rows,
+            block: self.block,
+            margin_x: (width - self.cols * self.block) / 2,
+            margin_y: (height - self.rows * self.block) / 2,
+        }
+    }
+}
+
+/// Where a level's cells sit on the image: centred, with the left-over pixels split as margins.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Grid {
+    /// Cell columns.
+    pub cols: usize,
+    /// Cell rows.
+    pub rows: usize,
+    /// Block side in pixels.
+    pub block: usize,
+    /// Pixels left of the first column: `(width − cols·block) / 2`.
+    pub margin_x: usize,
+    /// Pixels above the first row: `(height − rows·block) / 2`.
+    pub margin_y: usize,
+}
+
+impl Grid {
+    /// Top-left pixel of cell `(col, row)`.
+    pub fn origin(&self, col: usize, row: usize) -> (usize, usize) {
+        (
+            self.margin_x + col * self.block,
+            self.margin_y + row * self.block,
+        )
+    }
+
+    /// The cell column holding pixel column `x`, or `None` outside the grid.
+    pub fn col_of(&self, x: i64) -> Option<usize> {
+        let c = (x - self.margin_x as i64).div_euclid(self.block as i64);
+        (0..self.cols as i64).contains(&c).then_some(c as usize)
+    }
+
+    /// Number of cells.
+    pub fn len(&self) -> usize {
+        self.cols * self.rows
+    }
+
+    /// Whether the grid has no cells (never, for a validated config).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// The candidate displacements of one cell: `dx ∈ dx_lo..dx_lo+nx`, `dy ∈ dy_lo..dy_lo+ny`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Window {
+    /// Smallest horizontal displacement.
+    pub dx_lo: i64,
+    /// Smallest vertical displacement.
+    pub dy_lo: i64,
+    /// Number of horizontal displacements.
+    pub nx: usize,
+    /// Number of vertical displacements.
+    pub ny: usize,
+}
+
+impl Window {
+    /// `n` displacements centred on `centre`: `centre − n/2 ..= centre − n/2 + n − 1`.
+    pub fn centred(cx: i64, cy: i64, nx: usize, ny: usize) -> Self {
+        Self {
+            dx_lo: cx - (nx / 2) as i64,
+            dy_lo: cy - (ny / 2) as i64,
+            nx,
+            ny,
+        }
+    }
+}
+
+/// Thresholds that decide a cell's validity.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Thresholds {
+    /// Minimum mean absolute gradient of the template (grey levels per pixel step). Larger
+    /// rejects more weakly textured cells; 0 accepts all.
+    pub min_texture: f64,
+    /// A cell is not unique when `min_sad > uniqueness · second_sad`. Smaller is stricter; 1
+    /// rejects only ties.
+    pub uniqueness: f64,
+}
+
+impl Thresholds {
+    /// Checks `min_texture ≥ 0` and `0 < uniqueness ≤ 1`, both finite.
+    pub fn validate(&self) -> Result<()> {
+        if !(self.min_texture.is_finite() && self.min_texture >= 0.0) {
+            return Err(VisionError::InvalidConfig {
+                field: "min_texture",
+                value: self.min_texture.to_string(),
+                why: "must be finite and >= 0",
+            });
+        }
+        if !(self.uniqueness > 0.0 && self.uniqueness <= 1.0) {
+            return Err(VisionError::InvalidConfig {
+                field: "uniqueness",
+                value: self.uniqueness.to_string(),
+                why: "must be in (0, 1]",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// The result of one cell.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CellMatch {
+    /// Integer horizontal displacement of the best match (0 when out of image).
+    pub dx: i32,
+    /// Integer vertical displacement of the best match.
+    pub dy: i32,
+    /// `dx` refined by the SAD parabola (equal to `dx` when refinement is off or impossible).
+    pub dx_subpixel: f32,
+    /// The minimum SAD (`NO_SAD` when out of image).
+    pub min_sad: u32,
+    /// The smallest SAD outside the 3×3 neighbourhood of the best, or `NO_SAD`.
+    pub second_sad: u32,
+    /// Sum of absolute differences of adjacent template pixels (horizontal and vertical).
+    pub texture_sum: u32,
+    /// `texture_sum` per adjacent pair: the mean absolute gradient.
+    pub texture: f32,
+    /// Validity.
+    pub reason: Reason,
+}
+
+impl CellMatch {
+    /// Whether the cell is valid.
+    pub fn valid(&self) -> bool {
+        self.reason == Reason::Valid
+    }
+}
+
+/// One level's results, row-major over the grid.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GridMatch {
+    /// Where the cells sit.
+    pub grid: Grid,
+    /// One entry per cell, row-major.
+    pub cells: Vec<CellMatch>,
+}
+
+impl GridMatch {
+    /// The cell at `(col, row)`.
+    pub fn cell(&self, col: usize, row: usize) -> &CellMatch {
+        &self.cells[row * self.grid.cols + col]
+    }
+}
+
+/// Sum of absolute differences of horizontally and vertically adjacent pixels inside the block.
+fn texture_sum(img: &GrayImage<'_>, x0: usize, y0: usize, block: usize) -> u32 {
+    let (w, d) = (img.width(), img.data());
+    let mut sum = 0u32;
+    for y in y0..y0 + block {
+        let row = &d[y * w + x0..y * w + x0 + block];
+        sum += row
+            .windows(2)
+            .map(|p| u32::from(p[0].abs_diff(p[1])))
+            .sum::<u32>();
+        if y + 1 < y0 + block {
+            let next = &d[(y + 1) * w + x0..(y + 1) * w + x0 + block];
+            sum += row
+                .iter()
+                .zip(next)
+                .map(|(a, b)| u32::from(a.abs_diff(*b)))
+                .sum::<u32>();
+        }
+    }
+    sum
+}
+
+/// Matches one cell whose template's top-left is `(x0, y0)` in `tmpl`; `table` is scratch space.
+#[allow(clippy::too_many_arguments)]
+fn match_cell(
+    kernel: Kernel,
+    tmpl: &GrayImage<'_>,
+    search: &GrayImage<'_>,
+    (x0, y0): (usize, usize),
+    block: usize,
+    win: Window,
+    th: Thresholds,
+    subpixel: bool,
+    table: &mut Vec<u32>,
+) -> CellMatch {
+    let tex = texture_sum(tmpl, x0, y0, block);
+    let texture = tex as f32 / (2 * block * (block - 1)) as f32;
+    let (sw, sh) = (search.width() as i64, search.height() as i64);
+    let (x0i, y0i, b) = (x0 as i64, y0 as i64, block as i64);
+    // Clip the window to the displacements whose block lies wholly inside the searched image.
+    let dx_min = win.dx_lo.max(-x0i);
+    let dx_max = (win.dx_lo + win.nx as i64 - 1).min(sw - b - x0i);
+    let dy_min = win.dy_lo.max(-y0i);
+    let dy_max = (win.dy_lo + win.ny as i64 - 1).min(sh - b - y0i);
+    if dx_min > dx_max || dy_min > dy_max {
+        return CellMatch {
+            dx: 0,
+            dy: 0,
+            dx_subpixel: 0.0,
+            min_sad: NO_SAD,
+            second_sad: NO_SAD,
+            texture_sum: tex,
+            texture,
+            reason: Reason::OutOfImage,
+        };
+    }
+    table.clear();
+    table.resize(win.nx * win.ny, NO_SAD);
+    let t_start = y0 * tmpl.width() + x0;
+    let s_start = ((y0i + dy_min) * sw + x0i + dx_min) as usize;
+    let o_start = (dy_min - win.dy_lo) as usize * win.nx + (dx_min - win.dx_lo) as usize;
+    let scan = Scan {
+        block,
+        t_stride: tmpl.width(),
+        s_stride: search.width(),
+        nx: (dx_max - dx_min + 1) as usize,
+        ny: (dy_max - dy_min + 1) as usize,
+        out_stride: win.nx,
+    };
+    scan_window(
+        kernel,
+        &tmpl.data()[t_start..],
+        &search.data()[s_start..],
+        scan,
+        &mut table[o_start..],
+    );
+
+    // Best: the first minimum in scan order (dy outer, dx inner), which is table order.
+    let (mut best, mut min_sad) = (0usize, NO_SAD);
+    for (k, &s) in table.iter().enumerate() {
+        if s < min_sad {
+            min_sad = s;
+            best = k;
+        }
+    }
+    let (bi, bj) = (best % win.nx, best / win.nx);
+    let mut second_sad = NO_SAD;
+    for (k, &s) in table.iter().enumerate() {
+        let (i, j) = (k % win.nx, k / win.nx);
+        if (i.abs_diff(bi) > 1 || j.abs_diff(bj) > 1) && s < second_sad {
+            second_sad = s;
+        }
+    }
+    let dx = win.dx_lo + bi as i64;
+    let dy = win.dy_lo + bj as i64;
+    let mut delta = 0.0f64;
+    if subpixel && bi > 0 && bi + 1 < win.nx {
+        let (sm, sp) = (table[best - 1], table[best + 1]);
+        if sm != NO_SAD && sp != NO_SAD {
+            let (sm, s0, sp) = (f64::from(sm), f64::from(min_sad), f64::from(sp));
+            let denom = sm - 2.0 * s0 + sp;
+            if denom > 0.0 {
+                delta = ((sm - sp) / (2.0 * denom)).clamp(-0.5, 0.5);
+            }
+        }
+    }
+    let reason = if f64::from(texture) < th.min_texture {
+        Reason::LowTexture
+    } else if second_sad != NO_SAD && f64::from(min_sad) > th.uniqueness * f64::from(second_sad) {
+        Reason::NotUnique
+    } else {
+        Reason::Valid
+    };
+    CellMatch {
+        dx: dx as i32,
+        dy: dy as i32,
+        dx_subpixel: (dx as f64 + delta) as f32,
+        min_sad,
+        second_sad,
+        texture_sum: tex,
+        texture,
+        reason,
+    }
+}
+
+/// What a level match needs besides the images: the grid, the window of each cell, thresholds.
+pub(crate) struct LevelJob<'a, W: Fn(usize, usize) -> Window + Sync> {
+    /// The SAD kernel.
+    pub kernel: Kernel,
+    /// The grid over the template image.
+    pub grid: Grid,
+    /// The candidate window of cell `(col, row)`.
+    pub window: &'a W,
+    /// Validity thresholds.
+    pub thresholds: Thresholds,
+    /// Whether to refine dx by the SAD parabola.
+    pub subpixel: bool,
+    /// Whether to spread cells over threads.
+    pub parallel: bool,
+}
+
+/// Matches every cell of a grid of `tmpl` against `search`.
+pub(crate) fn match_grid<W: Fn(usize, usize) -> Window + Sync>(
+    job: &LevelJob<'_, W>,
+    tmpl: &GrayImage<'_>,
+    search: &GrayImage<'_>,
+) -> GridMatch {
+    let grid = job.grid;
+    let run = |range: std::ops::Range<usize>, out: &mut [CellMatch]| {
+        let mut table = Vec::new();
+        for (k, slot) in range.zip(out.iter_mut()) {
+            let (col, row) = (k % grid.cols, k / grid.cols);
+            *slot = match_cell(
+                job.kernel,
+                tmpl,
+                search,
+                grid.origin(col, row),
+                grid.block,
+                (job.window)(col, row),
+                job.thresholds,
+                job.subpixel,
+                &mut table,
+            );
+        }
+    };
+    let empty = CellMatch {
+        dx: 0,
+        dy: 0,
+        dx_subpixel: 0.0,
+        min_sad: NO_SAD,
+        second_sad: NO_SAD,
+        texture_sum: 0,
+        texture: 0.0,
+        reason: Reason::OutOfImage,
+    };
+    let mut cells = vec![empty; grid.len()];
+    let threads = if job.parallel {
+        std::thread::available_parallelism()
+            .map_or(1, |n| n.get())
+            .min(grid.len())
+    } else {
+        1
+    };
+    if threads <= 1 {
+        run(0..grid.len(), &mut cells);
+    } else {
+        let chunk = grid.len().div_ceil(threads);
+        std::thread::scope(|scope| {
+            for (i, out) in cells.chunks_mut(chunk).enumerate() {
+                let run = &run;
+                scope.spawn(move || run(i * chunk..i * chunk + out.len(), out));
+            }
+        });
+    }
+    GridMatch { grid, cells }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn th() -> Thresholds {
+        Thresholds {
+            min_texture: 0.0,
+            uniqueness: 1.0,
+        }
+    }
+
+    #[test]
+    fn centred_window_even_and_odd_counts() {
+        let w = Window::centred(10, 0, 17, 9);
+        assert_eq!((w.dx_lo, w.dy_lo), (2, -4));
+        let w = Window::centred(0, 0, 4, 1);
+        assert_eq!((w.dx_lo, w.dy_lo), (-2, 0));
+    }
+
+    #[test]
+    fn grid_margins_and_columns() {
+        let cfg = LevelConfig {
+            cols: 16,
+            rows: 10,
+            block: 16,
+            search_w: 32,
+            search_h: 24,
+        };
+        let g = cfg.grid(256, 240);
+        assert_eq!((g.margin_x, g.margin_y), (0, 40));
+        assert_eq!(g.origin(1, 2), (16, 72));
+        assert_eq!(g.col_of(-1), None);
+        assert_eq!(g.col_of(255), Some(15));
+        assert_eq!(g.col_of(256), None);
+    }
+
+    #[test]
+    fn hand_built_cell_finds_shift_second_best_and_texture() {
+        // 2x2 template [0 100; 0 100] at (0,0) of a 2x2 image; searched 5x2 row [0 0 100 0 100].
+        let tmpl = [0u8, 100, 0, 100];
+        let search = [0u8, 0, 100, 0, 100, 0, 0, 100, 0, 100];
+        let t = GrayImage::new("t", &tmpl, 2, 2).unwrap();
+        let s = GrayImage::new("s", &search, 5, 2).unwrap();
+        let win = Window {
+            dx_lo: 0,
+            dy_lo: 0,
+            nx: 4,
+            ny: 1,
+        };
+        let mut table = Vec::new();
+        let m = match_cell(
+            Kernel::Scalar,
+            &t,
+            &s,
+            (0, 0),
+            2,
+            win,
+            th(),
+            false,
+            &mut table,
+        );
+        // SADs: dx0: |0-0|+|100-0|+.. = 200, dx1: 0, dx2: 400, dx3: 0.
+        assert_eq!(table, vec![200, 0, 400, 0]);
+        assert_eq!((m.dx, m.min_sad), (1, 0));
+        // dx3 is outside ±1 of dx1, and ties the best.
+        assert_eq!(m.second_sad, 0);
+        // texture: horizontal |0-100| twice, vertical |0-0| and |100-100|: 200 over 4 pairs.
+        assert_eq!((m.texture_sum, m.texture), (200, 50.0));
+        let m = match_cell(
+            Kernel::Scalar,
+            &t,
+            &s,
+            (0, 0),
+            2,
+            win,
+            Thresholds {
+                min_texture: 0.0,
+                uniqueness: 0.9,
+            },
+            false,
+            &mut table,
+        );
+        // 0 > 0.9 * 0 is false: a perfect tie at SAD 0 is still accepted by the ratio test.
+        assert_eq!(m.reason, Reason::Valid);
+    }
+
+    #[test]
+    fn window_outside_image_is_out_of_image() {
+        let img = [7u8; 16];
+        let t = GrayImage::new("t", &img, 4, 4).unwrap();
+        let win = Window {
+            dx_lo: 10,
+            dy_lo: 0,
+            nx: 2,
+            ny: 1,
+        };
+        let m = match_cell(
+            Kernel::Scalar,
+            &t,
+            &t,
+            (0, 0),
+            2,
+            win,
+            th(),
+            true,
+            &mut Vec::new(),
+        );
+        assert_eq!(m.reason, Reason::OutOfImage);
+        assert_eq!(m.min_sad, NO_SAD);
+    }
+
+    #[test]
+    fn parabola_refines_towards_smaller_neighbour() {
+        // A flat 2x2 zero template against a 6x2 image whose second row is zero, so that
+        // SAD(dx) = row0[dx] + row0[dx + 1] = 40, 10, 10, 20, 20 for dx = 0..4.
+        let t_img = [0u8; 4];
+        let s_img = [40u8, 0, 10, 0, 20, 0, 0, 0, 0, 0, 0, 0];
+        let t = GrayImage::new("t", &t_img, 2, 2).unwrap();
+        let s = GrayImage::new("s", &s_img, 6, 2).unwrap();
+        let win = Window {
+            dx_lo: 0,
+            dy_lo: 0,
+            nx: 5,
+            ny: 1,
+        };
+        let mut table = Vec::new();
+        let m = match_cell(
+            Kernel::Scalar,
+            &t,
+            &s,
+            (0, 0),
+            2,
+            win,
+            th(),
+            true,
+            &mut table,
+        );
+        assert_eq!(table, vec![40, 10, 10, 20, 20]);
+        // The first minimum wins the tie: dx = 1. Parabola through 40, 10, 10:
+        // delta = (40 - 10) / (2 * (40 - 20 + 10)) = 0.5.
+        assert_eq!(m.dx, 1);
+        assert_eq!(m.dx_subpixel, 1.5);
+        // Second best outside dx 0..=2: min(20, 20).
+        assert_eq!(m.second_sad, 20);
+    }
+}

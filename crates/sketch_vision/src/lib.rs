@@ -1,0 +1,21 @@
+//! The native vision core of stereo-sketch (Nakamura & Asada, "Stereo Sketch"): the paper's
+//! "visual behaviours". Pure Rust; the Python binding lives in the `sketch_py` crate.
+//!
+//! Images cross in as row-major `&[u8]` plus width and height ([`GrayImage`]). The exact
+//! definition of the matchers is `docs/matching.md` at the repository root.
+
+#![warn(missing_docs)]
+
+pub mod block;
+pub mod error;
+pub mod image;
+pub mod kernel;
+pub mod motion;
+pub mod stereo;
+
+pub use block::{CellMatch, Grid, GridMatch, LevelConfig, Reason, Thresholds, Window, NO_SAD};
+pub use error::{Result, VisionError};
+pub use image::{downsample_2x2, GrayImage};
+pub use kernel::{simd_available, Kernel};
+pub use motion::{MotionConfig, MotionMatcher};
+pub use stereo::{Reference, StereoConfig, StereoMatch, StereoMatcher, StereoPairMatch};

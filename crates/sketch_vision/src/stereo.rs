@@ -1,0 +1,604 @@
+//! Coarse-to-fine SAD stereo (paper §3.1): a coarse pass over a 2×2-averaged pair with a wide,
+//! one-sided search copes with rough calibration; a fine pass centred on twice the coarse match
+//! refines it at full resolution. Both reference directions and a left–right check.
+
+use crate::block::{match_grid, GridMatch, LevelConfig, LevelJob, Reason, Thresholds, Window};
+use crate::error::{Result, VisionError};
+use crate::image::{downsample_2x2, same_shape, GrayImage};
+use crate::kernel::Kernel;
+
+/// Which image holds the templates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Reference {
+    /// Templates in the left image, searched in the right one (disparity = −dx).
+    Left,
+    /// Templates in the right image, searched in the left one (disparity = +dx).
+    Right,
+}
+
+impl Reference {
+    /// Sign that turns a displacement into a disparity `x_left − x_right`.
+    pub fn disparity_sign(self) -> f32 {
+        match self {
+            Reference::Left => -1.0,
+            Reference::Right => 1.0,
+        }
+    }
+}
+
+/// Everything the stereo matcher can be tuned by. [`StereoConfig::PAPER`] holds the paper's sizes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StereoConfig {
+    /// The coarse level (paper: 8×5 cells of 16 px at 128×120, search 64×24).
+    pub coarse: LevelConfig,
+    /// The fine level (paper: 16×10 cells of 16 px at 256×240, search 32×24).
+    pub fine: LevelConfig,
+    /// Validity thresholds, the same at both levels.
+    pub thresholds: Thresholds,
+    /// Largest disagreement, in integer fine pixels, that the left–right check accepts. Larger
+    /// accepts more cells near depth edges.
+    pub lr_tolerance: u32,
+    /// Refine the fine-level dx by a parabola through the neighbouring SADs.
+    pub subpixel: bool,
+    /// Spread the cells of each level over all cores.
+    pub parallel: bool,
+}
+
+impl StereoConfig {
+    /// The paper's sizes (§3.1) and this project's default thresholds (`docs/matching.md`).
+    pub const PAPER: StereoConfig = StereoConfig {
+        coarse: LevelConfig {
+            cols: 8,
+            rows: 5,
+            block: 16,
+            search_w: 64,
+            search_h: 24,
+        },
+        fine: LevelConfig {
+            cols: 16,
+            rows: 10,
+            block: 16,
+            search_w: 32,
+            search_h: 24,
+        },
+        thresholds: Thresholds {
+            min_texture: 3.0,
+            uniqueness: 0.95,
+        },
+        lr_tolerance: 1,
+        subpixel: true,
+        parallel: false,
+    };
+
+    /// Checks every field.
+    pub fn validate(&self) -> Result<()> {
+        self.coarse.validate("coarse")?;
+        self.fine.validate("fine")?;
+        self.thresholds.validate()?;
+        if self.lr_tolerance > 1024 {
+            return Err(VisionError::InvalidConfig {
+                field: "lr_tolerance",
+                value: self.lr_tolerance.to_string(),
+                why: "must be 0..=1024 pixels",
+            });
+        }
+        Ok(())
+    }
+}
+
+impl Default for StereoConfig {
+    fn default() -> Self {
+        Self::PAPER
+    }
+}
+
+/// One direction's result: the fine level (the answer) and the coarse level it started from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StereoMatch {
+    /// Which image held the templates.
+    pub reference: Reference,
+    /// Fine-level cells.
+    pub fine: GridMatch,
+    /// Coarse-level cells.
+    pub coarse: GridMatch,
+}
+
+impl StereoMatch {
+    /// Fine-pixel disparity `x_left − x_right` per fine cell (sub-pixel when on), NaN where invalid.
+    pub fn disparity(&self) -> Vec<f32> {
+        level_disparity(&self.fine, self.reference)
+    }
+
+    /// The same for the coarse level, in coarse pixels.
+    pub fn coarse_disparity(&self) -> Vec<f32> {
+        level_disparity(&self.coarse, self.reference)
+    }
+}
+
+fn level_disparity(level: &GridMatch, reference: Reference) -> Vec<f32> {
+    let sign = reference.disparity_sign();
+    level
+        .cells
+        .iter()
+        .map(|c| {
+            if c.valid() {
+                sign * c.dx_subpixel
+            } else {
+                f32::NAN
+            }
+        })
+        .collect()
+}
+
+/// Both directions after the left–right check.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StereoPairMatch {
+    /// Left-referenced result.
+    pub left: StereoMatch,
+    /// Right-referenced result.
+    pub right: StereoMatch,
+}
+
+/// The coarse-to-fine stereo matcher. Cheap to build; holds no per-frame state.
+#[derive(Debug, Clone)]
+pub struct StereoMatcher {
+    config: StereoConfig,
+    kernel: Kernel,
+}
+
+impl StereoMatcher {
+    /// A matcher with a validated config and a kernel (see [`Kernel::auto`]).
+    pub fn new(config: StereoConfig, kernel: Kernel) -> Result<Self> {
+        config.validate()?;
+        if kernel == Kernel::Simd && !crate::kernel::simd_available() {
+            return Err(VisionError::SimdUnavailable);
+        }
+        Ok(Self { config, kernel })
+    }
+
+    /// The config.
+    pub fn config(&self) -> &StereoConfig {
+        &self.config
+    }
+
+    /// The kernel in use.
+    pub fn kernel(&self) -> Kernel {
+        self.kernel
+    }
+
+    /// Matches one direction; the coarse pair is made by 2×2 averaging.
+    pub fn match_pair(
+        &self,
+        left: &GrayImage<'_>,
+        right: &GrayImage<'_>,
+        reference: Reference,
+    ) -> Result<StereoMatch> {
+        self.check_fine(left, right)?;
+        let (cl, cr) = (downsample_2x2(left), downsample_2x2(right));
+        let (cw, ch) = (left.width() / 2, left.height() / 2);
+        let cl = GrayImage::new("coarse_left", &cl, cw, ch)?;
+        let cr = GrayImage::new("coarse_right", &cr, cw, ch)?;
+        self.match_levels(left, right, &cl, &cr, reference)
+    }
+
+    /// Matches one direction with the caller's coarse pair, which must be `(w/2) × (h/2)`.
+    pub fn match_pyramid(
+        &self,
+        left: &GrayImage<'_>,
+        right: &GrayImage<'_>,
+        coarse_left: &GrayImage<'_>,
+        coarse_right: &GrayImage<'_>,
+        reference: Reference,
+    ) -> Result<StereoMatch> {
+        self.check_fine(left, right)?;
+        self.check_coarse(left, coarse_left, coarse_right)?;
+        self.match_levels(left, right, coarse_left, coarse_right, reference)
+    }
+
+    /// Matches both directions and applies the left–right check.
+    pub fn match_both(
+        &self,
+        left: &GrayImage<'_>,
+        right: &GrayImage<'_>,
+    ) -> Result<StereoPairMatch> {
+        self.check_fine(left, right)?;
+        let (cl, cr) = (downsample_2x2(left), downsample_2x2(right));
+        let (cw, ch) = (left.width() / 2, left.height() / 2);
+        let cl = GrayImage::new("coarse_left", &cl, cw, ch)?;
+        let cr = GrayImage::new("coarse_right", &cr, cw, ch)?;
+        self.both_levels(left, right, &cl, &cr)
+    }
+
+    /// [`Self::match_both`] with the caller's coarse pair.
+    pub fn match_both_pyramid(
+        &self,
+        left: &GrayImage<'_>,
+        right: &GrayImage<'_>,
+        coarse_left: &GrayImage<'_>,
+        coarse_right: &GrayImage<'_>,
+    ) -> Result<StereoPairMatch> {
+        self.check_fine(left, right)?;
+        self.check_coarse(left, coarse_left, coarse_right)?;
+        self.both_levels(left, right, coarse_left, coarse_right)
+    }
+
+    fn both_levels(
+        &self,
+        left: &GrayImage<'_>,
+        right: &GrayImage<'_>,
+        cl: &GrayImage<'_>,
+        cr: &GrayImage<'_>,
+    ) -> Result<StereoPairMatch> {
+        let mut l = self.match_levels(left, right, cl, cr, Reference::Left)?;
+        let mut r = self.match_levels(left, right, cl, cr, Reference::Right)?;
+        lr_check(&mut l.fine, &mut r.fine, self.config.lr_tolerance);
+        Ok(StereoPairMatch { left: l, right: r })
+    }
+
+    fn check_fine(&self, left: &GrayImage<'_>, right: &GrayImage<'_>) -> Result<()> {
+        same_shape(("left", left), ("right", right))?;
+        self.config
+            .fine
+            .check_fits("left", "fine", left.width(), left.height())?;
+        self.config.coarse.check_fits(
+            "left (halved)",
+            "coarse",
+            left.width() / 2,
+            left.height() / 2,
+        )
+    }
+
+    fn check_coarse(
+        &self,
+        left: &GrayImage<'_>,
+        cl: &GrayImage<'_>,
+        cr: &GrayImage<'_>,
+    ) -> Result<()> {
+        same_shape(("coarse_left", cl), ("coarse_right", cr))?;
+        let (w, h) = (left.width() / 2, left.height() / 2);
+        if cl.width() != w || cl.height() != h {
+            return Err(VisionError::ShapeMismatch {
+                first: "coarse_left",
+                w1: cl.width(),
+                h1: cl.height(),
+                second: "half of left",
+                w2: w,
+                h2: h,
+            });
+        }
+        Ok(())
+    }
+
+    fn match_levels(
+        &self,
+        left: &GrayImage<'_>,
+        right: &GrayImage<'_>,
+        cl: &GrayImage<'_>,
+        cr: &GrayImage<'_>,
+        reference: Reference,
+    ) -> Result<StereoMatch> {
+        let coarse = self.coarse_level(cl, cr, reference);
+        let fine = self.fine_level(left, right, &coarse, reference);
+        Ok(StereoMatch {
+            reference,
+            fine,
+            coarse,
+        })
+    }
+
+    /// The coarse stage alone, on a coarse pair (for benchmarks and inspection).
+    pub fn match_coarse(
+        &self,
+        coarse_left: &GrayImage<'_>,
+        coarse_right: &GrayImage<'_>,
+        reference: Reference,
+    ) -> Result<GridMatch> {
+        same_shape(("coarse_left", coarse_left), ("coarse_right", coarse_right))?;
+        self.config.coarse.check_fits(
+            "coarse_left",
+            "coarse",
+            coarse_left.width(),
+            coarse_left.height(),
+        )?;
+        Ok(self.coarse_level(coarse_left, coarse_right, reference))
+    }
+
+    /// The fine stage alone, centred on a coarse result of the matching coarse pair.
+    pub fn match_fine(
+        &self,
+        left: &GrayImage<'_>,
+        right: &GrayImage<'_>,
+        coarse: &GridMatch,
+        reference: Reference,
+    ) -> Result<GridMatch> {
+        self.check_fine(left, right)?;
+        let expect = self.config.coarse.grid(left.width() / 2, left.height() / 2);
+        if coarse.grid != expect || coarse.cells.len() != expect.len() {
+            return Err(VisionError::InvalidConfig {
+                field: "coarse",
+                value: format!("{}x{} cells", coarse.grid.cols, coarse.grid.rows),
+                why: "the coarse result must come from this matcher's coarse level of this pair",
+            });
+        }
+        Ok(self.fine_level(left, right, coarse, reference))
+    }
+
+    /// Coarse: one-sided along the epipolar line, vertical range centred on 0.
+    fn coarse_level(
+        &self,
+        cl: &GrayImage<'_>,
+        cr: &GrayImage<'_>,
+        reference: Reference,
+    ) -> GridMatch {
+        let cfg = &self.config;
+        let (ctmpl, csearch) = match reference {
+            Reference::Left => (cl, cr),
+            Reference::Right => (cr, cl),
+        };
+        let (cnx, cny) = cfg.coarse.counts();
+        let dx_lo = match reference {
+            Reference::Left => -(cnx as i64 - 1),
+            Reference::Right => 0,
+        };
+        let window = move |_: usize, _: usize| Window {
+            dx_lo,
+            dy_lo: -((cny / 2) as i64),
+            nx: cnx,
+            ny: cny,
+        };
+        match_grid(
+            &LevelJob {
+                kernel: self.kernel,
+                grid: cfg.coarse.grid(ctmpl.width(), ctmpl.height()),
+                window: &window,
+                thresholds: cfg.thresholds,
+                subpixel: cfg.subpixel,
+                parallel: cfg.parallel,
+            },
+            ctmpl,
+            csearch,
+        )
+    }
+
+    /// Fine: centred on twice the coarse match of the coarse cell holding the fine cell's centre.
+    fn fine_level(
+        &self,
+        left: &GrayImage<'_>,
+        right: &GrayImage<'_>,
+        coarse: &GridMatch,
+        reference: Reference,
+    ) -> GridMatch {
+        let cfg = &self.config;
+        let (tmpl, search) = match reference {
+            Reference::Left => (left, right),
+            Reference::Right => (right, left),
+        };
+        let cg = coarse.grid;
+        let fine_grid = cfg.fine.grid(tmpl.width(), tmpl.height());
+        let (fnx, fny) = cfg.fine.counts();
+        let half = (cfg.fine.block / 2) as i64;
+        let window = move |col: usize, row: usize| {
+            let (x0, y0) = fine_grid.origin(col, row);
+            let cc = coarse_cell_of(
+                (x0 as i64 + half).div_euclid(2),
+                cg.margin_x,
+                cg.block,
+                cg.cols,
+            );
+            let cr = coarse_cell_of(
+                (y0 as i64 + half).div_euclid(2),
+                cg.margin_y,
+                cg.block,
+                cg.rows,
+            );
+            let c = coarse.cell(cc, cr);
+            let (cx, cy) = if c.reason == Reason::OutOfImage {
+                (0, 0)
+            } else {
+                (2 * i64::from(c.dx), 2 * i64::from(c.dy))
+            };
+            Window::centred(cx, cy, fnx, fny)
+        };
+        match_grid(
+            &LevelJob {
+                kernel: self.kernel,
+                grid: fine_grid,
+                window: &window,
+                thresholds: cfg.thresholds,
+                subpixel: cfg.subpixel,
+                parallel: cfg.parallel,
+            },
+            tmpl,
+            search,
+        )
+    }
+}
+
+/// The coarse cell index holding coarse pixel `p`, clamped into the grid.
+fn coarse_cell_of(p: i64, margin: usize, block: usize, count: usize) -> usize {
+    (p - margin as i64)
+        .div_euclid(block as i64)
+        .clamp(0, count as i64 - 1) as usize
+}
+
+/// Marks, in both directions, the otherwise valid cells whose counterpart disagrees by more
+/// than `tolerance` integer pixels, lies outside the grid, or was out of image.
+fn lr_check(left: &mut GridMatch, right: &mut GridMatch, tolerance: u32) {
+    let l_flags = inconsistent(left, right, tolerance);
+    let r_flags = inconsistent(right, left, tolerance);
+    for (cell, bad) in left.cells.iter_mut().zip(l_flags) {
+        if bad && cell.reason == Reason::Valid {
+            cell.reason = Reason::LrInconsistent;
+        }
+    }
+    for (cell, bad) in right.cells.iter_mut().zip(r_flags) {
+        if bad && cell.reason == Reason::Valid {
+            cell.reason = Reason::LrInconsistent;
+        }
+    }
+}
+
+/// For each cell of `this`, whether the cell of `other` under its match contradicts it.
+fn inconsistent(this: &GridMatch, other: &GridMatch, tolerance: u32) -> Vec<bool> {
+    let g = this.grid;
+    let half = (g.block / 2) as i64;
+    (0..g.len())
+        .map(|k| {
+            let (col, row) = (k % g.cols, k / g.cols);
+            let cell = &this.cells[k];
+            if cell.reason == Reason::OutOfImage {
+                return true;
+            }
+            let (x0, _) = g.origin(col, row);
+            let x = x0 as i64 + i64::from(cell.dx) + half;
+            match other.grid.col_of(x) {
+                None => true,
+                Some(c) => {
+                    let o = other.cell(c, row);
+                    o.reason == Reason::OutOfImage
+                        || (i64::from(cell.dx) + i64::from(o.dx)).unsigned_abs()
+                            > u64::from(tolerance)
+                }
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::block::NO_SAD;
+
+    /// Value noise: a hashed lattice every 4 px, bilinearly interpolated. Band-limited and not
+    /// periodic, so the wide coarse search has one true match.
+    pub(crate) fn texture(x: i64, y: i64) -> u8 {
+        fn lattice(i: i64, j: i64) -> f64 {
+            let mut h = (i.wrapping_mul(0x9E37_79B1) ^ j.wrapping_mul(0x85EB_CA77)) as u64;
+            h ^= h >> 15;
+            h = h.wrapping_mul(0x2C1B_3C6D);
+            h ^= h >> 12;
+            (h % 256) as f64
+        }
+        let (i, j) = (x.div_euclid(4), y.div_euclid(4));
+        let (fx, fy) = (
+            (x.rem_euclid(4)) as f64 / 4.0,
+            (y.rem_euclid(4)) as f64 / 4.0,
+        );
+        let top = lattice(i, j) * (1.0 - fx) + lattice(i + 1, j) * fx;
+        let bottom = lattice(i, j + 1) * (1.0 - fx) + lattice(i + 1, j + 1) * fx;
+        (top * (1.0 - fy) + bottom * fy).round() as u8
+    }
+
+    /// A pair where every right pixel at `x` shows the left pixel at `x + d`, shifted down by `vy`.
+    fn shifted_pair(w: usize, h: usize, d: i64, vy: i64) -> (Vec<u8>, Vec<u8>) {
+        let mut l = vec![0u8; w * h];
+        let mut r = vec![0u8; w * h];
+        for y in 0..h {
+            for x in 0..w {
+                l[y * w + x] = texture(x as i64, y as i64);
+                r[y * w + x] = texture(x as i64 + d, y as i64 - vy);
+            }
+        }
+        (l, r)
+    }
+
+    #[test]
+    fn paper_sizes_recover_a_constant_disparity_and_vertical_offset() {
+        let (w, h) = (256, 240);
+        let (l, r) = shifted_pair(w, h, 20, 2);
+        let li = GrayImage::new("left", &l, w, h).unwrap();
+        let ri = GrayImage::new("right", &r, w, h).unwrap();
+        let m = StereoMatcher::new(StereoConfig::PAPER, Kernel::auto()).unwrap();
+        let res = m.match_pair(&li, &ri, Reference::Left).unwrap();
+        // Cells at least 20 px from the left edge have the true match inside the right image.
+        let mut checked = 0;
+        for row in 0..10 {
+            for col in 2..16 {
+                let c = res.fine.cell(col, row);
+                assert_eq!((c.dx, c.dy), (-20, 2), "cell {col},{row}");
+                assert_eq!(c.min_sad, 0);
+                assert!(c.valid(), "cell {col},{row}: {:?}", c.reason);
+                checked += 1;
+            }
+        }
+        assert_eq!(checked, 140);
+        // The parabola through a V-shaped SAD is biased, but stays well inside half a pixel.
+        let d = res.disparity();
+        assert!((d[2 * 16 + 5] - 20.0).abs() < 0.35, "{}", d[2 * 16 + 5]);
+    }
+
+    #[test]
+    fn both_directions_agree_and_scalar_equals_simd() {
+        let (w, h) = (256, 240);
+        let (l, r) = shifted_pair(w, h, 12, -1);
+        let li = GrayImage::new("left", &l, w, h).unwrap();
+        let ri = GrayImage::new("right", &r, w, h).unwrap();
+        let scalar = StereoMatcher::new(StereoConfig::PAPER, Kernel::Scalar).unwrap();
+        let a = scalar.match_both(&li, &ri).unwrap();
+        if crate::kernel::simd_available() {
+            let simd = StereoMatcher::new(StereoConfig::PAPER, Kernel::Simd).unwrap();
+            assert_eq!(a, simd.match_both(&li, &ri).unwrap());
+        }
+        let parallel = StereoMatcher::new(
+            StereoConfig {
+                parallel: true,
+                ..StereoConfig::PAPER
+            },
+            Kernel::Scalar,
+        )
+        .unwrap();
+        assert_eq!(a, parallel.match_both(&li, &ri).unwrap());
+        let c = a.right.fine.cell(8, 4);
+        assert_eq!((c.dx, c.dy, c.reason), (12, 1, Reason::Valid));
+        let c = a.left.fine.cell(8, 4);
+        assert_eq!((c.dx, c.dy, c.reason), (-12, -1, Reason::Valid));
+    }
+
+    #[test]
+    fn flat_images_are_low_texture() {
+        let img = vec![90u8; 256 * 240];
+        let i = GrayImage::new("left", &img, 256, 240).unwrap();
+        let m = StereoMatcher::new(StereoConfig::PAPER, Kernel::auto()).unwrap();
+        let res = m.match_pair(&i, &i, Reference::Right).unwrap();
+        assert!(res
+            .fine
+            .cells
+            .iter()
+            .all(|c| c.reason == Reason::LowTexture));
+        assert!(res.disparity().iter().all(|d| d.is_nan()));
+        // Every candidate ties at 0, so a second best exists and ties too.
+        assert_eq!(res.fine.cells[0].second_sad, 0);
+        assert_ne!(res.fine.cells[0].min_sad, NO_SAD);
+    }
+
+    #[test]
+    fn bad_sizes_are_errors() {
+        let m = StereoMatcher::new(StereoConfig::PAPER, Kernel::Scalar).unwrap();
+        let small = vec![0u8; 100 * 100];
+        let s = GrayImage::new("left", &small, 100, 100).unwrap();
+        assert!(matches!(
+            m.match_pair(&s, &s, Reference::Left),
+            Err(VisionError::TooSmall { .. })
+        ));
+        let big = vec![0u8; 256 * 240];
+        let b = GrayImage::new("right", &big, 256, 240).unwrap();
+        assert!(matches!(
+            m.match_pair(&s, &b, Reference::Left),
+            Err(VisionError::ShapeMismatch { .. })
+        ));
+        let cfg = StereoConfig {
+            thresholds: Thresholds {
+                min_texture: 3.0,
+                uniqueness: 1.5,
+            },
+            ..StereoConfig::PAPER
+        };
+        assert!(matches!(
+            StereoMatcher::new(cfg, Kernel::Scalar),
+            Err(VisionError::InvalidConfig {
+                field: "uniqueness",
+                ..
+            })
+        ));
+    }
+}

@@ -1,0 +1,197 @@
+"""The state space of paper §4.2, defined once: per-image target status and stereo-pair ids.
+
+Per image the target is either *seen*, as a triplet
+
+- appearance: no occlusion, left side occluded, right side occluded, completely occluded (4);
+- position of its centre: left, centre or right third of the image (3);
+- disparity: far, middle or near (3);
+
+that is 4 × 3 × 3 = 36 statuses, or *lost*, into the left or into the right (2): 38 statuses per
+image. A completely occluded target still has a position and a disparity (the tracker carries
+them by prediction; the oracle takes them from the unoccluded projection).
+
+A state is the pair (left image status, right image status): 38 × 38 = 1444 ids,
+``id = 38 * left.index + right.index``. The observation space is this full product so that an id
+never changes meaning.
+
+**How this relates to the paper's 1327.** The paper reports 1327 states without listing which of
+the 1444 combinations it dropped (117 of them). Geometry rules out these 73: with parallel
+cameras a point at left-image column ``u`` lies at right-image column ``u - d`` with ``d > 0``,
+and the left camera sits to the left of the right one, so a target lost into the left of the
+left image is lost into the left of the right image too, and one lost into the right of the
+right image is lost into the right of the left image. That forbids (left: lost-left, right:
+anything else), 37 pairs, and (left: anything else, right: lost-right), 37 pairs, one pair
+counted twice: 1444 − 73 = 1371 consistent states (:func:`is_consistent`). The remaining 44 of
+the paper's exclusions are not recoverable from the text; since the per-image statuses are
+estimated independently by the vision, we keep every combination in the observation space and
+simply never visit the inconsistent ones in simulation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import IntEnum
+
+
+class Appearance(IntEnum):
+    """How much of the target is hidden, and on which side (paper: NO, LO, RO, CO)."""
+
+    NO_OCCLUSION = 0
+    LEFT_OCCLUDED = 1
+    RIGHT_OCCLUDED = 2
+    COMPLETELY_OCCLUDED = 3
+
+    @property
+    def short(self) -> str:
+        """Two-letter name as in the paper's Table 2."""
+        return ("NO", "LO", "RO", "CO")[self.value]
+
+
+class Position(IntEnum):
+    """Which third of the image width holds the target's centre."""
+
+    LEFT = 0
+    CENTRE = 1
+    RIGHT = 2
+
+    @property
+    def short(self) -> str:
+        """One-letter name as in the paper's Table 2."""
+        return "LCR"[self.value]
+
+
+class Disparity(IntEnum):
+    """Distance class of the target, from its stereo disparity."""
+
+    FAR = 0
+    MIDDLE = 1
+    NEAR = 2
+
+    @property
+    def short(self) -> str:
+        """One-letter name as in the paper's Table 2 (M for middle/medium)."""
+        return "FMN"[self.value]
+
+
+class Side(IntEnum):
+    """The side a lost target left the view to."""
+
+    LEFT = 0
+    RIGHT = 1
+
+
+N_SEEN = len(Appearance) * len(Position) * len(Disparity)
+"""Seen statuses per image: 36."""
+N_IMAGE_STATUSES = N_SEEN + len(Side)
+"""Statuses per image: 38."""
+N_STATES = N_IMAGE_STATUSES * N_IMAGE_STATUSES
+"""Stereo-pair states: 1444 (see the module text for the paper's 1327)."""
+
+
+@dataclass(frozen=True, slots=True)
+class ImageStatus:
+    """One image's target status: seen with (appearance, position, disparity), or lost to a side.
+
+    Build one with :meth:`seen` or :meth:`lost_into`; exactly one of the two forms is set.
+    """
+
+    appearance: Appearance | None = None
+    position: Position | None = None
+    disparity: Disparity | None = None
+    lost: Side | None = None
+
+    def __post_init__(self) -> None:
+        triplet = (self.appearance, self.position, self.disparity)
+        if self.lost is None and None in triplet:
+            raise ValueError("a seen status needs appearance, position and disparity")
+        if self.lost is not None and triplet != (None, None, None):
+            raise ValueError("a lost status has no appearance, position or disparity")
+
+    @classmethod
+    def seen(cls, appearance: Appearance, position: Position, disparity: Disparity) -> ImageStatus:
+        """The status of a target in view (possibly completely occluded)."""
+        return cls(appearance=appearance, position=position, disparity=disparity)
+
+    @classmethod
+    def lost_into(cls, side: Side) -> ImageStatus:
+        """The status of a target outside the view, on ``side``."""
+        return cls(lost=side)
+
+    @property
+    def index(self) -> int:
+        """0..35 for seen statuses (appearance-major), 36 lost-left, 37 lost-right."""
+        if self.lost is not None:
+            return N_SEEN + int(self.lost)
+        assert self.appearance is not None and self.position is not None
+        assert self.disparity is not None
+        return (int(self.appearance) * len(Position) + int(self.position)) * len(Disparity) + int(
+            self.disparity
+        )
+
+    @classmethod
+    def from_index(cls, index: int) -> ImageStatus:
+        """The inverse of :attr:`index`."""
+        if not 0 <= index < N_IMAGE_STATUSES:
+            raise ValueError(f"image status index must be in 0..{N_IMAGE_STATUSES - 1}, got {index}")
+        if index >= N_SEEN:
+            return cls.lost_into(Side(index - N_SEEN))
+        appearance, rest = divmod(index, len(Position) * len(Disparity))
+        position, disparity = divmod(rest, len(Disparity))
+        return cls.seen(Appearance(appearance), Position(position), Disparity(disparity))
+
+    @property
+    def short(self) -> str:
+        """A compact name such as ``(NO,C,M)`` (the paper's notation) or ``LOST-L``."""
+        if self.lost is not None:
+            return "LOST-" + "LR"[int(self.lost)]
+        assert self.appearance is not None and self.position is not None
+        assert self.disparity is not None
+        return f"({self.appearance.short},{self.position.short},{self.disparity.short})"
+
+
+@dataclass(frozen=True, slots=True)
+class StereoState:
+    """The pair of image statuses that the learner sees as one discrete state."""
+
+    left: ImageStatus
+    right: ImageStatus
+
+    @property
+    def id(self) -> int:
+        """``38 * left.index + right.index``, in 0..1443."""
+        return self.left.index * N_IMAGE_STATUSES + self.right.index
+
+    @classmethod
+    def from_id(cls, state_id: int) -> StereoState:
+        """The inverse of :attr:`id`."""
+        if not 0 <= state_id < N_STATES:
+            raise ValueError(f"state id must be in 0..{N_STATES - 1}, got {state_id}")
+        left, right = divmod(state_id, N_IMAGE_STATUSES)
+        return cls(ImageStatus.from_index(left), ImageStatus.from_index(right))
+
+    @property
+    def short(self) -> str:
+        """``left right`` in the paper's notation, e.g. ``(NO,R,N) (NO,L,N)``."""
+        return f"{self.left.short} {self.right.short}"
+
+
+GOAL_STATE = StereoState(
+    left=ImageStatus.seen(Appearance.NO_OCCLUSION, Position.RIGHT, Disparity.NEAR),
+    right=ImageStatus.seen(Appearance.NO_OCCLUSION, Position.LEFT, Disparity.NEAR),
+)
+"""Table 1: left image no occlusion, right, near; right image no occlusion, left, near."""
+GOAL_ID = GOAL_STATE.id
+
+
+def is_consistent(state: StereoState) -> bool:
+    """False for the 73 pairs that parallel stereo geometry forbids (see the module text)."""
+    lost_left = ImageStatus.lost_into(Side.LEFT)
+    lost_right = ImageStatus.lost_into(Side.RIGHT)
+    if state.left == lost_left and state.right != lost_left:
+        return False
+    return not (state.right == lost_right and state.left != lost_right)
+
+
+def consistent_state_ids() -> list[int]:
+    """The ids of all 1371 consistent states, ascending."""
+    return [i for i in range(N_STATES) if is_consistent(StereoState.from_id(i))]

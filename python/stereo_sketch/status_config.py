@@ -1,0 +1,86 @@
+"""The class thresholds that turn target measurements into a per-image status (paper §4.2).
+
+One config, shared by the ground-truth oracle of the simulator and by the vision pipeline, so
+that both put the same measurement into the same class. The measurements themselves differ
+(the oracle counts pixels of id buffers; the vision counts matched grid cells), the cut points
+do not.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from stereo_sketch.states import Appearance, Disparity, Position
+
+
+@dataclass(frozen=True, slots=True)
+class StatusConfig:
+    """Cut points of the appearance, position and disparity classes.
+
+    Attributes:
+        no_occlusion_min_visible: a target with at least this visible fraction of its
+            unoccluded projection is *not occluded*. Larger is stricter: small bites by an
+            obstacle already count as an occlusion.
+        complete_max_visible: a target with at most this visible fraction is *completely
+            occluded*. Larger calls more nearly hidden targets complete.
+        left_max: the target centre is in the *left* part of the image when its column is below
+            this fraction of the image width; 1/3 gives the paper's thirds.
+        right_min: ... and in the *right* part when it is at or above this fraction.
+        far_max_px: a disparity (fine pixels) below this is *far*. With f = 221.7 px and
+            B = 0.17 m, 20 px is a depth of 1.88 m.
+        near_min_px: a disparity at or above this is *near*; 40 px is a depth of 0.94 m.
+            Between the two is *middle*.
+    """
+
+    no_occlusion_min_visible: float = 0.95
+    complete_max_visible: float = 0.05
+    left_max: float = 1.0 / 3.0
+    right_min: float = 2.0 / 3.0
+    far_max_px: float = 20.0
+    near_min_px: float = 40.0
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.complete_max_visible < self.no_occlusion_min_visible <= 1.0:
+            raise ValueError(
+                "need 0 <= complete_max_visible < no_occlusion_min_visible <= 1, got "
+                f"{self.complete_max_visible} and {self.no_occlusion_min_visible}"
+            )
+        if not 0.0 < self.left_max <= self.right_min < 1.0:
+            raise ValueError(f"need 0 < left_max <= right_min < 1, got {self.left_max}, "
+                             f"{self.right_min}")
+        if not 0.0 < self.far_max_px <= self.near_min_px:
+            raise ValueError(f"need 0 < far_max_px <= near_min_px, got {self.far_max_px}, "
+                             f"{self.near_min_px}")
+
+    def appearance(self, visible_fraction: float, hidden_left: float, hidden_right: float) -> Appearance:
+        """The appearance class of a target seen with ``visible_fraction`` of it unhidden.
+
+        ``hidden_left`` and ``hidden_right`` are the amounts (pixels, cells, any unit) of the
+        hidden part that lie left and right of the target's centre column; the larger side names
+        a partial occlusion. A hidden bottom strip (the paper's case of a low obstacle) falls on
+        whichever side holds more of it; an exact tie counts as left.
+        """
+        if visible_fraction >= self.no_occlusion_min_visible:
+            return Appearance.NO_OCCLUSION
+        if visible_fraction <= self.complete_max_visible:
+            return Appearance.COMPLETELY_OCCLUDED
+        if hidden_right > hidden_left:
+            return Appearance.RIGHT_OCCLUDED
+        return Appearance.LEFT_OCCLUDED
+
+    def position(self, centre_column: float, image_width: int) -> Position:
+        """The position class of a target whose centre lies at ``centre_column`` (pixels)."""
+        fraction = centre_column / image_width
+        if fraction < self.left_max:
+            return Position.LEFT
+        if fraction >= self.right_min:
+            return Position.RIGHT
+        return Position.CENTRE
+
+    def disparity(self, disparity_px: float) -> Disparity:
+        """The disparity class of a target at ``disparity_px`` fine pixels (f·B/Z)."""
+        if disparity_px >= self.near_min_px:
+            return Disparity.NEAR
+        if disparity_px < self.far_max_px:
+            return Disparity.FAR
+        return Disparity.MIDDLE

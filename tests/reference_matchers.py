@@ -1,0 +1,365 @@
+"""A pure-numpy reference of the SAD block matchers, written from ``docs/matching.md`` alone.
+
+It is deliberately plain: one Python loop over the cells of a level, and inside a cell one
+vectorised SAD volume over every candidate that lies inside the searched image
+(``sliding_window_view``). The native matchers must give the same integer results (dx, dy,
+min SAD, second SAD, reason), the same float32 texture bit for bit, and the same sub-pixel dx and
+disparity. Nothing here imports the native module.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+from numpy.typing import NDArray
+
+NO_SAD = 2**32 - 1
+REASON_VALID = 0
+REASON_OUT_OF_IMAGE = 1
+REASON_LOW_TEXTURE = 2
+REASON_NOT_UNIQUE = 3
+REASON_LR_INCONSISTENT = 4
+
+Image = NDArray[np.uint8]
+Placement = Literal["centred", "epipolar_left", "epipolar_right"]
+Reference = Literal["left", "right"]
+
+
+@dataclass(frozen=True)
+class RefStereoConfig:
+    """The matching fields of ``StereoConfig`` (same names and defaults)."""
+
+    coarse_cols: int = 8
+    coarse_rows: int = 5
+    coarse_block: int = 16
+    coarse_search_w: int = 64
+    coarse_search_h: int = 24
+    fine_cols: int = 16
+    fine_rows: int = 10
+    fine_block: int = 16
+    fine_search_w: int = 32
+    fine_search_h: int = 24
+    min_texture: float = 3.0
+    uniqueness: float = 0.95
+    lr_tolerance: int = 1
+    subpixel: bool = True
+
+    def kwargs(self) -> dict[str, int | float | bool]:
+        """The fields as keyword arguments for the native ``StereoConfig``."""
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class RefMotionConfig:
+    """The matching fields of ``MotionConfig`` (same names and defaults)."""
+
+    cols: int = 16
+    rows: int = 10
+    block: int = 16
+    search_w: int = 32
+    search_h: int = 24
+    min_texture: float = 3.0
+    uniqueness: float = 0.95
+
+    def kwargs(self) -> dict[str, int | float | bool]:
+        """The fields as keyword arguments for the native ``MotionConfig``."""
+        return asdict(self)
+
+
+@dataclass
+class RefLevel:
+    """Per-cell results of one grid level, arrays of shape ``(rows, cols)``."""
+
+    dx: NDArray[np.int32]
+    dy: NDArray[np.int32]
+    dx_subpixel: NDArray[np.float32]
+    min_sad: NDArray[np.uint32]
+    second_sad: NDArray[np.uint32]
+    texture: NDArray[np.float32]
+    reason: NDArray[np.uint8]
+
+    @property
+    def valid(self) -> NDArray[np.bool_]:
+        """``reason == 0``."""
+        return self.reason == REASON_VALID
+
+
+@dataclass
+class RefStereoResult:
+    """A stereo level plus its disparity; ``coarse`` is the coarse level (``None`` on it)."""
+
+    level: RefLevel
+    disparity: NDArray[np.float32]
+    coarse: RefStereoResult | None
+
+
+def grid_margins(width: int, height: int, cols: int, rows: int, block: int) -> tuple[int, int]:
+    """``(margin_x, margin_y)`` of a grid centred on the image."""
+    return (width - cols * block) // 2, (height - rows * block) // 2
+
+
+def downsample(image: Image) -> Image:
+    """2x2 averaging with rounding to ``(height // 2, width // 2)``."""
+    h2, w2 = image.shape[0] // 2, image.shape[1] // 2
+    a = image[: 2 * h2, : 2 * w2].astype(np.uint16)
+    s = a[0::2, 0::2] + a[0::2, 1::2] + a[1::2, 0::2] + a[1::2, 1::2]
+    return ((s + 2) // 4).astype(np.uint8)
+
+
+def texture_of(template: NDArray[np.int32]) -> np.float32:
+    """Mean absolute horizontal and vertical gradient of a square block, as float32."""
+    block = template.shape[0]
+    tex = int(np.abs(np.diff(template, axis=1)).sum()) + int(np.abs(np.diff(template, axis=0)).sum())
+    return np.float32(np.float32(tex) / np.float32(2 * block * (block - 1)))
+
+
+def round_half_away(values: NDArray[np.floating]) -> NDArray[np.int64]:
+    """Round half away from zero, exactly (no ``floor(x + 0.5)`` double rounding)."""
+    v = np.asarray(values, dtype=np.float64)
+    t = np.trunc(v)
+    up = np.abs(v - t) >= 0.5
+    return (t + np.where(up, np.sign(v), 0.0)).astype(np.int64)
+
+
+def match_grid(
+    template_image: Image,
+    search_image: Image,
+    *,
+    cols: int,
+    rows: int,
+    block: int,
+    search_w: int,
+    search_h: int,
+    placement: Placement,
+    centres: NDArray[np.int64] | None,
+    min_texture: float,
+    uniqueness: float,
+    subpixel: bool,
+) -> RefLevel:
+    """Match every cell of one level. ``centres`` is ``(rows, cols, 2)`` of ``(cx, cy)``."""
+    height, width = template_image.shape
+    assert search_image.shape == template_image.shape
+    assert cols * block <= width and rows * block <= height
+    assert search_w <= width and search_h <= height
+    mx, my = grid_margins(width, height, cols, rows, block)
+    nx, ny = search_w - block + 1, search_h - block + 1
+    assert nx >= 1 and ny >= 1
+    t_img = template_image.astype(np.int32)
+    s_img = search_image.astype(np.int32)
+
+    shape = (rows, cols)
+    dx_out = np.zeros(shape, np.int32)
+    dy_out = np.zeros(shape, np.int32)
+    sub_out = np.zeros(shape, np.float32)
+    min_out = np.full(shape, NO_SAD, np.uint32)
+    second_out = np.full(shape, NO_SAD, np.uint32)
+    tex_out = np.zeros(shape, np.float32)
+    reason_out = np.zeros(shape, np.uint8)
+
+    for r in range(rows):
+        y0 = my + r * block
+        for c in range(cols):
+            x0 = mx + c * block
+            tpl = t_img[y0 : y0 + block, x0 : x0 + block]
+            texture = texture_of(tpl)
+            tex_out[r, c] = texture
+
+            if placement == "centred":
+                assert centres is not None
+                cx, cy = int(centres[r, c, 0]), int(centres[r, c, 1])
+                dx_lo = cx - nx // 2
+            elif placement == "epipolar_left":
+                cy = 0
+                dx_lo = -(nx - 1)
+            else:
+                cy = 0
+                dx_lo = 0
+            dy_lo = cy - ny // 2
+            # The evaluated candidates: the window, less the displacements outside the image.
+            ex_lo, ex_hi = max(dx_lo, -x0), min(dx_lo + nx - 1, width - block - x0)
+            ey_lo, ey_hi = max(dy_lo, -y0), min(dy_lo + ny - 1, height - block - y0)
+            if ex_lo > ex_hi or ey_lo > ey_hi:
+                reason_out[r, c] = REASON_OUT_OF_IMAGE
+                continue
+
+            region = s_img[y0 + ey_lo : y0 + ey_hi + block, x0 + ex_lo : x0 + ex_hi + block]
+            windows = sliding_window_view(region, (block, block))
+            sads = np.abs(windows - tpl).sum(axis=(2, 3), dtype=np.int64)
+            # argmin returns the first minimum in row-major order: dy outer, dx inner.
+            k = int(np.argmin(sads))
+            by, bx = divmod(k, sads.shape[1])
+            best = int(sads[by, bx])
+            bdx, bdy = ex_lo + bx, ey_lo + by
+
+            ys = np.arange(ey_lo, ey_hi + 1)[:, None]
+            xs = np.arange(ex_lo, ex_hi + 1)[None, :]
+            outside = (np.abs(xs - bdx) > 1) | (np.abs(ys - bdy) > 1)
+            second = int(sads[outside].min()) if bool(outside.any()) else NO_SAD
+
+            delta = 0.0
+            if subpixel and ex_lo <= bdx - 1 and bdx + 1 <= ex_hi:
+                sm, sp = int(sads[by, bx - 1]), int(sads[by, bx + 1])
+                den = 2 * (sm - 2 * best + sp)
+                if den > 0:
+                    delta = (float(sm) - float(sp)) / float(den)
+                    delta = min(0.5, max(-0.5, delta))
+
+            dx_out[r, c] = bdx
+            dy_out[r, c] = bdy
+            sub_out[r, c] = np.float32(float(bdx) + delta)
+            min_out[r, c] = best
+            second_out[r, c] = second
+            if float(texture) < min_texture:
+                reason_out[r, c] = REASON_LOW_TEXTURE
+            elif second != NO_SAD and float(best) > uniqueness * float(second):
+                reason_out[r, c] = REASON_NOT_UNIQUE
+            else:
+                reason_out[r, c] = REASON_VALID
+
+    return RefLevel(dx_out, dy_out, sub_out, min_out, second_out, tex_out, reason_out)
+
+
+def _disparity(level: RefLevel, reference: Reference) -> NDArray[np.float32]:
+    sign = np.float32(-1.0 if reference == "left" else 1.0)
+    disp = (sign * level.dx_subpixel).astype(np.float32)
+    return np.where(level.valid, disp, np.float32(np.nan)).astype(np.float32)
+
+
+def _coarse_centres(
+    fine_shape: tuple[int, int], coarse_shape: tuple[int, int], cfg: RefStereoConfig, coarse: RefLevel
+) -> NDArray[np.int64]:
+    fh, fw = fine_shape
+    ch, cw = coarse_shape
+    b, cb = cfg.fine_block, cfg.coarse_block
+    mx, my = grid_margins(fw, fh, cfg.fine_cols, cfg.fine_rows, b)
+    cmx, cmy = grid_margins(cw, ch, cfg.coarse_cols, cfg.coarse_rows, cb)
+    centres = np.zeros((cfg.fine_rows, cfg.fine_cols, 2), np.int64)
+    for r in range(cfg.fine_rows):
+        y0 = my + r * b
+        rr = min(max(((y0 + b // 2) // 2 - cmy) // cb, 0), cfg.coarse_rows - 1)
+        for c in range(cfg.fine_cols):
+            x0 = mx + c * b
+            cc = min(max(((x0 + b // 2) // 2 - cmx) // cb, 0), cfg.coarse_cols - 1)
+            if coarse.reason[rr, cc] != REASON_OUT_OF_IMAGE:
+                centres[r, c] = (2 * int(coarse.dx[rr, cc]), 2 * int(coarse.dy[rr, cc]))
+    return centres
+
+
+def stereo_match(
+    left: Image,
+    right: Image,
+    cfg: RefStereoConfig,
+    reference: Reference = "left",
+    coarse_left: Image | None = None,
+    coarse_right: Image | None = None,
+) -> RefStereoResult:
+    """Coarse-to-fine stereo for one reference direction."""
+    if (coarse_left is None) != (coarse_right is None):
+        raise ValueError("pass both coarse images or neither")
+    cl = downsample(left) if coarse_left is None else coarse_left
+    cr = downsample(right) if coarse_right is None else coarse_right
+    if reference == "left":
+        tmpl, srch, ctmpl, csrch = left, right, cl, cr
+        placement: Placement = "epipolar_left"
+    else:
+        tmpl, srch, ctmpl, csrch = right, left, cr, cl
+        placement = "epipolar_right"
+    coarse = match_grid(
+        ctmpl,
+        csrch,
+        cols=cfg.coarse_cols,
+        rows=cfg.coarse_rows,
+        block=cfg.coarse_block,
+        search_w=cfg.coarse_search_w,
+        search_h=cfg.coarse_search_h,
+        placement=placement,
+        centres=None,
+        min_texture=cfg.min_texture,
+        uniqueness=cfg.uniqueness,
+        subpixel=cfg.subpixel,
+    )
+    centres = _coarse_centres(
+        (tmpl.shape[0], tmpl.shape[1]), (ctmpl.shape[0], ctmpl.shape[1]), cfg, coarse
+    )
+    fine = match_grid(
+        tmpl,
+        srch,
+        cols=cfg.fine_cols,
+        rows=cfg.fine_rows,
+        block=cfg.fine_block,
+        search_w=cfg.fine_search_w,
+        search_h=cfg.fine_search_h,
+        placement="centred",
+        centres=centres,
+        min_texture=cfg.min_texture,
+        uniqueness=cfg.uniqueness,
+        subpixel=cfg.subpixel,
+    )
+    coarse_result = RefStereoResult(coarse, _disparity(coarse, reference), None)
+    return RefStereoResult(fine, _disparity(fine, reference), coarse_result)
+
+
+def _lr_marks(own: RefLevel, other: RefLevel, cfg: RefStereoConfig, width: int) -> NDArray[np.bool_]:
+    b = cfg.fine_block
+    mx = (width - cfg.fine_cols * b) // 2
+    marks = np.zeros(own.reason.shape, np.bool_)
+    for r in range(cfg.fine_rows):
+        for c in range(cfg.fine_cols):
+            if own.reason[r, c] != REASON_VALID:
+                continue
+            d = int(own.dx[r, c])
+            cp = (mx + c * b + d + b // 2 - mx) // b
+            if not 0 <= cp < cfg.fine_cols:
+                marks[r, c] = True
+            elif other.reason[r, cp] == REASON_OUT_OF_IMAGE:
+                marks[r, c] = True
+            elif abs(d + int(other.dx[r, cp])) > cfg.lr_tolerance:
+                marks[r, c] = True
+    return marks
+
+
+def stereo_match_both(
+    left: Image, right: Image, cfg: RefStereoConfig
+) -> tuple[RefStereoResult, RefStereoResult]:
+    """Both directions with the left-right check applied to the fine level."""
+    res_l = stereo_match(left, right, cfg, "left")
+    res_r = stereo_match(left, right, cfg, "right")
+    width = left.shape[1]
+    marks_l = _lr_marks(res_l.level, res_r.level, cfg, width)
+    marks_r = _lr_marks(res_r.level, res_l.level, cfg, width)
+    res_l.level.reason[marks_l] = REASON_LR_INCONSISTENT
+    res_r.level.reason[marks_r] = REASON_LR_INCONSISTENT
+    res_l.disparity = _disparity(res_l.level, "left")
+    res_r.disparity = _disparity(res_r.level, "right")
+    return res_l, res_r
+
+
+def motion_match(
+    prev: Image,
+    curr: Image,
+    cfg: RefMotionConfig,
+    predicted: NDArray[np.floating] | None = None,
+) -> RefLevel:
+    """Motion vectors from ``prev`` (template) to ``curr`` (searched), windows centred on the
+    per-cell prediction ``(rows, cols, 2)`` of ``(dx, dy)`` rounded half away from zero."""
+    if predicted is None:
+        centres = np.zeros((cfg.rows, cfg.cols, 2), np.int64)
+    else:
+        centres = round_half_away(predicted)
+    return match_grid(
+        prev,
+        curr,
+        cols=cfg.cols,
+        rows=cfg.rows,
+        block=cfg.block,
+        search_w=cfg.search_w,
+        search_h=cfg.search_h,
+        placement="centred",
+        centres=centres,
+        min_texture=cfg.min_texture,
+        uniqueness=cfg.uniqueness,
+        subpixel=False,
+    )

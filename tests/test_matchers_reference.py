@@ -1,0 +1,453 @@
+"""The native matchers equal the numpy reference exactly, and the SIMD kernel equals the scalar one.
+
+Hypothesis draws the config sizes (blocks, grids, search areas), the image size, the shift and the
+contents (band-limited texture, shifted copies, pure noise, low-contrast noise full of ties, and
+flat images with patches, where every candidate ties).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from numpy.typing import NDArray
+
+import stereo_sketch as ss
+from tests import reference_matchers as ref
+from tests.scenes import quantise, texture
+
+Image = NDArray[np.uint8]
+Kind = Literal["texture", "shifted", "noise", "lowcontrast", "flat"]
+KINDS: list[Kind] = ["texture", "shifted", "noise", "lowcontrast", "flat"]
+
+SETTINGS = settings(
+    max_examples=200,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
+
+# Thresholds are drawn from values that float32 and float64 represent alike.
+MIN_TEXTURES = [0.0, 1.0, 2.5, 3.0, 8.0]
+UNIQUENESS = [0.5, 0.75, 0.95, 1.0]
+
+
+# --------------------------------------------------------------------------------------------
+# Images
+# --------------------------------------------------------------------------------------------
+
+
+def make_pair(kind: Kind, seed: int, h: int, w: int, d: int, v: int) -> tuple[Image, Image]:
+    """A pair of ``h x w`` images; for the shifted kinds the second shows the first's point
+    ``(x, y)`` at ``(x - d, y - v)``, with a little independent noise."""
+    rng = np.random.default_rng(seed)
+    pad = 24
+    if kind == "noise":
+        a = rng.integers(0, 256, (h, w), dtype=np.uint8)
+        b = rng.integers(0, 256, (h, w), dtype=np.uint8)
+        return a, b
+    if kind == "lowcontrast":
+        top = int(rng.integers(1, 4))
+        a = rng.integers(0, top + 1, (h, w), dtype=np.uint8)
+        b = rng.integers(0, top + 1, (h, w), dtype=np.uint8)
+        return a, b
+    if kind == "flat":
+        base = np.full((h + 2 * pad, w + 2 * pad), int(rng.integers(0, 256)), np.uint8)
+        for _ in range(int(rng.integers(0, 4))):
+            y, x = int(rng.integers(0, h + pad)), int(rng.integers(0, w + pad))
+            ph, pw = int(rng.integers(1, 12)), int(rng.integers(1, 12))
+            base[y : y + ph, x : x + pw] = int(rng.integers(0, 256))
+        big = base
+    elif kind == "texture":
+        big = quantise(texture(rng, h + 2 * pad, w + 2 * pad, contrast=float(rng.uniform(5, 60))))
+    else:
+        big = rng.integers(0, 256, (h + 2 * pad, w + 2 * pad), dtype=np.uint8)
+    a = np.ascontiguousarray(big[pad : pad + h, pad : pad + w])
+    b = big[pad + v : pad + v + h, pad + d : pad + d + w].astype(np.int16)
+    if kind != "flat":
+        b = b + rng.integers(-2, 3, b.shape, dtype=np.int16)
+    return a, np.ascontiguousarray(np.clip(b, 0, 255).astype(np.uint8))
+
+
+# --------------------------------------------------------------------------------------------
+# Comparisons
+# --------------------------------------------------------------------------------------------
+
+
+def _eq(name: str, got: NDArray[Any], want: NDArray[Any]) -> None:
+    assert got.dtype == want.dtype, f"{name}: dtype {got.dtype} != {want.dtype}"
+    assert got.shape == want.shape, f"{name}: shape {got.shape} != {want.shape}"
+    np.testing.assert_array_equal(got, want, err_msg=name, strict=True)
+
+
+def _bits_eq(name: str, got: NDArray[np.float32], want: NDArray[np.float32]) -> None:
+    assert got.dtype == np.float32 and want.dtype == np.float32, name
+    assert got.shape == want.shape, name
+    np.testing.assert_array_equal(got.view(np.uint32), want.view(np.uint32), err_msg=name)
+
+
+def assert_level(native: Any, want: ref.RefLevel, where: str) -> None:
+    """A native stereo or motion result equals a reference level."""
+    _eq(f"{where}.dx", np.asarray(native.dx), want.dx)
+    _eq(f"{where}.dy", np.asarray(native.dy), want.dy)
+    _eq(f"{where}.min_sad", np.asarray(native.min_sad), want.min_sad)
+    _eq(f"{where}.second_sad", np.asarray(native.second_sad), want.second_sad)
+    _eq(f"{where}.reason", np.asarray(native.reason), want.reason)
+    _eq(f"{where}.valid", np.asarray(native.valid), want.valid)
+    _bits_eq(f"{where}.texture", np.asarray(native.texture), want.texture)
+
+
+def assert_stereo(native: Any, want: ref.RefStereoResult, where: str) -> None:
+    """A native ``StereoResult`` and its coarse level equal the reference."""
+    assert_level(native, want.level, where)
+    _bits_eq(f"{where}.dx_subpixel", np.asarray(native.dx_subpixel), want.level.dx_subpixel)
+    disp = np.asarray(native.disparity)
+    assert disp.dtype == np.float32
+    np.testing.assert_array_equal(disp, want.disparity, err_msg=f"{where}.disparity")
+    np.testing.assert_array_equal(np.isnan(disp), ~want.level.valid, err_msg=f"{where} NaN")
+    if want.coarse is not None:
+        assert native.coarse is not None
+        assert_stereo(native.coarse, want.coarse, f"{where}.coarse")
+    else:
+        assert native.coarse is None
+
+
+def assert_same_native(a: Any, b: Any, where: str, stereo: bool) -> None:
+    """Two native results are identical field by field (floats bit for bit)."""
+    for name in ("dx", "dy", "min_sad", "second_sad", "reason", "valid"):
+        _eq(f"{where}.{name}", np.asarray(getattr(a, name)), np.asarray(getattr(b, name)))
+    _bits_eq(f"{where}.texture", np.asarray(a.texture), np.asarray(b.texture))
+    if stereo:
+        _bits_eq(f"{where}.dx_subpixel", np.asarray(a.dx_subpixel), np.asarray(b.dx_subpixel))
+        _bits_eq(f"{where}.disparity", np.asarray(a.disparity), np.asarray(b.disparity))
+        if a.coarse is not None or b.coarse is not None:
+            assert_same_native(a.coarse, b.coarse, f"{where}.coarse", stereo)
+
+
+# --------------------------------------------------------------------------------------------
+# Strategies
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class StereoCase:
+    cfg: ref.RefStereoConfig
+    h: int
+    w: int
+    kind: Kind
+    seed: int
+    d: int
+    v: int
+    parallel: bool
+    own_coarse: bool
+
+
+@st.composite
+def stereo_cases(draw: st.DrawFn, blocks: st.SearchStrategy[int] | None = None) -> StereoCase:
+    fb = draw(blocks if blocks is not None else st.integers(4, 12))
+    fcols, frows = draw(st.integers(1, 4)), draw(st.integers(1, 3))
+    fsw, fsh = draw(st.integers(fb, fb + 12)), draw(st.integers(fb, fb + 8))
+    cb = draw(st.integers(4, 10))
+    ccols, crows = draw(st.integers(1, 3)), draw(st.integers(1, 2))
+    csw, csh = draw(st.integers(cb, cb + 16)), draw(st.integers(cb, cb + 6))
+    min_w = max(fcols * fb, fsw, 2 * ccols * cb, 2 * csw)
+    min_h = max(frows * fb, fsh, 2 * crows * cb, 2 * csh)
+    w = min_w + draw(st.integers(0, 20))
+    h = min_h + draw(st.integers(0, 14))
+    cfg = ref.RefStereoConfig(
+        coarse_cols=ccols,
+        coarse_rows=crows,
+        coarse_block=cb,
+        coarse_search_w=csw,
+        coarse_search_h=csh,
+        fine_cols=fcols,
+        fine_rows=frows,
+        fine_block=fb,
+        fine_search_w=fsw,
+        fine_search_h=fsh,
+        min_texture=draw(st.sampled_from(MIN_TEXTURES)),
+        uniqueness=draw(st.sampled_from(UNIQUENESS)),
+        lr_tolerance=draw(st.integers(0, 2)),
+        subpixel=draw(st.booleans()),
+    )
+    return StereoCase(
+        cfg=cfg,
+        h=h,
+        w=w,
+        kind=draw(st.sampled_from(KINDS)),
+        seed=draw(st.integers(0, 2**32 - 1)),
+        d=draw(st.integers(0, 20)),
+        v=draw(st.integers(-3, 3)),
+        parallel=draw(st.booleans()),
+        own_coarse=draw(st.booleans()),
+    )
+
+
+@dataclass(frozen=True)
+class MotionCase:
+    cfg: ref.RefMotionConfig
+    h: int
+    w: int
+    kind: Kind
+    seed: int
+    d: int
+    v: int
+    parallel: bool
+    predicted: NDArray[np.float64] | None
+
+
+@st.composite
+def motion_cases(
+    draw: st.DrawFn,
+    with_prediction: bool,
+    blocks: st.SearchStrategy[int] | None = None,
+) -> MotionCase:
+    b = draw(blocks if blocks is not None else st.integers(4, 16))
+    cols, rows = draw(st.integers(1, 4)), draw(st.integers(1, 4))
+    sw, sh = draw(st.integers(b, b + 14)), draw(st.integers(b, b + 10))
+    w = max(cols * b, sw) + draw(st.integers(0, 24))
+    h = max(rows * b, sh) + draw(st.integers(0, 16))
+    cfg = ref.RefMotionConfig(
+        cols=cols,
+        rows=rows,
+        block=b,
+        search_w=sw,
+        search_h=sh,
+        min_texture=draw(st.sampled_from(MIN_TEXTURES)),
+        uniqueness=draw(st.sampled_from(UNIQUENESS)),
+    )
+    seed = draw(st.integers(0, 2**32 - 1))
+    predicted = None
+    if with_prediction:
+        # Quarter-pixel offsets (exact in float32 and float64), halves included, some far enough
+        # to put a whole window outside the image.
+        reach = draw(st.sampled_from([2, 12, 40]))
+        rng = np.random.default_rng(seed ^ 0x5EED)
+        predicted = rng.integers(-4 * reach, 4 * reach + 1, (rows, cols, 2)) / 4.0
+    return MotionCase(
+        cfg=cfg,
+        h=h,
+        w=w,
+        kind=draw(st.sampled_from(KINDS)),
+        seed=seed,
+        d=draw(st.integers(-10, 10)) + 10,
+        v=draw(st.integers(-6, 6)),
+        parallel=draw(st.booleans()),
+        predicted=predicted,
+    )
+
+
+def _stereo_matcher(case: StereoCase, kernel: str = "auto") -> Any:
+    return ss.StereoMatcher(
+        ss.StereoConfig(**case.cfg.kwargs(), parallel=case.parallel, kernel=kernel)
+    )
+
+
+def _motion_matcher(case: MotionCase, kernel: str = "auto") -> Any:
+    return ss.MotionMatcher(ss.MotionConfig(**case.cfg.kwargs(), parallel=case.parallel, kernel=kernel))
+
+
+def _motion_frames(case: MotionCase) -> tuple[Image, Image]:
+    # make_pair's second image shows (x, y) at (x - d, y - v); motion by (-d + 10, -v) or so.
+    return make_pair(case.kind, case.seed, case.h, case.w, case.d - 10, case.v)
+
+
+# --------------------------------------------------------------------------------------------
+# Native == reference
+# --------------------------------------------------------------------------------------------
+
+
+@SETTINGS
+@given(case=stereo_cases(), reference=st.sampled_from(["left", "right"]))
+def test_stereo_match_equals_reference(case: StereoCase, reference: Literal["left", "right"]) -> None:
+    left, right = make_pair(case.kind, case.seed, case.h, case.w, case.d, case.v)
+    m = _stereo_matcher(case)
+    if case.own_coarse:
+        rng = np.random.default_rng(case.seed + 1)
+        if rng.random() < 0.5:
+            cl = ref.downsample(right)  # a deliberately wrong but plausible coarse pair
+            cr = ref.downsample(left)
+        else:
+            cl, cr = make_pair("noise", case.seed + 2, case.h // 2, case.w // 2, 0, 0)
+        got = m.match(left, right, reference=reference, coarse_left=cl, coarse_right=cr)
+        want = ref.stereo_match(left, right, case.cfg, reference, cl, cr)
+    else:
+        got = m.match(left, right, reference=reference)
+        want = ref.stereo_match(left, right, case.cfg, reference)
+    assert_stereo(got, want, reference)
+
+
+@SETTINGS
+@given(case=stereo_cases())
+def test_stereo_match_both_equals_reference(case: StereoCase) -> None:
+    left, right = make_pair(case.kind, case.seed, case.h, case.w, case.d, case.v)
+    both = _stereo_matcher(case).match_both(left, right)
+    want_l, want_r = ref.stereo_match_both(left, right, case.cfg)
+    assert_stereo(both.left, want_l, "left")
+    assert_stereo(both.right, want_r, "right")
+
+
+@SETTINGS
+@given(case=motion_cases(with_prediction=False))
+def test_motion_equals_reference(case: MotionCase) -> None:
+    prev, curr = _motion_frames(case)
+    got = _motion_matcher(case).match(prev, curr)
+    assert_level(got, ref.motion_match(prev, curr, case.cfg), "motion")
+
+
+@SETTINGS
+@given(case=motion_cases(with_prediction=True))
+def test_motion_with_prediction_equals_reference(case: MotionCase) -> None:
+    prev, curr = _motion_frames(case)
+    assert case.predicted is not None
+    got = _motion_matcher(case).match(prev, curr, predicted=case.predicted)
+    assert_level(got, ref.motion_match(prev, curr, case.cfg, case.predicted), "motion")
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_paper_defaults_equal_reference(seed: int) -> None:
+    """The paper's sizes (256x240, 16x10 / 8x5 cells of 16 px) on textured and noisy pairs."""
+    cfg = ref.RefStereoConfig()
+    left, right = make_pair("shifted" if seed else "texture", seed, 240, 256, 9, 2)
+    both = ss.StereoMatcher(ss.StereoConfig()).match_both(left, right)
+    want_l, want_r = ref.stereo_match_both(left, right, cfg)
+    assert_stereo(both.left, want_l, "left")
+    assert_stereo(both.right, want_r, "right")
+    assert int(np.count_nonzero(want_l.level.valid)) > 100  # the case is not vacuous
+    mcfg = ref.RefMotionConfig()
+    prev, curr = make_pair("texture", seed + 10, 240, 256, -3, 2)
+    pred = np.full((10, 16, 2), 0.5)
+    got = ss.MotionMatcher(ss.MotionConfig()).match(prev, curr, predicted=pred)
+    assert_level(got, ref.motion_match(prev, curr, mcfg, pred), "motion")
+
+
+# --------------------------------------------------------------------------------------------
+# SIMD == scalar
+# --------------------------------------------------------------------------------------------
+
+SIMD_BLOCKS = st.one_of(st.integers(2, 20), st.sampled_from([16, 24, 31, 32, 33]))
+
+
+@SETTINGS
+@given(case=stereo_cases(blocks=SIMD_BLOCKS))
+def test_stereo_simd_equals_scalar(case: StereoCase) -> None:
+    left, right = make_pair(case.kind, case.seed, case.h, case.w, case.d, case.v)
+    scalar = _stereo_matcher(case, "scalar").match_both(left, right)
+    if not ss.simd_available():
+        with pytest.raises(ss.VisionError, match="(?i)simd"):
+            _stereo_matcher(case, "simd").match_both(left, right)
+        return
+    simd = _stereo_matcher(case, "simd").match_both(left, right)
+    assert_same_native(scalar.left, simd.left, "left", stereo=True)
+    assert_same_native(scalar.right, simd.right, "right", stereo=True)
+    auto = _stereo_matcher(case, "auto").match(left, right, reference="right")
+    assert_same_native(scalar.right.coarse, auto.coarse, "auto.coarse", stereo=True)
+
+
+@SETTINGS
+@given(case=motion_cases(with_prediction=True, blocks=SIMD_BLOCKS))
+def test_motion_simd_equals_scalar(case: MotionCase) -> None:
+    prev, curr = _motion_frames(case)
+    scalar = _motion_matcher(case, "scalar").match(prev, curr, predicted=case.predicted)
+    if not ss.simd_available():
+        with pytest.raises(ss.VisionError, match="(?i)simd"):
+            _motion_matcher(case, "simd").match(prev, curr, predicted=case.predicted)
+        return
+    simd = _motion_matcher(case, "simd").match(prev, curr, predicted=case.predicted)
+    assert_same_native(scalar, simd, "motion", stereo=False)
+
+
+# --------------------------------------------------------------------------------------------
+# The reference itself, on hand-computed fixtures (so a shared misreading cannot hide)
+# --------------------------------------------------------------------------------------------
+
+
+def test_reference_downsample_rounds_half_up() -> None:
+    img = np.array([[0, 1, 2, 3, 9], [1, 1, 2, 2, 9], [255, 255, 7, 7, 9]], np.uint8)
+    # (0+1+1+1+2)//4 = 1, (2+3+2+2+2)//4 = 2; the odd column and row are dropped.
+    np.testing.assert_array_equal(ref.downsample(img), np.array([[1, 2]], np.uint8))
+
+
+def test_reference_texture_is_mean_abs_gradient() -> None:
+    tpl = np.array([[0, 4], [2, 2]], np.int32)
+    # |4-0| + |2-2| horizontally, |2-0| + |2-4| vertically = 8 over 2*2*1 = 4 pairs.
+    assert ref.texture_of(tpl) == np.float32(2.0)
+
+
+def test_reference_round_half_away_from_zero() -> None:
+    v = np.array([-2.5, -1.5, -0.5, -0.25, 0.0, 0.25, 0.5, 1.5, 2.5, 0.49999999999999994])
+    np.testing.assert_array_equal(ref.round_half_away(v), [-3, -2, -1, 0, 0, 0, 1, 2, 3, 0])
+
+
+def test_reference_ties_take_the_first_candidate_and_second_skips_neighbours() -> None:
+    """A flat template in a flat image: all SADs tie, so the best is the first candidate in scan
+    order (smallest dy, then smallest dx), and the second best is found outside its 3x3."""
+    img = np.full((8, 12), 50, np.uint8)
+    lvl = ref.match_grid(
+        img,
+        img,
+        cols=1,
+        rows=1,
+        block=4,
+        search_w=8,
+        search_h=6,
+        placement="centred",
+        centres=np.zeros((1, 1, 2), np.int64),
+        min_texture=0.0,
+        uniqueness=1.0,
+        subpixel=True,
+    )
+    # nx = 5, ny = 3 -> dx in -2..2, dy in -1..1; all inside the 12x8 image (x0 = 4, y0 = 2).
+    assert (int(lvl.dx[0, 0]), int(lvl.dy[0, 0])) == (-2, -1)
+    assert int(lvl.min_sad[0, 0]) == 0 and int(lvl.second_sad[0, 0]) == 0
+    assert float(lvl.dx_subpixel[0, 0]) == -2.0  # dx - 1 is outside the window: no refinement
+    assert int(lvl.reason[0, 0]) == ref.REASON_VALID
+
+
+def test_reference_subpixel_parabola_and_out_of_image() -> None:
+    """One bright column: the SADs along dx are a V whose parabola vertex is hand-computed."""
+    tpl = np.zeros((6, 9), np.uint8)
+    tpl[1:5, 4] = 200  # template block 4x4 at (x0, y0) = (2, 1) holds the column at i = 2
+    srch = np.zeros((6, 9), np.uint8)
+    srch[1:5, 5] = 120
+    srch[1:5, 4] = 40
+    lvl = ref.match_grid(
+        tpl,
+        srch,
+        cols=1,
+        rows=1,
+        block=4,
+        search_w=8,
+        search_h=4,
+        placement="centred",
+        centres=np.zeros((1, 1, 2), np.int64),
+        min_texture=0.0,
+        uniqueness=1.0,
+        subpixel=True,
+    )
+    # Per row, the template's 200 at i = 2 and the search columns 40 (x = 4) and 120 (x = 5):
+    # dx = -2: 200; -1: 200 + 40; 0: 160 + 120; 1: 40 + 80; 2: 40 + 120 + 200. Times 4 rows:
+    # 800, 960, 1120, 480, 1440. Best dx = 1; second best outside dx 0..2 is 800 (dx = -2);
+    # delta = (1120 - 1440) / (2 * (1120 - 2 * 480 + 1440)) = -0.1.
+    assert int(lvl.dx[0, 0]) == 1 and int(lvl.dy[0, 0]) == 0
+    assert int(lvl.min_sad[0, 0]) == 480 and int(lvl.second_sad[0, 0]) == 800
+    assert lvl.dx_subpixel[0, 0] == np.float32(0.9)
+    far = ref.match_grid(
+        tpl,
+        srch,
+        cols=1,
+        rows=1,
+        block=4,
+        search_w=8,
+        search_h=4,
+        placement="centred",
+        centres=np.array([[[40, 0]]], np.int64),
+        min_texture=0.0,
+        uniqueness=1.0,
+        subpixel=True,
+    )
+    assert int(far.reason[0, 0]) == ref.REASON_OUT_OF_IMAGE
+    assert int(far.min_sad[0, 0]) == ref.NO_SAD and int(far.dx[0, 0]) == 0
