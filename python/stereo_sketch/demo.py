@@ -84,7 +84,7 @@ def _grid_text(disparity: NDArray[np.float32], reason: NDArray[np.uint8]) -> lis
 
 
 def run(args: argparse.Namespace) -> int:
-    """Renders the scene, matches it, prints the grids and a summary; 0 when the matcher is right."""
+    """Renders and matches the scene and prints the grids; 0 when the matcher got it right."""
     left, right = render_scene(args.seed)
     left_next, _ = render_scene(args.seed, shift=3)
     stereo = StereoMatcher(StereoConfig())

@@ -42,8 +42,6 @@ class RobotConfig:
         max_speed: the cap on ``wheel_speed`` (m/s), the paper's 60 cm/s.
         mass: body mass (kg); only matters for contact response.
         max_force: the bound on the drive joints' force (N).
-        camera_forward: how far ahead of the wheel axle the cameras sit (m); at the footprint's
-            front edge by default, so the robot can see a target right in front of it.
     """
 
     track: float = 0.30
@@ -53,7 +51,6 @@ class RobotConfig:
     max_speed: float = 0.6
     mass: float = 10.0
     max_force: float = 2000.0
-    camera_forward: float = 0.20
 
     def __post_init__(self) -> None:
         if not 0.0 < self.wheel_speed <= self.max_speed:
