@@ -38,11 +38,14 @@ lint: lint-rust lint-python
 
 test: lint test-rust test-python
 
+# Criterion benches, then their medians as a table.
 bench: build
 	cargo bench -p sketch_vision
+	$(PY) benches/criterion_medians.py
 
+# The native matcher against the numpy reference and OpenCV, in one process.
 bench-compare: build
-	$(PY) -m pip install --quiet ".[bench]" --no-deps opencv-python-headless
+	$(PY) -m pip install --quiet "opencv-python-headless>=5.1.0.95"
 	$(PY) benches/compare_matchers.py
 
 clean:

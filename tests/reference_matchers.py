@@ -9,7 +9,7 @@ disparity. Nothing here imports the native module.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
@@ -47,10 +47,6 @@ class RefStereoConfig:
     lr_tolerance: int = 1
     subpixel: bool = True
 
-    def kwargs(self) -> dict[str, int | float | bool]:
-        """The fields as keyword arguments for the native ``StereoConfig``."""
-        return asdict(self)
-
 
 @dataclass(frozen=True)
 class RefMotionConfig:
@@ -63,10 +59,6 @@ class RefMotionConfig:
     search_h: int = 24
     min_texture: float = 3.0
     uniqueness: float = 0.95
-
-    def kwargs(self) -> dict[str, int | float | bool]:
-        """The fields as keyword arguments for the native ``MotionConfig``."""
-        return asdict(self)
 
 
 @dataclass
@@ -84,7 +76,8 @@ class RefLevel:
     @property
     def valid(self) -> NDArray[np.bool_]:
         """``reason == 0``."""
-        return self.reason == REASON_VALID
+        out: NDArray[np.bool_] = self.reason == REASON_VALID
+        return out
 
 
 @dataclass
@@ -112,7 +105,9 @@ def downsample(image: Image) -> Image:
 def texture_of(template: NDArray[np.int32]) -> np.float32:
     """Mean absolute horizontal and vertical gradient of a square block, as float32."""
     block = template.shape[0]
-    tex = int(np.abs(np.diff(template, axis=1)).sum()) + int(np.abs(np.diff(template, axis=0)).sum())
+    tex = int(np.abs(np.diff(template, axis=1)).sum()) + int(
+        np.abs(np.diff(template, axis=0)).sum()
+    )
     return np.float32(np.float32(tex) / np.float32(2 * block * (block - 1)))
 
 
@@ -229,7 +224,10 @@ def _disparity(level: RefLevel, reference: Reference) -> NDArray[np.float32]:
 
 
 def _coarse_centres(
-    fine_shape: tuple[int, int], coarse_shape: tuple[int, int], cfg: RefStereoConfig, coarse: RefLevel
+    fine_shape: tuple[int, int],
+    coarse_shape: tuple[int, int],
+    cfg: RefStereoConfig,
+    coarse: RefLevel,
 ) -> NDArray[np.int64]:
     fh, fw = fine_shape
     ch, cw = coarse_shape
@@ -302,7 +300,9 @@ def stereo_match(
     return RefStereoResult(fine, _disparity(fine, reference), coarse_result)
 
 
-def _lr_marks(own: RefLevel, other: RefLevel, cfg: RefStereoConfig, width: int) -> NDArray[np.bool_]:
+def _lr_marks(
+    own: RefLevel, other: RefLevel, cfg: RefStereoConfig, width: int
+) -> NDArray[np.bool_]:
     b = cfg.fine_block
     mx = (width - cfg.fine_cols * b) // 2
     marks = np.zeros(own.reason.shape, np.bool_)

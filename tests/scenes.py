@@ -26,7 +26,9 @@ def texture(
     return np.asarray(128.0 + contrast * out, dtype=np.float64)
 
 
-def quantise(image: FloatImage, rng: np.random.Generator | None = None, noise: float = 0.0) -> Image:
+def quantise(
+    image: FloatImage, rng: np.random.Generator | None = None, noise: float = 0.0
+) -> Image:
     """Add Gaussian sensor noise of ``noise`` grey levels, round and clip to uint8."""
     out = image
     if rng is not None and noise > 0.0:

@@ -10,7 +10,7 @@ import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import pytest
@@ -63,7 +63,7 @@ BAD_PAIRS: list[tuple[str, Callable[[], Any], str]] = [
     ("empty-cols", lambda: np.zeros((H, 0), np.uint8), "empty"),
     ("too-small-for-fine-grid", lambda: np.zeros((H, 200), np.uint8), "too small"),
     ("too-small-for-rows", lambda: np.zeros((150, W), np.uint8), "too small"),
-    ("too-small-for-coarse", lambda: np.zeros((H, W - 1), np.uint8), "too small"),
+    ("one-px-narrow", lambda: np.zeros((H, W - 1), np.uint8), "too small"),
     ("tiny", lambda: np.zeros((3, 3), np.uint8), "too small"),
 ]
 
@@ -90,7 +90,9 @@ def _alive() -> None:
 @pytest.mark.parametrize("entry", list(ENTRY_POINTS))
 @pytest.mark.parametrize("position", ["first", "second"])
 @pytest.mark.parametrize(("case", "make", "pattern"), BAD_IMAGES, ids=[c for c, _, _ in BAD_IMAGES])
-def test_bad_image(entry: str, position: str, case: str, make: Callable[[], Any], pattern: str) -> None:
+def test_bad_image(
+    entry: str, position: str, case: str, make: Callable[[], Any], pattern: str
+) -> None:
     bad = make()
     args = (bad, GOOD_R) if position == "first" else (GOOD_L, bad)
     with pytest.raises(ss.VisionError, match=f"(?i){pattern}"):
@@ -101,10 +103,6 @@ def test_bad_image(entry: str, position: str, case: str, make: Callable[[], Any]
 @pytest.mark.parametrize("entry", list(ENTRY_POINTS))
 @pytest.mark.parametrize(("case", "make", "pattern"), BAD_PAIRS, ids=[c for c, _, _ in BAD_PAIRS])
 def test_bad_pair(entry: str, case: str, make: Callable[[], Any], pattern: str) -> None:
-    if entry.startswith("motion") and case == "too-small-for-coarse":
-        # Motion has no coarse level: 255 px wide holds its grid, so this must succeed.
-        assert ENTRY_POINTS[entry](make(), make()) is not None
-        return
     with pytest.raises(ss.VisionError, match=f"(?i){pattern}"):
         ENTRY_POINTS[entry](make(), make())
     _alive()
@@ -113,7 +111,7 @@ def test_bad_pair(entry: str, case: str, make: Callable[[], Any], pattern: str) 
 @pytest.mark.parametrize("entry", list(ENTRY_POINTS))
 @pytest.mark.parametrize("other", [(H, W + 1), (H + 1, W), (W, H), (H + 16, W + 16)])
 def test_shape_mismatch(entry: str, other: tuple[int, int]) -> None:
-    with pytest.raises(ss.VisionError, match="(?i)shape|mismatch"):
+    with pytest.raises(ss.VisionError, match=r"(?i)shape|mismatch"):
         ENTRY_POINTS[entry](GOOD_L, np.zeros(other, np.uint8))
     _alive()
 
@@ -136,7 +134,10 @@ def test_contiguous_row_slice_and_read_only_views_are_accepted() -> None:
 def test_bad_coarse_image(which: str, case: str, make: Callable[[], Any], pattern: str) -> None:
     if case == "none":
         return  # None means "make the coarse level inside"; covered by the reference tests
-    coarse = {"coarse_left": good(H // 2, W // 2, 4), "coarse_right": good(H // 2, W // 2, 5)}
+    coarse: dict[str, Any] = {
+        "coarse_left": good(H // 2, W // 2, 4),
+        "coarse_right": good(H // 2, W // 2, 5),
+    }
     coarse[which] = make()
     with pytest.raises(ss.VisionError, match=f"(?i){pattern}"):
         STEREO.match(GOOD_L, GOOD_R, **coarse)
@@ -145,21 +146,52 @@ def test_bad_coarse_image(which: str, case: str, make: Callable[[], Any], patter
 
 def test_bad_coarse_pair() -> None:
     cl = good(H // 2, W // 2, 4)
-    with pytest.raises(ss.VisionError, match="(?i)shape|mismatch"):
-        STEREO.match(GOOD_L, GOOD_R, coarse_left=cl, coarse_right=good(H // 2, W // 2 + 1, 5))
-    small = np.zeros((H // 4, W // 4), np.uint8)
-    with pytest.raises(ss.VisionError, match="(?i)too small"):
-        STEREO.match(GOOD_L, GOOD_R, coarse_left=small, coarse_right=small)
+    for shape in [(H // 2, W // 2 + 1), (H // 2 - 1, W // 2), (H // 4, W // 4), (H, W)]:
+        with pytest.raises(ss.VisionError, match=r"(?i)shape|mismatch"):
+            STEREO.match(GOOD_L, GOOD_R, coarse_left=cl, coarse_right=np.zeros(shape, np.uint8))
+        with pytest.raises(ss.VisionError, match=r"(?i)shape|mismatch"):
+            STEREO.match(GOOD_L, GOOD_R, coarse_left=np.zeros(shape, np.uint8), coarse_right=cl)
     empty = np.zeros((0, 0), np.uint8)
-    with pytest.raises(ss.VisionError, match="(?i)empty"):
+    with pytest.raises(ss.VisionError, match=r"(?i)empty"):
         STEREO.match(GOOD_L, GOOD_R, coarse_left=empty, coarse_right=empty)
+    halves: list[dict[str, Any]] = [{"coarse_left": cl}, {"coarse_right": cl}]
+    for kw in halves:
+        with pytest.raises(ss.VisionError, match="coarse"):
+            STEREO.match(GOOD_L, GOOD_R, **kw)
+    _alive()
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [{"coarse_cols": 9}, {"coarse_rows": 8}, {"coarse_search_w": 129}, {"coarse_search_h": 121}],
+)
+def test_image_too_small_for_the_coarse_level_only(kwargs: dict[str, Any]) -> None:
+    """The fine level fits 256x240 but the 128x120 coarse level does not hold this grid."""
+    m = ss.StereoMatcher(ss.StereoConfig(**kwargs))
+    for call in (lambda: m.match(GOOD_L, GOOD_R), lambda: m.match_both(GOOD_L, GOOD_R)):
+        with pytest.raises(ss.VisionError, match=r"(?i)too small.*coarse"):
+            call()
+    _alive()
+
+
+def test_image_too_small_for_the_search_area() -> None:
+    """The grid fits but the search area is larger than the image."""
+    calls: list[Callable[[], object]] = [
+        lambda: ss.MotionMatcher(ss.MotionConfig(search_w=W + 1)).match(GOOD_L, GOOD_R),
+        lambda: ss.MotionMatcher(ss.MotionConfig(search_h=H + 1)).match(GOOD_L, GOOD_R),
+        lambda: ss.StereoMatcher(ss.StereoConfig(fine_search_w=W + 1)).match(GOOD_L, GOOD_R),
+        lambda: ss.StereoMatcher(ss.StereoConfig(fine_search_h=H + 1)).match_both(GOOD_L, GOOD_R),
+    ]
+    for call in calls:
+        with pytest.raises(ss.VisionError, match=r"(?i)too small.*search"):
+            call()
     _alive()
 
 
 @pytest.mark.parametrize("reference", ["middle", "", "both", "l", "LEFT "])
 def test_bad_reference(reference: str) -> None:
-    with pytest.raises(ss.VisionError, match="(?i)reference"):
-        STEREO.match(GOOD_L, GOOD_R, reference=reference)
+    with pytest.raises(ss.VisionError, match=r"(?i)reference"):
+        STEREO.match(GOOD_L, GOOD_R, reference=cast(Any, reference))
     _alive()
 
 
@@ -178,7 +210,9 @@ BAD_PREDICTED: list[tuple[str, Callable[[], Any], str]] = [
 ]
 
 
-@pytest.mark.parametrize(("case", "make", "pattern"), BAD_PREDICTED, ids=[c for c, _, _ in BAD_PREDICTED])
+@pytest.mark.parametrize(
+    ("case", "make", "pattern"), BAD_PREDICTED, ids=[c for c, _, _ in BAD_PREDICTED]
+)
 def test_bad_predicted(case: str, make: Callable[[], Any], pattern: str) -> None:
     with pytest.raises(ss.VisionError, match=f"(?i){pattern}"):
         MOTION.match(GOOD_L, GOOD_R, predicted=make())
@@ -215,7 +249,9 @@ STEREO_BAD_CONFIG: list[tuple[dict[str, Any], str]] = [
 ]
 
 
-@pytest.mark.parametrize(("kwargs", "pattern"), STEREO_BAD_CONFIG, ids=[str(k) for k, _ in STEREO_BAD_CONFIG])
+@pytest.mark.parametrize(
+    ("kwargs", "pattern"), STEREO_BAD_CONFIG, ids=[str(k) for k, _ in STEREO_BAD_CONFIG]
+)
 def test_bad_stereo_config(kwargs: dict[str, Any], pattern: str) -> None:
     with pytest.raises(ss.VisionError, match=f"(?i){pattern}"):
         ss.StereoMatcher(ss.StereoConfig(**kwargs)).match(GOOD_L, GOOD_R)
@@ -241,7 +277,9 @@ MOTION_BAD_CONFIG: list[tuple[dict[str, Any], str]] = [
 ]
 
 
-@pytest.mark.parametrize(("kwargs", "pattern"), MOTION_BAD_CONFIG, ids=[str(k) for k, _ in MOTION_BAD_CONFIG])
+@pytest.mark.parametrize(
+    ("kwargs", "pattern"), MOTION_BAD_CONFIG, ids=[str(k) for k, _ in MOTION_BAD_CONFIG]
+)
 def test_bad_motion_config(kwargs: dict[str, Any], pattern: str) -> None:
     with pytest.raises(ss.VisionError, match=f"(?i){pattern}"):
         ss.MotionMatcher(ss.MotionConfig(**kwargs)).match(GOOD_L, GOOD_R)
@@ -250,7 +288,7 @@ def test_bad_motion_config(kwargs: dict[str, Any], pattern: str) -> None:
 
 def test_vision_error_is_a_value_error() -> None:
     assert issubclass(ss.VisionError, ValueError)
-    with pytest.raises(ValueError, match="(?i)dtype"):
+    with pytest.raises(ValueError, match=r"(?i)dtype"):
         STEREO.match(np.zeros((H, W), np.float32), GOOD_R)
 
 
@@ -276,8 +314,6 @@ def test_the_interpreter_survives_every_bad_input_in_a_fresh_process() -> None:
 
         for case, make, _ in t.BAD_IMAGES + t.BAD_PAIRS:
             for name, entry in t.ENTRY_POINTS.items():
-                if name.startswith("motion") and case == "too-small-for-coarse":
-                    continue
                 expect(entry, make(), make())
                 expect(entry, t.GOOD_L, make())
         for _, make, _ in t.BAD_PREDICTED:
@@ -364,4 +400,6 @@ def test_the_interpreter_lock_is_released_while_matching() -> None:
         length = t1 - t0
         assert length >= 0.05, f"a call took only {length * 1e3:.1f} ms; make the work larger"
         worst = max((min(t1, s1) - max(t0, s0) for s0, s1 in stalls), default=0.0)
-        assert worst < 0.5 * length, f"this thread stalled {worst * 1e3:.1f} of {length * 1e3:.1f} ms"
+        assert worst < 0.5 * length, (
+            f"this thread stalled {worst * 1e3:.1f} of {length * 1e3:.1f} ms"
+        )

@@ -7,6 +7,7 @@ flat images with patches, where every candidate ties).
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -24,8 +25,9 @@ Image = NDArray[np.uint8]
 Kind = Literal["texture", "shifted", "noise", "lowcontrast", "flat"]
 KINDS: list[Kind] = ["texture", "shifted", "noise", "lowcontrast", "flat"]
 
+# MATCHER_EXAMPLES=5000 gives a deeper search than the default run.
 SETTINGS = settings(
-    max_examples=200,
+    max_examples=max(200, int(os.environ.get("MATCHER_EXAMPLES", "300"))),
     deadline=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
 )
@@ -66,10 +68,10 @@ def make_pair(kind: Kind, seed: int, h: int, w: int, d: int, v: int) -> tuple[Im
     else:
         big = rng.integers(0, 256, (h + 2 * pad, w + 2 * pad), dtype=np.uint8)
     a = np.ascontiguousarray(big[pad : pad + h, pad : pad + w])
-    b = big[pad + v : pad + v + h, pad + d : pad + d + w].astype(np.int16)
+    shifted = big[pad + v : pad + v + h, pad + d : pad + d + w].astype(np.int16)
     if kind != "flat":
-        b = b + rng.integers(-2, 3, b.shape, dtype=np.int16)
-    return a, np.ascontiguousarray(np.clip(b, 0, 255).astype(np.uint8))
+        shifted = shifted + rng.integers(-2, 3, shifted.shape, dtype=np.int16)
+    return a, np.ascontiguousarray(np.clip(shifted, 0, 255).astype(np.uint8))
 
 
 # --------------------------------------------------------------------------------------------
@@ -147,16 +149,16 @@ class StereoCase:
 
 @st.composite
 def stereo_cases(draw: st.DrawFn, blocks: st.SearchStrategy[int] | None = None) -> StereoCase:
-    fb = draw(blocks if blocks is not None else st.integers(4, 12))
-    fcols, frows = draw(st.integers(1, 4)), draw(st.integers(1, 3))
-    fsw, fsh = draw(st.integers(fb, fb + 12)), draw(st.integers(fb, fb + 8))
-    cb = draw(st.integers(4, 10))
-    ccols, crows = draw(st.integers(1, 3)), draw(st.integers(1, 2))
-    csw, csh = draw(st.integers(cb, cb + 16)), draw(st.integers(cb, cb + 6))
+    fb = draw(blocks if blocks is not None else st.integers(4, 16))
+    fcols, frows = draw(st.integers(1, 5)), draw(st.integers(1, 4))
+    fsw, fsh = draw(st.integers(fb, fb + 16)), draw(st.integers(fb, fb + 10))
+    cb = draw(st.integers(4, 12))
+    ccols, crows = draw(st.integers(1, 4)), draw(st.integers(1, 3))
+    csw, csh = draw(st.integers(cb, cb + 24)), draw(st.integers(cb, cb + 8))
     min_w = max(fcols * fb, fsw, 2 * ccols * cb, 2 * csw)
     min_h = max(frows * fb, fsh, 2 * crows * cb, 2 * csh)
-    w = min_w + draw(st.integers(0, 20))
-    h = min_h + draw(st.integers(0, 14))
+    w = min_w + draw(st.integers(0, 24))
+    h = min_h + draw(st.integers(0, 16))
     cfg = ref.RefStereoConfig(
         coarse_cols=ccols,
         coarse_rows=crows,
@@ -196,7 +198,7 @@ class MotionCase:
     d: int
     v: int
     parallel: bool
-    predicted: NDArray[np.float64] | None
+    predicted: NDArray[np.floating[Any]] | None
 
 
 @st.composite
@@ -206,8 +208,8 @@ def motion_cases(
     blocks: st.SearchStrategy[int] | None = None,
 ) -> MotionCase:
     b = draw(blocks if blocks is not None else st.integers(4, 16))
-    cols, rows = draw(st.integers(1, 4)), draw(st.integers(1, 4))
-    sw, sh = draw(st.integers(b, b + 14)), draw(st.integers(b, b + 10))
+    cols, rows = draw(st.integers(1, 5)), draw(st.integers(1, 4))
+    sw, sh = draw(st.integers(b, b + 16)), draw(st.integers(b, b + 10))
     w = max(cols * b, sw) + draw(st.integers(0, 24))
     h = max(rows * b, sh) + draw(st.integers(0, 16))
     cfg = ref.RefMotionConfig(
@@ -227,32 +229,73 @@ def motion_cases(
         reach = draw(st.sampled_from([2, 12, 40]))
         rng = np.random.default_rng(seed ^ 0x5EED)
         predicted = rng.integers(-4 * reach, 4 * reach + 1, (rows, cols, 2)) / 4.0
+        if draw(st.booleans()):
+            predicted = predicted.astype(np.float32)  # both float dtypes are accepted
     return MotionCase(
         cfg=cfg,
         h=h,
         w=w,
         kind=draw(st.sampled_from(KINDS)),
         seed=seed,
-        d=draw(st.integers(-10, 10)) + 10,
+        d=draw(st.integers(-10, 10)),
         v=draw(st.integers(-6, 6)),
         parallel=draw(st.booleans()),
         predicted=predicted,
     )
 
 
-def _stereo_matcher(case: StereoCase, kernel: str = "auto") -> Any:
-    return ss.StereoMatcher(
-        ss.StereoConfig(**case.cfg.kwargs(), parallel=case.parallel, kernel=kernel)
+def native_stereo_config(
+    cfg: ref.RefStereoConfig, parallel: bool = False, kernel: str = "auto"
+) -> ss.StereoConfig:
+    """The native config with the same fields as a reference config."""
+    return ss.StereoConfig(
+        coarse_cols=cfg.coarse_cols,
+        coarse_rows=cfg.coarse_rows,
+        coarse_block=cfg.coarse_block,
+        coarse_search_w=cfg.coarse_search_w,
+        coarse_search_h=cfg.coarse_search_h,
+        fine_cols=cfg.fine_cols,
+        fine_rows=cfg.fine_rows,
+        fine_block=cfg.fine_block,
+        fine_search_w=cfg.fine_search_w,
+        fine_search_h=cfg.fine_search_h,
+        min_texture=cfg.min_texture,
+        uniqueness=cfg.uniqueness,
+        lr_tolerance=cfg.lr_tolerance,
+        subpixel=cfg.subpixel,
+        parallel=parallel,
+        kernel=kernel,
     )
 
 
-def _motion_matcher(case: MotionCase, kernel: str = "auto") -> Any:
-    return ss.MotionMatcher(ss.MotionConfig(**case.cfg.kwargs(), parallel=case.parallel, kernel=kernel))
+def native_motion_config(
+    cfg: ref.RefMotionConfig, parallel: bool = False, kernel: str = "auto"
+) -> ss.MotionConfig:
+    """The native config with the same fields as a reference config."""
+    return ss.MotionConfig(
+        cols=cfg.cols,
+        rows=cfg.rows,
+        block=cfg.block,
+        search_w=cfg.search_w,
+        search_h=cfg.search_h,
+        min_texture=cfg.min_texture,
+        uniqueness=cfg.uniqueness,
+        parallel=parallel,
+        kernel=kernel,
+    )
+
+
+def _stereo_matcher(case: StereoCase, kernel: str = "auto") -> ss.StereoMatcher:
+    return ss.StereoMatcher(native_stereo_config(case.cfg, case.parallel, kernel))
+
+
+def _motion_matcher(case: MotionCase, kernel: str = "auto") -> ss.MotionMatcher:
+    return ss.MotionMatcher(native_motion_config(case.cfg, case.parallel, kernel))
 
 
 def _motion_frames(case: MotionCase) -> tuple[Image, Image]:
-    # make_pair's second image shows (x, y) at (x - d, y - v); motion by (-d + 10, -v) or so.
-    return make_pair(case.kind, case.seed, case.h, case.w, case.d - 10, case.v)
+    # The second frame shows the first's point (x, y) at (x - d, y - v).
+    return make_pair(case.kind, case.seed, case.h, case.w, case.d, case.v)
 
 
 # --------------------------------------------------------------------------------------------
@@ -262,7 +305,9 @@ def _motion_frames(case: MotionCase) -> tuple[Image, Image]:
 
 @SETTINGS
 @given(case=stereo_cases(), reference=st.sampled_from(["left", "right"]))
-def test_stereo_match_equals_reference(case: StereoCase, reference: Literal["left", "right"]) -> None:
+def test_stereo_match_equals_reference(
+    case: StereoCase, reference: Literal["left", "right"]
+) -> None:
     left, right = make_pair(case.kind, case.seed, case.h, case.w, case.d, case.v)
     m = _stereo_matcher(case)
     if case.own_coarse:
@@ -337,7 +382,7 @@ def test_stereo_simd_equals_scalar(case: StereoCase) -> None:
     left, right = make_pair(case.kind, case.seed, case.h, case.w, case.d, case.v)
     scalar = _stereo_matcher(case, "scalar").match_both(left, right)
     if not ss.simd_available():
-        with pytest.raises(ss.VisionError, match="(?i)simd"):
+        with pytest.raises(ss.VisionError, match=r"(?i)simd"):
             _stereo_matcher(case, "simd").match_both(left, right)
         return
     simd = _stereo_matcher(case, "simd").match_both(left, right)
@@ -353,7 +398,7 @@ def test_motion_simd_equals_scalar(case: MotionCase) -> None:
     prev, curr = _motion_frames(case)
     scalar = _motion_matcher(case, "scalar").match(prev, curr, predicted=case.predicted)
     if not ss.simd_available():
-        with pytest.raises(ss.VisionError, match="(?i)simd"):
+        with pytest.raises(ss.VisionError, match=r"(?i)simd"):
             _motion_matcher(case, "simd").match(prev, curr, predicted=case.predicted)
         return
     simd = _motion_matcher(case, "simd").match(prev, curr, predicted=case.predicted)
@@ -451,3 +496,74 @@ def test_reference_subpixel_parabola_and_out_of_image() -> None:
     )
     assert int(far.reason[0, 0]) == ref.REASON_OUT_OF_IMAGE
     assert int(far.min_sad[0, 0]) == ref.NO_SAD and int(far.dx[0, 0]) == 0
+
+
+# --------------------------------------------------------------------------------------------
+# Knife edges of the definition, on the native matcher
+# --------------------------------------------------------------------------------------------
+
+
+def _single_cell_motion(block: int, search: int, min_texture: float) -> ss.MotionMatcher:
+    return ss.MotionMatcher(
+        ss.MotionConfig(
+            cols=1, rows=1, block=block, search_w=search, search_h=search, min_texture=min_texture
+        )
+    )
+
+
+def test_texture_equal_to_the_threshold_is_not_low() -> None:
+    """Stripes 0, 6, 0, 6 in a 4x4 block: 12 horizontal steps of 6 over 24 pairs = exactly 3.0."""
+    img = np.tile(np.array([0, 6, 0, 6], np.uint8), (4, 1))
+    at = _single_cell_motion(4, 4, 3.0).match(img, img)
+    assert at.texture[0, 0] == np.float32(3.0)
+    assert int(at.reason[0, 0]) == ss.REASON_VALID
+    assert int(at.second_sad[0, 0]) == ss.NO_SAD  # one candidate: nothing outside its 3x3
+    above = _single_cell_motion(4, 4, 3.0000001).match(img, img)
+    assert int(above.reason[0, 0]) == ss.REASON_LOW_TEXTURE
+
+
+def test_uniqueness_is_compared_in_float64() -> None:
+    """min 19, second 20: 19 > 0.95 * 20 is false in float64 (0.95 * 20 rounds to 19.0) but true
+    if 0.95 went through float32 (0.949999988 * 20 < 19). The cell must be unique."""
+    # A 2x2 template [[29, 0], [10, 0]] at x0 = 3; dx = -2..2 costs 39, 59, 19, 98, 20.
+    tpl = np.zeros((2, 8), np.uint8)
+    tpl[:, 3] = (29, 10)
+    srch = np.zeros((2, 8), np.uint8)
+    srch[:, 3] = 10
+    srch[:, 5] = (29, 30)
+    m = ss.MotionMatcher(
+        ss.MotionConfig(
+            cols=1, rows=1, block=2, search_w=6, search_h=2, min_texture=0.0, uniqueness=0.95
+        )
+    )
+    got = m.match(tpl, srch)
+    want = ref.motion_match(
+        tpl,
+        srch,
+        ref.RefMotionConfig(cols=1, rows=1, block=2, search_w=6, search_h=2, min_texture=0.0),
+    )
+    assert_level(got, want, "edge")
+    assert (int(want.min_sad[0, 0]), int(want.second_sad[0, 0])) == (19, 20)
+    assert int(got.reason[0, 0]) == ss.REASON_VALID
+
+
+def test_motion_prediction_rounds_the_given_value_exactly() -> None:
+    """docs/matching.md: the prediction is rounded half away from zero. 2.49999999 (float64)
+    rounds to 2; rounding it after a float32 conversion (2.5) would give 3. With a 16x16 search
+    area there is one candidate, so dx and dy show the centre directly."""
+    prev = quantise(texture(np.random.default_rng(0), 240, 256))
+    m = ss.MotionMatcher(ss.MotionConfig(search_w=16, search_h=16, min_texture=0.0))
+    for value, centre in [
+        (2.5, 3),
+        (-0.5, -1),
+        (-1.5, -2),
+        (0.4999, 0),
+        (2.49999999, 2),
+        (-2.49999999, -2),
+        (0.49999999, 0),
+    ]:
+        got = m.match(prev, prev, predicted=np.full((10, 16, 2), value))
+        # Columns 0 and 15 sit at the image border, where a centre of +-1..3 leaves the image.
+        inner = (slice(None), slice(1, 15))
+        np.testing.assert_array_equal(got.dx[inner], centre, err_msg=f"predicted {value!r}")
+        np.testing.assert_array_equal(got.dy[inner], centre, err_msg=f"predicted {value!r}")

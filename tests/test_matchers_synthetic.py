@@ -94,7 +94,8 @@ def both_recoverable(pair: Pair, textured: set[int]) -> dict[Reference, NDArray[
         "right": recoverable(pair, "right", textured),
     }
     out: dict[Reference, NDArray[np.int64]] = {}
-    for me, other in (("left", "right"), ("right", "left")):
+    sides: list[tuple[Reference, Reference]] = [("left", "right"), ("right", "left")]
+    for me, other in sides:
         mine = rec[me].copy()
         for r, c in zip(*np.nonzero(mine >= 0), strict=True):
             dx, _ = true_shift(pair, int(mine[r, c]), me)
@@ -131,8 +132,9 @@ FAR, NEAR, DY = 6, 20, 2
 
 def two_depth_scene(seed: int) -> Pair:
     """A far background at disparity 6, a near horizontal band at disparity 20 (scene rows
-    96..143, so that coarse row 2 lies inside it in both images), a flat grey patch in the background (x >= 160, y >= 168),
-    and the right camera 2 px off vertically. Sensor noise of 2 grey levels in each image."""
+    96..143, so that coarse row 2 lies inside it in both images), a flat grey patch in the
+    background (x >= 160, y >= 168), and the right camera 2 px off vertically. Sensor noise of
+    2 grey levels in each image."""
     rng = np.random.default_rng(seed)
     sy, sx = _canvas()
     bg = texture(rng, H + 2 * M, W + 2 * M)
@@ -164,7 +166,10 @@ def test_two_depths_and_vertical_offset_are_recovered(seed: int, reference: Refe
     for r, c in zip(*np.nonzero(cells >= 0), strict=True):
         k = int(cells[r, c])
         dx, dy = true_shift(pair, k, reference)
-        assert (int(coarse.dx[r // 2, c // 2]), int(coarse.dy[r // 2, c // 2])) == (dx // 2, dy // 2)
+        assert (int(coarse.dx[r // 2, c // 2]), int(coarse.dy[r // 2, c // 2])) == (
+            dx // 2,
+            dy // 2,
+        )
 
     # Textureless cells (the template wholly inside the flat patch) are invalid as low-texture.
     labels = pair.left_labels if reference == "left" else pair.right_labels
@@ -248,7 +253,8 @@ def test_half_occluded_band_is_caught_by_the_lr_check(seed: int) -> None:
     # uniqueness = 1 turns the uniqueness test off, so that only the LR check can reject.
     m = ss.StereoMatcher(ss.StereoConfig(uniqueness=1.0))
     both = m.match_both(pair.left, pair.right)
-    for reference, res in (("left", both.left), ("right", both.right)):
+    sides: list[tuple[Reference, ss.StereoResult]] = [("left", both.left), ("right", both.right)]
+    for reference, res in sides:
         occ = occluded_cells(pair, reference)
         # Rows 2-7 of left columns 6-7 and of right column 10 (see occlusion_scene).
         assert len(occ) == (12 if reference == "left" else 6), (reference, occ)
@@ -267,7 +273,8 @@ def test_half_occluded_band_is_caught_by_the_lr_check(seed: int) -> None:
 def test_half_occluded_band_is_invalid_with_default_thresholds() -> None:
     pair = occlusion_scene(5)
     both = ss.StereoMatcher(ss.StereoConfig()).match_both(pair.left, pair.right)
-    for reference, res in (("left", both.left), ("right", both.right)):
+    sides: list[tuple[Reference, ss.StereoResult]] = [("left", both.left), ("right", both.right)]
+    for reference, res in sides:
         for r, c in occluded_cells(pair, reference):
             assert int(res.reason[r, c]) in (ss.REASON_NOT_UNIQUE, ss.REASON_LR_INCONSISTENT)
     cells = both_recoverable(pair, textured={0, 1})
@@ -283,7 +290,9 @@ def test_half_occluded_band_is_invalid_with_default_thresholds() -> None:
 MB = 16  # motion block (the default config)
 
 
-def motion_frames(seed: int, sx: int, sy: int) -> tuple[NDArray[np.uint8], NDArray[np.uint8], NDArray[np.bool_]]:
+def motion_frames(
+    seed: int, sx: int, sy: int
+) -> tuple[NDArray[np.uint8], NDArray[np.uint8], NDArray[np.bool_]]:
     """``prev`` and ``curr = prev`` moved by ``(sx, sy)``, with a flat patch (returned as the
     ``prev`` mask) that moves with the scene."""
     rng = np.random.default_rng(seed)

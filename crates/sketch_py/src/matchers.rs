@@ -435,7 +435,7 @@ impl MotionMatcher {
 }
 
 /// Reads a `(rows, cols, 2)` float32 or float64 array of predicted offsets.
-fn prediction(obj: &Bound<'_, PyAny>, rows: usize, cols: usize) -> PyResult<Vec<[f32; 2]>> {
+fn prediction(obj: &Bound<'_, PyAny>, rows: usize, cols: usize) -> PyResult<Vec<[f64; 2]>> {
     let arr = obj.cast::<PyUntypedArray>().map_err(|_| {
         vision_error("predicted: expected a numpy.ndarray of shape (rows, cols, 2) or None")
     })?;
@@ -461,8 +461,5 @@ fn prediction(obj: &Bound<'_, PyAny>, rows: usize, cols: usize) -> PyResult<Vec<
             numpy::PyUntypedArrayMethods::dtype(arr)
         )));
     };
-    Ok(values
-        .chunks_exact(2)
-        .map(|p| [p[0] as f32, p[1] as f32])
-        .collect())
+    Ok(values.chunks_exact(2).map(|p| [p[0], p[1]]).collect())
 }

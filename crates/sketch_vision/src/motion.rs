@@ -75,7 +75,7 @@ impl MotionMatcher {
         &self,
         prev: &GrayImage<'_>,
         curr: &GrayImage<'_>,
-        predicted: Option<&[[f32; 2]]>,
+        predicted: Option<&[[f64; 2]]>,
     ) -> Result<GridMatch> {
         same_shape(("prev", prev), ("curr", curr))?;
         let level = &self.config.level;
@@ -160,7 +160,7 @@ mod tests {
         // A shift of 14 px is beyond the ±8 window; a prediction of 12 brings it in.
         let far = frame(w, h, 14, 0);
         let f = GrayImage::new("curr", &far, w, h).unwrap();
-        let pred = vec![[12.4f32, 0.0]; 160];
+        let pred = vec![[12.4f64, 0.0]; 160];
         let r = m.match_frames(&p, &f, Some(&pred)).unwrap();
         let cell = r.cell(8, 5);
         assert_eq!((cell.dx, cell.dy, cell.min_sad), (14, 0, 0));
@@ -175,8 +175,8 @@ mod tests {
             m.match_frames(&i, &i, Some(&[[0.0, 0.0]; 3])),
             Err(VisionError::BadPrediction(_))
         ));
-        let mut pred = vec![[0.0f32, 0.0]; 160];
-        pred[7][1] = f32::NAN;
+        let mut pred = vec![[0.0f64, 0.0]; 160];
+        pred[7][1] = f64::NAN;
         assert!(matches!(
             m.match_frames(&i, &i, Some(&pred)),
             Err(VisionError::BadPrediction(_))
