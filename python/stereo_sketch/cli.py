@@ -7,6 +7,7 @@ import sys
 from collections.abc import Sequence
 
 from stereo_sketch import demo
+from stereo_sketch.sim import snapshot
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -17,6 +18,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", required=True)
     demo.register(sub)
+    snapshot.register(sub)
     return parser
 
 

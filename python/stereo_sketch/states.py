@@ -132,7 +132,9 @@ class ImageStatus:
     def from_index(cls, index: int) -> ImageStatus:
         """The inverse of :attr:`index`."""
         if not 0 <= index < N_IMAGE_STATUSES:
-            raise ValueError(f"image status index must be in 0..{N_IMAGE_STATUSES - 1}, got {index}")
+            raise ValueError(
+                f"image status index must be in 0..{N_IMAGE_STATUSES - 1}, got {index}"
+            )
         if index >= N_SEEN:
             return cls.lost_into(Side(index - N_SEEN))
         appearance, rest = divmod(index, len(Position) * len(Disparity))

@@ -46,13 +46,17 @@ class StatusConfig:
                 f"{self.complete_max_visible} and {self.no_occlusion_min_visible}"
             )
         if not 0.0 < self.left_max <= self.right_min < 1.0:
-            raise ValueError(f"need 0 < left_max <= right_min < 1, got {self.left_max}, "
-                             f"{self.right_min}")
+            raise ValueError(
+                f"need 0 < left_max <= right_min < 1, got {self.left_max}, {self.right_min}"
+            )
         if not 0.0 < self.far_max_px <= self.near_min_px:
-            raise ValueError(f"need 0 < far_max_px <= near_min_px, got {self.far_max_px}, "
-                             f"{self.near_min_px}")
+            raise ValueError(
+                f"need 0 < far_max_px <= near_min_px, got {self.far_max_px}, {self.near_min_px}"
+            )
 
-    def appearance(self, visible_fraction: float, hidden_left: float, hidden_right: float) -> Appearance:
+    def appearance(
+        self, visible_fraction: float, hidden_left: float, hidden_right: float
+    ) -> Appearance:
         """The appearance class of a target seen with ``visible_fraction`` of it unhidden.
 
         ``hidden_left`` and ``hidden_right`` are the amounts (pixels, cells, any unit) of the

@@ -16,6 +16,7 @@ azimuth, elevation slope and depth factor are computed once per rig.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -228,16 +229,26 @@ def _ray_angles(
 
 
 class _Rays:
-    """Per-sample ray data of both cameras on one pixel grid (pose independent)."""
+    """Per-sample ray data of both cameras on one pixel grid, and its azimuth table grid.
 
-    def __init__(
-        self, cam: CameraConfig, psi0: float, dpsi: float, n_az: int, stride: int
-    ) -> None:
+    Everything here is pose independent and computed once per rig. ``az`` indexes the
+    camera-major azimuth table (``camera * n_az + entry``).
+    """
+
+    def __init__(self, cam: CameraConfig, stride: int, oversample: int) -> None:
         us, psi, k, inv_h = _ray_angles(cam, stride)
+        _, psi_all, _, _ = _ray_angles(cam, 1)
+        self.dpsi = (1.0 / cam.focal) / oversample
+        self.psi0 = float(psi_all.min()) - self.dpsi
+        self.n_az = n_az = math.ceil((float(psi_all.max()) - self.psi0) / self.dpsi) + 2
+        grid = self.psi0 + self.dpsi * np.arange(n_az)
+        # float32 is ample for metres in a 4 m arena and halves the table's memory traffic.
+        self.cos_grid = np.cos(grid).astype(np.float32)
+        self.sin_grid = np.sin(grid).astype(np.float32)
         self.columns = us
         self.shape = psi.shape
         cam_offset = (np.arange(2, dtype=np.intp) * n_az)[:, None, None]
-        local = np.clip(np.rint((psi - psi0) / dpsi).astype(np.intp), 0, n_az - 1)
+        local = np.clip(np.rint((psi - self.psi0) / self.dpsi).astype(np.intp), 0, n_az - 1)
         self.az = local + cam_offset
         self.k = k.astype(np.float32)
         self.inv_h = inv_h.astype(np.float32)
@@ -247,27 +258,36 @@ class _Rays:
         self.base_ids = np.where(k < 0.0, ID_FLOOR, ID_BACKGROUND).astype(np.uint8)
         self.cos_psi = np.cos(psi).astype(np.float32)
         self.sin_psi = np.sin(psi).astype(np.float32)
-        # Per-column azimuth-index ranges and per-row elevation ranges, for bounding boxes.
+        # Per-column azimuth-entry ranges and per-row elevation ranges, for bounding boxes.
         self.col_lo = local.min(axis=1)  # (2, w), nondecreasing in w
         self.col_hi = local.max(axis=1)
         self.row_k_min = self.k.min(axis=(0, 2))  # (h,), decreasing in v
         self.row_k_max = self.k.max(axis=(0, 2))
+        # Row bounds cost a few small numpy calls; they pay off on full images only.
         self.big = self.k.size > 20000
 
 
 @dataclass(frozen=True, slots=True)
 class _Table:
-    """One pose's azimuth table: per object (target first) and camera-major azimuth index."""
+    """One pose's azimuth table: per object (target first) and camera-major entry."""
 
     s_in: Array  # (n_obj, 2 * n_az) horizontal distance to the entry point, inf for a miss
     s_out: Array  # (n_obj, 2 * n_az) distance to the exit point
-    tex_base: NDArray[np.intp]  # (n_obj * 2 * n_az,) texture index of the entry column
-    first: NDArray[np.intp]  # (n_obj, 2) first hit azimuth index per camera, -1 for none
+    tex_base: NDArray[np.intp] | None  # (n_obj, 2 * n_az) texture index of the entry column
+    first: NDArray[np.intp]  # (n_obj, 2) first hit entry per camera, -1 for none
     last: NDArray[np.intp]  # (n_obj, 2)
 
 
 class SceneRenderer:
-    """Renders a fixed layout's stereo pair (images and ground truth) for any robot pose."""
+    """Renders a fixed layout's stereo pair (images and ground truth) for any robot pose.
+
+    Args:
+        layout: the scene.
+        camera: the rig geometry.
+        render: the look of the images.
+        oracle_stride: the sparse ground-truth grid (:meth:`geometry`) samples every
+            ``oracle_stride``-th pixel in both directions; larger is faster and coarser.
+    """
 
     def __init__(
         self,
@@ -277,42 +297,36 @@ class SceneRenderer:
         oracle_stride: int = 4,
     ) -> None:
         self.layout = layout
-        self.camera = cam = camera or CameraConfig()
-        self.config = rc = render or RenderConfig()
-        self._dpsi = (1.0 / cam.focal) / rc.oversample
-        # The table spans the azimuths of every pixel of both cameras.
-        _, psi_all, _, _ = _ray_angles(cam, 1)
-        self._psi0 = float(psi_all.min()) - self._dpsi
-        self._n_az = int(math.ceil((float(psi_all.max()) - self._psi0) / self._dpsi)) + 2
-        psi = self._psi0 + self._dpsi * np.arange(self._n_az)
-        self._cos_psi = np.cos(psi)
-        self._sin_psi = np.sin(psi)
-        self.full = _Rays(cam, self._psi0, self._dpsi, self._n_az, 1)
+        self.camera = camera or CameraConfig()
+        self.config = render or RenderConfig()
         if oracle_stride < 1:
             raise ValueError("oracle_stride must be >= 1")
-        self.oracle_rays = _Rays(cam, self._psi0, self._dpsi, self._n_az, oracle_stride)
+        self.full = _rays(self.camera, 1, self.config.oversample)
+        # One table entry per pixel width is plenty for counting the target's pixels.
+        self.sparse = _rays(self.camera, oracle_stride, 1)
         self._build_scene(layout)
         self._noise: Array | None = None
+        self._base_grey = np.where(
+            self.full.base_ids == ID_FLOOR,
+            np.float32(self.config.floor_grey),
+            np.float32(self.config.background_grey),
+        ).astype(np.float32)
 
     # ----------------------------------------------------------------- scene preparation
     def _build_scene(self, layout: Layout) -> None:
-        rc = self.config
-        tc = rc.texture
+        """Edge arrays of every prism (target first), padded to the largest edge count."""
+        tc = self.config.texture
         prisms: list[Prism] = [layout.target, *layout.obstacles]
         self.prisms = prisms
         n_obj = len(prisms)
         n_e = max(len(p.vertices) for p in prisms)
+        # Padding edges have a zero normal and a positive offset: they never constrain a ray.
         normals = np.zeros((n_obj, n_e, 2))
         offsets = np.ones((n_obj, n_e))
         starts = np.zeros((n_obj, n_e, 2))
         tangents = np.zeros((n_obj, n_e, 2))
         perim0 = np.zeros((n_obj, n_e))
-        heights = np.array([p.height for p in prisms])
-        texel_h = np.zeros(n_obj)
-        ncols = np.zeros(n_obj, dtype=np.intp)
-        light = math.radians(rc.light_azimuth_deg)
-        to_light = np.array([math.cos(light), math.sin(light)])
-        textures = []
+        self._perimeters: list[NDArray[np.float64]] = []
         for j, p in enumerate(prisms):
             v = p.array
             e = np.roll(v, -1, axis=0) - v
@@ -326,144 +340,177 @@ class SceneRenderer:
             tangents[j, :m] = t
             cum = np.concatenate([[0.0], np.cumsum(length)])
             perim0[j, :m] = cum[:-1]
-            cols = max(8, round(cum[-1] / tc.texel))
-            rows = int(math.ceil(p.height / tc.texel)) + 1
-            texel_h[j] = cum[-1] / cols
-            ncols[j] = cols
-            tex = surface_texture(p.texture_seed, rows, cols, tc)
-            grey = float(np.random.default_rng(p.texture_seed + 1).uniform(70.0, 170.0))
-            centres = (np.arange(cols) + 0.5) * texel_h[j]
-            face = np.clip(np.searchsorted(cum, centres, side="right") - 1, 0, m - 1)
-            shade = rc.ambient + (1.0 - rc.ambient) * np.maximum(0.0, n[face] @ to_light)
-            textures.append(((grey + tex) * shade[None, None, :]).astype(np.float32))
-        h_max = max(t.shape[1] for t in textures)
-        w_max = max(t.shape[2] for t in textures)
-        stack = np.zeros((n_obj, tc.levels, h_max, w_max), dtype=np.float32)
-        for j, t in enumerate(textures):
-            stack[j, :, : t.shape[1], : t.shape[2]] = t
-            stack[j, :, t.shape[1] :, : t.shape[2]] = t[:, -1:, :]
-        self._tex = stack.reshape(-1)
-        self._tex_w = w_max
-        self._tex_h = h_max
-        self._level_stride = h_max * w_max
-        self._obj_stride = tc.levels * h_max * w_max
-        self._normals, self._offsets = normals, offsets
-        self._starts, self._tangents, self._perim0 = starts, tangents, perim0
-        self._heights = heights
-        self._texel_h, self._ncols = texel_h, ncols
-        # Distances beyond which a pixel spans more than 2**l texels: pick blur level l.
-        f = self.camera.focal
-        self._level_dist = f * tc.texel * 2.0 ** np.arange(tc.levels - 1)
-        self._patches = self._light_patches(layout)
-
-    def _light_patches(self, layout: Layout) -> NDArray[np.float64]:
-        rc = self.config
+            self._perimeters.append(cum)
+        f32 = np.float32
+        self._normals, self._offsets = normals.astype(f32), offsets.astype(f32)
+        self._starts, self._tangents = starts.astype(f32), tangents.astype(f32)
+        self._perim0 = perim0.astype(f32)
+        self._heights = [p.height for p in prisms]
+        self._target_verts = layout.target.array
+        self._target_centre = layout.target.centre
+        self._ncols = np.array(
+            [max(8, round(c[-1] / tc.texel)) for c in self._perimeters], dtype=np.intp
+        )
+        self._texel_h = np.array([c[-1] for c in self._perimeters]) / self._ncols
+        self._inv_texel_h = (1.0 / self._texel_h).astype(np.float32)
+        self._tex_rows = [math.ceil(p.height / tc.texel) + 1 for p in prisms]
+        self._tex_h = max(self._tex_rows)
+        self._tex_w = int(self._ncols.max())
+        self._level_stride = self._tex_h * self._tex_w
+        self._obj_stride = tc.levels * self._level_stride
+        # Beyond f * texel * 2**l metres a pixel spans more than 2**l texels: use blur level l+1.
+        self._level_dist = self.camera.focal * tc.texel * 2.0 ** np.arange(tc.levels - 1)
         rng = np.random.default_rng([layout.target.texture_seed, 7919])
         w, h = layout.arena
-        xy = rng.uniform((0.0, 0.0), (w, h), size=(rc.light_patches, 2))
-        return xy
+        self._patches = rng.uniform((0.0, 0.0), (w, h), size=(self.config.light_patches, 2))
+        self._tex_stack: Array | None = None
+
+    @property
+    def _tex(self) -> Array:
+        """All prisms' shaded texture levels, flat; built on the first image render only."""
+        if self._tex_stack is None:
+            rc = self.config
+            tc = rc.texture
+            light = math.radians(rc.light_azimuth_deg)
+            to_light = np.array([math.cos(light), math.sin(light)])
+            stack = np.zeros((len(self.prisms), tc.levels, self._tex_h, self._tex_w), np.float32)
+            for j, p in enumerate(self.prisms):
+                rows, cols = self._tex_rows[j], int(self._ncols[j])
+                tex = _prism_texture(p.texture_seed, rows, cols, tc)
+                grey = float(np.random.default_rng(p.texture_seed + 1).uniform(70.0, 170.0))
+                # Faces lit from the light's side are brighter: bake that shading in per column.
+                cum = self._perimeters[j]
+                m = len(p.vertices)
+                centres = (np.arange(cols) + 0.5) * self._texel_h[j]
+                face = np.clip(np.searchsorted(cum, centres, side="right") - 1, 0, m - 1)
+                shade = rc.ambient + (1.0 - rc.ambient) * np.maximum(
+                    0.0, self._normals[j, face] @ to_light
+                )
+                stack[j, :, :rows, :cols] = (grey + tex) * shade[None, None, :]
+                # Rows above a prism's top repeat its top row: top faces take that colour.
+                stack[j, :, rows:, :cols] = stack[j, :, rows - 1 : rows, :cols]
+            self._tex_stack = stack.reshape(-1)
+        return self._tex_stack
 
     # ----------------------------------------------------------------- per pose
-    def _table(self, pose: Pose) -> _Table:
-        cams = self.camera.centres(pose)  # (2, 2)
+    def _table(
+        self, rays: _Rays, pose: Pose, texture: bool, entries: tuple[int, int] | None = None
+    ) -> _Table:
+        """Intersect every prism with the azimuths of ``rays``' grid, in the top view.
+
+        ``entries`` limits the work to grid entries lo..hi-1; the others count as misses.
+        """
+        lo, hi = entries if entries is not None else (0, rays.n_az)
+        cams = self.camera.centres(pose).astype(np.float32)  # (2, 2)
         ct, st = math.cos(pose.theta), math.sin(pose.theta)
-        # World direction of azimuth psi (positive right): heading rotated clockwise by psi.
-        dx = ct * self._cos_psi + st * self._sin_psi
-        dy = st * self._cos_psi - ct * self._sin_psi
+        # World direction of azimuth psi (positive right): the heading turned clockwise by psi.
+        cg, sg = rays.cos_grid[lo:hi], rays.sin_grid[lo:hi]
+        dx = ct * cg + st * sg
+        dy = st * cg - ct * sg
         n = self._normals
+        n_obj, n_e = self._offsets.shape
         den = n[:, :, 0, None] * dx + n[:, :, 1, None] * dy  # (n_obj, E, n_az)
-        num = self._offsets[None] - np.einsum("oed,cd->ceo", n, cams).transpose(0, 2, 1)
-        # num: (2, n_obj, E): c - n.cam; the camera is inside the half-plane when positive.
+        # num = c - n.cam, (2, n_obj, E): positive where the camera is inside the half-plane.
+        num = self._offsets[None] - (cams @ n.reshape(-1, 2).T).reshape(2, n_obj, n_e)
         zero = den == 0.0
-        den_safe = np.where(zero, 1e-30, den)
-        t = num[..., None] / den_safe[None]
-        enter = den < 0.0
-        t_enter = np.where(enter[None], t, -np.inf)
-        e_in = np.argmax(t_enter, axis=2)  # (2, n_obj, n_az)
-        t_in = np.take_along_axis(t_enter, e_in[:, :, None, :], axis=2)[:, :, 0, :]
+        t = num[..., None] / np.where(zero, np.float32(1e-30), den)[None]
+        t_enter = np.where((den < 0.0)[None], t, -np.inf)
+        t_in = t_enter.max(axis=2)  # (2, n_obj, n_az)
         t_out = np.where((den > 0.0)[None], t, np.inf).min(axis=2)
-        parallel_out = (zero[None] & (num[..., None] < 0.0)).any(axis=2)
-        hit = (t_in < t_out) & (t_out > 0.0) & ~parallel_out
+        hit = (t_in < t_out) & (t_out > 0.0)
+        if zero.any():
+            hit &= ~(zero[None] & (num[..., None] < 0.0)).any(axis=2)
         s_in = np.where(hit, np.maximum(t_in, 0.0), np.inf)
         s_out = np.where(hit, t_out, np.inf)
-        # Perimeter coordinate of the entry point, for the texture column.
-        obj = np.arange(len(self.prisms))[None, :, None]
-        start = self._starts[obj, e_in]  # (2, n_obj, n_az, 2)
-        tang = self._tangents[obj, e_in]
-        s_fin = np.where(hit, s_in, 0.0)
-        px = cams[:, 0, None, None] + s_fin * dx - start[..., 0]
-        py = cams[:, 1, None, None] + s_fin * dy - start[..., 1]
-        perim = self._perim0[obj, e_in] + px * tang[..., 0] + py * tang[..., 1]
-        col = np.floor(perim / self._texel_h[None, :, None]).astype(np.intp)
-        np.clip(col, 0, (self._ncols - 1)[None, :, None], out=col)
-        level = np.zeros(col.shape, dtype=np.intp)
-        for d in self._level_dist:
-            level += s_fin > d
-        base = obj * self._obj_stride + level * self._level_stride + col
-        base = np.where(hit, base, 0)
+        tex_base = None
+        if texture:
+            # Perimeter coordinate of the entry point gives the texture column.
+            e_in = np.argmax(t_enter, axis=2)  # (2, n_obj, n_az)
+            obj = np.arange(n_obj)[None, :, None]
+            start = self._starts[obj, e_in]
+            tang = self._tangents[obj, e_in]
+            s_fin = np.where(hit, s_in, 0.0)
+            px = cams[:, 0, None, None] + s_fin * dx - start[..., 0]
+            py = cams[:, 1, None, None] + s_fin * dy - start[..., 1]
+            perim = self._perim0[obj, e_in] + px * tang[..., 0] + py * tang[..., 1]
+            col = (perim * self._inv_texel_h[None, :, None]).astype(np.intp)
+            np.clip(col, 0, (self._ncols - 1)[None, :, None], out=col)
+            level = np.zeros(col.shape, dtype=np.intp)
+            for d in self._level_dist:
+                level += s_fin > d
+            base = np.where(hit, obj * self._obj_stride + level * self._level_stride + col, 0)
+            tex_base = np.ascontiguousarray(base.transpose(1, 0, 2).reshape(n_obj, -1))
         hit_any = hit.any(axis=2)  # (2, n_obj)
-        first = np.where(hit_any, np.argmax(hit, axis=2), -1)
-        last = np.where(hit_any, self._n_az - 1 - np.argmax(hit[:, :, ::-1], axis=2), -1)
-        n_obj = len(self.prisms)
+        first = np.where(hit_any, lo + np.argmax(hit, axis=2), -1)
+        last = np.where(hit_any, hi - 1 - np.argmax(hit[:, :, ::-1], axis=2), -1)
         return _Table(
-            s_in=np.ascontiguousarray(s_in.transpose(1, 0, 2).reshape(n_obj, -1), np.float32),
-            s_out=np.ascontiguousarray(s_out.transpose(1, 0, 2).reshape(n_obj, -1), np.float32),
-            tex_base=np.ascontiguousarray(base.transpose(1, 0, 2)).reshape(-1),
+            s_in=self._widen(s_in, lo, rays.n_az, np.inf),
+            s_out=self._widen(s_out, lo, rays.n_az, np.inf),
+            tex_base=tex_base,
             first=first.T.copy(),
             last=last.T.copy(),
         )
 
-    def _bbox(
-        self, rays: _Rays, table: _Table, j: int
-    ) -> tuple[slice, slice] | None:
+    @staticmethod
+    def _widen(a: Array, lo: int, n_az: int, fill: float) -> Array:
+        """(2, n_obj, m) entries lo..lo+m-1 as (n_obj, 2 * n_az) float32, ``fill`` elsewhere."""
+        n_obj = a.shape[1]
+        out = np.full((n_obj, 2, n_az), fill, dtype=np.float32)
+        out[:, :, lo : lo + a.shape[2]] = a.transpose(1, 0, 2)
+        return out.reshape(n_obj, -1)
+
+    def _bbox(self, rays: _Rays, table: _Table, j: int) -> tuple[slice, slice] | None:
         """Rows and columns of ``rays`` that object ``j`` can cover, or None when unseen."""
         firsts, lasts = table.first[j], table.last[j]
-        if np.all(firsts < 0):
+        if firsts[0] < 0 and firsts[1] < 0:
             return None
-        if not rays.big:
-            return slice(None), slice(None)
         c0, c1 = rays.shape[2], 0
-        s_min, s_far = math.inf, 0.0
-        n_az = self._n_az
-        for c in (LEFT, RIGHT):
-            a0, a1 = int(firsts[c]), int(lasts[c])
-            if a0 < 0:
-                continue
-            c0 = min(c0, int(np.searchsorted(rays.col_hi[c], a0, side="left")))
-            c1 = max(c1, int(np.searchsorted(rays.col_lo[c], a1, side="right")))
-            seg = slice(c * n_az + a0, c * n_az + a1 + 1)
-            s_min = min(s_min, float(table.s_in[j, seg].min()))
-            s_far = max(s_far, float(np.nanmax(np.where(np.isfinite(table.s_out[j, seg]),
-                                                        table.s_out[j, seg], 0.0))))
+        cams = [c for c in (LEFT, RIGHT) if firsts[c] >= 0]
+        for c in cams:
+            c0 = min(c0, int(np.searchsorted(rays.col_hi[c], firsts[c], side="left")))
+            c1 = max(c1, int(np.searchsorted(rays.col_lo[c], lasts[c], side="right")))
         if c1 <= c0:
             return None
+        if not rays.big:
+            return slice(None), slice(c0, c1)
+        s_min, s_far = math.inf, 0.0
+        for c in cams:
+            seg = slice(c * rays.n_az + int(firsts[c]), c * rays.n_az + int(lasts[c]) + 1)
+            s_min = min(s_min, float(table.s_in[j, seg].min()))
+            out = table.s_out[j, seg]
+            s_far = max(s_far, float(out[np.isfinite(out)].max(initial=0.0)))
         h = self.camera.mount_height
-        height = float(self._heights[j])
+        height = self._heights[j]
         if s_min <= 0.0:
-            k_lo, k_hi = -math.inf, math.inf
-        else:
-            k_lo = -h / s_min
-            k_hi = (height - h) / s_min if height >= h else (height - h) / max(s_far, s_min)
+            return slice(None), slice(c0, c1)
+        k_lo = -h / s_min
+        k_hi = (height - h) / s_min if height >= h else (height - h) / max(s_far, s_min)
         rows = np.nonzero((rays.row_k_max >= k_lo) & (rays.row_k_min <= k_hi))[0]
         if rows.size == 0:
             return None
         return slice(int(rows[0]), int(rows[-1]) + 1), slice(c0, c1)
 
     def _cast(
-        self, rays: _Rays, table: _Table, pose: Pose
+        self, rays: _Rays, table: _Table, image: Array | None
     ) -> tuple[Array, NDArray[np.uint8], Array]:
-        """Nearest distance, ids and the target's own distance for every ray of ``rays``."""
+        """Nearest distance, ids and the target's own distance for every ray of ``rays``.
+
+        With ``image`` (the plain floor and background, same shape), the texture of each
+        prism is painted into it where the prism is the nearest so far.
+        """
         h = np.float32(self.camera.mount_height)
         s_best = rays.s_floor.copy()
         ids = rays.base_ids.copy()
         s_target = np.full(rays.shape, np.inf, dtype=np.float32)
+        inv_texel = np.float32(1.0 / self.config.texture.texel)
         with np.errstate(divide="ignore", invalid="ignore"):
             for j in range(len(self.prisms)):
                 box = self._bbox(rays, table, j)
                 if box is None:
                     continue
                 sl = (slice(None), *box)
-                s = table.s_in[j][rays.az[sl]]
+                az = rays.az[sl]
+                s = table.s_in[j][az]
                 k = rays.k[sl]
                 z = h + s * k
                 height = np.float32(self._heights[j])
@@ -471,29 +518,36 @@ class SceneRenderer:
                 if height < h:
                     # Rays that pass over the near wall may come down onto the top face.
                     s_top = (height - h) / k
-                    top = (z > height) & (s_top >= s) & (s_top <= table.s_out[j][rays.az[sl]])
-                    s = np.where(top, s_top, s)
-                    hit |= top
+                    top = (z > height) & (s_top >= s) & (s_top <= table.s_out[j][az])
+                    if top.any():
+                        s = np.where(top, s_top, s)
+                        hit |= top
                 if j == 0:
                     s_target[sl] = np.where(hit, s, np.float32(np.inf))
                 cur = s_best[sl]
                 nearer = hit & (s < cur)
                 np.copyto(cur, s, where=nearer)
                 np.copyto(ids[sl], np.uint8(ID_TARGET + j), where=nearer)
+                if image is not None and table.tex_base is not None:
+                    row = np.clip(z * inv_texel, 0.0, self._tex_h - 1).astype(np.intp)
+                    row *= self._tex_w
+                    row += table.tex_base[j][az]
+                    np.copyto(image[sl], self._tex[row], where=nearer)
         return s_best, ids, s_target
 
     def _target_x(self, pose: Pose) -> tuple[float, float]:
-        tx, ty = self.layout.target.centre
+        """Camera-frame x of the target centre in each camera (m, positive right)."""
+        tx, ty = self._target_centre
         fx, fy = pose.forward
-        out = []
-        for cx, cy in self.camera.centres(pose):
-            rx, ry = tx - cx, ty - cy
-            out.append(rx * fy - ry * fx)
-        return out[0], out[1]
+        # The rig centre's x, then half the baseline either way (the left camera sits left).
+        cx = (tx - pose.x) * fy - (ty - pose.y) * fx
+        half = self.camera.baseline / 2.0
+        return cx + half, cx - half
 
     def _geometry(
-        self, rays: _Rays, s_best: Array, ids: NDArray[np.uint8], s_t: Array, pose: Pose
+        self, rays: _Rays, cast: tuple[Array, NDArray[np.uint8], Array], pose: Pose
     ) -> tuple[Geometry, Geometry]:
+        s_best, ids, s_t = cast
         depth = s_best * rays.inv_h
         t_depth = s_t * rays.inv_h
         tx = self._target_x(pose)
@@ -503,63 +557,71 @@ class SceneRenderer:
         )
 
     def geometry(self, pose: Pose) -> tuple[Geometry, Geometry]:
-        """Left and right ground truth on the oracle's sparse pixel grid (cheap)."""
-        table = self._table(pose)
-        return self._geometry(self.oracle_rays, *self._cast(self.oracle_rays, table, pose), pose)
+        """Left and right ground truth on the oracle's sparse pixel grid (cheap).
 
-    def render(
-        self, pose: Pose, rng: np.random.Generator
-    ) -> tuple[StereoFrame, tuple[Geometry, Geometry]]:
-        """The full stereo pair at ``pose``, and the oracle-grid ground truth of the same pose.
-
-        ``rng`` draws the sensor noise only.
+        Only the azimuths that the target spans are cast: ``target_depth`` is exact, and
+        ``ids`` and ``depth`` are exact wherever the target's projection reaches, which is all
+        the oracle reads; elsewhere they show the plain floor and background.
         """
-        table = self._table(pose)
-        rays = self.full
-        s_best, ids, s_t = self._cast(rays, table, pose)
-        image = self._shade(rays, table, pose, s_best, ids, rng)
-        left, right = self._geometry(rays, s_best, ids, s_t, pose)
-        sparse = self._geometry(self.oracle_rays, *self._cast(self.oracle_rays, table, pose), pose)
-        frame = StereoFrame(CameraImage(image[0], left), CameraImage(image[1], right))
-        return frame, sparse
+        rays = self.sparse
+        entries = self._target_entries(rays, pose)
+        if entries is None:
+            cast = (rays.s_floor, rays.base_ids, np.full(rays.shape, np.inf, np.float32))
+            return self._geometry(rays, cast, pose)
+        table = self._table(rays, pose, texture=False, entries=entries)
+        return self._geometry(rays, self._cast(rays, table, None), pose)
 
-    def _shade(
-        self,
-        rays: _Rays,
-        table: _Table,
-        pose: Pose,
-        s_best: Array,
-        ids: NDArray[np.uint8],
-        rng: np.random.Generator,
-    ) -> NDArray[np.uint8]:
+    def _target_entries(self, rays: _Rays, pose: Pose) -> tuple[int, int] | None:
+        """The azimuth grid entries the target spans in either camera; None when unseen."""
+        verts = self._target_verts
+        fx, fy = pose.forward
+        cams = self.camera.centres(pose)
+        rx = verts[None, :, 0] - cams[:, 0, None]  # (2 cameras, n vertices)
+        ry = verts[None, :, 1] - cams[:, 1, None]
+        fwd = rx * fx + ry * fy
+        behind = fwd <= 0.0
+        seen = ~behind.all(axis=1)  # wholly behind: the field of view is far narrower than 180°
+        if not seen.any():
+            return None
+        if behind[seen].any():
+            return 0, rays.n_az  # straddles a camera's side line: cast everything
+        psi = np.arctan2(rx * fy - ry * fx, fwd)[seen]
+        lo = max(math.floor((float(psi.min()) - rays.psi0) / rays.dpsi) - 1, 0)
+        hi = min(math.ceil((float(psi.max()) - rays.psi0) / rays.dpsi) + 2, rays.n_az)
+        if hi <= lo:
+            return None
+        return lo, hi
+
+    def render(self, pose: Pose, rng: np.random.Generator) -> StereoFrame:
+        """The full-resolution stereo pair at ``pose``; ``rng`` draws the sensor noise only."""
         rc = self.config
-        h = np.float32(self.camera.mount_height)
-        obj = ids >= ID_TARGET
-        img = np.where(ids == ID_FLOOR, np.float32(rc.floor_grey), np.float32(rc.background_grey))
+        rays = self.full
+        table = self._table(rays, pose, texture=True)
+        img = self._base_grey.copy()
         if rc.light_patches:
-            img += self._patch_light(rays, pose, ids)
-        flat = (ids.astype(np.intp) - ID_TARGET) * (2 * self._n_az) + rays.az
-        np.copyto(flat, 0, where=~obj)
-        z = h + np.where(obj, s_best, np.float32(0.0)) * rays.k
-        row = np.clip(z * np.float32(1.0 / rc.texture.texel), 0.0, self._tex_h - 1).astype(np.intp)
-        tex = self._tex[table.tex_base[flat] + row * self._tex_w]
-        np.copyto(img, tex, where=obj)
+            img += self._patch_light(pose)
+        cast = self._cast(rays, table, img)
         gain = np.asarray(rc.gain, dtype=np.float32)[:, None, None]
-        offset = np.asarray(rc.offset, dtype=np.float32)[:, None, None]
-        img = img * gain + (offset + np.float32(0.5))
+        offset = np.asarray(rc.offset, dtype=np.float32)[:, None, None] + np.float32(0.5)
+        img *= gain
+        img += offset
         if rc.noise_sigma > 0.0:
             img += np.float32(rc.noise_sigma) * self._noise_slice(rays.shape, rng)
         np.clip(img, 0.0, 255.0, out=img)
-        return img.astype(np.uint8)
+        out = img.astype(np.uint8)
+        left, right = self._geometry(rays, cast, pose)
+        return StereoFrame(CameraImage(out[0], left), CameraImage(out[1], right))
 
-    def _patch_light(self, rays: _Rays, pose: Pose, ids: NDArray[np.uint8]) -> Array:
-        """Brightness added by the floor light patches (soft discs on the floor)."""
+    def _patch_light(self, pose: Pose) -> Array:
+        """Brightness that the floor light patches add (soft discs on the floor)."""
         rc = self.config
+        rays = self.full
         ct, st = np.float32(math.cos(pose.theta)), np.float32(math.sin(pose.theta))
         dx = ct * rays.cos_psi + st * rays.sin_psi
         dy = st * rays.cos_psi - ct * rays.sin_psi
         cams = self.camera.centres(pose).astype(np.float32)
-        s = np.where(ids == ID_FLOOR, rays.s_floor, np.float32(0.0))
+        floor = rays.base_ids == ID_FLOOR
+        s = np.where(floor, rays.s_floor, np.float32(0.0))
         px = cams[:, 0, None, None] + s * dx
         py = cams[:, 1, None, None] + s * dy
         out = np.zeros(rays.shape, dtype=np.float32)
@@ -567,17 +629,37 @@ class SceneRenderer:
         for x, y in self._patches.astype(np.float32):
             d2 = ((px - x) ** 2 + (py - y) ** 2) * inv_r2
             out += np.float32(rc.patch_grey) * np.exp(-(d2**2))
-        out[ids != ID_FLOOR] = 0.0
+        out[~floor] = 0.0
         return out
 
-    def _noise_slice(self, shape: tuple[int, int, int], rng: np.random.Generator) -> Array:
+    def _noise_slice(self, shape: tuple[int, ...], rng: np.random.Generator) -> Array:
         """Unit Gaussian noise for one frame: a random window of a bank drawn once.
 
         Drawing 120k normals per frame would cost more than the whole render.
         """
-        size = shape[0] * shape[1] * shape[2]
+        size = int(np.prod(shape))
         if self._noise is None:
-            bank_rng = np.random.default_rng(self.layout.target.texture_seed + 17)
+            bank_rng = np.random.default_rng([self.layout.target.texture_seed, 104729])
             self._noise = bank_rng.standard_normal(size * 4, dtype=np.float32)
         start = int(rng.integers(0, self._noise.size - size))
         return self._noise[start : start + size].reshape(shape)
+
+
+@functools.lru_cache(maxsize=64)
+def _prism_texture(seed: int, rows: int, cols: int, config: TextureConfig) -> Array:
+    """A prism's zero-mean texture levels, cached: the held-out layouts come back often."""
+    tex = surface_texture(seed, rows, cols, config)
+    tex.flags.writeable = False
+    return tex
+
+
+_RAYS_CACHE: dict[tuple[CameraConfig, int, int], _Rays] = {}
+
+
+def _rays(cam: CameraConfig, stride: int, oversample: int) -> _Rays:
+    """The ray data of a rig and sampling, built once per process and shared by renderers."""
+    key = (cam, stride, oversample)
+    rays = _RAYS_CACHE.get(key)
+    if rays is None:
+        rays = _RAYS_CACHE[key] = _Rays(cam, stride, oversample)
+    return rays

@@ -175,6 +175,8 @@ def separation(a: Prism, b: Prism) -> float:
         n /= np.linalg.norm(n, axis=1, keepdims=True)
         proj_a = pa @ n.T
         proj_b = pb @ n.T
-        gap = np.maximum(proj_b.min(axis=0) - proj_a.max(axis=0), proj_a.min(axis=0) - proj_b.max(axis=0))
+        gap = np.maximum(
+            proj_b.min(axis=0) - proj_a.max(axis=0), proj_a.min(axis=0) - proj_b.max(axis=0)
+        )
         best = max(best, float(gap.max()))
     return best

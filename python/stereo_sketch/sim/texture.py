@@ -24,15 +24,19 @@ class TextureConfig:
     Attributes:
         texel: texel size (m); the finest detail is two texels.
         max_wavelength: the longest wavelength kept (m); longer gives blotchier surfaces.
+        slope: the amplitude spectrum falls as frequency**-slope; 0 is white within the band,
+            1 is the "natural image" 1/f, which puts more contrast into large blotches and less
+            into the pixel-to-pixel gradient that SAD needs.
         contrast: standard deviation of the finest level in grey levels; higher is easier to
             match and makes occlusion edges stronger.
         levels: blur levels; level ``l`` keeps wavelengths of at least ``2 * texel * 2**l``.
     """
 
-    texel: float = 0.01
-    max_wavelength: float = 0.30
-    contrast: float = 40.0
-    levels: int = 3
+    texel: float = 0.005
+    max_wavelength: float = 0.12
+    slope: float = 0.7
+    contrast: float = 50.0
+    levels: int = 4
 
     def __post_init__(self) -> None:
         if self.texel <= 0.0 or self.max_wavelength <= 2.0 * self.texel:
@@ -41,9 +45,7 @@ class TextureConfig:
             raise ValueError("need at least one texture level")
 
 
-def surface_texture(
-    seed: int, rows: int, cols: int, config: TextureConfig
-) -> NDArray[np.float32]:
+def surface_texture(seed: int, rows: int, cols: int, config: TextureConfig) -> NDArray[np.float32]:
     """Zero-mean texture levels of shape (levels, rows, cols); periodic along the columns.
 
     The columns run around the prism's perimeter, so periodicity makes the seam invisible.
@@ -56,7 +58,7 @@ def surface_texture(
     radius = np.hypot(fy, fx)  # cycles per texel
     low = config.texel / config.max_wavelength
     with np.errstate(divide="ignore"):
-        amplitude = np.where(radius > 0.0, 1.0 / np.maximum(radius, low), 0.0)
+        amplitude = np.where(radius > 0.0, np.maximum(radius, low) ** -config.slope, 0.0)
     # A smooth high-pass below the longest wavelength keeps large blotches out.
     amplitude *= 1.0 - np.exp(-((radius / low) ** 2))
     out = np.empty((config.levels, rows, cols), dtype=np.float32)

@@ -21,7 +21,7 @@ from stereo_sketch.actions import wheel_speeds
 from stereo_sketch.sim.layout import Layout, Pose, Prism
 
 
-class Body(IntEnum):
+class CollisionType(IntEnum):
     """Collision types of the world's shapes."""
 
     ROBOT = 1
@@ -94,7 +94,7 @@ class WorldConfig:
 class StepOutcome:
     """What happened during one primitive: the first body hit, if any."""
 
-    hit: Body | None
+    hit: CollisionType | None
 
     @property
     def collision(self) -> bool:
@@ -115,7 +115,7 @@ class World:
         rc = self.config.robot
         self.space = pymunk.Space()
         self.space.iterations = 10
-        self._hit: Body | None = None
+        self._hit: CollisionType | None = None
 
         self.control = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
         self.robot = pymunk.Body(rc.mass, 1.0)
@@ -124,7 +124,7 @@ class World:
         else:
             shape = pymunk.Poly.create_box(self.robot, (rc.footprint, rc.footprint))
         shape.mass = rc.mass
-        shape.collision_type = Body.ROBOT
+        shape.collision_type = CollisionType.ROBOT
         start = layout.robot
         self.robot.position = (start.x, start.y)
         self.robot.angle = start.theta
@@ -138,22 +138,22 @@ class World:
         gear.max_force = rc.max_force
         self.space.add(self.control, self.robot, shape, pivot, gear)
 
-        for prism, kind in [(o, Body.OBSTACLE) for o in layout.obstacles] + [
-            (layout.target, Body.TARGET)
+        for prism, kind in [(o, CollisionType.OBSTACLE) for o in layout.obstacles] + [
+            (layout.target, CollisionType.TARGET)
         ]:
             self.space.add(_static_poly(self.space, prism, kind))
         w, h = layout.arena
         corners = [(0.0, 0.0), (w, 0.0), (w, h), (0.0, h)]
         for a, b in zip(corners, corners[1:] + corners[:1], strict=True):
             seg = pymunk.Segment(self.space.static_body, a, b, 0.01)
-            seg.collision_type = Body.BOUNDARY
+            seg.collision_type = CollisionType.BOUNDARY
             self.space.add(seg)
-        for kind in (Body.OBSTACLE, Body.BOUNDARY, Body.TARGET):
-            self.space.on_collision(Body.ROBOT, int(kind), begin=self._on_begin, data=kind)
+        for kind in (CollisionType.OBSTACLE, CollisionType.BOUNDARY, CollisionType.TARGET):
+            self.space.on_collision(CollisionType.ROBOT, int(kind), begin=self._on_begin, data=kind)
 
     def _on_begin(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: Any) -> None:
         if self._hit is None:
-            self._hit = Body(data)
+            self._hit = CollisionType(data)
 
     @property
     def pose(self) -> Pose:
@@ -169,21 +169,21 @@ class World:
         omega = (vr - vl) / rc.track
         dt = self.config.dt
         self._hit = None
+        self.control.angular_velocity = omega
+        self.robot.angular_velocity = omega
         for _ in range(self.config.substeps):
             # The heading at mid-substep makes the chord follow the arc to second order.
             heading = self.robot.angle + 0.5 * omega * dt
             vel = (v * math.cos(heading), v * math.sin(heading))
             self.control.velocity = vel
-            self.control.angular_velocity = omega
             self.robot.velocity = vel
-            self.robot.angular_velocity = omega
             self.space.step(dt)
             if self._hit is not None:
                 break
         return StepOutcome(self._hit)
 
 
-def _static_poly(space: pymunk.Space, prism: Prism, kind: Body) -> pymunk.Poly:
+def _static_poly(space: pymunk.Space, prism: Prism, kind: CollisionType) -> pymunk.Poly:
     shape = pymunk.Poly(space.static_body, list(prism.vertices))
     shape.collision_type = kind
     return shape

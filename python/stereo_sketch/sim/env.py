@@ -1,0 +1,235 @@
+"""``StereoSketch-v0``: the simulated robot as a gymnasium environment with discrete states.
+
+- Actions: ``Discrete(9)``, the wheel primitives of :mod:`stereo_sketch.actions`
+  (``action = 3 * left + right`` with 0 forward, 1 stop, 2 backward); one primitive lasts one
+  control period (0.1 s by default).
+- Observations: ``Discrete(1444)``, the stereo state id of :mod:`stereo_sketch.states`. With
+  ``obs_mode="oracle"`` it is the ground truth read off the renderer's id and depth buffers,
+  always on the oracle's sparse pixel grid, so it does not depend on whether images are made.
+  ``obs_mode="vision"`` (the native vision pipeline on the rendered images) is not wired yet.
+- Reward 1 only on reaching the goal state of Table 1, else 0. ``terminated`` on the goal or on
+  a collision (the paper resets without penalty); ``truncated`` at the step limit.
+- ``info``: ``state`` (:class:`~stereo_sketch.states.StereoState`), ``left`` and ``right``
+  (:class:`~stereo_sketch.sim.oracle.OracleStatus`, with the measurements), ``collision``,
+  ``hit`` (the name of what was touched, or None), ``goal``, ``pose``, ``steps``, ``layout``,
+  and ``frame`` (:class:`~stereo_sketch.sim.camera.StereoFrame`) when ``images=True``.
+
+Contact with the target counts as a collision unless the step ends in the goal state: the
+robot may touch the target in the very step that it reaches the goal.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, SupportsFloat
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import NDArray
+
+from stereo_sketch.actions import N_ACTIONS
+from stereo_sketch.sim.camera import CameraConfig, RenderConfig, SceneRenderer, StereoFrame
+from stereo_sketch.sim.layout import Layout, Pose
+from stereo_sketch.sim.oracle import OracleStatus, stereo_status
+from stereo_sketch.sim.render import compose
+from stereo_sketch.sim.scenarios import SCENARIOS, ScenarioConfig, generate
+from stereo_sketch.sim.world import CollisionType, World, WorldConfig
+from stereo_sketch.states import GOAL_ID, N_STATES, StereoState
+from stereo_sketch.status_config import StatusConfig
+
+OBS_MODES = ("oracle", "vision")
+
+
+@dataclass(frozen=True, slots=True)
+class EnvConfig:
+    """Everything that defines the simulated task.
+
+    Attributes:
+        world: physics stepping and the robot.
+        camera: the stereo rig.
+        render: the look of the images.
+        status: the status class thresholds (shared with the vision pipeline).
+        scenario: the layout generator's ranges.
+        max_steps: primitives per episode before truncation.
+        oracle_stride: the oracle counts every n-th pixel in both directions.
+    """
+
+    world: WorldConfig = field(default_factory=WorldConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    render: RenderConfig = field(default_factory=RenderConfig)
+    status: StatusConfig = field(default_factory=StatusConfig)
+    scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
+    max_steps: int = 500
+    oracle_stride: int = 4
+
+    def __post_init__(self) -> None:
+        if self.max_steps < 1:
+            raise ValueError("max_steps must be >= 1")
+
+
+class StereoSketchEnv(gym.Env[int, int]):
+    """The target-reaching task of the paper in the pymunk world, with discrete states.
+
+    Args:
+        render_mode: None or ``"rgb_array"`` (top view beside both camera images).
+        obs_mode: ``"oracle"``; ``"vision"`` comes with the visual behaviours.
+        scenario: the default level for layouts drawn at reset (``open``, ``paper``,
+            ``cluttered``); ``reset(options={"scenario": ...})`` overrides it per episode.
+        images: render both camera images every step and put them into ``info["frame"]``.
+        config: the task definition; defaults follow the paper.
+    """
+
+    # gymnasium reads metadata off the class.
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 10}  # noqa: RUF012
+
+    def __init__(
+        self,
+        render_mode: str | None = None,
+        obs_mode: str = "oracle",
+        scenario: str = "paper",
+        images: bool = False,
+        config: EnvConfig | None = None,
+    ) -> None:
+        if obs_mode == "vision":
+            raise NotImplementedError(
+                "obs_mode='vision' (states from the native vision pipeline) is not wired up "
+                "yet; use obs_mode='oracle'"
+            )
+        if obs_mode not in OBS_MODES:
+            raise ValueError(f"obs_mode must be one of {OBS_MODES}, got {obs_mode!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        if scenario not in SCENARIOS:
+            raise ValueError(f"scenario must be one of {SCENARIOS}, got {scenario!r}")
+        self.render_mode = render_mode
+        self.obs_mode = obs_mode
+        self.scenario = scenario
+        self.images = images
+        self.config = cfg = config or EnvConfig()
+        # The generator checks paths and hiding with the env's own robot, rig and thresholds.
+        self._scenario = dataclasses.replace(
+            cfg.scenario, robot=cfg.world.robot, camera=cfg.camera, status=cfg.status
+        )
+        # Discrete is typed over np.int64 but takes and holds Python ints just as well.
+        self.action_space = spaces.Discrete(N_ACTIONS)  # type: ignore[assignment]
+        self.observation_space = spaces.Discrete(N_STATES)  # type: ignore[assignment]
+        self._world: World | None = None
+        self._renderer: SceneRenderer | None = None
+        self._noise_rng = np.random.default_rng(0)
+        self._path: list[Pose] = []
+        self._steps = 0
+        self._last: tuple[StereoState, OracleStatus, OracleStatus] | None = None
+        self._frame: StereoFrame | None = None
+
+    # ------------------------------------------------------------------ gymnasium API
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[int, dict[str, Any]]:
+        """Start an episode on ``options["layout"]`` or on a layout drawn from the level."""
+        super().reset(seed=seed)
+        opts = options or {}
+        unknown = set(opts) - {"scenario", "layout"}
+        if unknown:
+            raise ValueError(f"unknown reset options {sorted(unknown)}")
+        scenario = str(opts.get("scenario", self.scenario))
+        # Drawn every reset, whether or not images are rendered, so a seed fixes the layouts.
+        self._noise_rng = np.random.default_rng(int(self.np_random.integers(2**63)))
+        given = opts.get("layout")
+        if given is None:
+            layout = generate(scenario, self.np_random, self._scenario)
+        elif isinstance(given, Layout):
+            layout = given
+        elif isinstance(given, Mapping):
+            layout = Layout.from_json(given)
+        else:
+            raise TypeError(f"options['layout'] must be a Layout or a JSON dict, got {given!r}")
+        self._world = World(layout, self.config.world)
+        cfg = self.config
+        self._renderer = SceneRenderer(layout, cfg.camera, cfg.render, cfg.oracle_stride)
+        self._steps = 0
+        self._path = [layout.robot]
+        obs, info = self._observe(collision=None)
+        return obs, info
+
+    def step(self, action: int) -> tuple[int, SupportsFloat, bool, bool, dict[str, Any]]:
+        """Drive one primitive for one control period and observe."""
+        if self._world is None:
+            raise RuntimeError("call reset() before step()")
+        if not self.action_space.contains(action):
+            raise ValueError(f"action must be in 0..{N_ACTIONS - 1}, got {action!r}")
+        outcome = self._world.step(int(action))
+        self._steps += 1
+        self._path.append(self._world.pose)
+        obs, info = self._observe(collision=outcome.hit)
+        goal = obs == GOAL_ID
+        collision = outcome.hit is not None and not (outcome.hit == CollisionType.TARGET and goal)
+        info["goal"] = goal
+        info["collision"] = collision
+        terminated = goal or collision
+        truncated = not terminated and self._steps >= self.config.max_steps
+        return obs, 1.0 if goal else 0.0, terminated, truncated, info
+
+    def render(self) -> NDArray[np.uint8] | None:
+        """The top view beside both camera images, as an RGB array (None without a mode)."""
+        if self.render_mode is None:
+            gym.logger.warn("render() without render_mode; pass render_mode='rgb_array'")
+            return None
+        if self._world is None or self._renderer is None or self._last is None:
+            raise RuntimeError("call reset() before render()")
+        frame = self._frame
+        if frame is None:
+            frame = self._renderer.render(self._world.pose, np.random.default_rng(self._steps))
+        state, left, right = self._last
+        return compose(
+            self._world.layout,
+            self._path,
+            self.config.camera,
+            frame,
+            state,
+            left,
+            right,
+            self.config.world.robot,
+        )
+
+    # ------------------------------------------------------------------ internals
+    def _observe(self, collision: CollisionType | None) -> tuple[int, dict[str, Any]]:
+        assert self._world is not None and self._renderer is not None
+        pose = self._world.pose
+        cfg = self.config
+        info: dict[str, Any] = {}
+        self._frame = None
+        if self.images:
+            self._frame = self._renderer.render(pose, self._noise_rng)
+            info["frame"] = self._frame
+        geometry = self._renderer.geometry(pose)
+        state, left, right = stereo_status(*geometry, cfg.camera, cfg.status)
+        self._last = (state, left, right)
+        info.update(
+            state=state,
+            left=left,
+            right=right,
+            collision=False,
+            hit=None if collision is None else collision.name.lower(),
+            goal=state.id == GOAL_ID,
+            pose=pose,
+            steps=self._steps,
+            layout=self._world.layout,
+        )
+        return state.id, info
+
+    @property
+    def layout(self) -> Layout:
+        """The current episode's layout."""
+        if self._world is None:
+            raise RuntimeError("call reset() first")
+        return self._world.layout
+
+    @property
+    def pose(self) -> Pose:
+        """The robot's current pose."""
+        if self._world is None:
+            raise RuntimeError("call reset() first")
+        return self._world.pose

@@ -1,0 +1,95 @@
+"""Ground-truth target status of each image, read off the renderer's id and depth buffers.
+
+The oracle measures what the vision pipeline estimates, on the same classes
+(:class:`~stereo_sketch.status_config.StatusConfig`):
+
+- the target's *unoccluded projection* is where its own depth buffer is finite, and the part of
+  it that the id buffer shows as the target is *visible*; their ratio is the visible fraction and
+  the hidden pixels left and right of the projection's centre column say which side is hidden;
+- the *position* is the centre column of the projection (its in-image part), in thirds;
+- the *disparity* is the mean of f·B/Z over the target's own surface (its unoccluded
+  projection), so a completely occluded target still has one;
+- when no pixel of the projection is in the image the target is *lost*, into the side where the
+  camera-frame x of its centre points.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from stereo_sketch.sim.camera import ID_TARGET, CameraConfig, Geometry
+from stereo_sketch.states import ImageStatus, Side, StereoState
+from stereo_sketch.status_config import StatusConfig
+
+
+@dataclass(frozen=True, slots=True)
+class TargetMeasure:
+    """The numbers behind a seen status (pixel counts are on the buffers' sampling).
+
+    Attributes:
+        projected: samples of the unoccluded projection inside the image.
+        visible: samples of it where the target is the nearest surface.
+        hidden_left, hidden_right: hidden samples left and right of the centre column.
+        centre_column: mean full-resolution column (continuous, px) of the projection.
+        depth: f·B / disparity_px, the harmonic mean depth of the target's surface (m).
+        disparity_px: the mean disparity f·B/Z over the target's surface.
+    """
+
+    projected: int
+    visible: int
+    hidden_left: int
+    hidden_right: int
+    centre_column: float
+    depth: float
+    disparity_px: float
+
+    @property
+    def visible_fraction(self) -> float:
+        """visible / projected."""
+        return self.visible / self.projected
+
+
+@dataclass(frozen=True, slots=True)
+class OracleStatus:
+    """One image's true status and, when the target is in view, its measurements."""
+
+    status: ImageStatus
+    measure: TargetMeasure | None
+
+
+def image_status(geometry: Geometry, camera: CameraConfig, config: StatusConfig) -> OracleStatus:
+    """The true status of one image from its ground-truth buffers."""
+    mask = np.isfinite(geometry.target_depth)
+    per_column = mask.sum(axis=0)
+    projected = int(per_column.sum())
+    if projected == 0:
+        side = Side.LEFT if geometry.target_x < 0.0 else Side.RIGHT
+        return OracleStatus(ImageStatus.lost_into(side), None)
+    centres = geometry.columns + 0.5
+    centre = float(per_column @ centres) / projected
+    hidden = mask & (geometry.ids != ID_TARGET)
+    hidden_per_column = hidden.sum(axis=0)
+    hidden_left = int(hidden_per_column[centres < centre].sum())
+    hidden_right = int(hidden_per_column[centres > centre].sum())
+    visible = projected - int(hidden_per_column.sum())
+    inverse = float(np.mean(1.0 / geometry.target_depth[mask], dtype=np.float64))
+    disparity = camera.focal * camera.baseline * inverse
+    depth = 1.0 / inverse
+    measure = TargetMeasure(projected, visible, hidden_left, hidden_right, centre, depth, disparity)
+    status = ImageStatus.seen(
+        config.appearance(measure.visible_fraction, hidden_left, hidden_right),
+        config.position(centre, camera.width),
+        config.disparity(disparity),
+    )
+    return OracleStatus(status, measure)
+
+
+def stereo_status(
+    left: Geometry, right: Geometry, camera: CameraConfig, config: StatusConfig
+) -> tuple[StereoState, OracleStatus, OracleStatus]:
+    """The true stereo state and both images' statuses."""
+    ls = image_status(left, camera, config)
+    rs = image_status(right, camera, config)
+    return StereoState(ls.status, rs.status), ls, rs
