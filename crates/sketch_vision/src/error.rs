@@ -75,6 +75,10 @@ pub enum VisionError {
     /// The per-cell prediction has the wrong number of entries or a non-finite value.
     #[error("predicted offsets: {0}")]
     BadPrediction(String),
+    /// A grid-shaped input (disparities, cell masks, seeds, matches) of segmentation, tracking
+    /// or occlusion judgment has the wrong size or a non-finite value.
+    #[error("bad grid input: {0}")]
+    BadGrid(String),
     /// The requested SIMD kernel is not supported by this CPU.
     #[error("kernel 'simd' requested but this CPU has no supported SIMD extension (AVX2)")]
     SimdUnavailable,

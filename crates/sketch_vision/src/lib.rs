@@ -11,11 +11,23 @@ pub mod error;
 pub mod image;
 pub mod kernel;
 pub mod motion;
+pub mod occlusion;
+pub mod segment;
+pub mod state;
 pub mod stereo;
+pub mod track;
 
 pub use block::{CellMatch, Grid, GridMatch, LevelConfig, Reason, Thresholds, Window, NO_SAD};
 pub use error::{Result, VisionError};
 pub use image::{downsample_2x2, GrayImage};
 pub use kernel::{simd_available, Kernel};
 pub use motion::{MotionConfig, MotionMatcher};
+pub use occlusion::{
+    Appearance, CellBox, CellJudgement, OcclusionConfig, OcclusionInput, OcclusionResult,
+};
+pub use segment::{Cluster, SegmentConfig, Segmentation, Segmenter};
 pub use stereo::{Reference, StereoConfig, StereoMatch, StereoMatcher, StereoPairMatch};
+pub use track::{
+    Prediction, RegionTracker, Side, TargetRegion, TargetSelection, TargetView, TrackFrame,
+    TrackInput, TrackState, TrackerConfig,
+};

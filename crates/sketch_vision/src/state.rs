@@ -1,0 +1,259 @@
+//! The per-image target status and the stereo-pair state id of paper §4.2: the one definition
+//! of the encoding. Python's `stereo_sketch.states` reads its codes and ids from here.
+//!
+//! Per image: appearance (4) × position (3) × disparity class (3) = 36 seen statuses, plus
+//! lost-into-left and lost-into-right: 38. A state is the pair, `38 · left + right`: 1444 ids.
+
+use crate::error::{Result, VisionError};
+use crate::occlusion::Appearance;
+use crate::track::Side;
+
+/// Which third of the image holds the target's centre.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[repr(u8)]
+pub enum Position {
+    /// Left part.
+    Left = 0,
+    /// Centre part.
+    Centre = 1,
+    /// Right part.
+    Right = 2,
+}
+
+/// Distance class from the target's disparity.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[repr(u8)]
+pub enum DisparityClass {
+    /// Small disparity: far away.
+    Far = 0,
+    /// In between.
+    Middle = 1,
+    /// Large disparity: close.
+    Near = 2,
+}
+
+/// One image's target status.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum TargetStatus {
+    /// The target is in view (possibly completely occluded, its place carried by prediction).
+    Seen {
+        /// How much is hidden, and where.
+        appearance: Appearance,
+        /// Where its centre is.
+        position: Position,
+        /// How near it is.
+        disparity: DisparityClass,
+    },
+    /// The target left the view through this side.
+    Lost(Side),
+}
+
+/// Seen statuses per image.
+pub const N_SEEN: usize = 36;
+/// Statuses per image.
+pub const N_IMAGE_STATUSES: usize = N_SEEN + 2;
+/// Stereo-pair states.
+pub const N_STATES: usize = N_IMAGE_STATUSES * N_IMAGE_STATUSES;
+
+const APPEARANCES: [Appearance; 4] = [
+    Appearance::NoOcclusion,
+    Appearance::LeftOccluded,
+    Appearance::RightOccluded,
+    Appearance::CompletelyOccluded,
+];
+const POSITIONS: [Position; 3] = [Position::Left, Position::Centre, Position::Right];
+const DISPARITIES: [DisparityClass; 3] = [
+    DisparityClass::Far,
+    DisparityClass::Middle,
+    DisparityClass::Near,
+];
+
+impl TargetStatus {
+    /// `0..36` for seen statuses, appearance-major (`(a · 3 + p) · 3 + d`); 36 lost-left,
+    /// 37 lost-right.
+    pub fn index(&self) -> usize {
+        match *self {
+            TargetStatus::Seen {
+                appearance,
+                position,
+                disparity,
+            } => (appearance as usize * 3 + position as usize) * 3 + disparity as usize,
+            TargetStatus::Lost(side) => N_SEEN + side as usize,
+        }
+    }
+
+    /// The inverse of [`Self::index`].
+    pub fn from_index(index: usize) -> Result<Self> {
+        if index >= N_IMAGE_STATUSES {
+            return Err(VisionError::InvalidConfig {
+                field: "status index",
+                value: index.to_string(),
+                why: "must be 0..=37",
+            });
+        }
+        if index >= N_SEEN {
+            let side = if index == N_SEEN {
+                Side::Left
+            } else {
+                Side::Right
+            };
+            return Ok(TargetStatus::Lost(side));
+        }
+        Ok(TargetStatus::Seen {
+            appearance: APPEARANCES[index / 9],
+            position: POSITIONS[(index / 3) % 3],
+            disparity: DISPARITIES[index % 3],
+        })
+    }
+}
+
+/// The stereo-pair state id, `38 · left + right`.
+pub fn state_id(left: TargetStatus, right: TargetStatus) -> usize {
+    left.index() * N_IMAGE_STATUSES + right.index()
+}
+
+/// The two statuses of a state id.
+pub fn statuses_of(state: usize) -> Result<(TargetStatus, TargetStatus)> {
+    if state >= N_STATES {
+        return Err(VisionError::InvalidConfig {
+            field: "state id",
+            value: state.to_string(),
+            why: "must be 0..=1443",
+        });
+    }
+    Ok((
+        TargetStatus::from_index(state / N_IMAGE_STATUSES)?,
+        TargetStatus::from_index(state % N_IMAGE_STATUSES)?,
+    ))
+}
+
+/// Cut points of the position and disparity classes, shared with the simulator's oracle
+/// (`stereo_sketch.status_config.StatusConfig` passes its values here).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StatusThresholds {
+    /// Centre column below this fraction of the width is *left* (1/3: the paper's thirds).
+    pub left_max: f64,
+    /// Centre column at or above this fraction is *right*.
+    pub right_min: f64,
+    /// Disparity (fine px) below this is *far*.
+    pub far_max_px: f64,
+    /// Disparity at or above this is *near*; in between is *middle*.
+    pub near_min_px: f64,
+}
+
+impl StatusThresholds {
+    /// The defaults of `StatusConfig`: thirds, far below 20 px, near from 40 px.
+    pub const DEFAULT: StatusThresholds = StatusThresholds {
+        left_max: 1.0 / 3.0,
+        right_min: 2.0 / 3.0,
+        far_max_px: 20.0,
+        near_min_px: 40.0,
+    };
+
+    /// Checks `0 < left_max ≤ right_min < 1` and `0 < far_max_px ≤ near_min_px`.
+    pub fn validate(&self) -> Result<()> {
+        if !(0.0 < self.left_max && self.left_max <= self.right_min && self.right_min < 1.0) {
+            return Err(VisionError::InvalidConfig {
+                field: "left_max/right_min",
+                value: format!("{}/{}", self.left_max, self.right_min),
+                why: "need 0 < left_max <= right_min < 1",
+            });
+        }
+        if !(0.0 < self.far_max_px
+            && self.far_max_px <= self.near_min_px
+            && self.near_min_px.is_finite())
+        {
+            return Err(VisionError::InvalidConfig {
+                field: "far_max_px/near_min_px",
+                value: format!("{}/{}", self.far_max_px, self.near_min_px),
+                why: "need 0 < far_max_px <= near_min_px, finite",
+            });
+        }
+        Ok(())
+    }
+
+    /// The position class of a centre at `column` pixels in an image `width` pixels wide.
+    pub fn position(&self, column: f64, width: f64) -> Position {
+        let fraction = column / width;
+        if fraction < self.left_max {
+            Position::Left
+        } else if fraction >= self.right_min {
+            Position::Right
+        } else {
+            Position::Centre
+        }
+    }
+
+    /// The disparity class of `disparity_px` fine pixels.
+    pub fn disparity(&self, disparity_px: f64) -> DisparityClass {
+        if disparity_px >= self.near_min_px {
+            DisparityClass::Near
+        } else if disparity_px < self.far_max_px {
+            DisparityClass::Far
+        } else {
+            DisparityClass::Middle
+        }
+    }
+}
+
+impl Default for StatusThresholds {
+    fn default() -> Self {
+        Self::DEFAULT
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_status_round_trips_and_ids_are_dense() {
+        let mut seen = vec![false; N_STATES];
+        for l in 0..N_IMAGE_STATUSES {
+            for r in 0..N_IMAGE_STATUSES {
+                let (a, b) = (
+                    TargetStatus::from_index(l).unwrap(),
+                    TargetStatus::from_index(r).unwrap(),
+                );
+                assert_eq!((a.index(), b.index()), (l, r));
+                let id = state_id(a, b);
+                assert!(!seen[id]);
+                seen[id] = true;
+                assert_eq!(statuses_of(id).unwrap(), (a, b));
+            }
+        }
+        assert!(seen.iter().all(|&s| s));
+        assert!(TargetStatus::from_index(38).is_err());
+        assert!(statuses_of(N_STATES).is_err());
+    }
+
+    #[test]
+    fn goal_state_of_table_1() {
+        // Left: no occlusion, right, near = (0*3 + 2)*3 + 2 = 8; right: no occlusion, left, near = 2.
+        let left = TargetStatus::Seen {
+            appearance: Appearance::NoOcclusion,
+            position: Position::Right,
+            disparity: DisparityClass::Near,
+        };
+        let right = TargetStatus::Seen {
+            appearance: Appearance::NoOcclusion,
+            position: Position::Left,
+            disparity: DisparityClass::Near,
+        };
+        assert_eq!((left.index(), right.index()), (8, 2));
+        assert_eq!(state_id(left, right), 8 * 38 + 2);
+    }
+
+    #[test]
+    fn class_boundaries() {
+        let t = StatusThresholds::DEFAULT;
+        assert_eq!(t.position(85.0, 256.0), Position::Left);
+        assert_eq!(t.position(256.0 / 3.0, 256.0), Position::Centre);
+        assert_eq!(t.position(2.0 * 256.0 / 3.0, 256.0), Position::Right);
+        assert_eq!(t.disparity(19.99), DisparityClass::Far);
+        assert_eq!(t.disparity(20.0), DisparityClass::Middle);
+        assert_eq!(t.disparity(40.0), DisparityClass::Near);
+        let bad = StatusThresholds { left_max: 0.7, ..t };
+        assert!(bad.validate().is_err());
+    }
+}
