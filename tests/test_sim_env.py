@@ -43,9 +43,7 @@ def test_registered_and_spaces() -> None:
     env.close()
 
 
-def test_vision_mode_is_not_wired_yet_and_bad_modes_are_rejected() -> None:
-    with pytest.raises(NotImplementedError, match="vision"):
-        StereoSketchEnv(obs_mode="vision")
+def test_bad_modes_and_calls_are_rejected() -> None:
     with pytest.raises(ValueError):
         StereoSketchEnv(obs_mode="sonar")
     with pytest.raises(ValueError):

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import pytest
 
+from stereo_sketch import _native
+
 from stereo_sketch.states import (
     GOAL_ID,
     GOAL_STATE,
@@ -106,3 +108,26 @@ def test_status_config_cut_points() -> None:
         StatusConfig(far_max_px=50.0, near_min_px=40.0)
     with pytest.raises(ValueError):
         StatusConfig(complete_max_visible=0.9, no_occlusion_min_visible=0.5)
+
+
+def test_python_statuses_are_the_native_encoding_for_every_state() -> None:
+    """One definition: each Python status names the native table's row at its index."""
+    table = _native.status_table()
+    assert len(table) == N_IMAGE_STATUSES == 38
+    for index, (appearance, position, disparity, lost) in enumerate(table):
+        status = ImageStatus.from_index(index)
+        assert status.index == index
+        if lost is None:
+            assert (status.appearance, status.position, status.disparity) == (
+                appearance,
+                position,
+                disparity,
+            )
+            assert status.lost is None
+        else:
+            assert status.lost == lost and status.appearance is None
+    for state_id in range(N_STATES):
+        left, right = _native.pair_statuses(state_id)
+        state = StereoState.from_id(state_id)
+        assert (state.left.index, state.right.index) == (left, right)
+        assert _native.pair_state_id(left, right) == state_id == state.id

@@ -11,29 +11,46 @@ REASON_OUT_OF_IMAGE: Final[int]
 REASON_LOW_TEXTURE: Final[int]
 REASON_NOT_UNIQUE: Final[int]
 REASON_LR_INCONSISTENT: Final[int]
+N_SEEN: Final[int]
+N_IMAGE_STATUSES: Final[int]
+N_STATES: Final[int]
 
 class VisionError(ValueError):
     """Bad input to the vision core: wrong dtype, shape or size, or an invalid config value."""
 
 __all__ = [
     "NO_SAD",
+    "N_IMAGE_STATUSES",
+    "N_SEEN",
+    "N_STATES",
     "REASON_LOW_TEXTURE",
     "REASON_LR_INCONSISTENT",
     "REASON_NOT_UNIQUE",
     "REASON_OUT_OF_IMAGE",
     "REASON_VALID",
+    "CameraOutput",
     "MotionConfig",
     "MotionMatcher",
     "MotionResult",
+    "PipelineOutput",
     "StereoConfig",
     "StereoMatcher",
     "StereoPairResult",
     "StereoResult",
     "VisionError",
+    "VisualPipeline",
+    "pair_state_id",
+    "pair_statuses",
     "simd_available",
+    "status_table",
 ]
 
 def simd_available() -> bool: ...
+def status_table() -> list[tuple[int | None, int | None, int | None, int | None]]:
+    """The 38 image statuses in index order: (appearance, position, disparity, lost side)."""
+
+def pair_state_id(left: int, right: int) -> int: ...
+def pair_statuses(state_id: int) -> tuple[int, int]: ...
 
 @final
 class StereoConfig:
@@ -196,3 +213,98 @@ class MotionMatcher:
         curr: NDArray[np.uint8],
         predicted: NDArray[np.floating] | None = None,
     ) -> MotionResult: ...
+
+_Box = tuple[float, float, float, float]
+
+@final
+class VisualPipeline:
+    """Stereo both ways, motion per camera, segmentation, tracking, occlusion and state."""
+
+    def __new__(
+        cls,
+        stereo: StereoConfig | None = None,
+        motion: MotionConfig | None = None,
+        *,
+        left_max: float = ...,
+        right_min: float = ...,
+        far_max_px: float = ...,
+        near_min_px: float = ...,
+        no_occlusion_min_visible: float = ...,
+        complete_max_visible: float = ...,
+        stereo_sad_ratio: float = ...,
+        motion_sad_ratio: float = ...,
+        max_occluded_frames: int = ...,
+        depth_gate_px: float = ...,
+        max_global_shift_px: int = ...,
+    ) -> Self: ...
+    def reset(
+        self,
+        left: _Box | None = None,
+        right: _Box | None = None,
+        *,
+        left_disparity_px: float | None = None,
+        right_disparity_px: float | None = None,
+    ) -> None: ...
+    @property
+    def frame(self) -> int: ...
+    def step(self, left: NDArray[np.uint8], right: NDArray[np.uint8]) -> PipelineOutput: ...
+
+@final
+class PipelineOutput:
+    @property
+    def frame(self) -> int: ...
+    @property
+    def state_id(self) -> int | None: ...
+    @property
+    def times_ms(self) -> dict[str, float]: ...
+    @property
+    def left(self) -> CameraOutput: ...
+    @property
+    def right(self) -> CameraOutput: ...
+
+@final
+class CameraOutput:
+    @property
+    def stereo(self) -> StereoResult: ...
+    @property
+    def motion(self) -> MotionResult | None: ...
+    @property
+    def global_shift_px(self) -> int: ...
+    @property
+    def disparity(self) -> NDArray[np.float32]: ...
+    @property
+    def labels(self) -> NDArray[np.int32]: ...
+    @property
+    def target_cells(self) -> NDArray[np.bool_]: ...
+    @property
+    def judgement(self) -> NDArray[np.uint8]: ...
+    @property
+    def target_box(self) -> _Box | None: ...
+    @property
+    def predicted_box(self) -> _Box | None: ...
+    @property
+    def predicted_mean(self) -> tuple[float, float, float] | None: ...
+    @property
+    def cluster_means(self) -> NDArray[np.float64]: ...
+    @property
+    def cluster_counts(self) -> NDArray[np.uint64]: ...
+    @property
+    def target_clusters(self) -> list[int]: ...
+    @property
+    def neighbours(self) -> list[int]: ...
+    @property
+    def code_length(self) -> float: ...
+    @property
+    def track_state(
+        self,
+    ) -> Literal["unselected", "visible", "occluded", "lost-left", "lost-right"]: ...
+    @property
+    def split_merged(self) -> tuple[bool, bool]: ...
+    @property
+    def status_index(self) -> int | None: ...
+    @property
+    def visible_fraction(self) -> float | None: ...
+    @property
+    def position_fraction(self) -> float | None: ...
+    @property
+    def disparity_px(self) -> float | None: ...

@@ -32,6 +32,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from enum import IntEnum
 
+from stereo_sketch import _native
+
 
 class Appearance(IntEnum):
     """How much of the target is hidden, and on which side (paper: NO, LO, RO, CO)."""
@@ -80,12 +82,20 @@ class Side(IntEnum):
     RIGHT = 1
 
 
-N_SEEN = len(Appearance) * len(Position) * len(Disparity)
+# The encoding is defined once, in the native core (crates/sketch_vision/src/state.rs); this
+# module reads it, so the vision pipeline's state ids and these can never disagree.
+N_SEEN: int = _native.N_SEEN
 """Seen statuses per image: 36."""
-N_IMAGE_STATUSES = N_SEEN + len(Side)
+N_IMAGE_STATUSES: int = _native.N_IMAGE_STATUSES
 """Statuses per image: 38."""
-N_STATES = N_IMAGE_STATUSES * N_IMAGE_STATUSES
+N_STATES: int = _native.N_STATES
 """Stereo-pair states: 1444 (see the module text for the paper's 1327)."""
+
+_STATUS_TABLE: tuple[tuple[int | None, int | None, int | None, int | None], ...] = tuple(
+    _native.status_table()
+)
+"""Per image status index: (appearance, position, disparity, lost side), from the native core."""
+_STATUS_INDEX = {row: i for i, row in enumerate(_STATUS_TABLE)}
 
 
 @dataclass(frozen=True, slots=True)
@@ -120,13 +130,12 @@ class ImageStatus:
     @property
     def index(self) -> int:
         """0..35 for seen statuses (appearance-major), 36 lost-left, 37 lost-right."""
-        if self.lost is not None:
-            return N_SEEN + int(self.lost)
-        assert self.appearance is not None and self.position is not None
-        assert self.disparity is not None
-        return (int(self.appearance) * len(Position) + int(self.position)) * len(Disparity) + int(
-            self.disparity
-        )
+
+        def code(v: IntEnum | None) -> int | None:
+            return None if v is None else int(v)
+
+        key = (code(self.appearance), code(self.position), code(self.disparity), code(self.lost))
+        return _STATUS_INDEX[key]
 
     @classmethod
     def from_index(cls, index: int) -> ImageStatus:
@@ -135,10 +144,10 @@ class ImageStatus:
             raise ValueError(
                 f"image status index must be in 0..{N_IMAGE_STATUSES - 1}, got {index}"
             )
-        if index >= N_SEEN:
-            return cls.lost_into(Side(index - N_SEEN))
-        appearance, rest = divmod(index, len(Position) * len(Disparity))
-        position, disparity = divmod(rest, len(Disparity))
+        appearance, position, disparity, lost = _STATUS_TABLE[index]
+        if lost is not None:
+            return cls.lost_into(Side(lost))
+        assert appearance is not None and position is not None and disparity is not None
         return cls.seen(Appearance(appearance), Position(position), Disparity(disparity))
 
     @property
@@ -161,14 +170,14 @@ class StereoState:
     @property
     def id(self) -> int:
         """``38 * left.index + right.index``, in 0..1443."""
-        return self.left.index * N_IMAGE_STATUSES + self.right.index
+        return _native.pair_state_id(self.left.index, self.right.index)
 
     @classmethod
     def from_id(cls, state_id: int) -> StereoState:
         """The inverse of :attr:`id`."""
         if not 0 <= state_id < N_STATES:
             raise ValueError(f"state id must be in 0..{N_STATES - 1}, got {state_id}")
-        left, right = divmod(state_id, N_IMAGE_STATUSES)
+        left, right = _native.pair_statuses(state_id)
         return cls(ImageStatus.from_index(left), ImageStatus.from_index(right))
 
     @property

@@ -43,7 +43,8 @@ pub struct StereoResult {
 }
 
 impl StereoResult {
-    fn new(py: Python<'_>, m: sketch_vision::StereoMatch) -> PyResult<Self> {
+    /// The Python result of one direction (fine level, with its coarse level inside).
+    pub(crate) fn new(py: Python<'_>, m: sketch_vision::StereoMatch) -> PyResult<Self> {
         let coarse = Py::new(
             py,
             StereoResult {
@@ -177,7 +178,7 @@ impl StereoPairResult {
 /// Motion vectors of one camera between two frames: per-cell arrays of shape `(rows, cols)`.
 #[pyclass(module = "stereo_sketch._native", frozen)]
 pub struct MotionResult {
-    level: GridMatch,
+    pub(crate) level: GridMatch,
 }
 
 #[pymethods]

@@ -12,6 +12,7 @@ pub mod image;
 pub mod kernel;
 pub mod motion;
 pub mod occlusion;
+pub mod pipeline;
 pub mod segment;
 pub mod state;
 pub mod stereo;

@@ -403,7 +403,7 @@ fn flags(config: &OcclusionConfig, input: &OcclusionInput<'_>) -> Flags {
     let mut tracked = vec![false; n];
     if let Some(m) = input.motion {
         for i in 0..n {
-            let was_target = input.prev_target.map_or(true, |p| p[i]);
+            let was_target = input.prev_target.is_none_or(|p| p[i]);
             if was_target {
                 motion_bad[i] = motion_mismatched(&m[i], config.motion_sad_ratio);
                 tracked[i] = input.prev_target.is_some() && m[i].valid() && !motion_bad[i];

@@ -535,7 +535,7 @@ impl<'a> Work<'a> {
                     }
                 }
                 let delta = self.cost(&a) + self.cost(&b) - before;
-                if delta < -1e-9 && best.as_ref().map_or(true, |(d, _)| delta < *d) {
+                if delta < -1e-9 && best.as_ref().is_none_or(|(d, _)| delta < *d) {
                     best = Some((delta, side));
                 }
             }
@@ -606,7 +606,7 @@ impl<'a> Work<'a> {
             for a in 0..stats.len() {
                 for b in a + 1..stats.len() {
                     let delta = self.cost(&stats[a].merged(&stats[b])) - costs[a] - costs[b];
-                    if delta < -1e-9 && best.map_or(true, |(d, _, _)| delta < d) {
+                    if delta < -1e-9 && best.is_none_or(|(d, _, _)| delta < d) {
                         best = Some((delta, a, b));
                     }
                 }

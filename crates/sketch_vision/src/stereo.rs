@@ -465,7 +465,7 @@ fn inconsistent(this: &GridMatch, other: &GridMatch, tolerance: u32) -> Vec<bool
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::block::NO_SAD;
 

@@ -559,7 +559,7 @@ impl RegionTracker {
                     if let Some(k) = l {
                         let (cx, cy) = ((i % cols) as f64 + 0.5, (i / cols) as f64 + 0.5);
                         let d2 = (cx - x).powi(2) + (cy - y).powi(2);
-                        if best.map_or(true, |(b, _)| d2 < b) {
+                        if best.is_none_or(|(b, _)| d2 < b) {
                             best = Some((d2, *k));
                         }
                     }

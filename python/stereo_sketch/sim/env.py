@@ -6,13 +6,21 @@
 - Observations: ``Discrete(1444)``, the stereo state id of :mod:`stereo_sketch.states`. With
   ``obs_mode="oracle"`` it is the ground truth read off the renderer's id and depth buffers,
   always on the oracle's sparse pixel grid, so it does not depend on whether images are made.
-  ``obs_mode="vision"`` (the native vision pipeline on the rendered images) is not wired yet.
+  With ``obs_mode="vision"`` it is what the native :class:`~stereo_sketch.VisualPipeline` makes
+  of the rendered images; the target box of each image is given on the first frame from the
+  ground truth, as the paper's operator would give it (:mod:`stereo_sketch.sim.operator`).
+  While a camera has no target chosen (it was out of view at the start), its status is lost to
+  the side the operator named.
 - Reward 1 only on reaching the goal state of Table 1, else 0. ``terminated`` on the goal or on
-  a collision (the paper resets without penalty); ``truncated`` at the step limit.
+  a collision (the paper resets without penalty); ``truncated`` at the step limit. The goal is
+  the observed state: in vision mode the robot stops when its vision says goal;
+  ``info["oracle_goal"]`` says whether the true state was the goal then.
 - ``info``: ``state`` (:class:`~stereo_sketch.states.StereoState`), ``left`` and ``right``
   (:class:`~stereo_sketch.sim.oracle.OracleStatus`, with the measurements), ``collision``,
   ``hit`` (the name of what was touched, or None), ``goal``, ``pose``, ``steps``, ``layout``,
-  and ``frame`` (:class:`~stereo_sketch.sim.camera.StereoFrame`) when ``images=True``.
+  and ``frame`` (:class:`~stereo_sketch.sim.camera.StereoFrame`) when ``images=True``. In vision
+  mode also ``vision`` (the :class:`~stereo_sketch.PipelineOutput`) and ``vision_state`` (the
+  observed :class:`~stereo_sketch.states.StereoState`); ``state`` stays the true one.
 
 Contact with the target counts as a collision unless the step ends in the goal state: the
 robot may touch the target in the very step that it reaches the goal.
@@ -33,12 +41,14 @@ from numpy.typing import NDArray
 from stereo_sketch.actions import N_ACTIONS
 from stereo_sketch.sim.camera import CameraConfig, RenderConfig, SceneRenderer, StereoFrame
 from stereo_sketch.sim.layout import Layout, Pose
+from stereo_sketch.sim.operator import Selection, operator_selection, reset_pipeline, status_or_lost
 from stereo_sketch.sim.oracle import OracleStatus, stereo_status
 from stereo_sketch.sim.render import compose
 from stereo_sketch.sim.scenarios import SCENARIOS, ScenarioConfig, generate
 from stereo_sketch.sim.world import CollisionType, World, WorldConfig
 from stereo_sketch.states import GOAL_ID, N_STATES, StereoState
 from stereo_sketch.status_config import StatusConfig
+from stereo_sketch.vision import make_pipeline
 
 OBS_MODES = ("oracle", "vision")
 
@@ -75,7 +85,8 @@ class StereoSketchEnv(gym.Env[int, int]):
 
     Args:
         render_mode: None or ``"rgb_array"`` (top view beside both camera images).
-        obs_mode: ``"oracle"``; ``"vision"`` comes with the visual behaviours.
+        obs_mode: ``"oracle"`` (ground truth) or ``"vision"`` (the native pipeline on the
+            rendered images; images are then rendered every step).
         scenario: the default level for layouts drawn at reset (``open``, ``paper``,
             ``cluttered``); ``reset(options={"scenario": ...})`` overrides it per episode.
         images: render both camera images every step and put them into ``info["frame"]``.
@@ -93,11 +104,6 @@ class StereoSketchEnv(gym.Env[int, int]):
         images: bool = False,
         config: EnvConfig | None = None,
     ) -> None:
-        if obs_mode == "vision":
-            raise NotImplementedError(
-                "obs_mode='vision' (states from the native vision pipeline) is not wired up "
-                "yet; use obs_mode='oracle'"
-            )
         if obs_mode not in OBS_MODES:
             raise ValueError(f"obs_mode must be one of {OBS_MODES}, got {obs_mode!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -123,6 +129,8 @@ class StereoSketchEnv(gym.Env[int, int]):
         self._steps = 0
         self._last: tuple[StereoState, OracleStatus, OracleStatus] | None = None
         self._frame: StereoFrame | None = None
+        self._pipeline = make_pipeline(cfg.status) if obs_mode == "vision" else None
+        self._selection: tuple[Selection, Selection] | None = None
 
     # ------------------------------------------------------------------ gymnasium API
     def reset(
@@ -151,6 +159,7 @@ class StereoSketchEnv(gym.Env[int, int]):
         self._renderer = SceneRenderer(layout, cfg.camera, cfg.render, cfg.oracle_stride)
         self._steps = 0
         self._path = [layout.robot]
+        self._selection = None
         obs, info = self._observe(collision=None)
         return obs, info
 
@@ -167,6 +176,7 @@ class StereoSketchEnv(gym.Env[int, int]):
         goal = obs == GOAL_ID
         collision = outcome.hit is not None and not (outcome.hit == CollisionType.TARGET and goal)
         info["goal"] = goal
+        info["oracle_goal"] = info["state"].id == GOAL_ID
         info["collision"] = collision
         terminated = goal or collision
         truncated = not terminated and self._steps >= self.config.max_steps
@@ -201,24 +211,44 @@ class StereoSketchEnv(gym.Env[int, int]):
         cfg = self.config
         info: dict[str, Any] = {}
         self._frame = None
-        if self.images:
+        if self.images or self._pipeline is not None:
             self._frame = self._renderer.render(pose, self._noise_rng)
+        if self.images:
             info["frame"] = self._frame
         geometry = self._renderer.geometry(pose)
         state, left, right = stereo_status(*geometry, cfg.camera, cfg.status)
         self._last = (state, left, right)
+        observed = state
+        if self._pipeline is not None:
+            observed = self._see(info)
         info.update(
             state=state,
             left=left,
             right=right,
             collision=False,
             hit=None if collision is None else collision.name.lower(),
-            goal=state.id == GOAL_ID,
+            goal=observed.id == GOAL_ID,
+            oracle_goal=state.id == GOAL_ID,
             pose=pose,
             steps=self._steps,
             layout=self._world.layout,
         )
-        return state.id, info
+        return observed.id, info
+
+    def _see(self, info: dict[str, Any]) -> StereoState:
+        """The state the native pipeline makes of this frame (vision mode)."""
+        assert self._pipeline is not None and self._frame is not None
+        if self._selection is None:
+            self._selection = operator_selection(self._frame, self.config.camera)
+            reset_pipeline(self._pipeline, self._selection)
+        out = self._pipeline.step(self._frame.left.image, self._frame.right.image)
+        seen = StereoState(
+            status_or_lost(out.left.status_index, self._selection[0]),
+            status_or_lost(out.right.status_index, self._selection[1]),
+        )
+        info["vision"] = out
+        info["vision_state"] = seen
+        return seen
 
     @property
     def layout(self) -> Layout:

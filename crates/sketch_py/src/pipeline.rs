@@ -1,0 +1,449 @@
+//! `VisualPipeline`, its per-frame output, and the state-space table that Python reads.
+
+use numpy::{PyArray1, PyArray2, PyArrayMethods};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use sketch_vision::occlusion::CellBox;
+use sketch_vision::pipeline::{self as core, PixelSelection};
+use sketch_vision::state::{self, TargetStatus};
+use sketch_vision::track::TrackState;
+use sketch_vision::Grid;
+
+use crate::arrays::{grid_array, pixels, readonly_2d};
+use crate::config;
+use crate::matchers::{MotionResult, StereoResult};
+use crate::{vision_error, CoreError};
+
+const D: core::PipelineConfig = core::PipelineConfig::DEFAULT;
+
+/// The stateful visual pipeline of one robot: stereo both ways, motion per camera,
+/// segmentation, tracking, occlusion, status and state, in one call per frame.
+#[pyclass(module = "stereo_sketch._native")]
+pub struct VisualPipeline {
+    inner: core::VisualPipeline,
+}
+
+fn finite(name: &str, v: f64) -> PyResult<f64> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(vision_error(format!(
+            "invalid config: {name} = {v} (must be finite)"
+        )))
+    }
+}
+
+fn selection(
+    which: &str,
+    rect: Option<(f64, f64, f64, f64)>,
+    disparity_px: Option<f64>,
+) -> PyResult<PixelSelection> {
+    match rect {
+        None if disparity_px.is_some() => Err(vision_error(format!(
+            "{which}_disparity_px was given without a {which} box"
+        ))),
+        None => Ok(PixelSelection::Nearest),
+        Some((x0, y0, x1, y1)) => Ok(PixelSelection::Box {
+            rect: [x0, y0, x1, y1],
+            disparity_px,
+        }),
+    }
+}
+
+#[pymethods]
+impl VisualPipeline {
+    #[new]
+    #[pyo3(signature = (
+        stereo = None,
+        motion = None,
+        *,
+        left_max = D.status.left_max,
+        right_min = D.status.right_min,
+        far_max_px = D.status.far_max_px,
+        near_min_px = D.status.near_min_px,
+        no_occlusion_min_visible = D.tracker.occlusion.no_occlusion_min_visible,
+        complete_max_visible = D.tracker.occlusion.complete_max_visible,
+        stereo_sad_ratio = D.tracker.occlusion.stereo_sad_ratio,
+        motion_sad_ratio = D.tracker.occlusion.motion_sad_ratio,
+        max_occluded_frames = D.tracker.max_occluded_frames as i64,
+        depth_gate_px = D.tracker.depth_gate_px,
+        max_global_shift_px = D.max_global_shift_px as i64,
+    ))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        stereo: Option<config::StereoConfig>,
+        motion: Option<config::MotionConfig>,
+        left_max: f64,
+        right_min: f64,
+        far_max_px: f64,
+        near_min_px: f64,
+        no_occlusion_min_visible: f64,
+        complete_max_visible: f64,
+        stereo_sad_ratio: f64,
+        motion_sad_ratio: f64,
+        max_occluded_frames: i64,
+        depth_gate_px: f64,
+        max_global_shift_px: i64,
+    ) -> PyResult<Self> {
+        let (stereo, kernel) = stereo
+            .map_or_else(config::StereoConfig::paper, Ok)?
+            .to_core()?;
+        let (motion, _) = motion
+            .map_or_else(config::MotionConfig::paper, Ok)?
+            .to_core()?;
+        let mut cfg = core::PipelineConfig {
+            stereo,
+            motion,
+            ..D
+        };
+        cfg.status.left_max = finite("left_max", left_max)?;
+        cfg.status.right_min = finite("right_min", right_min)?;
+        cfg.status.far_max_px = finite("far_max_px", far_max_px)?;
+        cfg.status.near_min_px = finite("near_min_px", near_min_px)?;
+        let occ = &mut cfg.tracker.occlusion;
+        occ.no_occlusion_min_visible =
+            finite("no_occlusion_min_visible", no_occlusion_min_visible)?;
+        occ.complete_max_visible = finite("complete_max_visible", complete_max_visible)?;
+        occ.stereo_sad_ratio = finite("stereo_sad_ratio", stereo_sad_ratio)?;
+        occ.motion_sad_ratio = finite("motion_sad_ratio", motion_sad_ratio)?;
+        cfg.tracker.max_occluded_frames = u32::try_from(max_occluded_frames).map_err(|_| {
+            vision_error(format!(
+                "invalid config: max_occluded_frames = {max_occluded_frames} (must be >= 0)"
+            ))
+        })?;
+        cfg.tracker.depth_gate_px = finite("depth_gate_px", depth_gate_px)?;
+        cfg.max_global_shift_px = usize::try_from(max_global_shift_px).map_err(|_| {
+            vision_error(format!(
+                "invalid config: max_global_shift_px = {max_global_shift_px} (must be >= 0)"
+            ))
+        })?;
+        let inner = core::VisualPipeline::new(cfg, kernel).map_err(CoreError)?;
+        Ok(Self { inner })
+    }
+
+    /// Starts an episode. Each camera's target is a pixel box `(x0, y0, x1, y1)` (with its
+    /// disparity in fine pixels when known), or the nearest region when no box is given.
+    #[pyo3(signature = (left = None, right = None, *, left_disparity_px = None, right_disparity_px = None))]
+    fn reset(
+        &mut self,
+        left: Option<(f64, f64, f64, f64)>,
+        right: Option<(f64, f64, f64, f64)>,
+        left_disparity_px: Option<f64>,
+        right_disparity_px: Option<f64>,
+    ) -> PyResult<()> {
+        let l = selection("left", left, left_disparity_px)?;
+        let r = selection("right", right, right_disparity_px)?;
+        self.inner.reset(l, r).map_err(CoreError)?;
+        Ok(())
+    }
+
+    /// Frames since the last reset.
+    #[getter]
+    fn frame(&self) -> u64 {
+        self.inner.frame()
+    }
+
+    /// Runs every stage on one pair of (240, 256) uint8 images, without the interpreter lock.
+    fn step(
+        &mut self,
+        py: Python<'_>,
+        left: &Bound<'_, PyAny>,
+        right: &Bound<'_, PyAny>,
+    ) -> PyResult<PipelineOutput> {
+        let (la, ra) = (
+            readonly_2d::<u8>("left", "uint8", left)?,
+            readonly_2d::<u8>("right", "uint8", right)?,
+        );
+        let (ld, lw, lh) = pixels(&la, "left")?;
+        let (rd, rw, rh) = pixels(&ra, "right")?;
+        let l = sketch_vision::GrayImage::new("left", ld, lw, lh).map_err(CoreError)?;
+        let r = sketch_vision::GrayImage::new("right", rd, rw, rh).map_err(CoreError)?;
+        let inner = &mut self.inner;
+        let out = py.detach(|| inner.step(&l, &r)).map_err(CoreError)?;
+        Ok(PipelineOutput { inner: out })
+    }
+
+    fn __repr__(&self) -> String {
+        format!("VisualPipeline(frame={})", self.inner.frame())
+    }
+}
+
+/// One frame's result.
+#[pyclass(module = "stereo_sketch._native", frozen)]
+pub struct PipelineOutput {
+    inner: core::PipelineOutput,
+}
+
+#[pymethods]
+impl PipelineOutput {
+    /// Frames since the last reset, this one included.
+    #[getter]
+    fn frame(&self) -> u64 {
+        self.inner.frame
+    }
+    /// The stereo-pair state id, or None while a target is not chosen in either image.
+    #[getter]
+    fn state_id(&self) -> Option<usize> {
+        self.inner.state_id
+    }
+    /// Milliseconds per stage: stereo, motion, tracking, total.
+    #[getter]
+    fn times_ms<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        let t = self.inner.times;
+        d.set_item("stereo", t.stereo * 1e3)?;
+        d.set_item("motion", t.motion * 1e3)?;
+        d.set_item("tracking", t.tracking * 1e3)?;
+        d.set_item("total", t.total * 1e3)?;
+        Ok(d)
+    }
+    /// The left camera's part.
+    #[getter]
+    fn left(&self) -> CameraOutput {
+        CameraOutput {
+            inner: self.inner.cameras[0].clone(),
+        }
+    }
+    /// The right camera's part.
+    #[getter]
+    fn right(&self) -> CameraOutput {
+        CameraOutput {
+            inner: self.inner.cameras[1].clone(),
+        }
+    }
+    fn __repr__(&self) -> String {
+        format!(
+            "PipelineOutput(frame={}, state_id={:?}, total_ms={:.3})",
+            self.inner.frame,
+            self.inner.state_id,
+            self.inner.times.total * 1e3
+        )
+    }
+}
+
+fn to_pixels(grid: &Grid, b: &CellBox) -> (f64, f64, f64, f64) {
+    let (k, mx, my) = (
+        grid.block as f64,
+        grid.margin_x as f64,
+        grid.margin_y as f64,
+    );
+    (mx + b.x0 * k, my + b.y0 * k, mx + b.x1 * k, my + b.y1 * k)
+}
+
+/// One camera's part of a frame: its matches, regions, target and status.
+#[pyclass(module = "stereo_sketch._native", frozen)]
+pub struct CameraOutput {
+    inner: core::CameraOutput,
+}
+
+#[pymethods]
+impl CameraOutput {
+    /// Stereo with this camera as the reference (after the LR check).
+    #[getter]
+    fn stereo(&self, py: Python<'_>) -> PyResult<StereoResult> {
+        StereoResult::new(py, self.inner.stereo.clone())
+    }
+    /// Motion previous → current, None on an episode's first frame.
+    #[getter]
+    fn motion(&self) -> Option<MotionResult> {
+        self.inner
+            .motion
+            .clone()
+            .map(|level| MotionResult { level })
+    }
+    /// The horizontal shift (px) that centred the motion windows.
+    #[getter]
+    fn global_shift_px(&self) -> i64 {
+        self.inner.global_shift_px
+    }
+    /// Fine disparity per cell, NaN where invalid.
+    #[getter]
+    fn disparity<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        grid_array(
+            py,
+            &self.inner.stereo.fine.grid,
+            self.inner.disparity.clone(),
+        )
+    }
+    /// Region label per cell, -1 where the cell took no part in the clustering.
+    #[getter]
+    fn labels<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<i32>>> {
+        grid_array(
+            py,
+            &self.inner.stereo.fine.grid,
+            self.inner.track.segmentation.labels_i32(),
+        )
+    }
+    /// Per cell: whether it is a target cell now.
+    #[getter]
+    fn target_cells<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<bool>>> {
+        let grid = &self.inner.stereo.fine.grid;
+        let cells = match &self.inner.track.target {
+            Some(t) => t.cells.clone(),
+            None => vec![false; grid.len()],
+        };
+        grid_array(py, grid, cells)
+    }
+    /// Per cell of the target's extent: 0 outside, 1 matched, 2 mismatched, 3 occluder,
+    /// 4 background, 5 unknown, 6 boundary.
+    #[getter]
+    fn judgement<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<u8>>> {
+        let grid = &self.inner.stereo.fine.grid;
+        let cells = match &self.inner.track.occlusion {
+            Some(o) => o.cells.iter().map(|c| *c as u8).collect(),
+            None => vec![0u8; grid.len()],
+        };
+        grid_array(py, grid, cells)
+    }
+    /// The target's full extent in pixels `(x0, y0, x1, y1)`, or None.
+    #[getter]
+    fn target_box(&self) -> Option<(f64, f64, f64, f64)> {
+        let grid = &self.inner.stereo.fine.grid;
+        self.inner
+            .track
+            .target
+            .as_ref()
+            .map(|t| to_pixels(grid, &t.extent))
+    }
+    /// The extent predicted for this frame before looking at it, in pixels, or None.
+    #[getter]
+    fn predicted_box(&self) -> Option<(f64, f64, f64, f64)> {
+        let grid = &self.inner.stereo.fine.grid;
+        self.inner
+            .track
+            .prediction
+            .as_ref()
+            .map(|p| to_pixels(grid, &p.extent))
+    }
+    /// The predicted mean in the feature space (col, row, d / scale), or None.
+    #[getter]
+    fn predicted_mean(&self) -> Option<(f64, f64, f64)> {
+        self.inner
+            .track
+            .prediction
+            .as_ref()
+            .map(|p| (p.mean[0], p.mean[1], p.mean[2]))
+    }
+    /// Cluster means, shape (k, 3): (col, row, d / scale).
+    #[getter]
+    fn cluster_means<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let c = &self.inner.track.segmentation.clusters;
+        let flat: Vec<f64> = c
+            .iter()
+            .flat_map(|k| [k.mean[0], k.mean[1], k.mean[2]])
+            .collect();
+        PyArray1::from_vec(py, flat).reshape([c.len(), 3])
+    }
+    /// Cells per cluster.
+    #[getter]
+    fn cluster_counts<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<u64>> {
+        let c = &self.inner.track.segmentation.clusters;
+        PyArray1::from_vec(py, c.iter().map(|k| k.count as u64).collect())
+    }
+    /// Indices of the clusters that make up the target.
+    #[getter]
+    fn target_clusters(&self) -> Vec<usize> {
+        self.inner.track.target_clusters.clone()
+    }
+    /// Indices of the clusters next to the target.
+    #[getter]
+    fn neighbours(&self) -> Vec<usize> {
+        self.inner.track.neighbours.clone()
+    }
+    /// The segmentation's code length in bits.
+    #[getter]
+    fn code_length(&self) -> f64 {
+        self.inner.track.segmentation.code_length
+    }
+    /// "unselected", "visible", "occluded", "lost-left" or "lost-right".
+    #[getter]
+    fn track_state(&self) -> &'static str {
+        match self.inner.track.state {
+            TrackState::Unselected => "unselected",
+            TrackState::Visible => "visible",
+            TrackState::Occluded(_) => "occluded",
+            TrackState::Lost(sketch_vision::track::Side::Left) => "lost-left",
+            TrackState::Lost(sketch_vision::track::Side::Right) => "lost-right",
+        }
+    }
+    /// Whether the target split or merged in this frame: `(split, merged)`.
+    #[getter]
+    fn split_merged(&self) -> (bool, bool) {
+        (self.inner.track.split, self.inner.track.merged)
+    }
+    /// The image status index (0..37, as in stereo_sketch.states), or None while unselected.
+    #[getter]
+    fn status_index(&self) -> Option<usize> {
+        self.inner.status.map(|s| s.index())
+    }
+    /// The fraction of the target's extent judged visible, or None.
+    #[getter]
+    fn visible_fraction(&self) -> Option<f64> {
+        self.inner
+            .track
+            .occlusion
+            .as_ref()
+            .map(|o| o.visible_fraction)
+    }
+    /// The target's centre column as a fraction of the image width, or None.
+    #[getter]
+    fn position_fraction(&self) -> Option<f64> {
+        self.inner
+            .track
+            .occlusion
+            .as_ref()
+            .map(|o| o.position_fraction)
+    }
+    /// The target's disparity in fine pixels, or None.
+    #[getter]
+    fn disparity_px(&self) -> Option<f64> {
+        self.inner.track.occlusion.as_ref().map(|o| o.disparity_px)
+    }
+    fn __repr__(&self) -> String {
+        format!(
+            "CameraOutput(track_state={:?}, status_index={:?})",
+            self.track_state(),
+            self.status_index()
+        )
+    }
+}
+
+/// One row of the status table: `(appearance, position, disparity, lost_side)`.
+type StatusRow = (Option<u8>, Option<u8>, Option<u8>, Option<u8>);
+
+/// The 38 per-image statuses in index order: `(appearance, position, disparity, lost_side)`,
+/// with None for the parts a status lacks. The one definition of the encoding.
+#[pyfunction]
+pub fn status_table() -> Vec<StatusRow> {
+    (0..state::N_IMAGE_STATUSES)
+        .filter_map(|i| TargetStatus::from_index(i).ok())
+        .map(|s| match s {
+            TargetStatus::Seen {
+                appearance,
+                position,
+                disparity,
+            } => (
+                Some(appearance as u8),
+                Some(position as u8),
+                Some(disparity as u8),
+                None,
+            ),
+            TargetStatus::Lost(side) => (None, None, None, Some(side as u8)),
+        })
+        .collect()
+}
+
+/// The stereo-pair state id of two image status indices.
+#[pyfunction]
+pub fn pair_state_id(left: usize, right: usize) -> PyResult<usize> {
+    let l = TargetStatus::from_index(left).map_err(CoreError)?;
+    let r = TargetStatus::from_index(right).map_err(CoreError)?;
+    Ok(state::state_id(l, r))
+}
+
+/// The two image status indices of a state id.
+#[pyfunction]
+pub fn pair_statuses(state_id: usize) -> PyResult<(usize, usize)> {
+    let (l, r) = state::statuses_of(state_id).map_err(CoreError)?;
+    Ok((l.index(), r.index()))
+}

@@ -1,0 +1,30 @@
+"""The native visual pipeline, configured from the status classes shared with the oracle.
+
+:func:`make_pipeline` is the one place where :class:`~stereo_sketch.status_config.StatusConfig`
+reaches the native :class:`~stereo_sketch._native.VisualPipeline`, so that vision and the
+simulator's oracle cut appearance, position and disparity at the same points.
+"""
+
+from __future__ import annotations
+
+from stereo_sketch._native import MotionConfig, StereoConfig, VisualPipeline
+from stereo_sketch.status_config import StatusConfig
+
+
+def make_pipeline(
+    status: StatusConfig | None = None,
+    stereo: StereoConfig | None = None,
+    motion: MotionConfig | None = None,
+) -> VisualPipeline:
+    """A pipeline whose class cut points are those of ``status`` (the oracle's by default)."""
+    s = status or StatusConfig()
+    return VisualPipeline(
+        stereo,
+        motion,
+        left_max=s.left_max,
+        right_min=s.right_min,
+        far_max_px=s.far_max_px,
+        near_min_px=s.near_min_px,
+        no_occlusion_min_visible=s.no_occlusion_min_visible,
+        complete_max_visible=s.complete_max_visible,
+    )
