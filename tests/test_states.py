@@ -5,7 +5,6 @@ from __future__ import annotations
 import pytest
 
 from stereo_sketch import _native
-
 from stereo_sketch.states import (
     GOAL_ID,
     GOAL_STATE,
