@@ -247,7 +247,12 @@ class VisualPipeline:
     ) -> None: ...
     @property
     def frame(self) -> int: ...
-    def step(self, left: NDArray[np.uint8], right: NDArray[np.uint8]) -> PipelineOutput: ...
+    def step(
+        self,
+        left: NDArray[np.uint8],
+        right: NDArray[np.uint8],
+        ego_shift_px: float | None = None,
+    ) -> PipelineOutput: ...
 
 @final
 class PipelineOutput:

@@ -144,11 +144,15 @@ impl VisualPipeline {
     }
 
     /// Runs every stage on one pair of (240, 256) uint8 images, without the interpreter lock.
+    /// `ego_shift_px`: how far the robot's own turn since the last frame moved the scene right
+    /// in the image (about focal length × yaw change); estimated from the images when None.
+    #[pyo3(signature = (left, right, ego_shift_px = None))]
     fn step(
         &mut self,
         py: Python<'_>,
         left: &Bound<'_, PyAny>,
         right: &Bound<'_, PyAny>,
+        ego_shift_px: Option<f64>,
     ) -> PyResult<PipelineOutput> {
         let (la, ra) = (
             readonly_2d::<u8>("left", "uint8", left)?,
@@ -159,7 +163,9 @@ impl VisualPipeline {
         let l = sketch_vision::GrayImage::new("left", ld, lw, lh).map_err(CoreError)?;
         let r = sketch_vision::GrayImage::new("right", rd, rw, rh).map_err(CoreError)?;
         let inner = &mut self.inner;
-        let out = py.detach(|| inner.step(&l, &r)).map_err(CoreError)?;
+        let out = py
+            .detach(|| inner.step(&l, &r, ego_shift_px))
+            .map_err(CoreError)?;
         Ok(PipelineOutput { inner: out })
     }
 

@@ -68,7 +68,7 @@ fn bench_pipeline(c: &mut Criterion) {
                 k += 1;
                 let li = GrayImage::new("left", l, W, H).unwrap();
                 let ri = GrayImage::new("right", r, W, H).unwrap();
-                black_box(p.step(&li, &ri).unwrap())
+                black_box(p.step(&li, &ri, None).unwrap())
             })
         });
     }

@@ -61,7 +61,12 @@ impl PipelineConfig {
     pub const DEFAULT: PipelineConfig = PipelineConfig {
         stereo: StereoConfig::PAPER,
         motion: MotionConfig::PAPER,
-        tracker: TrackerConfig::DEFAULT,
+        // Carried longer than the tracker's own default: the robot's turns are compensated by
+        // the global shift, and the paper's scenario hides the target for seconds.
+        tracker: TrackerConfig {
+            max_occluded_frames: 40,
+            ..TrackerConfig::DEFAULT
+        },
         status: StatusThresholds::DEFAULT,
         max_global_shift_px: 64,
     };
@@ -198,7 +203,25 @@ impl VisualPipeline {
     }
 
     /// Runs every stage on one stereo pair. On an error (bad images) nothing changes.
-    pub fn step(&mut self, left: &GrayImage<'_>, right: &GrayImage<'_>) -> Result<PipelineOutput> {
+    ///
+    /// `ego_shift_px` is how far the robot's own turn since the previous frame moved the static
+    /// scene right in the image (about `focal · yaw change`, from odometry or the commanded
+    /// wheel speeds). It centres the motion windows and carries a target that is out of sight.
+    /// When `None`, it is estimated from the images ([`global_shift`]), which fails on a view
+    /// without texture.
+    pub fn step(
+        &mut self,
+        left: &GrayImage<'_>,
+        right: &GrayImage<'_>,
+        ego_shift_px: Option<f64>,
+    ) -> Result<PipelineOutput> {
+        if let Some(e) = ego_shift_px {
+            if !(e.is_finite() && e.abs() <= 4096.0) {
+                return Err(VisionError::BadPrediction(format!(
+                    "ego_shift_px {e} is not finite or beyond ±4096 pixels"
+                )));
+            }
+        }
         let start = Instant::now();
         let size = (left.width(), left.height());
         if let Some(prev) = self.size {
@@ -230,13 +253,16 @@ impl VisualPipeline {
             let grid = pair.left.fine.grid;
             for k in 0..2 {
                 let p = GrayImage::new("previous frame", &prev[k], size.0, size.1)?;
-                shifts[k] = global_shift(
-                    &p,
-                    images[k],
-                    grid.margin_y,
-                    grid.rows * grid.block,
-                    self.config.max_global_shift_px,
-                );
+                shifts[k] = match ego_shift_px {
+                    Some(e) => e.round() as i64,
+                    None => global_shift(
+                        &p,
+                        images[k],
+                        grid.margin_y,
+                        grid.rows * grid.block,
+                        self.config.max_global_shift_px,
+                    ),
+                };
                 let predicted = vec![[shifts[k] as f64, 0.0]; grid.len()];
                 motion[k] = Some(self.motion.match_frames(&p, images[k], Some(&predicted))?);
             }
@@ -254,11 +280,10 @@ impl VisualPipeline {
         let mut cameras = Vec::with_capacity(2);
         for (k, stereo) in stereo.into_iter().enumerate() {
             let disparity = stereo.disparity();
-            let track = self.trackers[k].update(&TrackInput::new(
-                &stereo,
-                &disparity,
-                motion[k].as_ref(),
-            ))?;
+            let ego = shifts[k] as f64 / stereo.fine.grid.block as f64;
+            let input =
+                TrackInput::new(&stereo, &disparity, motion[k].as_ref()).with_ego_shift(ego);
+            let track = self.trackers[k].update(&input)?;
             let status = self.status_of(&track);
             cameras.push(CameraOutput {
                 stereo,
@@ -427,7 +452,7 @@ mod tests {
         let (l, r) = scene(box_x, 30, pan);
         let li = GrayImage::new("left", &l, W, H).unwrap();
         let ri = GrayImage::new("right", &r, W, H).unwrap();
-        p.step(&li, &ri).unwrap()
+        p.step(&li, &ri, None).unwrap()
     }
 
     #[test]
@@ -491,7 +516,7 @@ mod tests {
         let li = GrayImage::new("left", &l, W, H).unwrap();
         let ri = GrayImage::new("right", &r, W, H).unwrap();
         // No reset yet.
-        assert!(p.step(&li, &ri).is_err());
+        assert!(p.step(&li, &ri, None).is_err());
         assert!(p
             .reset(
                 PixelSelection::Box {
@@ -503,15 +528,19 @@ mod tests {
             .is_err());
         p.reset(PixelSelection::Nearest, PixelSelection::Nearest)
             .unwrap();
-        p.step(&li, &ri).unwrap();
+        p.step(&li, &ri, None).unwrap();
         let small = vec![0u8; 200 * 200];
         let s = GrayImage::new("left", &small, 200, 200).unwrap();
         assert!(matches!(
-            p.step(&s, &s),
+            p.step(&s, &s, None),
             Err(VisionError::ShapeMismatch { .. })
         ));
+        assert!(matches!(
+            p.step(&li, &ri, Some(f64::NAN)),
+            Err(VisionError::BadPrediction(_))
+        ));
         assert_eq!(p.frame(), 1);
-        let out = p.step(&li, &ri).unwrap();
+        let out = p.step(&li, &ri, None).unwrap();
         assert_eq!(out.frame, 2);
         assert!(out.cameras[1].motion.is_some());
     }

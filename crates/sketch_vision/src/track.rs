@@ -229,6 +229,10 @@ pub struct TrackInput<'a> {
     pub disparity: &'a [f32],
     /// Motion cells previous → current of this camera (`None` on the first frame).
     pub motion: Option<&'a [CellMatch]>,
+    /// How far the static scene moved right in this frame, in cells (the robot's own turning,
+    /// e.g. from a global image shift); 0 when unknown. It moves a target that is out of sight
+    /// (occluded or lost), so that it comes back where the robot's turn brought it.
+    pub ego_shift_cells: f64,
 }
 
 impl<'a> TrackInput<'a> {
@@ -246,6 +250,15 @@ impl<'a> TrackInput<'a> {
             stereo: &stereo.fine.cells,
             disparity,
             motion: motion.map(|m| m.cells.as_slice()),
+            ego_shift_cells: 0.0,
+        }
+    }
+
+    /// The same input with the static scene's shift in this frame, in cells.
+    pub fn with_ego_shift(self, cells: f64) -> Self {
+        Self {
+            ego_shift_cells: cells,
+            ..self
         }
     }
 }
@@ -374,6 +387,9 @@ pub struct RegionTracker {
     /// Previous frame's clustering (for the neighbours' seeds and motion).
     prev: Option<Segmentation>,
     prev_target_clusters: Vec<usize>,
+    /// The target was lost by staying hidden too long while in view (not by leaving the view):
+    /// then only a sighting brings it back.
+    lost_in_view: bool,
 }
 
 impl RegionTracker {
@@ -389,6 +405,7 @@ impl RegionTracker {
             model: None,
             prev: None,
             prev_target_clusters: Vec::new(),
+            lost_in_view: false,
         })
     }
 
@@ -431,6 +448,7 @@ impl RegionTracker {
         self.model = None;
         self.prev = None;
         self.prev_target_clusters.clear();
+        self.lost_in_view = false;
         Ok(())
     }
 
@@ -543,7 +561,11 @@ impl RegionTracker {
                     }),
                 };
                 let Some(best) = best else {
-                    return Ok(frame);
+                    return match hint {
+                        // Hidden at the start: the operator's box and depth stand for it.
+                        Some(d) => self.carry_unseen_box(input, frame, b, d),
+                        None => Ok(frame),
+                    };
                 };
                 let ks: Vec<usize> = (0..inside.len())
                     .filter(|&k| {
@@ -649,6 +671,12 @@ impl RegionTracker {
     fn predict(&self, input: &TrackInput<'_>, model: &Model) -> Prediction {
         let mut v = model.velocity;
         let mut motion = None;
+        if matches!(self.state, TrackState::Occluded(_)) && input.ego_shift_cells.is_finite() {
+            // Out of sight the target holds still in the world; only the robot's turn moves it.
+            if input.ego_shift_cells != 0.0 {
+                v = [input.ego_shift_cells, 0.0, v[2]];
+            }
+        }
         if self.state == TrackState::Visible {
             if let Some((mx, my)) = self.mean_motion(input, |i| model.cells[i]) {
                 v = self.blend(v, mx, my);
@@ -885,6 +913,36 @@ impl RegionTracker {
     }
 
     /// Ends a frame with no target cell: the prediction carries the target, or it is lost.
+    /// A boxed target that no region matches (completely hidden when chosen): carried from the
+    /// box and the operator's disparity, standing still, as a completely occluded target.
+    fn carry_unseen_box(
+        &mut self,
+        input: &TrackInput<'_>,
+        mut frame: TrackFrame,
+        extent: CellBox,
+        disparity_px: f64,
+    ) -> Result<TrackFrame> {
+        let (cx, cy) = extent.centre();
+        let mean = Vector3::new(cx, cy, disparity_px / self.config.segment.disparity_scale);
+        let pred = Prediction {
+            extent,
+            mean,
+            disparity_px,
+            velocity: [0.0; 3],
+            motion: None,
+        };
+        let model = Model {
+            extent,
+            mean,
+            disparity_px,
+            cells: vec![false; input.grid.len()],
+            history: VecDeque::new(),
+            velocity: [0.0; 3],
+        };
+        frame.prediction = Some(pred);
+        self.carry(input, frame, pred, model)
+    }
+
     fn carry(
         &mut self,
         input: &TrackInput<'_>,
@@ -899,6 +957,7 @@ impl RegionTracker {
         let (cx, cy) = pred.extent.centre();
         let cols = input.grid.cols as f64;
         let out_of_view = !pred.extent.overlaps_grid(input.grid.cols, input.grid.rows);
+        self.lost_in_view = !out_of_view && frames > self.config.max_occluded_frames;
         frame.state = if out_of_view || frames > self.config.max_occluded_frames {
             TrackState::Lost(if cx < cols / 2.0 {
                 Side::Left
@@ -976,22 +1035,52 @@ impl RegionTracker {
         let mut frame = self.empty_frame(seg, seeds);
         frame.state = TrackState::Lost(side);
         let cols = input.grid.cols as f64;
-        let e = model.extent;
+        // The lost target holds still in the world: the robot's turn carries its extent.
+        let shift = if input.ego_shift_cells.is_finite() {
+            input.ego_shift_cells
+        } else {
+            0.0
+        };
+        let e = model.extent.shifted(shift, 0.0);
+        let model = Model { extent: e, ..model };
         let probe = match side {
             Side::Left if e.x0 < 0.0 => e.shifted(-e.x0, 0.0),
             Side::Right if e.x1 > cols => e.shifted(cols - e.x1, 0.0),
             _ => e,
         };
-        let gate = probe.dilated(self.config.gate_cells);
+        // After a loss the place is less sure than while tracking: a wider gate.
+        let gate = probe.dilated(self.config.gate_cells + 2.0);
         let (clusters, cells, _) =
             self.find_target(&frame.segmentation, input, &gate, model.disparity_px);
         let count = cells.iter().filter(|c| **c).count();
-        let Some(obs) = bbox(input.grid.cols, &cells) else {
+        let found = bbox(input.grid.cols, &cells).filter(|_| count >= self.config.min_target_cells);
+        let in_view = e.overlaps_grid(input.grid.cols, input.grid.rows);
+        if found.is_none() && in_view && !self.lost_in_view {
+            // Back in view but hidden: carried as completely occluded again.
+            let (cx, cy) = e.centre();
+            let pred = Prediction {
+                extent: e,
+                mean: Vector3::new(cx, cy, model.mean[2]),
+                disparity_px: model.disparity_px,
+                velocity: [0.0, 0.0, 0.0],
+                motion: None,
+            };
+            frame.prediction = Some(pred);
+            return self.carry(input, frame, pred, model);
+        }
+        let Some(obs) = found else {
+            // Still lost: remember where the turn took it, and which side it now lies on.
+            let (cx, _) = e.centre();
+            if e.x1 <= 0.0 || e.x0 >= cols {
+                frame.state = TrackState::Lost(if cx < cols / 2.0 {
+                    Side::Left
+                } else {
+                    Side::Right
+                });
+            }
+            self.model = Some(model);
             return Ok(frame);
         };
-        if count < self.config.min_target_cells {
-            return Ok(frame);
-        }
         frame.target_clusters = clusters;
         // A fresh start: no velocity memory across the loss.
         let old = Model {
@@ -1169,6 +1258,7 @@ mod tests {
             stereo: &f.stereo,
             disparity: &f.disparity,
             motion,
+            ego_shift_cells: 0.0,
         }
     }
 
@@ -1528,6 +1618,7 @@ mod tests {
             stereo: &f.stereo[..80],
             disparity: &f.disparity[..80],
             motion: None,
+            ego_shift_cells: 0.0,
         };
         assert!(matches!(t.update(&i), Err(VisionError::BadGrid(_))));
         t.reset(TargetSelection::Nearest).unwrap();

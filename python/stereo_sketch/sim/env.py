@@ -19,8 +19,9 @@
   (:class:`~stereo_sketch.sim.oracle.OracleStatus`, with the measurements), ``collision``,
   ``hit`` (the name of what was touched, or None), ``goal``, ``pose``, ``steps``, ``layout``,
   and ``frame`` (:class:`~stereo_sketch.sim.camera.StereoFrame`) when ``images=True``. In vision
-  mode also ``vision`` (the :class:`~stereo_sketch.PipelineOutput`) and ``vision_state`` (the
-  observed :class:`~stereo_sketch.states.StereoState`); ``state`` stays the true one.
+  mode also ``vision_state`` (the observed :class:`~stereo_sketch.states.StereoState`; ``state``
+  stays the true one) and, with ``images=True``, ``vision`` (the
+  :class:`~stereo_sketch.PipelineOutput`).
 
 Contact with the target counts as a collision unless the step ends in the goal state: the
 robot may touch the target in the very step that it reaches the goal.
@@ -29,6 +30,7 @@ robot may touch the target in the very step that it reaches the goal.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, SupportsFloat
@@ -241,12 +243,19 @@ class StereoSketchEnv(gym.Env[int, int]):
         if self._selection is None:
             self._selection = operator_selection(self._frame, self.config.camera)
             reset_pipeline(self._pipeline, self._selection)
-        out = self._pipeline.step(self._frame.left.image, self._frame.right.image)
+        # Odometry: the robot's yaw change since the last frame moves the scene sideways.
+        pose = self._world.pose if self._world is not None else None
+        ego = None
+        if pose is not None and len(self._path) >= 2:
+            turn = math.remainder(pose.theta - self._path[-2].theta, math.tau)
+            ego = self.config.camera.focal * math.tan(turn)
+        out = self._pipeline.step(self._frame.left.image, self._frame.right.image, ego)
         seen = StereoState(
             status_or_lost(out.left.status_index, self._selection[0]),
             status_or_lost(out.right.status_index, self._selection[1]),
         )
-        info["vision"] = out
+        if self.images:
+            info["vision"] = out
         info["vision_state"] = seen
         return seen
 

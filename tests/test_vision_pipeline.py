@@ -1,0 +1,131 @@
+"""The native VisualPipeline from Python: statuses on rendered scenes like the paper's Fig. 5,
+the env's vision mode, bad input to the binding, and the visualisation outputs."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from PIL import Image
+
+from stereo_sketch import VisionError, VisualPipeline
+from stereo_sketch.sim.env import StereoSketchEnv
+from stereo_sketch.sim.layout import Layout, Pose, box, regular_prism
+from stereo_sketch.states import Appearance, StereoState
+from stereo_sketch.vision import make_pipeline
+from stereo_sketch.viz import RerunLogger, overlay_image, save_overlay_png
+
+STOP = 4  # both wheels stop
+
+
+def fig5_layout(offset: float, width: float = 0.4, height: float = 0.8) -> Layout:
+    """A 0.6 m target 2.2 m ahead and an obstacle halfway, ``offset`` m to the robot's left."""
+    target = regular_prism((3.2, 2.0), 0.3, 8, 1.4, 1)
+    return Layout(
+        Pose(1.0, 2.0, 0.0), target, (box((2.0, 2.0 + offset), (0.2, width), 0.0, height, 7),)
+    )
+
+
+def watch(layout: Layout, frames: int = 4) -> list[tuple[StereoState, StereoState]]:
+    """(oracle, vision) states over a few frames of a standing robot."""
+    env = StereoSketchEnv(obs_mode="vision")
+    _, info = env.reset(seed=0, options={"layout": layout})
+    seen = [(info["state"], info["vision_state"])]
+    for _ in range(frames - 1):
+        _, _, _, _, info = env.step(STOP)
+        seen.append((info["state"], info["vision_state"]))
+    return seen
+
+
+@pytest.mark.parametrize(
+    ("offset", "appearance"),
+    [
+        (0.22, Appearance.LEFT_OCCLUDED),
+        (-0.22, Appearance.RIGHT_OCCLUDED),
+        (1.2, Appearance.NO_OCCLUSION),
+    ],
+)
+def test_occlusion_side_agrees_with_the_oracle(offset: float, appearance: Appearance) -> None:
+    states = watch(fig5_layout(offset))
+    # From the second frame on the motion matcher also counts (paper §3.2.2).
+    for truth, seen in states[1:]:
+        assert truth.left.appearance == truth.right.appearance == appearance
+        assert seen == truth, (truth.short, seen.short)
+
+
+def test_a_wide_tall_obstacle_hides_the_target_completely() -> None:
+    for truth, seen in watch(fig5_layout(0.0, width=0.9, height=1.3)):
+        assert truth.left.appearance == Appearance.COMPLETELY_OCCLUDED
+        assert seen == truth, (truth.short, seen.short)
+
+
+def test_vision_mode_env_passes_check_env_and_reports_both_states() -> None:
+    check_env(StereoSketchEnv(obs_mode="vision"), skip_render_check=True)
+    env = StereoSketchEnv(obs_mode="vision", images=True)
+    obs, info = env.reset(seed=3, options={"layout": fig5_layout(1.2)})
+    assert obs == info["vision_state"].id
+    assert info["vision"].frame == 1
+    _, _, _, _, info = env.step(STOP)
+    assert info["vision"].frame == 2
+    assert info["vision"].left.motion is not None
+    assert set(info["vision"].times_ms) == {"stereo", "motion", "tracking", "total"}
+    assert "oracle_goal" in info
+
+
+def good_pair() -> tuple[np.ndarray, np.ndarray]:
+    env = StereoSketchEnv(images=True)
+    _, info = env.reset(seed=0, options={"layout": fig5_layout(0.22)})
+    return info["frame"].left.image, info["frame"].right.image
+
+
+def test_binding_rejects_bad_input_and_stays_usable() -> None:
+    left, right = good_pair()
+    p = make_pipeline()
+    with pytest.raises(VisionError, match="reset"):
+        p.step(left, right)
+    with pytest.raises(VisionError, match="selection"):
+        p.reset((10.0, 10.0, 5.0, 20.0))
+    with pytest.raises(VisionError, match="without a left box"):
+        p.reset(None, None, left_disparity_px=20.0)
+    p.reset((100.0, 0.0, 170.0, 150.0), None, left_disparity_px=21.0)
+    with pytest.raises(VisionError, match="dtype"):
+        p.step(left.astype(np.float32), right)
+    with pytest.raises(VisionError, match="shape mismatch"):
+        p.step(left, right[:200])
+    with pytest.raises(VisionError, match="contiguous"):
+        p.step(left[:, ::2], right[:, ::2])
+    with pytest.raises(VisionError, match="ego_shift_px"):
+        p.step(left, right, ego_shift_px=float("nan"))
+    assert p.frame == 0
+    out = p.step(left, right, ego_shift_px=0.0)
+    assert out.frame == 1 and out.state_id is not None
+    with pytest.raises(VisionError, match="episode's previous frames"):
+        p.step(left[:200].copy(), right[:200].copy())
+    assert p.step(left, right).frame == 2
+    with pytest.raises(VisionError, match="left_max"):
+        VisualPipeline(left_max=0.9)
+    with pytest.raises(VisionError, match="max_occluded_frames"):
+        VisualPipeline(max_occluded_frames=-1)
+
+
+def test_overlay_png_and_rerun_recording(tmp_path: Path) -> None:
+    left, right = good_pair()
+    p = make_pipeline()
+    p.reset()
+    out = p.step(left, right)
+    image = overlay_image(left, right, out, "caption")
+    assert image.size == (2 * 2 * 256, 2 * 240 + 40)
+    path = save_overlay_png(tmp_path / "frame.png", left, right, out, "caption")
+    with Image.open(path) as saved:
+        assert saved.size == image.size
+    # The target box is drawn in green on the left panel.
+    pixels = np.asarray(image)
+    assert ((pixels[..., 1] == 220) & (pixels[..., 0] == 0)).any()
+    recording = tmp_path / "run.rrd"
+    logger = RerunLogger(recording)
+    logger.log(0, left, right, out, action="F F")
+    logger.log(1, left, right, p.step(left, right), action="S S")
+    logger.close()
+    assert recording.stat().st_size > 10_000
