@@ -113,8 +113,7 @@ class Tally:
 def _matrix(name: str, labels: list[str], m: list[list[int]]) -> str:
     head = f"{name:>10} " + " ".join(f"{lab:>6}" for lab in labels)
     rows = [
-        f"{lab:>10} " + " ".join(f"{v:6d}" for v in row)
-        for lab, row in zip(labels, m, strict=True)
+        f"{lab:>10} " + " ".join(f"{v:6d}" for v in row) for lab, row in zip(labels, m, strict=True)
     ]
     return "\n".join([head, *rows])
 
