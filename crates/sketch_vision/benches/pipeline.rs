@@ -11,20 +11,8 @@ use std::hint::black_box;
 const W: usize = 256;
 const H: usize = 240;
 
-/// Value noise on a 4-px lattice (as in the unit tests).
 fn texture(x: i64, y: i64) -> u8 {
-    fn lattice(i: i64, j: i64) -> f64 {
-        let mut h = (i.wrapping_mul(0x9E37_79B1) ^ j.wrapping_mul(0x85EB_CA77)) as u64;
-        h ^= h >> 15;
-        h = h.wrapping_mul(0x2C1B_3C6D);
-        h ^= h >> 12;
-        (h % 256) as f64
-    }
-    let (i, j) = (x.div_euclid(4), y.div_euclid(4));
-    let (fx, fy) = (x.rem_euclid(4) as f64 / 4.0, y.rem_euclid(4) as f64 / 4.0);
-    let top = lattice(i, j) * (1.0 - fx) + lattice(i + 1, j) * fx;
-    let bottom = lattice(i, j + 1) * (1.0 - fx) + lattice(i + 1, j + 1) * fx;
-    (top * (1.0 - fy) + bottom * fy).round() as u8
+    sketch_vision::synthetic::value_noise(x, y, 0).round() as u8
 }
 
 /// A far wall (disparity 8) and a near box (disparity 30), panned right by `pan` pixels.

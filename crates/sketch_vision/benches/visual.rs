@@ -6,6 +6,7 @@
 //! Run: `cargo bench -p sketch_vision --bench visual`.
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
+use sketch_vision::synthetic::value_noise as noise;
 use sketch_vision::{
     CellBox, GrayImage, Kernel, MotionConfig, MotionMatcher, RegionTracker, SegmentConfig,
     Segmenter, StereoConfig, StereoMatcher, TargetSelection, TrackInput, TrackerConfig,
@@ -14,25 +15,6 @@ use std::hint::black_box;
 
 const W: usize = 256;
 const H: usize = 240;
-
-/// Smooth value noise in 0..255: a hash per 4-pixel lattice point, bilinearly interpolated;
-/// `seed` gives each layer its own texture.
-fn noise(x: i64, y: i64, seed: u64) -> f64 {
-    let lattice = |i: i64, j: i64| {
-        let mut h = (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
-            ^ (j as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F)
-            ^ seed.wrapping_mul(0x1656_67B1_9E37_79F9);
-        h ^= h >> 29;
-        h = h.wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        h ^= h >> 32;
-        (h & 0xff) as f64
-    };
-    let (i, j) = (x.div_euclid(4), y.div_euclid(4));
-    let (fx, fy) = (x.rem_euclid(4) as f64 / 4.0, y.rem_euclid(4) as f64 / 4.0);
-    let top = lattice(i, j) * (1.0 - fx) + lattice(i + 1, j) * fx;
-    let bottom = lattice(i, j + 1) * (1.0 - fx) + lattice(i + 1, j + 1) * fx;
-    top * (1.0 - fy) + bottom * fy
-}
 
 /// A far background (disparity `far`), a square at x 80..180, y 60..180 (disparity `near`) and a
 /// nearer pole at x 150..190, y 40..240 (disparity `pole`) hiding the square's right part.

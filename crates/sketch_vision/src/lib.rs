@@ -16,6 +16,7 @@ pub mod pipeline;
 pub mod segment;
 pub mod state;
 pub mod stereo;
+pub mod synthetic;
 pub mod track;
 
 pub use block::{CellMatch, Grid, GridMatch, LevelConfig, Reason, Thresholds, Window, NO_SAD};
