@@ -7,6 +7,8 @@ import sys
 from collections.abc import Sequence
 
 from stereo_sketch import demo
+from stereo_sketch.commands import episode, evaluate, train
+from stereo_sketch.robot import run_command
 from stereo_sketch.sim import snapshot
 
 
@@ -19,6 +21,10 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     demo.register(sub)
     snapshot.register(sub)
+    train.register(sub)
+    evaluate.register(sub)
+    episode.register(sub)
+    run_command.register(sub)
     return parser
 
 

@@ -74,7 +74,9 @@ def image_status(geometry: Geometry, camera: CameraConfig, config: StatusConfig)
     hidden_left = int(hidden_per_column[centres < centre].sum())
     hidden_right = int(hidden_per_column[centres > centre].sum())
     visible = projected - int(hidden_per_column.sum())
-    inverse = float(np.mean(1.0 / geometry.target_depth[mask], dtype=np.float64))
+    # A camera touching the target would see depth 0; 1 mm keeps the disparity finite.
+    depth_m = np.maximum(geometry.target_depth[mask], 1e-3)
+    inverse = float(np.mean(1.0 / depth_m, dtype=np.float64))
     disparity = camera.focal * camera.baseline * inverse
     depth = 1.0 / inverse
     measure = TargetMeasure(projected, visible, hidden_left, hidden_right, centre, depth, disparity)

@@ -1,0 +1,44 @@
+"""What the ``evaluate`` and ``episode`` commands share: loading a policy and building its env."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+
+from stereo_sketch.learn.evaluation import make_env
+from stereo_sketch.learn.policy_file import PolicyFile, read_policy, stereo_state_space
+from stereo_sketch.sim.env import EnvConfig
+
+
+def load_policy(path: str | Path) -> PolicyFile:
+    """A policy file checked against this program's state space."""
+    return read_policy(path, expected_space=stereo_state_space())
+
+
+def policy_env(
+    policy: PolicyFile,
+    scenario: str,
+    obs_mode: str,
+    render_mode: str | None = None,
+    config: EnvConfig | None = None,
+) -> gym.Env[int, int]:
+    """The env a policy runs in: held actions (its training cap) and its memory, if any.
+
+    Raises the env's own error (``NotImplementedError``) for an unavailable observation mode.
+    """
+    repeats = int(policy.config.get("max_repeats", 50))
+    env: gym.Env[int, int] = make_env(scenario, obs_mode, repeats, config, render_mode)
+    if policy.memory is not None:
+        env = policy.memory.wrap(env)
+    return env
+
+
+def describe(policy: PolicyFile) -> dict[str, Any]:
+    """A few facts about a policy, for the JSON outputs."""
+    return {
+        "states": int(policy.q.shape[0]),
+        "hidden_states": policy.memory.hidden_states if policy.memory is not None else [],
+        "training": policy.training,
+    }

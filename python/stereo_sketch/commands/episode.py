@@ -1,0 +1,195 @@
+"""``stereo-sketch episode``: one episode of a policy, printed as the paper's Table 2.
+
+Each row is a *state step* (one held action): its number with the range of primitive steps it
+took in brackets, the left and right image statuses it started from, and the left and right
+wheel commands. ``--snapshots DIR`` writes the env's picture at the start of every state step
+(rows marked ``*``, as the paper marks the steps shown in its Fig. 7).
+
+Recording is pluggable: anything with the :class:`Recorder` methods can watch the episode (the
+rerun recording of the visualisation issue plugs in here); :class:`SnapshotRecorder` is one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import sys
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+from PIL import Image
+
+from stereo_sketch.actions import wheels_of
+from stereo_sketch.commands.common import describe, load_policy, policy_env
+from stereo_sketch.learn.evaluation import heldout_layouts, run_episode
+from stereo_sketch.learn.policy_file import PolicyFileError
+from stereo_sketch.sim.layout import Layout
+from stereo_sketch.sim.scenarios import SCENARIOS, generate, load_heldout
+from stereo_sketch.states import StereoState
+
+
+@dataclass(frozen=True, slots=True)
+class StateStep:
+    """One row of Table 2."""
+
+    step: int
+    first_primitive: int
+    last_primitive: int
+    left: str
+    right: str
+    left_wheel: str
+    right_wheel: str
+    marked: bool = False
+
+    def row(self) -> str:
+        """The row in the paper's layout."""
+        span = (
+            f"{self.first_primitive}"
+            if self.first_primitive == self.last_primitive
+            else f"{self.first_primitive}-{self.last_primitive}"
+        )
+        name = f"{self.step}{'*' if self.marked else ''}({span})"
+        return f"{name:<14}{self.left:<12}{self.right:<12}{self.left_wheel:<3}{self.right_wheel}"
+
+
+class Recorder(Protocol):
+    """Watches an episode: the env's picture and status at the start of every state step."""
+
+    def on_step(self, step: StateStep, env: Any) -> bool:
+        """Record; True when this step was recorded (it is then marked in the table)."""
+        ...
+
+    def close(self) -> None:
+        """Flush and finish."""
+        ...
+
+
+class SnapshotRecorder:
+    """Writes ``step_NNN.png`` (the env's ``rgb_array`` picture) before every state step."""
+
+    def __init__(self, directory: Path) -> None:
+        self.directory = directory
+        directory.mkdir(parents=True, exist_ok=True)
+
+    def on_step(self, step: StateStep, env: Any) -> bool:
+        """Save the picture of the state this step starts from."""
+        frame = env.render()
+        if frame is None:
+            return False
+        buf = io.BytesIO()
+        Image.fromarray(np.asarray(frame)).save(buf, format="PNG")
+        (self.directory / f"step_{step.step:03d}.png").write_bytes(buf.getvalue())
+        return True
+
+    def close(self) -> None:
+        """Nothing to flush."""
+
+
+def table2(steps: list[StateStep]) -> str:
+    """The header and rows of Table 2."""
+    head = f"{'state step':<14}{'left':<12}{'right':<12}{'L':<3}R"
+    return "\n".join([head, *(s.row() for s in steps)])
+
+
+def play(
+    policy_path: str | Path,
+    layout: Layout,
+    obs_mode: str = "oracle",
+    recorder: Recorder | None = None,
+) -> tuple[list[StateStep], dict[str, Any]]:
+    """Run one greedy episode; the Table 2 rows and the episode's result."""
+    policy = load_policy(policy_path)
+    render_mode = "rgb_array" if recorder is not None else None
+    env = policy_env(
+        policy, layout.scenario if layout.scenario in SCENARIOS else "paper", obs_mode, render_mode
+    )
+    steps: list[StateStep] = []
+    primitive = [0]
+    marked = [False]
+    before: list[StereoState] = []
+
+    def policy_fn(obs: int) -> int:
+        if not before:  # the first state: the augmented id's plain state
+            plain = policy.memory.base(obs) if policy.memory is not None else obs
+            before.append(StereoState.from_id(plain))
+        if recorder is not None:
+            probe = StateStep(len(steps) + 1, primitive[0] + 1, primitive[0] + 1, "", "", "", "")
+            marked[0] = recorder.on_step(probe, env)
+        return policy.greedy(obs)
+
+    def on_step(_obs: int, action: int, info: dict[str, Any]) -> None:
+        state = before[-1]
+        lw, rw = wheels_of(action)
+        n = int(info.get("primitives", 1))
+        steps.append(
+            StateStep(
+                step=len(steps) + 1,
+                first_primitive=primitive[0] + 1,
+                last_primitive=primitive[0] + n,
+                left=state.left.short,
+                right=state.right.short,
+                left_wheel=lw.letter,
+                right_wheel=rw.letter,
+                marked=marked[0],
+            )
+        )
+        primitive[0] += n
+        # What the policy saw: the vision's state in vision mode, the true one in oracle mode.
+        before.append(info.get("vision_state", info["state"]))
+
+    result = run_episode(env, policy_fn, layout, on_step=on_step)
+    if recorder is not None:
+        recorder.close()
+    return steps, {**asdict(result), "policy": describe(policy)}
+
+
+def _layout(args: argparse.Namespace) -> Layout:
+    if args.heldout:
+        named = {lay.name: lay for lay in load_heldout()}
+        if args.heldout not in named:
+            extended = {lay.name: lay for lay in heldout_layouts(args.scenario, 100)}
+            if args.heldout not in extended:
+                raise ValueError(f"no held-out layout named {args.heldout!r}")
+            return extended[args.heldout]
+        return named[args.heldout]
+    return generate(args.scenario, np.random.default_rng(args.seed))
+
+
+def run(args: argparse.Namespace) -> int:
+    """The ``episode`` subcommand."""
+    try:
+        layout = _layout(args)
+        recorder = SnapshotRecorder(Path(args.snapshots)) if args.snapshots else None
+        steps, result = play(args.policy, layout, args.obs_mode, recorder)
+    except (NotImplementedError, PolicyFileError, ValueError) as exc:
+        print(f"stereo-sketch episode: {exc}", file=sys.stderr)
+        return 2
+    outcome = "goal" if result["success"] else "collision" if result["collision"] else "truncated"
+    print(
+        f"layout {layout.name or '(drawn)'}: {outcome} after {result['actions']} state steps, "
+        f"{result['primitives']} primitive steps, {result['metres']:.2f} m"
+    )
+    print(table2(steps))
+    if args.json:
+        Path(args.json).write_text(
+            json.dumps({"result": result, "steps": [asdict(s) for s in steps]}, indent=1) + "\n"
+        )
+    return 0
+
+
+def register(subparsers: Any) -> None:
+    """Adds the ``episode`` subcommand."""
+    p: argparse.ArgumentParser = subparsers.add_parser(
+        "episode", help="one episode of a policy, printed as the paper's Table 2"
+    )
+    p.add_argument("--policy", required=True, help="policy file (policy.npz)")
+    p.add_argument("--scenario", choices=SCENARIOS, default="paper")
+    p.add_argument("--heldout", metavar="NAME", help="a held-out layout, e.g. paper-03")
+    p.add_argument("--seed", type=int, default=0, help="draw a layout from this seed instead")
+    p.add_argument("--obs-mode", choices=("oracle", "vision"), default="oracle")
+    p.add_argument("--snapshots", metavar="DIR", help="write a picture per state step")
+    p.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
+    p.set_defaults(run=run)

@@ -1,0 +1,494 @@
+"""``stereo-sketch train``: Q-learning, hidden-state detection, and Q-learning again with memory.
+
+Phases (paper §4.2):
+
+1. **plain**: Q-learning over the 1444 states with held actions, recording the transition
+   model with contexts; the easy-missions curriculum is on unless ``--no-curriculum``.
+2. **detect**: the G-test / description-length test on the transition model; the confirmed
+   hidden states get one memory each (:class:`MemoryAugmentedStates`).
+3. **memory**: Q-learning again on the augmented space, warm-started from the plain Q.
+
+Files in ``--out``: ``checkpoint.npz`` (every ``--checkpoint-every`` episodes, atomically; holds
+the learner's Generator state, so ``--resume`` continues exactly), ``policy_plain.npz``,
+``policy.npz`` (the final policy, with memory when any was found), ``hidden_states.json`` and
+``report.md``, ``fig4_*.png`` (successor distribution per context of the strongest hidden
+states), ``curve.png`` (the learning curve) and ``train.json`` (summary).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import sys
+import tempfile
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from stereo_sketch.learn.curriculum import Curriculum, CurriculumConfig
+from stereo_sketch.learn.evaluation import make_env
+from stereo_sketch.learn.memory import MemoryAugmentedStates
+from stereo_sketch.learn.policy_file import (
+    PolicyFile,
+    PolicyFileError,
+    read_policy,
+    stereo_state_space,
+    write_policy,
+)
+from stereo_sketch.learn.progress import ProgressLine, learning_curve_png
+from stereo_sketch.learn.qlearner import EpisodeStats, QConfig, QLearner
+from stereo_sketch.learn.transitions import (
+    DetectionConfig,
+    HiddenStateReport,
+    TransitionModel,
+    terminal_label,
+)
+from stereo_sketch.sim.scenarios import SCENARIOS
+from stereo_sketch.states import N_STATES, StereoState
+
+CHECKPOINT = "checkpoint.npz"
+
+
+@dataclass(frozen=True, slots=True)
+class TrainConfig:
+    """One training run.
+
+    Attributes:
+        scenario: the level layouts are drawn from.
+        obs_mode: ``oracle`` or ``vision``.
+        seed: fixes every layout and every exploration draw.
+        episodes, steps: the plain phase's budget (exactly one is set).
+        memory_episodes: the memory phase's length (0 skips it).
+        max_repeats: the cap of the held action (primitives).
+        checkpoint_every: episodes between checkpoints.
+        max_minutes: a time box for the whole run: each phase ends at the first episode
+            boundary after its share (wall clock: a time-boxed run is not reproducible; a
+            budget in episodes or steps is). The budgets in episodes or steps still bound it.
+        memory_share: the memory phase's share of ``max_minutes``.
+        curriculum: learn from easy missions first.
+        q: the plain phase's learner.
+        memory_q: the memory phase's learner (its schedule counts from the phase's start).
+        curriculum_config: the easy-missions schedule.
+        detection: the hidden-state thresholds.
+    """
+
+    scenario: str = "paper"
+    obs_mode: str = "oracle"
+    seed: int = 0
+    episodes: int | None = 20_000
+    steps: int | None = None
+    memory_episodes: int = 5_000
+    max_repeats: int = 50
+    checkpoint_every: int = 1_000
+    max_minutes: float | None = None
+    memory_share: float = 0.15
+    curriculum: bool = True
+    q: QConfig = field(
+        default_factory=lambda: QConfig(
+            epsilon_start=0.3,
+            epsilon_end=0.05,
+            epsilon_decay_episodes=15_000,
+            temperature_decay_episodes=15_000,
+        )
+    )
+    memory_q: QConfig = field(
+        default_factory=lambda: QConfig(
+            epsilon_start=0.2,
+            epsilon_end=0.05,
+            epsilon_decay_episodes=3_000,
+            temperature_decay_episodes=3_000,
+        )
+    )
+    curriculum_config: CurriculumConfig = field(default_factory=CurriculumConfig)
+    detection: DetectionConfig = field(default_factory=DetectionConfig)
+
+    def __post_init__(self) -> None:
+        if (self.episodes is None) == (self.steps is None):
+            raise ValueError("give exactly one of episodes and steps")
+        if self.checkpoint_every < 1:
+            raise ValueError("checkpoint_every must be >= 1")
+        if self.scenario not in SCENARIOS:
+            raise ValueError(f"scenario must be one of {SCENARIOS}")
+
+    def to_json(self) -> dict[str, Any]:
+        """A JSON-ready dict (stored in every policy and checkpoint file)."""
+        return asdict(self)
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> TrainConfig:
+        """The inverse of :meth:`to_json`."""
+        d = dict(d)
+        return cls(
+            **{
+                **d,
+                "q": QConfig(**d["q"]),
+                "memory_q": QConfig(**d["memory_q"]),
+                "curriculum_config": CurriculumConfig(**d["curriculum_config"]),
+                "detection": DetectionConfig(**d["detection"]),
+            }
+        )
+
+
+@dataclass(slots=True)
+class TrainResult:
+    """What a run produced."""
+
+    policy: Path
+    plain_policy: Path
+    report: dict[str, Any] | None
+    history: list[EpisodeStats]
+    seconds: float
+    interrupted: bool = False
+
+
+class Interrupted(Exception):
+    """Raised by ``--interrupt-after`` to stop a run the way a crash would (for tests)."""
+
+
+def _label(code: int) -> str:
+    return StereoState.from_id(code).short if 0 <= code < N_STATES else str(code)
+
+
+def _write_bytes(path: Path, data: bytes) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
+    with os.fdopen(fd, "wb") as fh:
+        fh.write(data)
+    os.chmod(tmp, 0o644)
+    os.replace(tmp, path)
+
+
+def train(
+    cfg: TrainConfig,
+    out: Path,
+    resume: bool = False,
+    progress: bool = True,
+    interrupt_after: int | None = None,
+) -> TrainResult:
+    """Run (or resume) the three phases; see the module text for the files written."""
+    out.mkdir(parents=True, exist_ok=True)
+    space = stereo_state_space()
+    env = make_env(cfg.scenario, cfg.obs_mode, cfg.max_repeats)
+    ckpt_path = out / CHECKPOINT
+    phase = "plain"
+    seconds_before = 0.0
+    transitions = TransitionModel(N_STATES, env.action_space.n)  # type: ignore[attr-defined]
+    memory: MemoryAugmentedStates | None = None
+    report_json: dict[str, Any] | None = None
+    plain_history: list[EpisodeStats] = []
+    learner = QLearner(N_STATES, int(env.action_space.n), cfg.q, cfg.seed)  # type: ignore[attr-defined]
+    if resume:
+        if not ckpt_path.exists():
+            raise PolicyFileError(f"{ckpt_path}: no checkpoint to resume from")
+        ck = read_policy(ckpt_path, expected_space=space)
+        if ck.config != cfg.to_json():
+            raise PolicyFileError(
+                f"{ckpt_path}: made with another configuration; resume with the same arguments"
+            )
+        phase = str(ck.extra["phase"])
+        seconds_before = float(ck.training.get("seconds", 0.0))
+        learner = ck.to_learner()
+        memory = ck.memory
+        report_json = ck.extra.get("report")
+        plain_history = [EpisodeStats(**h) for h in ck.extra.get("plain_history", [])]
+        if ck.transitions is not None:
+            transitions = ck.transitions
+    # One curriculum across both phases; its adaptive level is a function of the episode
+    # outcomes so far, so replaying them restores it exactly on a resume.
+    curriculum = (
+        Curriculum(cfg.scenario, cfg.curriculum_config, env.unwrapped.config)  # type: ignore[attr-defined]
+        if cfg.curriculum
+        else None
+    )
+    if curriculum is not None:
+        replay = learner.history if phase == "plain" else plain_history + learner.history
+        for h in replay:
+            curriculum.observe(h.success)
+    start = time.perf_counter()
+    done_this_process = 0
+
+    def elapsed() -> float:
+        return seconds_before + time.perf_counter() - start
+
+    def checkpoint(current: QLearner, current_phase: str) -> None:
+        write_policy(
+            ckpt_path,
+            PolicyFile.from_learner(
+                current,
+                state_space=space,
+                memory=memory,
+                config=cfg.to_json(),
+                training={"seconds": elapsed()},
+                transitions=transitions,
+                extra={
+                    "phase": current_phase,
+                    "report": report_json,
+                    "plain_history": [asdict(h) for h in plain_history],
+                },
+            ),
+        )
+
+    def run_phase(current: QLearner, run_env: Any, label: str, budget: dict[str, int]) -> None:
+        nonlocal done_this_process
+        total = budget.get("episodes")
+        bar = ProgressLine(label, total, stream=sys.stderr) if progress else None
+        phase_start = current.schedule_start
+
+        def on_episode(stats: EpisodeStats) -> None:
+            nonlocal done_this_process
+            done_this_process += 1
+            if curriculum is not None:
+                curriculum.observe(stats.success)
+            if bar is not None:
+                bar(stats, current.episodes_done - phase_start)
+            if (current.episodes_done - phase_start) % cfg.checkpoint_every == 0:
+                checkpoint(current, label)
+            if interrupt_after is not None and done_this_process >= interrupt_after:
+                raise Interrupted(f"stopped after {done_this_process} episodes (--interrupt-after)")
+
+        remaining = {
+            k: max(v - (current.episodes_done - phase_start if k == "episodes" else 0), 0)
+            for k, v in budget.items()
+        }
+        if "steps" in remaining:
+            remaining["steps"] = max(budget["steps"] - current.steps_done, 0)
+        reset = curriculum
+        try:
+            if remaining.get("episodes", 1) > 0 and remaining.get("steps", 1) > 0:
+                current.fit(
+                    run_env,
+                    episodes=remaining.get("episodes"),
+                    steps=remaining.get("steps"),
+                    reset_options=reset,
+                    transitions=transitions if label == "plain" else None,
+                    on_episode=on_episode,
+                    max_seconds=_time_left(cfg, label, elapsed()),
+                )
+        finally:
+            if bar is not None:
+                bar.close()
+
+    try:
+        if phase == "plain":
+            budget = {"episodes": cfg.episodes} if cfg.episodes is not None else {}
+            if cfg.steps is not None:
+                budget = {"steps": cfg.steps}
+            run_phase(learner, env, "plain", budget)
+            plain_history = list(learner.history)
+            write_policy(
+                out / "policy_plain.npz",
+                PolicyFile.from_learner(
+                    learner,
+                    state_space=space,
+                    config=cfg.to_json(),
+                    training=_training_meta(learner, elapsed()),
+                    checkpoint=False,
+                ),
+            )
+            report = transitions.detect(cfg.detection)
+            report_json = report.to_json()
+            _write_report(out, report)
+            memory = MemoryAugmentedStates(N_STATES, report.contexts)
+            plain_q = learner.q
+            plain_done, plain_steps = learner.episodes_done, learner.steps_done
+            learner = QLearner(memory.n_augmented, learner.n_actions, cfg.memory_q, cfg.seed)
+            learner.q = memory.warm_start(plain_q)
+            learner.episodes_done = learner.schedule_start = plain_done
+            learner.steps_done = plain_steps
+            phase = "memory"
+            checkpoint(learner, phase)
+        assert memory is not None
+        if cfg.memory_episodes > 0 and memory.hidden_states:
+            run_phase(learner, memory.wrap(env), "memory", {"episodes": cfg.memory_episodes})
+    except Interrupted:
+        return TrainResult(
+            out / "policy.npz", out / "policy_plain.npz", None, learner.history, elapsed(), True
+        )
+    history = plain_history + [h for h in learner.history if h.episode >= len(plain_history)]
+    seconds = elapsed()
+    final = write_policy(
+        out / "policy.npz",
+        PolicyFile.from_learner(
+            learner,
+            state_space=space,
+            memory=memory if memory is not None and memory.hidden_states else None,
+            config=cfg.to_json(),
+            training=_training_meta(learner, seconds),
+            checkpoint=False,
+        )
+        if memory is not None and memory.hidden_states
+        else read_policy(out / "policy_plain.npz"),
+    )
+    marks = [(len(plain_history), "memory")] if memory is not None and memory.hidden_states else []
+    _write_bytes(out / "curve.png", learning_curve_png(history, marks=marks))
+    summary = {
+        "config": cfg.to_json(),
+        "seconds": seconds,
+        "episodes": len(history),
+        "plain_episodes": len(plain_history),
+        "hidden_states": memory.hidden_states if memory is not None else [],
+        "augmented_states": memory.n_augmented if memory is not None else N_STATES,
+        "curriculum_level": None if curriculum is None else curriculum.level,
+        "curriculum_levels": cfg.curriculum_config.levels,
+        "final_success_rate_last_1000": float(np.mean([h.success for h in history[-1000:]]))
+        if history
+        else float("nan"),
+        "final_collision_rate_last_1000": float(np.mean([h.collision for h in history[-1000:]]))
+        if history
+        else float("nan"),
+    }
+    _write_bytes(out / "train.json", (json.dumps(summary, indent=1) + "\n").encode())
+    return TrainResult(final, out / "policy_plain.npz", report_json, history, seconds)
+
+
+def _time_left(cfg: TrainConfig, phase: str, elapsed: float) -> float | None:
+    """Seconds left to a phase under the time box (None without one)."""
+    if cfg.max_minutes is None:
+        return None
+    box = cfg.max_minutes * 60.0
+    share = cfg.memory_share if cfg.memory_episodes > 0 else 0.0
+    end = box * (1.0 - share) if phase == "plain" else box
+    return max(end - elapsed, 0.0)
+
+
+def _training_meta(learner: QLearner, seconds: float) -> dict[str, Any]:
+    from stereo_sketch import __version__
+
+    return {
+        "episodes": learner.episodes_done,
+        "steps": learner.steps_done,
+        "seconds": seconds,
+        "seed": learner.seed,
+        "package_version": __version__,
+        "numpy_version": np.__version__,
+    }
+
+
+def _write_report(out: Path, report: HiddenStateReport) -> None:
+    _write_bytes(
+        out / "hidden_states.json", (json.dumps(report.to_json(), indent=1) + "\n").encode()
+    )
+    label = terminal_label(N_STATES, _label)
+    lines = ["# Hidden states", "", report.to_markdown(label)]
+    figures = []
+    confirmed = [e for e in report.evidence if e.confirmed]
+    for k, e in enumerate((confirmed or report.evidence)[:3]):
+        name = f"fig4_{k}.png"
+        _write_bytes(out / name, report.plot(e, label))
+        figures.append(f"![successors of {label(e.state)} under action {e.action}]({name})")
+    lines += ["", *figures, ""]
+    _write_bytes(out / "report.md", "\n".join(lines).encode())
+
+
+def config_from_args(args: argparse.Namespace) -> TrainConfig:
+    """The run's configuration from the command line."""
+    q = QConfig(
+        alpha=args.alpha,
+        gamma=args.gamma,
+        exploration=args.exploration,
+        epsilon_start=args.epsilon_start,
+        epsilon_end=args.epsilon_end,
+        epsilon_decay_episodes=args.epsilon_decay,
+        temperature_decay_episodes=args.epsilon_decay,
+        q_init=args.q_init,
+        cap_is_failure=args.cap_is_failure,
+    )
+    return TrainConfig(
+        scenario=args.scenario,
+        obs_mode=args.obs_mode,
+        seed=args.seed,
+        episodes=None if args.steps is not None else args.episodes,
+        steps=args.steps,
+        memory_episodes=args.memory_episodes,
+        max_repeats=args.max_repeats,
+        checkpoint_every=args.checkpoint_every,
+        max_minutes=args.max_minutes,
+        curriculum=not args.no_curriculum,
+        q=q,
+        memory_q=dataclasses.replace(
+            q,
+            epsilon_start=min(args.epsilon_start, 0.2),
+            epsilon_decay_episodes=args.memory_epsilon_decay,
+            temperature_decay_episodes=args.memory_epsilon_decay,
+        ),
+        curriculum_config=CurriculumConfig(
+            episodes=args.curriculum_episodes,
+            advance_at=args.curriculum_advance,
+            start_distance=args.start_distance,
+        ),
+        detection=DetectionConfig(
+            min_samples=args.detect_min_samples, min_context=args.detect_min_context
+        ),
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """The ``train`` subcommand."""
+    try:
+        cfg = config_from_args(args)
+        result = train(
+            cfg,
+            Path(args.out),
+            resume=args.resume,
+            progress=not args.quiet,
+            interrupt_after=args.interrupt_after,
+        )
+    except (NotImplementedError, PolicyFileError, ValueError) as exc:
+        print(f"stereo-sketch train: {exc}", file=sys.stderr)
+        return 2
+    if result.interrupted:
+        print(f"interrupted; continue with --resume (checkpoint in {args.out})", file=sys.stderr)
+        return 130
+    print(
+        f"trained {len(result.history)} episodes in {result.seconds:.1f} s; policy {result.policy}"
+    )
+    return 0
+
+
+def register(subparsers: Any) -> None:
+    """Adds the ``train`` subcommand."""
+    p: argparse.ArgumentParser = subparsers.add_parser(
+        "train", help="learn the target-reaching behaviour (Q-learning, hidden states, memory)"
+    )
+    p.add_argument("--scenario", choices=SCENARIOS, default="paper")
+    budget = p.add_mutually_exclusive_group()
+    budget.add_argument("--episodes", type=int, default=20_000, help="plain-phase episodes")
+    budget.add_argument("--steps", type=int, help="plain-phase learner steps instead of episodes")
+    p.add_argument("--memory-episodes", type=int, default=5_000, help="episodes with memory")
+    p.add_argument(
+        "--memory-epsilon-decay", type=int, default=3_000, help="ε decay of the memory phase"
+    )
+    p.add_argument("--obs-mode", choices=("oracle", "vision"), default="oracle")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default="runs/train", help="output directory")
+    p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.npz")
+    p.add_argument("--checkpoint-every", type=int, default=1_000, help="episodes per checkpoint")
+    p.add_argument("--alpha", type=float, default=0.2)
+    p.add_argument("--gamma", type=float, default=0.95)
+    p.add_argument("--exploration", choices=("epsilon", "boltzmann"), default="epsilon")
+    p.add_argument("--epsilon-start", type=float, default=0.3)
+    p.add_argument("--epsilon-end", type=float, default=0.05)
+    p.add_argument("--epsilon-decay", type=int, default=15_000, help="episodes of linear decay")
+    p.add_argument("--no-curriculum", action="store_true", help="no learning from easy missions")
+    p.add_argument("--curriculum-episodes", type=int, default=20_000, help="its longest span")
+    p.add_argument(
+        "--curriculum-advance", type=float, default=0.4, help="success rate that moves a level on"
+    )
+    p.add_argument("--start-distance", type=float, default=0.7, help="nearest easy start (m)")
+    p.add_argument("--q-init", type=float, default=0.0, help="initial Q (> 0 is optimistic)")
+    p.add_argument(
+        "--cap-is-failure",
+        action="store_true",
+        help="learn a capped hold (no state change) as a dead end, not a truncation",
+    )
+    p.add_argument("--detect-min-samples", type=int, default=40, help="per (state, action)")
+    p.add_argument("--detect-min-context", type=int, default=8, help="per context row")
+    p.add_argument("--max-minutes", type=float, help="time box of the plain phase")
+    p.add_argument("--max-repeats", type=int, default=50, help="cap of a held action")
+    p.add_argument("--quiet", action="store_true", help="no progress line")
+    p.add_argument("--interrupt-after", type=int, help=argparse.SUPPRESS)
+    p.set_defaults(run=run)

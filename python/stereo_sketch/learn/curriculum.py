@@ -1,0 +1,142 @@
+"""Learning from easy missions (Asada et al.): start near the goal, then farther.
+
+With reward only at a goal state that needs the robot close to and square on the target, a
+random walk from 2–3 m away, behind an obstacle, almost never earns the first reward, so plain
+Q-learning has nothing to propagate. The curriculum draws a layout of the level as usual and
+then, for a share of the episodes that shrinks to nothing over ``episodes``, moves the robot's
+start to a point ``d`` from the target on the side of the original start, facing the target
+within a jitter, where ``d`` grows from ``start_distance`` to the layout's own distance. The
+value learned near the goal then carries to the farther starts.
+
+It plugs into :meth:`QLearner.fit` as ``reset_options``: every episode's layout depends only on
+the run seed and the episode index, so it keeps runs reproducible and resumable.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from stereo_sketch.sim.env import EnvConfig
+from stereo_sketch.sim.layout import Layout, Pose
+from stereo_sketch.sim.scenarios import ScenarioConfig, generate, is_valid
+
+
+@dataclass(frozen=True, slots=True)
+class CurriculumConfig:
+    """The easy-missions schedule.
+
+    Attributes:
+        episodes: length of the curriculum; after it every episode starts as generated.
+        start_distance: the nearest start (m, robot centre to target centre).
+        easy_share: the share of episodes with a moved start at episode 0; falls linearly to 0.
+        bearing_jitter_deg: how far around the original start's bearing a moved start may lie.
+        heading_jitter_deg: how far from facing the target a moved start may point.
+        tries: draws of a moved start before falling back to the generated one.
+        adaptive: instead of the fixed schedule, step through ``levels`` of difficulty and move
+            to the next one when the success rate over the last ``level_window`` episodes at
+            this level reaches ``advance_at`` (the schedule then follows the learner, and
+            ``episodes`` only bounds it: after that many episodes the curriculum ends anyway).
+        levels, advance_at, level_window: see ``adaptive``.
+    """
+
+    episodes: int = 20_000
+    start_distance: float = 0.7
+    easy_share: float = 0.9
+    adaptive: bool = True
+    levels: int = 10
+    advance_at: float = 0.4
+    level_window: int = 200
+    bearing_jitter_deg: float = 40.0
+    heading_jitter_deg: float = 25.0
+    tries: int = 20
+
+    def __post_init__(self) -> None:
+        if self.episodes < 0 or not 0.0 <= self.easy_share <= 1.0 or self.start_distance <= 0:
+            raise ValueError("need episodes >= 0, easy_share in [0, 1], start_distance > 0")
+
+
+class Curriculum:
+    """``reset_options`` for :meth:`QLearner.fit` that implement the easy-missions schedule.
+
+    Args:
+        scenario: the level the layouts are drawn from.
+        config: the schedule.
+        env_config: the env's task definition (its robot, rig and thresholds check layouts).
+    """
+
+    def __init__(
+        self,
+        scenario: str,
+        config: CurriculumConfig | None = None,
+        env_config: EnvConfig | None = None,
+    ) -> None:
+        self.scenario = scenario
+        self.config = config or CurriculumConfig()
+        cfg = env_config or EnvConfig()
+        self.scenario_config: ScenarioConfig = dataclasses.replace(
+            cfg.scenario, robot=cfg.world.robot, camera=cfg.camera, status=cfg.status
+        )
+
+        self.level = 0
+        self._at_level: list[bool] = []
+
+    def observe(self, success: bool) -> None:
+        """Account for a finished episode (adaptive mode): maybe move to the next level.
+
+        Call it for every episode in order (``QLearner.fit``'s ``on_episode``); replaying a
+        history through it restores the level exactly, which is how a resume rebuilds it.
+        """
+        c = self.config
+        if not c.adaptive or self.level >= c.levels:
+            return
+        self._at_level.append(success)
+        recent = self._at_level[-c.level_window :]
+        if len(recent) >= c.level_window and sum(recent) / len(recent) >= c.advance_at:
+            self.level += 1
+            self._at_level = []
+
+    def progress(self, episode: int) -> float:
+        """0 at the start, 1 when the curriculum is over."""
+        c = self.config
+        if c.episodes == 0 or episode >= c.episodes:
+            return 1.0
+        if c.adaptive:
+            return min(1.0, self.level / c.levels)
+        return min(1.0, episode / c.episodes)
+
+    def __call__(self, episode: int, rng: np.random.Generator) -> dict[str, Any]:
+        """The reset options of ``episode``: a layout, possibly with a moved start."""
+        layout = generate(self.scenario, rng, self.scenario_config)
+        t = self.progress(episode)
+        share = self.config.easy_share if self.config.adaptive else self.config.easy_share * (1 - t)
+        if t >= 1.0 or rng.random() >= share:
+            return {"layout": layout}
+        return {"layout": self.easy(layout, t, rng)}
+
+    def easy(self, layout: Layout, t: float, rng: np.random.Generator) -> Layout:
+        """``layout`` with the robot moved nearer the target (``t`` in [0, 1] sets how near)."""
+        c = self.config
+        tx, ty = layout.target.centre
+        dx, dy = layout.robot.x - tx, layout.robot.y - ty
+        full = math.hypot(dx, dy)
+        bearing = math.atan2(dy, dx)
+        for _ in range(c.tries):
+            far = c.start_distance + t * max(full - c.start_distance, 0.0)
+            d = rng.uniform(c.start_distance, max(far, c.start_distance + 1e-6))
+            phi = bearing + math.radians(rng.uniform(-c.bearing_jitter_deg, c.bearing_jitter_deg))
+            x, y = tx + d * math.cos(phi), ty + d * math.sin(phi)
+            heading = (
+                phi
+                + math.pi
+                + math.radians(rng.uniform(-c.heading_jitter_deg, c.heading_jitter_deg))
+            )
+            heading = (heading + math.pi) % (2.0 * math.pi) - math.pi
+            moved = dataclasses.replace(layout, robot=Pose(x, y, heading))
+            if is_valid(moved, self.scenario_config):
+                return moved
+        return layout

@@ -1,0 +1,214 @@
+"""Running a fixed policy on held-out layouts and summarising it with 95% intervals.
+
+The packaged held-out set has 10 layouts per level, too few for a tight interval on a success
+rate in a deterministic (oracle) world where each layout gives one outcome. So the evaluation
+set is the packaged layouts followed, on request, by more layouts drawn from the *same held-out
+seed stream* (:func:`stereo_sketch.sim.scenarios.heldout_rng`), which training never touches:
+training layouts come from ``SeedSequence([seed, episode])`` streams.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from stereo_sketch.learn.stats import Interval, mean_interval, wilson
+from stereo_sketch.sim.env import EnvConfig, StereoSketchEnv
+from stereo_sketch.sim.layout import Layout
+from stereo_sketch.sim.scenarios import generate, heldout_rng, load_heldout
+from stereo_sketch.sim.wrappers import HoldUntilChange
+
+PACKAGED_PER_LEVEL = 10
+
+
+def heldout_layouts(scenario: str, count: int, env_config: EnvConfig | None = None) -> list[Layout]:
+    """The first ``count`` held-out layouts of a level: the packaged ones, then the stream's next.
+
+    The extension re-draws the packaged layouts from the stream to reach its continuation; if
+    the generator has changed since the file was written, the extension still comes from the
+    held-out stream (never seen in training) but no longer continues the file exactly.
+    """
+    packaged = load_heldout(scenario)
+    if count <= len(packaged):
+        return packaged[:count]
+    cfg = env_config or EnvConfig()
+    scen = dataclasses.replace(
+        cfg.scenario, robot=cfg.world.robot, camera=cfg.camera, status=cfg.status
+    )
+    rng = heldout_rng(scenario)
+    for _ in packaged:
+        generate(scenario, rng, scen)
+    out = list(packaged)
+    for i in range(len(packaged), count):
+        lay = generate(scenario, rng, scen)
+        out.append(dataclasses.replace(lay, name=f"{scenario}-{i:02d}"))
+    return out
+
+
+@dataclass(frozen=True, slots=True)
+class EpisodeResult:
+    """One evaluation episode.
+
+    Attributes:
+        layout: the layout's name.
+        success: reached the goal state (the true one, ``info["oracle_goal"]``, in vision
+            mode, where the episode ends when the vision says goal).
+        collision: ended in a collision.
+        truncated: ended by the hold cap or the step limit.
+        actions: learner actions (held primitives).
+        primitives: control periods.
+        metres: path length driven (m).
+    """
+
+    layout: str
+    success: bool
+    collision: bool
+    truncated: bool
+    actions: int
+    primitives: int
+    metres: float
+
+
+@dataclass(frozen=True, slots=True)
+class Summary:
+    """Rates with Wilson intervals; actions and metres to the goal (successes only) with
+    bootstrap intervals."""
+
+    episodes: int
+    success: Interval
+    collision: Interval
+    actions_to_goal: Interval
+    metres_to_goal: Interval
+
+    def to_json(self) -> dict[str, Any]:
+        """A JSON-ready dict."""
+        return {
+            "episodes": self.episodes,
+            "success_rate": self.success.to_json(),
+            "collision_rate": self.collision.to_json(),
+            "mean_actions_to_goal": self.actions_to_goal.to_json(),
+            "mean_metres_to_goal": self.metres_to_goal.to_json(),
+        }
+
+    def table(self, title: str = "") -> str:
+        """A plain-text table."""
+        rows = [
+            ("success rate", self.success),
+            ("collision rate", self.collision),
+            ("mean actions to goal", self.actions_to_goal),
+            ("mean metres to goal", self.metres_to_goal),
+        ]
+        head = f"{title} ({self.episodes} episodes)" if title else f"{self.episodes} episodes"
+        lines = [head, f"  {'measure':<22} {'value':>8}   95% interval"]
+        for name, iv in rows:
+            lines.append(f"  {name:<22} {_fmt(iv.value):>8}   [{_fmt(iv.low)}, {_fmt(iv.high)}]")
+        return "\n".join(lines)
+
+
+def _fmt(v: float) -> str:
+    return "-" if math.isnan(v) else f"{v:.3f}"
+
+
+def summarise(results: list[EpisodeResult], seed: int = 0) -> Summary:
+    """Rates and means with their 95% intervals."""
+    n = len(results)
+    wins = [r for r in results if r.success]
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 0xB007]))
+    return Summary(
+        episodes=n,
+        success=wilson(len(wins), n),
+        collision=wilson(sum(r.collision for r in results), n),
+        actions_to_goal=mean_interval([float(r.actions) for r in wins], rng),
+        metres_to_goal=mean_interval([r.metres for r in wins], rng),
+    )
+
+
+Policy = Callable[[int], int]
+
+
+def run_episode(
+    env: gym.Env[int, int],
+    policy: Policy,
+    layout: Layout,
+    seed: int = 0,
+    on_step: Callable[[int, int, dict[str, Any]], None] | None = None,
+) -> EpisodeResult:
+    """One episode of ``policy`` on ``layout`` (``env`` holds actions, e.g. HoldUntilChange).
+
+    ``on_step(obs_before, action, info_after)`` sees every step (for printing and recording).
+    """
+    obs, info = env.reset(seed=seed, options={"layout": layout})
+    pose = info.get("pose")
+    metres = 0.0
+    actions = primitives = 0
+    terminated = truncated = False
+    while not (terminated or truncated):
+        action = policy(int(obs))
+        before = int(obs)
+        obs, _, terminated, truncated, info = env.step(action)
+        actions += 1
+        primitives += int(info.get("primitives", 1))
+        new_pose = info.get("pose")
+        if pose is not None and new_pose is not None:
+            metres += math.hypot(new_pose.x - pose.x, new_pose.y - pose.y)
+        pose = new_pose
+        if on_step is not None:
+            on_step(before, action, info)
+    return EpisodeResult(
+        layout=layout.name,
+        # In vision mode the env stops when the vision says goal; success is the true goal.
+        success=bool(info.get("oracle_goal", info.get("goal", False))),
+        collision=bool(info.get("collision", False)),
+        truncated=bool(truncated),
+        actions=actions,
+        primitives=primitives,
+        metres=metres,
+    )
+
+
+def make_env(
+    scenario: str,
+    obs_mode: str = "oracle",
+    max_repeats: int = 50,
+    config: EnvConfig | None = None,
+    render_mode: str | None = None,
+) -> HoldUntilChange:
+    """The training/evaluation env: StereoSketch with the paper's held actions.
+
+    Raises the env's own error for an observation mode that is not available.
+    """
+    base = StereoSketchEnv(
+        render_mode=render_mode, obs_mode=obs_mode, scenario=scenario, config=config
+    )
+    return HoldUntilChange(base, max_repeats=max_repeats)
+
+
+def evaluate(
+    env: gym.Env[int, int],
+    policy: Policy,
+    layouts: list[Layout],
+    seed: int = 0,
+    progress: Callable[[int, int], None] | None = None,
+) -> tuple[Summary, list[EpisodeResult]]:
+    """``policy`` on every layout once; the summary and the per-episode results."""
+    results = []
+    for i, lay in enumerate(layouts):
+        results.append(run_episode(env, policy, lay, seed=seed + i))
+        if progress is not None:
+            progress(i + 1, len(layouts))
+    return summarise(results, seed), results
+
+
+def results_json(summary: Summary, results: list[EpisodeResult], **extra: Any) -> str:
+    """Summary, per-episode results and anything else, as indented JSON."""
+    return json.dumps(
+        {**extra, "summary": summary.to_json(), "episodes": [asdict(r) for r in results]},
+        indent=1,
+    )

@@ -1,0 +1,310 @@
+"""Motor bases over pyserial: the iRobot Create 2 Open Interface and a common ASCII protocol.
+
+Ports are opened with ``serial.serial_for_url``, so besides device paths ``loop://`` (bytes come
+back), ``socket://host:port`` (a TCP bridge) and ``spy://`` (a hex dump of the traffic) work for
+tests and debugging. Every base has ``drive(left, right)`` in m/s, ``stop()``, ``close()`` and
+``bumped()``; speeds are clamped to the config's hard cap here as well as in :class:`SpeedMap`,
+so no path can command more.
+"""
+
+from __future__ import annotations
+
+import struct
+import time
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+from stereo_sketch.actions import wheel_speeds
+from stereo_sketch.robot.config import BaseSettings, SpeedSettings
+
+
+class BaseError(RuntimeError):
+    """The serial base cannot be opened, written or read."""
+
+
+class MotorBase(Protocol):
+    """A two-wheel base. Speeds are wheel surface speeds in m/s, positive forward."""
+
+    def drive(self, left: float, right: float) -> None:
+        """Command both wheels; raises :class:`BaseError` when the command cannot be sent."""
+
+    def stop(self) -> None:
+        """Command both wheels to zero."""
+
+    def bumped(self) -> bool:
+        """True when a bumper (or a wheel drop) is pressed; False for a base without one."""
+
+    def close(self) -> None:
+        """Release the port (the caller stops the motors first)."""
+
+
+@dataclass(frozen=True, slots=True)
+class SpeedMap:
+    """The 9 primitives as wheel speeds, from the robot config, never above its hard cap."""
+
+    settings: SpeedSettings
+
+    def __call__(self, action: int) -> tuple[float, float]:
+        """The (left, right) speeds in m/s of a primitive."""
+        s = self.settings
+        speed = min(s.wheel_speed, s.max_speed)
+        left, right = wheel_speeds(action, speed)
+        left = -left if s.invert_left else left
+        right = -right if s.invert_right else right
+        return clamp(left, s.max_speed), clamp(right, s.max_speed)
+
+
+def clamp(value: float, cap: float) -> float:
+    """``value`` limited to ``[-cap, cap]``."""
+    return max(-cap, min(cap, value))
+
+
+def open_port(url: str, baud: int, timeout: float) -> Any:
+    """A pyserial port for a path or URL, with a clear error when it cannot be opened."""
+    import serial
+
+    try:
+        return serial.serial_for_url(url, baudrate=baud, timeout=timeout, write_timeout=timeout)
+    except (serial.SerialException, ValueError, OSError) as exc:
+        raise BaseError(f"cannot open serial port {url!r} at {baud} baud: {exc}") from None
+
+
+class _SerialBase:
+    """Write and read with every pyserial or OS error turned into :class:`BaseError`."""
+
+    name = "serial"
+
+    def __init__(self, port: Any, cap: float) -> None:
+        self.port = port
+        self.cap = cap
+
+    def _write(self, data: bytes) -> None:
+        try:
+            written = self.port.write(data)
+            self.port.flush()
+        except Exception as exc:  # SerialException, OSError, portNotOpenError ...
+            raise BaseError(f"{self.name}: serial write failed: {exc}") from None
+        if written is not None and written != len(data):
+            raise BaseError(f"{self.name}: serial write sent {written} of {len(data)} bytes")
+
+    def _read(self, n: int) -> bytes:
+        try:
+            data: bytes = self.port.read(n)
+        except Exception as exc:
+            raise BaseError(f"{self.name}: serial read failed: {exc}") from None
+        return data
+
+    def close(self) -> None:
+        try:
+            self.port.close()
+        except Exception as exc:
+            raise BaseError(f"{self.name}: closing the port failed: {exc}") from None
+
+
+# ---------------------------------------------------------------------- iRobot Create 2
+OI_START = 128
+OI_SAFE = 131
+OI_DRIVE_DIRECT = 145
+OI_SENSORS = 142
+OI_PACKET_BUMPS = 7
+OI_MAX_MM_S = 500
+
+
+def drive_direct(left_mm_s: int, right_mm_s: int) -> bytes:
+    """Drive Direct (145): right velocity first, then left, signed 16-bit big-endian mm/s."""
+    r = max(-OI_MAX_MM_S, min(OI_MAX_MM_S, right_mm_s))
+    lv = max(-OI_MAX_MM_S, min(OI_MAX_MM_S, left_mm_s))
+    return struct.pack(">Bhh", OI_DRIVE_DIRECT, r, lv)
+
+
+CREATE2_STOP = drive_direct(0, 0)
+"""The stop command of the Create 2: Drive Direct 0 0."""
+
+
+class Create2Base(_SerialBase):
+    """The iRobot Create 2 (Roomba 600 family) Open Interface.
+
+    Opening sends Start (128) then Safe (131): in Safe mode the robot itself stops on a cliff or
+    a wheel drop, a second line of defence under the runtime's watchdog. The bump and wheel-drop
+    bits come from sensor packet 7, asked for every step.
+    """
+
+    name = "create2"
+
+    def __init__(self, port: Any, cap: float, bump_check: bool = True) -> None:
+        super().__init__(port, cap)
+        self.bump_check = bump_check
+        self._write(bytes([OI_START]))
+        # The OI needs a moment to change mode before it takes the next opcode.
+        time.sleep(0.02)
+        self._write(bytes([OI_SAFE]))
+        time.sleep(0.02)
+
+    def drive(self, left: float, right: float) -> None:
+        """Drive Direct with both speeds clamped to the cap and to ±500 mm/s."""
+        lv = round(1000.0 * clamp(left, self.cap))
+        rv = round(1000.0 * clamp(right, self.cap))
+        self._write(drive_direct(lv, rv))
+
+    def stop(self) -> None:
+        """Drive Direct 0 0."""
+        self._write(CREATE2_STOP)
+
+    def bumped(self) -> bool:
+        """Sensor packet 7, bits 0-1 bumps and 2-3 wheel drops; no reply is a fault."""
+        if not self.bump_check:
+            return False
+        try:
+            self.port.reset_input_buffer()
+        except Exception as exc:
+            raise BaseError(f"{self.name}: serial port failed: {exc}") from None
+        self._write(bytes([OI_SENSORS, OI_PACKET_BUMPS]))
+        reply = self._read(1)
+        if len(reply) != 1:
+            raise BaseError(f"{self.name}: no reply to the bump sensor query (packet 7)")
+        return bool(reply[0] & 0x0F)
+
+
+# ---------------------------------------------------------------------- ASCII firmwares
+class AsciiBase(_SerialBase):
+    """``m <left> <right>\\r``, answered by a line ``OK``, as common Arduino firmwares speak.
+
+    ``units`` says what the numbers are: ``mm/s`` and ``pwm`` are integers, ``m/s`` has three
+    decimals. With ``pwm`` a speed of ``pwm_full_speed`` m/s is ``pwm_full_scale``. Any reply
+    other than ``OK`` within the timeout is a fault: the firmware did not take the command.
+    """
+
+    name = "ascii"
+
+    def __init__(
+        self,
+        port: Any,
+        cap: float,
+        units: str = "mm/s",
+        pwm_full_scale: int = 255,
+        pwm_full_speed: float = 0.6,
+    ) -> None:
+        super().__init__(port, cap)
+        if units not in ("mm/s", "m/s", "pwm"):
+            raise ValueError(f"units must be mm/s, m/s or pwm, got {units!r}")
+        self.units = units
+        self.pwm_full_scale = pwm_full_scale
+        self.pwm_full_speed = pwm_full_speed
+
+    def encode(self, left: float, right: float) -> bytes:
+        """The command line for two speeds in m/s (clamped to the cap)."""
+        lv, rv = clamp(left, self.cap), clamp(right, self.cap)
+        if self.units == "m/s":
+            text = f"m {lv:.3f} {rv:.3f}\r"
+        elif self.units == "mm/s":
+            text = f"m {round(lv * 1000.0)} {round(rv * 1000.0)}\r"
+        else:
+            k = self.pwm_full_scale / self.pwm_full_speed
+            lp = max(-self.pwm_full_scale, min(self.pwm_full_scale, round(lv * k)))
+            rp = max(-self.pwm_full_scale, min(self.pwm_full_scale, round(rv * k)))
+            text = f"m {lp} {rp}\r"
+        return text.replace("-0.000", "0.000").encode("ascii")
+
+    def _command(self, data: bytes) -> None:
+        try:
+            self.port.reset_input_buffer()
+        except Exception as exc:
+            raise BaseError(f"{self.name}: serial port failed: {exc}") from None
+        self._write(data)
+        try:
+            reply: bytes = self.port.read_until(b"\n")
+        except Exception as exc:
+            raise BaseError(f"{self.name}: serial read failed: {exc}") from None
+        if reply.strip() != b"OK":
+            got = repr(reply.strip().decode("ascii", "replace")) if reply else "nothing"
+            raise BaseError(
+                f"{self.name}: expected OK after {data.decode().strip()!r}, got {got} "
+                f"(timeout {self.port.timeout} s)"
+            )
+
+    def drive(self, left: float, right: float) -> None:
+        """Send the speeds and wait for ``OK``."""
+        self._command(self.encode(left, right))
+
+    def stop(self) -> None:
+        """``m 0 0``."""
+        self._command(self.encode(0.0, 0.0))
+
+    def bumped(self) -> bool:
+        """The ASCII protocol has no bumpers."""
+        return False
+
+
+class DryRunBase:
+    """No hardware: every command is kept (and logged by the loop), nothing is sent."""
+
+    def __init__(self) -> None:
+        self.commands: list[tuple[float, float]] = []
+
+    def drive(self, left: float, right: float) -> None:
+        """Remember the command."""
+        self.commands.append((left, right))
+
+    def stop(self) -> None:
+        """Remember a stop."""
+        self.commands.append((0.0, 0.0))
+
+    def bumped(self) -> bool:
+        """Never."""
+        return False
+
+    def close(self) -> None:
+        """Nothing to release."""
+
+
+class TeeBase:
+    """Every command to two bases: the simulated robot and a real one (a bench test).
+
+    ``none`` as the second base is the simulator alone. A bump on either counts.
+    """
+
+    def __init__(self, first: MotorBase, second: MotorBase) -> None:
+        self.first, self.second = first, second
+
+    def drive(self, left: float, right: float) -> None:
+        """Both; the real one's error propagates."""
+        self.first.drive(left, right)
+        self.second.drive(left, right)
+
+    def stop(self) -> None:
+        """Both, the real one even when the first fails."""
+        try:
+            self.first.stop()
+        finally:
+            self.second.stop()
+
+    def bumped(self) -> bool:
+        """Either."""
+        return self.first.bumped() or self.second.bumped()
+
+    def close(self) -> None:
+        """Both."""
+        try:
+            self.first.close()
+        finally:
+            self.second.close()
+
+
+def open_base(settings: BaseSettings, speeds: SpeedSettings) -> MotorBase:
+    """The base the config describes (``none`` gives a :class:`DryRunBase`)."""
+    if settings.kind == "none":
+        return DryRunBase()
+    port = open_port(settings.port, settings.baud, settings.timeout)
+    try:
+        if settings.kind == "create2":
+            return Create2Base(port, speeds.max_speed, settings.bump_check)
+        return AsciiBase(
+            port,
+            speeds.max_speed,
+            settings.units,
+            settings.pwm_full_scale,
+            settings.pwm_full_speed,
+        )
+    except BaseException:
+        port.close()
+        raise

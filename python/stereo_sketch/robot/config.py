@@ -1,0 +1,404 @@
+"""The robot config file (TOML): cameras, base, port, speeds, calibration, loop rate, target.
+
+Every table and key is checked when the file is read, so a typo or a wrong type stops the run
+before anything moves, with a message naming the file, the key and what was expected.
+Relative paths in the file are taken relative to the file's own folder. The commented example
+``example_robot.toml`` beside this module lists every key.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TypeVar
+
+CAMERA_KINDS = ("usb_pair", "side_by_side", "recording", "simulator")
+BASE_KINDS = ("create2", "ascii", "none")
+ASCII_UNITS = ("mm/s", "m/s", "pwm")
+PERCEPTION_KINDS = ("vision", "oracle")
+
+PIPELINE_WIDTH = 256
+"""Width of the images the vision pipeline takes (px)."""
+PIPELINE_HEIGHT = 240
+"""Height of the images the vision pipeline takes (px)."""
+
+T = TypeVar("T")
+
+
+class ConfigError(ValueError):
+    """A robot config that cannot be used, with the file and key at fault."""
+
+
+@dataclass(frozen=True, slots=True)
+class CameraSettings:
+    """Where frames come from and how they are captured.
+
+    Attributes:
+        kind: ``usb_pair`` (two USB cameras), ``side_by_side`` (one camera, halves),
+            ``recording`` (a folder replayed) or ``simulator`` (closed loop).
+        left, right: the two devices of ``usb_pair`` (an index or a device path).
+        device: the one device of ``side_by_side``.
+        swap: ``side_by_side``: the left half of the frame is the right camera.
+        width, height, fps: capture settings asked of the camera (it may pick the nearest).
+        fourcc: the capture format, e.g. ``MJPG`` (empty: the driver's default).
+        calibration: a rectification file (``.npz`` of remap tables), or None.
+        path: the folder of a ``recording``.
+        realtime: ``recording``: replay at the recorded timestamps; false: as fast as possible.
+        recording_fps: timestamps of a plain folder of image pairs (which has none).
+        scenario, seed: ``simulator``: the layout level and seed of the episode.
+    """
+
+    kind: str = "usb_pair"
+    left: int | str = 0
+    right: int | str = 1
+    device: int | str = 0
+    swap: bool = False
+    width: int = 640
+    height: int = 480
+    fps: float = 30.0
+    fourcc: str = ""
+    calibration: Path | None = None
+    path: Path | None = None
+    realtime: bool = True
+    recording_fps: float = 20.0
+    scenario: str = "paper"
+    seed: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class BaseSettings:
+    """The motor base and its serial port.
+
+    Attributes:
+        kind: ``create2`` (iRobot Open Interface), ``ascii`` (``m <left> <right>``) or ``none``.
+        port: a device path or any pyserial URL (``loop://``, ``socket://host:port``,
+            ``spy:///dev/ttyUSB0``).
+        baud: serial speed (the Create 2 defaults to 115200).
+        timeout: seconds to wait for a reply (bump packet, ``OK``) before it is a fault.
+        units: ``ascii``: what the numbers mean, ``mm/s``, ``m/s`` or ``pwm``.
+        pwm_full_scale: ``ascii`` with ``pwm``: the command value at ``pwm_full_speed``.
+        pwm_full_speed: ``ascii`` with ``pwm``: the wheel speed (m/s) at full scale.
+        bump_check: ``create2``: read the bump sensors (packet 7) every step.
+    """
+
+    kind: str = "none"
+    port: str = ""
+    baud: int = 115200
+    timeout: float = 0.5
+    units: str = "mm/s"
+    pwm_full_scale: int = 255
+    pwm_full_speed: float = 0.6
+    bump_check: bool = True
+
+
+@dataclass(frozen=True, slots=True)
+class SpeedSettings:
+    """The wheel speeds of the 9 primitives.
+
+    Attributes:
+        wheel_speed: a wheel's surface speed when driven forward or backward (m/s).
+        max_speed: the hard cap (m/s); no command ever exceeds it, whatever else says.
+        invert_left, invert_right: flip a wheel whose motor is mounted the other way round.
+    """
+
+    wheel_speed: float = 0.3
+    max_speed: float = 0.5
+    invert_left: bool = False
+    invert_right: bool = False
+
+
+@dataclass(frozen=True, slots=True)
+class LoopSettings:
+    """The control loop.
+
+    Attributes:
+        rate_hz: steps per second the loop holds (it sleeps out the rest of a period).
+        late_periods: a frame later than this many periods trips the watchdog.
+        max_hold_s: a primitive held this long with no state change is a fault (0: no limit);
+            training caps a hold the same way.
+        max_steps: stop after this many steps (0: no limit).
+    """
+
+    rate_hz: float = 20.0
+    late_periods: float = 3.0
+    max_hold_s: float = 10.0
+    max_steps: int = 0
+
+    @property
+    def period(self) -> float:
+        """One loop period (s)."""
+        return 1.0 / self.rate_hz
+
+
+@dataclass(frozen=True, slots=True)
+class TargetSettings:
+    """How the target is chosen: a pixel box ``(x0, y0, x1, y1)`` of the left 256×240 image
+    (and optionally ``right_box`` of the right one), or the nearest region (largest disparity)
+    when no box is given."""
+
+    box: tuple[int, int, int, int] | None = None
+    nearest: bool = True
+    right_box: tuple[int, int, int, int] | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class LogSettings:
+    """What the run writes.
+
+    Attributes:
+        jsonl: the per-step state/action log, or None.
+        record: a folder to record the frames into (replayable as a ``recording``), or None.
+        rerun: a ``.rrd`` file, ``live`` (spawn a viewer), or None.
+    """
+
+    jsonl: Path | None = None
+    record: Path | None = None
+    rerun: str | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class RobotConfig:
+    """The whole config file."""
+
+    camera: CameraSettings = field(default_factory=CameraSettings)
+    base: BaseSettings = field(default_factory=BaseSettings)
+    speeds: SpeedSettings = field(default_factory=SpeedSettings)
+    loop: LoopSettings = field(default_factory=LoopSettings)
+    target: TargetSettings = field(default_factory=TargetSettings)
+    perception: str = "vision"
+    log: LogSettings = field(default_factory=LogSettings)
+
+
+class _Table:
+    """One TOML table being read: typed getters that name the file and key on error."""
+
+    def __init__(self, source: str, name: str, data: Mapping[str, Any], root: Path) -> None:
+        self.source, self.name, self.data, self.root = source, name, data, root
+        self.used: set[str] = set()
+
+    def error(self, key: str, message: str) -> ConfigError:
+        return ConfigError(f"{self.source}: [{self.name}] {key}: {message}")
+
+    def get(self, key: str, default: T, check: Callable[[Any], T], expected: str) -> T:
+        self.used.add(key)
+        if key not in self.data:
+            return default
+        value = self.data[key]
+        try:
+            return check(value)
+        except (TypeError, ValueError):
+            raise self.error(key, f"expected {expected}, got {value!r}") from None
+
+    def boolean(self, key: str, default: bool) -> bool:
+        return self.get(key, default, _strict(bool), "true or false")
+
+    def integer(self, key: str, default: int, lo: int | None = None) -> int:
+        value = self.get(key, default, _strict(int), "an integer")
+        if lo is not None and value < lo:
+            raise self.error(key, f"must be >= {lo}, got {value}")
+        return value
+
+    def number(self, key: str, default: float, positive: bool = False, lo: float = 0.0) -> float:
+        value = self.get(key, default, _number, "a number")
+        if positive and not value > 0.0:
+            raise self.error(key, f"must be > 0, got {value}")
+        if value < lo:
+            raise self.error(key, f"must be >= {lo}, got {value}")
+        return value
+
+    def text(self, key: str, default: str, choices: tuple[str, ...] | None = None) -> str:
+        value = self.get(key, default, _strict(str), "a string")
+        if choices is not None and value not in choices:
+            raise self.error(key, f"must be one of {', '.join(choices)}; got {value!r}")
+        return value
+
+    def device(self, key: str, default: int | str) -> int | str:
+        return self.get(key, default, _device, "a device index or a path")
+
+    def path(self, key: str) -> Path | None:
+        value = self.get(key, "", _strict(str), "a path")
+        if not value:
+            return None
+        p = Path(value).expanduser()
+        return p if p.is_absolute() else self.root / p
+
+    def finish(self) -> None:
+        unknown = sorted(set(self.data) - self.used)
+        if unknown:
+            known = ", ".join(sorted(self.used))
+            raise self.error(unknown[0], f"unknown key (known keys: {known})")
+
+
+def _strict(kind: type[T]) -> Callable[[Any], T]:
+    """A check that accepts exactly ``kind`` (a TOML bool is not an int here)."""
+
+    def check(value: Any) -> T:
+        if isinstance(value, bool) and kind is not bool:
+            raise TypeError
+        if not isinstance(value, kind):
+            raise TypeError
+        return value
+
+    return check
+
+
+def _number(value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise TypeError
+    if not math.isfinite(value):
+        raise ValueError
+    return float(value)
+
+
+def _device(value: Any) -> int | str:
+    if isinstance(value, bool) or not isinstance(value, int | str):
+        raise TypeError
+    return value
+
+
+def _box(value: Any) -> tuple[int, int, int, int]:
+    if not isinstance(value, list) or len(value) != 4:
+        raise ValueError
+    x0, y0, x1, y1 = (_strict(int)(v) for v in value)
+    return validate_box((x0, y0, x1, y1))
+
+
+def validate_box(box: tuple[int, int, int, int]) -> tuple[int, int, int, int]:
+    """A target box ``(x0, y0, x1, y1)`` inside the 256×240 image with x0 < x1 and y0 < y1."""
+    x0, y0, x1, y1 = box
+    if not (0 <= x0 < x1 <= PIPELINE_WIDTH and 0 <= y0 < y1 <= PIPELINE_HEIGHT):
+        raise ValueError(
+            f"target box {box} must satisfy 0 <= x0 < x1 <= {PIPELINE_WIDTH} and "
+            f"0 <= y0 < y1 <= {PIPELINE_HEIGHT}"
+        )
+    return box
+
+
+def parse_config(text: str, source: str = "<config>", root: Path | None = None) -> RobotConfig:
+    """Parse and check a config file's text; ``root`` anchors relative paths."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{source}: not valid TOML ({exc})") from None
+    base_dir = root or Path.cwd()
+    tables = {"camera", "base", "speeds", "loop", "target", "perception", "log"}
+    for key, value in data.items():
+        if key not in tables:
+            raise ConfigError(
+                f"{source}: unknown table [{key}] (known: {', '.join(sorted(tables))})"
+            )
+        if not isinstance(value, dict):
+            raise ConfigError(f"{source}: {key} must be a table ([{key}])")
+
+    def table(name: str) -> _Table:
+        return _Table(source, name, data.get(name, {}), base_dir)
+
+    t = table("camera")
+    camera = CameraSettings(
+        kind=t.text("kind", "usb_pair", CAMERA_KINDS),
+        left=t.device("left", 0),
+        right=t.device("right", 1),
+        device=t.device("device", 0),
+        swap=t.boolean("swap", False),
+        width=t.integer("width", 640, lo=2),
+        height=t.integer("height", 480, lo=1),
+        fps=t.number("fps", 30.0, positive=True),
+        fourcc=t.text("fourcc", ""),
+        calibration=t.path("calibration"),
+        path=t.path("path"),
+        realtime=t.boolean("realtime", True),
+        recording_fps=t.number("recording_fps", 20.0, positive=True),
+        scenario=t.text("scenario", "paper"),
+        seed=t.integer("seed", 0, lo=0),
+    )
+    t.finish()
+    if camera.fourcc and len(camera.fourcc) != 4:
+        raise ConfigError(f"{source}: [camera] fourcc: must be 4 characters, got {camera.fourcc!r}")
+    if camera.kind == "recording" and camera.path is None:
+        raise ConfigError(f"{source}: [camera] path: a recording needs the folder to replay")
+
+    t = table("base")
+    base = BaseSettings(
+        kind=t.text("kind", "none", BASE_KINDS),
+        port=t.text("port", ""),
+        baud=t.integer("baud", 115200, lo=1),
+        timeout=t.number("timeout", 0.5, positive=True),
+        units=t.text("units", "mm/s", ASCII_UNITS),
+        pwm_full_scale=t.integer("pwm_full_scale", 255, lo=1),
+        pwm_full_speed=t.number("pwm_full_speed", 0.6, positive=True),
+        bump_check=t.boolean("bump_check", True),
+    )
+    t.finish()
+    if base.kind in ("create2", "ascii") and not base.port:
+        raise ConfigError(f"{source}: [base] port: a {base.kind} base needs a serial port")
+
+    t = table("speeds")
+    speeds = SpeedSettings(
+        wheel_speed=t.number("wheel_speed", 0.3, positive=True),
+        max_speed=t.number("max_speed", 0.5, positive=True),
+        invert_left=t.boolean("invert_left", False),
+        invert_right=t.boolean("invert_right", False),
+    )
+    t.finish()
+    if speeds.wheel_speed > speeds.max_speed:
+        raise ConfigError(
+            f"{source}: [speeds] wheel_speed: {speeds.wheel_speed} m/s exceeds the hard cap "
+            f"max_speed = {speeds.max_speed} m/s"
+        )
+
+    t = table("loop")
+    loop = LoopSettings(
+        rate_hz=t.number("rate_hz", 20.0, positive=True),
+        late_periods=t.number("late_periods", 3.0, positive=True),
+        max_hold_s=t.number("max_hold_s", 10.0),
+        max_steps=t.integer("max_steps", 0, lo=0),
+    )
+    t.finish()
+
+    t = table("target")
+    box = t.get("box", None, _box, "[x0, y0, x1, y1] integers inside the 256x240 image")
+    right_box = t.get("right_box", None, _box, "[x0, y0, x1, y1] integers inside the image")
+    nearest = t.boolean("nearest", box is None)
+    t.finish()
+    if right_box is not None and box is None:
+        raise ConfigError(f"{source}: [target] right_box needs box (the left image's) too")
+    if box is not None and nearest:
+        raise ConfigError(f"{source}: [target] give either box or nearest = true, not both")
+    if box is None and not nearest:
+        raise ConfigError(f"{source}: [target] needs a box or nearest = true")
+    target = TargetSettings(box=box, nearest=nearest, right_box=right_box)
+
+    t = table("perception")
+    perception = t.text("kind", "vision", PERCEPTION_KINDS)
+    t.finish()
+    if perception == "oracle" and camera.kind != "simulator":
+        raise ConfigError(
+            f"{source}: [perception] kind: 'oracle' reads the simulator's ground truth and "
+            "needs [camera] kind = 'simulator'"
+        )
+
+    t = table("log")
+    rerun = t.text("rerun", "")
+    log = LogSettings(jsonl=t.path("jsonl"), record=t.path("record"), rerun=rerun or None)
+    t.finish()
+    return RobotConfig(camera, base, speeds, loop, target, perception, log)
+
+
+def load_config(path: str | Path) -> RobotConfig:
+    """Read and check a config file."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"{p}: no such config file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{p}: cannot read the config file ({exc})") from None
+    return parse_config(text, str(p), p.resolve().parent)
+
+
+def example_config_path() -> Path:
+    """The commented example config shipped with the package."""
+    return Path(__file__).with_name("example_robot.toml")

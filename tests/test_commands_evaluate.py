@@ -1,0 +1,120 @@
+"""``stereo-sketch evaluate`` and ``episode``: tables, JSON, intervals, baselines, Table 2 rows,
+snapshots, and clear errors for a bad policy file."""
+
+from __future__ import annotations
+
+import itertools
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from stereo_sketch.actions import Wheel, action_of
+from stereo_sketch.cli import main
+from stereo_sketch.commands.episode import SnapshotRecorder, play, table2
+from stereo_sketch.learn.evaluation import EpisodeResult, heldout_layouts, summarise
+from stereo_sketch.learn.policy_file import PolicyFile, stereo_state_space, write_policy
+from stereo_sketch.learn.qlearner import QLearner
+from stereo_sketch.sim.scenarios import load_heldout
+from stereo_sketch.states import N_STATES
+
+BACK_LEFT = action_of(Wheel.STOP, Wheel.BACKWARD)
+
+
+@pytest.fixture()
+def policy_path(tmp_path: Path) -> Path:
+    """A hand-made policy: back up with the right wheel first, otherwise drive ahead."""
+    learner = QLearner(N_STATES, 9)
+    learner.q[:, action_of(Wheel.FORWARD, Wheel.FORWARD)] = 0.5
+    learner.q[:40, BACK_LEFT] = 0.9
+    path = tmp_path / "policy.npz"
+    write_policy(
+        path,
+        PolicyFile.from_learner(
+            learner, state_space=stereo_state_space(), config={"max_repeats": 20}
+        ),
+    )
+    return path
+
+
+def test_evaluate_prints_a_table_and_writes_json(
+    policy_path: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "eval.json"
+    args = ["evaluate", "--policy", str(policy_path), "--count", "3", "--json", str(out)]
+    assert main([*args, "--baseline", "privileged", "--baseline", "random"]) == 0
+    text = capsys.readouterr().out
+    assert "success rate" in text and "95% interval" in text and "metres to goal" in text
+    data = json.loads(out.read_text())
+    assert data["layouts"] == 3 and set(data["results"]) == {
+        f"policy {policy_path}",
+        "privileged",
+        "random",
+    }
+    priv = data["results"]["privileged"]["summary"]
+    assert priv["success_rate"]["value"] == 1.0  # the map-based controller reaches every goal
+    assert priv["mean_metres_to_goal"]["low"] <= priv["mean_metres_to_goal"]["value"]
+    names = [e["layout"] for e in data["results"]["random"]["episodes"]]
+    assert names == ["paper-00", "paper-01", "paper-02"]
+
+
+def test_bad_policy_files_give_a_clear_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    broken = tmp_path / "broken.npz"
+    broken.write_bytes(b"PK\x03\x04 not really")
+    assert main(["evaluate", "--policy", str(broken), "--count", "1"]) == 2
+    assert "truncated or corrupt" in capsys.readouterr().err
+    other = tmp_path / "other.npz"
+    write_policy(other, PolicyFile.from_learner(QLearner(10, 9)))
+    assert main(["episode", "--policy", str(other)]) == 2
+    assert "another state space" in capsys.readouterr().err
+
+
+def test_episode_prints_table_2(
+    policy_path: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    snaps = tmp_path / "snaps"
+    json_out = tmp_path / "ep.json"
+    args = ["episode", "--policy", str(policy_path), "--heldout", "paper-01"]
+    assert main([*args, "--snapshots", str(snaps), "--json", str(json_out)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith("layout paper-01:")
+    assert lines[1].split() == ["state", "step", "left", "right", "L", "R"]
+    first = lines[2].split()
+    assert first[0].startswith("1*(1") and len(first) == 5
+    assert first[3] in "FSB" and first[4] in "FSB"
+    data = json.loads(json_out.read_text())
+    assert len(list(snaps.glob("step_*.png"))) == len(data["steps"]) == len(lines) - 2
+
+
+def test_play_rows_cover_every_primitive(policy_path: Path) -> None:
+    layout = load_heldout("paper")[2]
+    steps, result = play(policy_path, layout)
+    assert steps[0].first_primitive == 1
+    for a, b in itertools.pairwise(steps):
+        assert b.first_primitive == a.last_primitive + 1
+    assert steps[-1].last_primitive == result["primitives"]
+    assert table2(steps).splitlines()[0].startswith("state step")
+    assert not steps[0].marked  # no recorder, no marks
+    assert isinstance(SnapshotRecorder, type)
+
+
+def test_summary_intervals() -> None:
+    results = [
+        EpisodeResult(f"l{i}", i < 8, i == 9, i == 8, 10 + i, 50, 2.0 + 0.1 * i) for i in range(10)
+    ]
+    s = summarise(results)
+    assert s.success.value == 0.8 and s.success.low < 0.8 < s.success.high
+    assert s.collision.value == 0.1
+    assert s.actions_to_goal.value == pytest.approx(np.mean([10 + i for i in range(8)]))
+    assert "mean actions to goal" in s.table()
+
+
+def test_heldout_extension_continues_the_packaged_set() -> None:
+    packaged = load_heldout("paper")
+    more = heldout_layouts("paper", 12)
+    assert more[:10] == packaged
+    assert [lay.name for lay in more[10:]] == ["paper-10", "paper-11"]
+    assert more[10] not in packaged

@@ -1,0 +1,104 @@
+"""``stereo-sketch train`` end to end on the simulated task: the files it writes, a short run
+that beats the random policy by a wide margin, an interrupted run resumed to the same result,
+and the errors of a resume without a checkpoint."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from stereo_sketch.cli import main
+from stereo_sketch.commands.train import TrainConfig, train
+from stereo_sketch.learn.baselines import RandomPolicy
+from stereo_sketch.learn.curriculum import Curriculum, CurriculumConfig
+from stereo_sketch.learn.evaluation import evaluate, make_env
+from stereo_sketch.learn.policy_file import read_policy, stereo_state_space
+from stereo_sketch.learn.qlearner import QConfig
+from stereo_sketch.sim.layout import Layout
+
+SHORT = ["--episodes", "80", "--memory-episodes", "30", "--checkpoint-every", "20", "--quiet"]
+SHORT += ["--detect-min-samples", "12", "--detect-min-context", "4", "--curriculum-advance", "2"]
+
+
+@pytest.fixture(scope="module")
+def whole_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """One uninterrupted short run, shared by the tests that read it."""
+    out = tmp_path_factory.mktemp("whole")
+    assert main(["train", *SHORT, "--out", str(out)]) == 0
+    return out
+
+
+def test_train_writes_policy_report_and_curve(whole_run: Path) -> None:
+    out = whole_run
+    for name in ["policy.npz", "policy_plain.npz", "checkpoint.npz", "curve.png", "train.json"]:
+        assert (out / name).exists(), name
+    assert (out / "report.md").read_text().startswith("# Hidden states")
+    assert (out / "curve.png").read_bytes()[:4] == b"\x89PNG"
+    summary = json.loads((out / "train.json").read_text())
+    assert summary["plain_episodes"] == 80
+    policy = read_policy(out / "policy.npz", expected_space=stereo_state_space())
+    assert policy.q.shape[0] == summary["augmented_states"]
+    assert not list(out.glob("*.tmp"))
+
+
+def test_interrupted_and_resumed_equals_uninterrupted(whole_run: Path, tmp_path: Path) -> None:
+    whole, split = whole_run, tmp_path / "split"
+    # Stopped in the memory phase, 5 episodes after its last checkpoint (at episode 100).
+    assert main(["train", *SHORT, "--out", str(split), "--interrupt-after", "105"]) == 130
+    assert not (split / "policy.npz").exists()
+    assert main(["train", *SHORT, "--out", str(split), "--resume"]) == 0
+    a, b = read_policy(whole / "policy.npz"), read_policy(split / "policy.npz")
+    assert a.memory is not None and b.memory is not None, "the short run found no hidden state"
+    assert a.memory.table == b.memory.table
+    np.testing.assert_array_equal(a.q, b.q)
+    np.testing.assert_array_equal(a.visits, b.visits)
+    ja = json.loads((whole / "train.json").read_text())
+    jb = json.loads((split / "train.json").read_text())
+    ja.pop("seconds"), jb.pop("seconds")
+    assert ja == jb
+    # A resume with other arguments is refused, not silently mixed.
+    assert main(["train", *SHORT, "--out", str(split), "--resume", "--seed", "1"]) == 2
+
+
+def easy_layouts(n: int) -> list[Layout]:
+    """Easy-mission starts (near the target) from a stream training never uses."""
+    cur = Curriculum("paper", CurriculumConfig(start_distance=0.7))
+    rng = np.random.default_rng(np.random.SeedSequence([777, 1]))
+    out = []
+    for _ in range(n):
+        layout = cur(0, rng)["layout"]
+        out.append(cur.easy(layout, 0.0, rng))
+    return out
+
+
+def test_short_training_beats_random_by_a_wide_margin(tmp_path: Path) -> None:
+    cfg = TrainConfig(
+        episodes=500,
+        memory_episodes=0,
+        checkpoint_every=500,
+        q=QConfig(epsilon_start=0.3, epsilon_end=0.05, epsilon_decay_episodes=330),
+        curriculum_config=CurriculumConfig(advance_at=2.0, easy_share=1.0),
+    )
+    result = train(cfg, tmp_path / "run", progress=False)
+    policy = read_policy(result.policy)
+    layouts = easy_layouts(30)
+    env = make_env("paper")
+    learned, _ = evaluate(env, policy.greedy, layouts)
+    random, _ = evaluate(env, RandomPolicy(9, seed=0), layouts)
+    assert learned.success.value >= random.success.value + 0.3, (learned, random)
+    assert learned.success.low > random.success.high
+
+
+def test_resume_without_a_checkpoint_and_a_steps_budget(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["train", "--quiet", "--out", str(tmp_path / "none"), "--resume"]) == 2
+    assert "no checkpoint to resume from" in capsys.readouterr().err
+    out = tmp_path / "steps"
+    args = ["--steps", "60", "--memory-episodes", "0", "--no-curriculum", "--quiet"]
+    assert main(["train", *args, "--out", str(out)]) == 0
+    training = read_policy(out / "policy.npz").training
+    assert training["steps"] >= 60

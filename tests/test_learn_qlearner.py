@@ -1,0 +1,162 @@
+"""The Q-learner: solves a deterministic maze optimally, both exploration rules, reproducible by
+seed and across a split (checkpoint and resume), and it refuses what it cannot learn."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium import spaces
+
+from stereo_sketch.learn.baselines import value_iteration
+from stereo_sketch.learn.qlearner import QConfig, QLearner, episode_seed
+from stereo_sketch.learn.transitions import TransitionModel
+from tests.learn_envs import GridWorld
+
+
+def greedy_path_length(env: GridWorld, learner: QLearner, start: int) -> int | None:
+    obs, _ = env.reset(options={"start": start})
+    for n in range(1, 50):
+        obs, _, terminated, _, _ = env.step(learner.greedy(obs))
+        if terminated:
+            return n
+    return None
+
+
+@pytest.mark.parametrize("exploration", ["epsilon", "boltzmann"])
+def test_solves_gridworld_optimally(exploration: str) -> None:
+    env = GridWorld()
+    cfg = QConfig(
+        alpha=0.5,
+        gamma=0.9,
+        exploration=exploration,  # type: ignore[arg-type]
+        epsilon_start=1.0,
+        epsilon_end=0.1,
+        epsilon_decay_episodes=300,
+        temperature_start=0.5,
+        temperature_end=0.05,
+        temperature_decay_episodes=300,
+    )
+    learner = QLearner(25, 4, cfg, seed=3)
+    learner.fit(env, episodes=1500)
+    shortest = env.shortest()
+    for start in env.free:
+        if start == env.goal:
+            continue
+        assert greedy_path_length(env, learner, start) == shortest[start], start
+
+
+def test_value_iteration_on_the_learned_model_is_optimal_too() -> None:
+    env = GridWorld()
+    learner = QLearner(25, 4, QConfig(epsilon_start=1.0, epsilon_end=1.0), seed=0)
+    model = TransitionModel(25, 4)
+    learner.fit(env, episodes=400, transitions=model)
+    planner = QLearner(25, 4)
+    planner.q = value_iteration(model, gamma=0.9)
+    shortest = env.shortest()
+    for start in env.free:
+        if start != env.goal:
+            assert greedy_path_length(env, planner, start) == shortest[start]
+
+
+def test_steps_budget_ends_at_an_episode_boundary() -> None:
+    env = GridWorld()
+    learner = QLearner(25, 4, seed=0)
+    stats = learner.fit(env, steps=200)
+    assert learner.steps_done >= 200
+    assert learner.steps_done - stats[-1].actions < 200
+    assert learner.episodes_done == len(stats) == len(learner.history)
+
+
+def test_same_seed_same_table_and_split_equals_whole() -> None:
+    env = GridWorld()
+    whole = QLearner(25, 4, seed=11)
+    whole.fit(env, episodes=120)
+    again = QLearner(25, 4, seed=11)
+    again.fit(env, episodes=120)
+    np.testing.assert_array_equal(whole.q, again.q)
+
+    first = QLearner(25, 4, seed=11)
+    first.fit(env, episodes=50)
+    resumed = QLearner.from_state(first.q, first.visits, first.state_dict())
+    resumed.fit(GridWorld(), episodes=70)  # a fresh env: nothing carries over in it
+    np.testing.assert_array_equal(resumed.q, whole.q)
+    assert resumed.history == whole.history
+
+    other = QLearner(25, 4, seed=12)
+    other.fit(env, episodes=120)
+    assert not np.array_equal(other.q, whole.q)
+    assert episode_seed(11, 5) != episode_seed(12, 5)
+
+
+def test_bad_arguments() -> None:
+    env = GridWorld()
+    learner = QLearner(25, 4)
+    with pytest.raises(ValueError, match="exactly one"):
+        learner.fit(env)
+    with pytest.raises(ValueError, match="exactly one"):
+        learner.fit(env, episodes=1, steps=1)
+    with pytest.raises(ValueError, match="states"):
+        QLearner(24, 4).fit(env, episodes=1)
+    box = gym.make("MountainCar-v0")
+    with pytest.raises(TypeError, match="Discrete"):
+        QLearner(2, 3).fit(box, episodes=1)
+    assert isinstance(box.action_space, spaces.Discrete)
+    with pytest.raises(ValueError):
+        QConfig(alpha=0.0)
+    with pytest.raises(ValueError):
+        QConfig(gamma=1.0)
+    with pytest.raises(ValueError):
+        QConfig(exploration="greedy")  # type: ignore[arg-type]
+
+
+def test_works_on_a_stock_gymnasium_env() -> None:
+    env = gym.make("FrozenLake-v1", is_slippery=False)
+    learner = QLearner(16, 4, QConfig(alpha=0.5, gamma=0.9, epsilon_decay_episodes=300), seed=0)
+    learner.fit(env, episodes=800)
+    obs, _ = env.reset(seed=0)
+    reward = 0.0
+    for _ in range(20):
+        obs, r, terminated, truncated, _ = env.step(learner.greedy(int(obs)))
+        reward += float(r)
+        if terminated or truncated:
+            break
+    assert reward == 1.0
+
+
+class StallEnv(gym.Env[int, int]):
+    """State 0: action 0 moves on to 1, action 1 stalls (a capped hold); state 1 → goal."""
+
+    def __init__(self) -> None:
+        self.observation_space = spaces.Discrete(2)  # type: ignore[assignment]
+        self.action_space = spaces.Discrete(2)  # type: ignore[assignment]
+        self._s = 0
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, object] | None = None
+    ) -> tuple[int, dict[str, object]]:
+        super().reset(seed=seed)
+        self._s = 0
+        return 0, {}
+
+    def step(self, action: int) -> tuple[int, float, bool, bool, dict[str, object]]:
+        if self._s == 1:
+            return 1, 1.0, True, False, {}
+        if action == 1:
+            return 0, 0.0, False, True, {"capped": True}
+        self._s = 1
+        return 1, 0.0, False, False, {}
+
+
+@pytest.mark.parametrize("cap_is_failure", [False, True])
+def test_a_capped_hold_is_a_dead_end_only_when_asked(cap_is_failure: bool) -> None:
+    cfg = QConfig(alpha=0.5, gamma=0.9, epsilon_start=1.0, epsilon_end=1.0)
+    learner = QLearner(2, 2, dataclasses.replace(cfg, cap_is_failure=cap_is_failure), seed=0)
+    learner.fit(StallEnv(), episodes=200)
+    assert learner.greedy(0) == 0
+    if cap_is_failure:
+        assert learner.q[0, 1] == 0.0
+    else:
+        assert learner.q[0, 1] == pytest.approx(0.9 * 0.9, abs=0.05)

@@ -1,0 +1,276 @@
+"""The control loop with doubles and fake hardware: the hold rule, the goal, and every fault
+of the watchdog, each ending with the stop as the last command."""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from stereo_sketch.robot.bases import CREATE2_STOP, Create2Base, DryRunBase, SpeedMap, open_port
+from stereo_sketch.robot.config import LoopSettings, SpeedSettings
+from stereo_sketch.robot.logs import JsonlLog, RerunLog, read_jsonl
+from stereo_sketch.robot.loop import ControlLoop
+from stereo_sketch.robot.perception import TargetSelection
+from stereo_sketch.robot.policy import NoPolicyEntry, PolicyFilePolicy, TablePolicy
+from stereo_sketch.states import GOAL_ID
+from tests.robot_fakes import FakeCreate2, ListSource, ScriptedPerception, write_table_policy
+
+SPEEDS = SpeedMap(SpeedSettings(wheel_speed=0.3, max_speed=0.5))
+FF, FB, SS = 0, 2, 4
+
+
+def make_loop(
+    perception: ScriptedPerception,
+    source: ListSource,
+    base: object | None = None,
+    policy: object | None = None,
+    **settings: float,
+) -> ControlLoop:
+    # A generous late-frame limit (1 s) unless a test is about lateness: a loaded machine
+    # must not trip the watchdog in tests of something else.
+    defaults = {"rate_hz": 20.0, "late_periods": 20.0}
+    loop_settings = LoopSettings(**{**defaults, **settings})  # type: ignore[arg-type]
+    return ControlLoop(
+        source,
+        perception,
+        policy or TablePolicy({10: FF, 11: FB, 12: FF}),  # type: ignore[arg-type]
+        base or DryRunBase(),  # type: ignore[arg-type]
+        SPEEDS,
+        loop_settings,
+        TargetSelection(box=(96, 60, 176, 180)),
+        pace=False,
+    )
+
+
+@pytest.fixture
+def create2() -> Iterator[FakeCreate2]:
+    fake = FakeCreate2()
+    yield fake
+    fake.close()
+
+
+def assert_stopped_last(fake: FakeCreate2) -> None:
+    """The last bytes the fake robot received are Drive Direct 0 0, decoded without error.
+
+    Call after the base is closed (nothing more is sent); the fake's thread reads the pty
+    asynchronously, so wait for the bytes rather than for a fixed time.
+    """
+    end = time.monotonic() + 5.0
+    while not bytes(fake.raw).endswith(CREATE2_STOP) and time.monotonic() < end:
+        time.sleep(0.002)
+    assert bytes(fake.raw).endswith(CREATE2_STOP)
+    assert fake.last_motion_command() == ("drive_direct", 0, 0)
+    assert fake.errors == []
+
+
+def test_primitive_is_held_until_the_state_changes() -> None:
+    class CountingPolicy(TablePolicy):
+        calls: list[int]
+
+        def action(self, state: int) -> int:
+            self.calls.append(state)
+            return super().action(state)
+
+    policy = CountingPolicy({10: FF, 11: FB, 12: FF})
+    policy.calls = []
+    perception = ScriptedPerception([10, 10, 10, 11, 11, None, 11, 12, 12])
+    base = DryRunBase()
+    result = make_loop(perception, ListSource(9), base, policy).run()
+    assert result.reason == "end_of_frames" and result.exit_code == 0
+    assert policy.calls == [10, 11, 11, 12]  # asked again after a step with no state
+    assert [r.action for r in result.records] == [FF, FF, FF, FB, FB, SS, FB, FF, FF]
+    assert [r.new_action for r in result.records][:4] == [True, False, False, True]
+    assert base.commands[-1] == (0.0, 0.0)
+    assert base.commands[3] == (0.3, -0.3)
+    assert perception.selection == TargetSelection(box=(96, 60, 176, 180))
+
+
+def test_goal_stops_and_exits_zero(create2: FakeCreate2, tmp_path: Path) -> None:
+    base = Create2Base(open_port(create2.path, 115200, 1.0), cap=0.5)
+    loop = make_loop(ScriptedPerception([10, 10, 12, GOAL_ID, 10]), ListSource(10), base)
+    loop.sinks.append(JsonlLog(tmp_path / "run.jsonl"))
+    result = loop.run()
+    base.close()
+    assert result.reason == "goal" and result.exit_code == 0 and result.steps == 4
+    assert_stopped_last(create2)
+    steps, events = read_jsonl(tmp_path / "run.jsonl")
+    assert [s["state"] for s in steps] == [10, 10, 12, GOAL_ID]
+    assert [s["action_name"] for s in steps] == ["FF", "FF", "FF", "SS"]
+    assert steps[0]["state_name"] == "(NO,L,F) (LO,L,M)"
+    assert {"read", "perceive", "policy", "command", "vision.fake"} <= set(steps[0]["timings_ms"])
+    assert events[-1] == {"event": "goal", "message": "goal reached in 4 steps"}
+
+
+def test_unknown_state_stops_with_a_clear_message() -> None:
+    base = DryRunBase()
+    result = make_loop(ScriptedPerception([10, 10, 999]), ListSource(5), base).run()
+    assert result.reason == "unknown_state" and result.exit_code == 1
+    assert "no entry for state 999" in result.message
+    assert base.commands[-1] == (0.0, 0.0) and len(base.commands) == 3
+
+
+def test_camera_returning_no_frame_stops(create2: FakeCreate2) -> None:
+    base = Create2Base(open_port(create2.path, 115200, 1.0), cap=0.5)
+    source = ListSource(3)
+    source.frames.insert(2, None)
+    result = make_loop(ScriptedPerception([10]), source, base).run()
+    base.close()
+    assert result.reason == "camera" and result.exit_code == 1
+    assert "camera failed: camera 0 returned no frame" in result.message
+    assert_stopped_last(create2)
+    assert create2.drive_commands() == [("drive_direct", 300, 300)] * 2 + [("drive_direct", 0, 0)]
+
+
+def test_stalled_frames_trip_the_watchdog(create2: FakeCreate2) -> None:
+    """The source blocks for good after 3 frames: only the watchdog thread can act."""
+    base = Create2Base(open_port(create2.path, 115200, 1.0), cap=0.5)
+    never = threading.Event()
+
+    def block(i: int) -> None:
+        if i == 3:
+            never.wait()
+
+    # rate 40 Hz, 3 periods: the watchdog stops the motors 75 ms after the last frame.
+    loop = make_loop(
+        ScriptedPerception([11]), ListSource(10, on_read=block), base, rate_hz=40, late_periods=3
+    )
+    result = loop.run()
+    base.close()
+    assert result.reason == "late_frame" and result.exit_code == 1
+    assert "no frame for" in result.message and "limit 0.075 s" in result.message
+    assert_stopped_last(create2)
+    assert create2.drive_commands()[0] == ("drive_direct", -300, 300)  # FB
+
+
+def test_late_frame_seen_by_the_loop_itself() -> None:
+    now = [0.0]
+
+    def late(i: int) -> None:
+        now[0] += 0.04 if i < 4 else 0.2  # the 5th frame comes 4 periods late
+
+    loop = make_loop(ScriptedPerception([10]), ListSource(10, on_read=late), late_periods=3)
+    loop.clock = lambda: now[0]
+    loop.use_watchdog = False
+    result = loop.run()
+    assert result.reason == "late_frame" and result.steps == 4
+    assert "0.200 s since the last one (limit 0.150 s = 3 loop periods)" in result.message
+
+
+def test_serial_device_vanishing_mid_run() -> None:
+    fake = FakeCreate2(vanish_after=3)
+    try:
+        base = Create2Base(open_port(fake.path, 115200, 0.5), cap=0.5, bump_check=False)
+        loop = make_loop(ScriptedPerception([10]), ListSource(200), base)
+        result = loop.run()
+        base.close()
+    finally:
+        fake.close()
+    assert fake.vanished and fake.errors == []
+    assert result.reason == "serial" and result.exit_code == 1
+    assert "serial write failed" in result.message
+    assert not result.stop_sent and "the final stop could not be sent" in result.message
+    assert loop.base.sent[-1] == (0.0, 0.0)  # the stop was the last thing tried
+
+
+def test_bump_stops_the_robot(create2: FakeCreate2) -> None:
+    create2.bump_after = 2
+    base = Create2Base(open_port(create2.path, 115200, 1.0), cap=0.5)
+    result = make_loop(ScriptedPerception([10]), ListSource(10), base).run()
+    base.close()
+    assert result.reason == "bump" and result.exit_code == 1 and result.steps == 2
+    assert_stopped_last(create2)
+
+
+def test_exception_anywhere_stops() -> None:
+    base = DryRunBase()
+    result = make_loop(ScriptedPerception([10], fail_at=2), ListSource(5), base).run()
+    assert result.reason == "error" and result.exit_code == 1
+    assert "ZeroDivisionError: perception blew up" in result.message
+    assert base.commands == [(0.3, 0.3), (0.3, 0.3), (0.0, 0.0)]
+
+
+def test_hold_limit() -> None:
+    now = [0.0]
+
+    def tick(i: int) -> None:
+        now[0] += 0.05
+
+    loop = make_loop(ScriptedPerception([10]), ListSource(100, on_read=tick), max_hold_s=1.0)
+    loop.clock = lambda: now[0]
+    result = loop.run()
+    assert result.reason == "hold_limit" and "FF held 1.0" in result.message
+
+
+def test_pacing_holds_the_rate() -> None:
+    now = [0.0]
+    sleeps: list[float] = []
+
+    def sleep(s: float) -> None:
+        sleeps.append(s)
+        now[0] += s
+
+    def work(i: int) -> None:
+        now[0] += 0.01  # 10 ms per frame read
+
+    loop = make_loop(ScriptedPerception([10]), ListSource(6, on_read=work))
+    loop.pace, loop.clock, loop.sleep = True, (lambda: now[0]), sleep
+    loop.use_watchdog = False
+    result = loop.run()
+    assert sleeps == pytest.approx([0.04] * 6)  # 50 ms periods, the last before the end
+    assert result.rate_hz == pytest.approx(20.0)
+
+
+def test_policy_file_adapter(tmp_path: Path) -> None:
+    path = write_table_policy(tmp_path / "p.npz", lambda s: FB if s % 2 else None)
+    policy = PolicyFilePolicy.load(path)
+    assert policy.action(11) == FB
+    with pytest.raises(NoPolicyEntry, match="never visited"):
+        policy.action(10)
+    with pytest.raises(NoPolicyEntry, match="no row"):
+        policy.action(5000)
+    (tmp_path / "junk.npz").write_bytes(b"not a policy")
+    with pytest.raises(ValueError, match="not a policy file"):
+        PolicyFilePolicy.load(tmp_path / "junk.npz")
+
+
+def test_policy_file_with_a_hidden_state_memory(tmp_path: Path) -> None:
+    """State 20 entered from 10 has its own row (memory), from anywhere else the plain row."""
+    import numpy as np
+
+    from stereo_sketch.learn.memory import MemoryAugmentedStates
+    from stereo_sketch.learn.policy_file import PolicyFile, stereo_state_space, write_policy
+    from stereo_sketch.states import N_STATES
+
+    memory = MemoryAugmentedStates(N_STATES, {20: [10]})
+    q = np.zeros((memory.n_augmented, 9))
+    visits = np.ones_like(q, dtype=np.int64)
+    q[10, FF] = q[11, FF] = 1.0
+    q[20, SS] = 1.0
+    q[memory.augment(20, 10), FB] = 1.0
+    write_policy(tmp_path / "m.npz", PolicyFile(q, visits, stereo_state_space(), 9, memory))
+    policy = PolicyFilePolicy.load(tmp_path / "m.npz")
+    assert [policy.action(s) for s in (10, 20)] == [FF, FB]
+    policy.reset()
+    assert [policy.action(s) for s in (11, 20)] == [FF, SS]
+
+
+def test_rerun_recording_is_written(tmp_path: Path) -> None:
+    import numpy as np
+
+    from stereo_sketch.robot.frames import Frame
+    from stereo_sketch.robot.logs import StepRecord
+    from stereo_sketch.robot.perception import Perceived
+
+    log = RerunLog(str(tmp_path / "run.rrd"))
+    img = np.zeros((240, 256), dtype=np.uint8)
+    record = StepRecord(0, 0, 0.0, 10, "x", FF, "FF", True, 0.3, 0.3, "ok", {})
+    disparity = np.full((10, 16), np.nan, dtype=np.float32)
+    perceived = Perceived(10, "ok", {}, disparity, (96.0, 60.0, 176.0, 180.0))
+    log.write(record, Frame(img, img, 0.0, 0), perceived)
+    log.event("goal", "done")
+    log.close()
+    assert (tmp_path / "run.rrd").stat().st_size > 1000

@@ -1,0 +1,230 @@
+"""The runtime end to end: the simulator in closed loop with a trained policy, a recorded run
+replayed to the same state/action log, and ``stereo-sketch run`` under SIGINT/SIGTERM with a
+fake Create 2 on a pty."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from stereo_sketch.cli import main as cli_main
+from stereo_sketch.learn.policy_file import PolicyFile, stereo_state_space, write_policy
+from stereo_sketch.learn.qlearner import QConfig, QLearner
+from stereo_sketch.robot.bases import CREATE2_STOP, DryRunBase, SpeedMap
+from stereo_sketch.robot.config import LoopSettings, SpeedSettings
+from stereo_sketch.robot.frames import FrameRecorder, RecordedFrames
+from stereo_sketch.robot.logs import JsonlLog, read_jsonl
+from stereo_sketch.robot.loop import ControlLoop
+from stereo_sketch.robot.perception import TargetSelection
+from stereo_sketch.robot.policy import PolicyFilePolicy, TablePolicy
+from stereo_sketch.robot.sim_link import SimulatorLink
+from stereo_sketch.sim.env import StereoSketchEnv
+from stereo_sketch.sim.layout import Layout, Pose, regular_prism
+from stereo_sketch.sim.wrappers import HoldUntilChange
+from stereo_sketch.states import GOAL_ID, N_STATES
+from tests.robot_fakes import FakeCreate2, ImagePerception, write_table_policy
+
+AHEAD = Layout(Pose(1.0, 2.0, 0.0), regular_prism((2.6, 2.0), 0.12, 8, 1.2, 1), ())
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def trained_policy(path: Path) -> Path:
+    """Q-learning on the target-ahead layout, saved in the learner's policy file format."""
+    learner = QLearner(N_STATES, 9, QConfig(epsilon_decay_episodes=100), seed=0)
+    env = HoldUntilChange(StereoSketchEnv(scenario="open"))
+    learner.fit(env, episodes=100, reset_options=lambda i, rng: {"layout": AHEAD})
+    write_policy(path, PolicyFile.from_learner(learner, state_space=stereo_state_space()))
+    return path
+
+
+def sim_loop(link: SimulatorLink, policy: object, **kwargs: object) -> ControlLoop:
+    return ControlLoop(
+        link.source,
+        kwargs.pop("perception", link.oracle),  # type: ignore[arg-type]
+        policy,  # type: ignore[arg-type]
+        link.base,
+        SpeedMap(SpeedSettings()),
+        LoopSettings(rate_hz=20, late_periods=20, max_hold_s=0, max_steps=300),
+        TargetSelection(),
+        pace=False,
+        **kwargs,  # type: ignore[arg-type]
+    )
+
+
+def test_closed_loop_with_a_trained_policy_reaches_the_target(tmp_path: Path) -> None:
+    policy = PolicyFilePolicy.load(trained_policy(tmp_path / "policy.npz"))
+    link = SimulatorLink("open", layout=AHEAD)
+    result = sim_loop(link, policy).run()
+    assert result.reason == "goal", result.message
+    assert result.exit_code == 0 and link.goal and not link.collided
+    assert result.records[-1].state == GOAL_ID
+    assert link.base.commands[-1] == (0.0, 0.0)
+    assert result.steps > 5  # the robot actually drove there, frame by frame
+
+
+def test_recorded_run_replays_to_the_same_state_action_log(tmp_path: Path) -> None:
+    """Run on simulator frames with an image-derived perception, record; replay; compare."""
+    policy = TablePolicy({}, default=0)
+    link = SimulatorLink("open", layout=AHEAD)
+    loop = sim_loop(
+        link,
+        policy,
+        perception=ImagePerception(),
+        sinks=[JsonlLog(tmp_path / "live.jsonl")],
+        recorder=FrameRecorder(tmp_path / "rec"),
+    )
+    live = loop.run()
+    assert live.steps > 5 and live.reason == "bump"  # it drove into the target
+    replay = ControlLoop(
+        RecordedFrames(tmp_path / "rec"),
+        ImagePerception(),
+        TablePolicy({}, default=0),
+        DryRunBase(),
+        SpeedMap(SpeedSettings()),
+        LoopSettings(rate_hz=20, late_periods=20, max_hold_s=0),
+        TargetSelection(),
+        [JsonlLog(tmp_path / "replay.jsonl")],
+        pace=False,
+    ).run()
+    assert replay.reason == "end_of_frames"
+
+    def key(path: Path) -> list[tuple[object, ...]]:
+        steps, _ = read_jsonl(path)
+        return [
+            (s["step"], s["frame"], s["state"], s["action"], s["left"], s["right"]) for s in steps
+        ]
+
+    assert key(tmp_path / "live.jsonl") == key(tmp_path / "replay.jsonl")
+    assert len({s for _, _, s, *_ in key(tmp_path / "live.jsonl")}) > 1  # states did change
+
+
+def write_config(path: Path, base: str, **camera: object) -> Path:
+    cam = {"kind": "simulator", "scenario": "open", "seed": 0, **camera}
+    lines = ["[camera]"] + [f"{k} = {v!r}".replace("'", '"') for k, v in cam.items()]
+    lines += [
+        base,
+        "[loop]",
+        "rate_hz = 20",
+        "late_periods = 20",
+        "max_hold_s = 0",
+        "[perception]",
+        'kind = "oracle"',
+    ]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_dry_run_on_the_simulator_prints_commands(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    policy = write_table_policy(tmp_path / "p.npz", lambda s: 2)  # FB: spin in place
+    config = write_config(tmp_path / "robot.toml", "[base]")
+    log = tmp_path / "run.jsonl"
+    args = ["--policy", str(policy), "--config", str(config), "--log", str(log)]
+    rrd = tmp_path / "run.rrd"
+    status = cli_main(
+        ["run", *args, "--dry-run", "--fast", "--max-steps", "20", "--rerun", str(rrd)]
+    )
+    out = capsys.readouterr().out
+    assert status == 0, out
+    assert "step     0" in out and "FB  left +0.300 right -0.300 m/s" in out
+    assert "step limit 20 reached (20 steps" in out
+    steps, events = read_jsonl(log)
+    assert len(steps) == 20 and events[-1]["event"] == "max_steps"
+    assert rrd.stat().st_size > 1000
+
+
+def test_unknown_port_from_the_command_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    policy = write_table_policy(tmp_path / "p.npz", lambda s: 2)
+    config = write_config(
+        tmp_path / "robot.toml", '[base]\nkind = "create2"\nport = "/dev/no-such-robot"'
+    )
+    status = cli_main(["run", "--policy", str(policy), "--config", str(config)])
+    assert status == 1
+    assert "cannot open serial port '/dev/no-such-robot'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_signal_stops_the_motors_last_and_exits_non_zero(tmp_path: Path, signum: int) -> None:
+    """``stereo-sketch run`` in a subprocess drives a fake Create 2; a signal ends it."""
+    fake = FakeCreate2()
+    try:
+        policy = write_table_policy(tmp_path / "p.npz", lambda s: 2)  # FB: spin in place
+        config = write_config(
+            tmp_path / "robot.toml", f'[base]\nkind = "create2"\nport = "{fake.path}"'
+        )
+        env = dict(os.environ, PYTHONPATH=str(ROOT / "python"))
+        command = ["run", "--policy", str(policy), "--config", str(config)]
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "stereo_sketch.cli", *command],
+            stderr=subprocess.PIPE,
+            text=True,
+            env=env,
+        )
+        end = time.monotonic() + 60.0
+        while len(fake.drive_commands()) < 3:
+            assert proc.poll() is None, proc.communicate()[1]
+            assert time.monotonic() < end, "the run never drove"
+            time.sleep(0.01)
+        proc.send_signal(signum)
+        _, err = proc.communicate(timeout=30)
+        end = time.monotonic() + 5.0
+        while not bytes(fake.raw).endswith(CREATE2_STOP) and time.monotonic() < end:
+            time.sleep(0.002)
+    finally:
+        fake.close()
+    assert proc.returncode == 128 + signum
+    assert f"stopped by {signal.Signals(signum).name}" in err
+    assert bytes(fake.raw).endswith(CREATE2_STOP)
+    assert fake.errors == []
+    assert fake.drive_commands()[0] == ("drive_direct", -300, 300)
+    assert fake.last_motion_command() == ("drive_direct", 0, 0)
+
+
+def test_native_pipeline_replay_reproduces_the_live_log(tmp_path: Path) -> None:
+    """The acceptance check with the real vision: a run on simulator frames through
+    ``VisualPipeline``, recorded, then replayed from disk through a fresh pipeline."""
+    from stereo_sketch.robot.perception import NativePerception
+
+    selection = TargetSelection(box=(100, 40, 156, 200))
+    link = SimulatorLink("open", layout=AHEAD)
+    live = ControlLoop(
+        link.source,
+        NativePerception(),
+        TablePolicy({}, default=0),
+        link.base,
+        SpeedMap(SpeedSettings()),
+        LoopSettings(rate_hz=20, late_periods=20, max_hold_s=0, max_steps=25),
+        selection,
+        [JsonlLog(tmp_path / "live.jsonl")],
+        FrameRecorder(tmp_path / "rec"),
+        pace=False,
+    ).run()
+    replay = ControlLoop(
+        RecordedFrames(tmp_path / "rec"),
+        NativePerception(),
+        TablePolicy({}, default=0),
+        DryRunBase(),
+        SpeedMap(SpeedSettings()),
+        LoopSettings(rate_hz=20, late_periods=20, max_hold_s=0),
+        selection,
+        [JsonlLog(tmp_path / "replay.jsonl")],
+        pace=False,
+    ).run()
+    assert live.steps >= 10 and replay.reason == "end_of_frames"
+    live_steps, _ = read_jsonl(tmp_path / "live.jsonl")
+    replay_steps, _ = read_jsonl(tmp_path / "replay.jsonl")
+    fields = ("step", "state", "action", "left", "right", "status")
+    assert [tuple(s[f] for f in fields) for s in live_steps] == [
+        tuple(s[f] for f in fields) for s in replay_steps
+    ]
+    assert any(s["state"] is not None for s in live_steps)
+    assert {"vision.stereo", "vision.total"} <= set(live_steps[-1]["timings_ms"])
