@@ -6,7 +6,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from stereo_sketch import demo
+from stereo_sketch import demo, matcher_demo
 from stereo_sketch.commands import episode, evaluate, train
 from stereo_sketch.robot import run_command
 from stereo_sketch.sim import snapshot
@@ -20,6 +20,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", required=True)
     demo.register(sub)
+    matcher_demo.register(sub)
     snapshot.register(sub)
     train.register(sub)
     evaluate.register(sub)

@@ -1,126 +1,176 @@
-"""``stereo-sketch demo``: the matchers on a generated textured scene, printed as a grid.
+"""``stereo-sketch demo``: the main job, on the built-in simulator, in a few minutes.
 
-A near textured box stands in front of a far textured wall above a plain floor; the demo renders
-the pair with known disparities, runs the coarse-to-fine matcher both ways and motion, and prints
-what it found against the truth.
+It runs the paper's whole procedure with the other subcommands, into one output folder:
+
+1. ``train``: Q-learning on the scenario (time-boxed), hidden-state detection from the MLE
+   transition model, and Q-learning again with one memory per confirmed hidden state;
+2. ``evaluate`` on the held-out layouts, with oracle states and with vision states;
+3. ``episode``: one held-out episode in vision mode, printed as the paper's Table 2 and
+   recorded for rerun (``episode.rrd``: what the robot sees at every state step);
+4. ``report.md``: the evaluation tables and where every file is.
 """
 
 from __future__ import annotations
 
 import argparse
-import time
+import contextlib
+import io
+import json
+import os
+import sys
+import tempfile
+from pathlib import Path
 from typing import Any
 
-import numpy as np
-from numpy.typing import NDArray
 
-from stereo_sketch import (
-    REASON_LOW_TEXTURE,
-    REASON_LR_INCONSISTENT,
-    REASON_NOT_UNIQUE,
-    REASON_OUT_OF_IMAGE,
-    MotionConfig,
-    MotionMatcher,
-    StereoConfig,
-    StereoMatcher,
-)
+def _subcommand(argv: list[str], capture: bool = False) -> tuple[int, str]:
+    """Runs another subcommand in this process; its exit status and (when asked) its stdout."""
+    from stereo_sketch.cli import build_parser
 
-WIDTH, HEIGHT = 256, 240
-FAR_DISPARITY, NEAR_DISPARITY = 6, 22
+    args = build_parser().parse_args(argv)
+    if not capture:
+        status: int = args.run(args)
+        return status, ""
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        status = args.run(args)
+    return status, buf.getvalue()
 
 
-def band_limited_texture(rng: np.random.Generator, height: int, width: int) -> NDArray[np.float64]:
-    """Noise on a 4-px lattice, bilinearly upsampled: matchable by 16×16 SAD, not periodic."""
-    coarse = rng.uniform(0.0, 255.0, size=(height // 4 + 2, width // 4 + 2))
-    ys = np.arange(height) / 4.0
-    xs = np.arange(width) / 4.0
-    y0, x0 = ys.astype(int), xs.astype(int)
-    fy, fx = (ys - y0)[:, None], (xs - x0)[None, :]
-    top = coarse[y0][:, x0] * (1 - fx) + coarse[y0][:, x0 + 1] * fx
-    bottom = coarse[y0 + 1][:, x0] * (1 - fx) + coarse[y0 + 1][:, x0 + 1] * fx
-    result: NDArray[np.float64] = top * (1 - fy) + bottom * fy
-    return result
+def _write_atomic(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+    os.replace(tmp, path)
 
 
-def render_scene(seed: int, shift: int = 0) -> tuple[NDArray[np.uint8], NDArray[np.uint8]]:
-    """A stereo pair: wall at disparity 6, box (columns 96..175, rows 60..179) at disparity 22.
-
-    The floor (rows ≥ 180) is plain grey. ``shift`` moves the whole scene right (for motion).
-    """
-    rng = np.random.default_rng(seed)
-    pad = 64
-    wall = band_limited_texture(rng, HEIGHT, WIDTH + 2 * pad)
-    box = band_limited_texture(rng, HEIGHT, WIDTH + 2 * pad)
-    images = []
-    for disparity_sign in (0, 1):  # left, then right (right sees things shifted left)
-        img = np.full((HEIGHT, WIDTH), 110.0)
-        x = np.arange(WIDTH) - shift
-        far_x = x + pad + disparity_sign * FAR_DISPARITY
-        img[:180] = wall[:180][:, far_x]
-        near_x = x + pad + disparity_sign * NEAR_DISPARITY
-        box_cols = (x + disparity_sign * NEAR_DISPARITY >= 96) & (
-            x + disparity_sign * NEAR_DISPARITY < 176
-        )
-        img[60:180, box_cols] = box[60:180][:, near_x[box_cols]]
-        images.append(np.clip(img, 0, 255).astype(np.uint8))
-    return images[0], images[1]
-
-
-def _grid_text(disparity: NDArray[np.float32], reason: NDArray[np.uint8]) -> list[str]:
-    marks = {
-        REASON_OUT_OF_IMAGE: "  oob",
-        REASON_LOW_TEXTURE: "    .",
-        REASON_NOT_UNIQUE: "    ?",
-        REASON_LR_INCONSISTENT: "   lr",
-    }
-    lines = []
-    for row in range(disparity.shape[0]):
-        cells = [
-            marks.get(int(reason[row, col]), f"{disparity[row, col]:5.1f}")
-            for col in range(disparity.shape[1])
-        ]
-        lines.append("".join(cells))
-    return lines
+def _summary_line(path: Path) -> str:
+    data: dict[str, Any] = json.loads(path.read_text())
+    parts = []
+    for name, result in data["results"].items():
+        s = result["summary"]
+        parts.append(f"{name}: {json.dumps(s, separators=(', ', ': '))}")
+    return "\n".join(parts)
 
 
 def run(args: argparse.Namespace) -> int:
-    """Renders and matches the scene and prints the grids; 0 when the matcher got it right."""
-    left, right = render_scene(args.seed)
-    left_next, _ = render_scene(args.seed, shift=3)
-    stereo = StereoMatcher(StereoConfig())
-    motion = MotionMatcher(MotionConfig())
-    start = time.perf_counter()
-    pair = stereo.match_both(left, right)
-    vectors = motion.match(left, left_next)
-    elapsed_ms = (time.perf_counter() - start) * 1e3
-    res = pair.left
-    print(f"stereo-sketch demo: {WIDTH}x{HEIGHT} pair, kernel={stereo.kernel}")
-    print(f"truth: wall disparity {FAR_DISPARITY}, box disparity {NEAR_DISPARITY}, floor plain")
-    print("left-referenced disparity per cell ('.' low texture, '?' not unique, 'lr' LR check):")
-    for line in _grid_text(res.disparity, res.reason):
-        print("  " + line)
-    d = res.disparity
-    valid = res.valid
-    near = valid & (np.abs(d - NEAR_DISPARITY) <= 1.0)
-    far = valid & (np.abs(d - FAR_DISPARITY) <= 1.0)
-    summary: dict[str, Any] = {
-        "valid cells": int(valid.sum()),
-        "near (box) cells": int(near.sum()),
-        "far (wall) cells": int(far.sum()),
-        "cells off both (edge straddlers)": int((valid & ~near & ~far).sum()),
-        "low-texture cells": int((res.reason == REASON_LOW_TEXTURE).sum()),
-        "LR-inconsistent": int((res.reason == REASON_LR_INCONSISTENT).sum()),
-        "motion (dx) median": float(np.median(vectors.dx[vectors.valid])),
-        "stereo both ways + motion (ms)": round(elapsed_ms, 3),
-    }
-    for key, value in summary.items():
-        print(f"  {key:>32}: {value}")
-    # A cell that straddles the box edge sees both depths; anything beyond a few is a fault.
-    return 0 if summary["cells off both (edge straddlers)"] <= 4 and near.any() and far.any() else 1
+    """The main job; 0 when every step ran (whatever the policy's success), else the failing
+    step's status."""
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    train_dir = out / "train"
+    policy = train_dir / "policy.npz"
+    scenario = args.scenario
+    print(f"[1/4] training on '{scenario}' for about {args.minutes} min -> {train_dir}", flush=True)
+    status, _ = _subcommand(
+        [
+            "train",
+            "--scenario",
+            scenario,
+            "--episodes",
+            str(args.episodes),
+            "--memory-episodes",
+            str(args.memory_episodes),
+            "--max-minutes",
+            str(args.minutes),
+            "--seed",
+            str(args.seed),
+            "--out",
+            str(train_dir),
+        ]
+    )
+    if status != 0:
+        return status
+    tables = []
+    for step, mode in ((2, "oracle"), (3, "vision")):
+        target = out / f"evaluate_{mode}.json"
+        print(f"[{step}/4] evaluating in {mode} mode on {args.count} held-out layouts", flush=True)
+        status, text = _subcommand(
+            [
+                "evaluate",
+                "--policy",
+                str(policy),
+                "--scenario",
+                scenario,
+                "--obs-mode",
+                mode,
+                "--count",
+                str(args.count),
+                "--seed",
+                str(args.seed),
+                "--json",
+                str(target),
+            ],
+            capture=True,
+        )
+        print(text, end="")
+        if status != 0:
+            return status
+        tables.append(f"### {mode} mode\n\n```\n{text.strip()}\n```\n")
+    recording = out / "episode.rrd"
+    print(f"[4/4] one vision-mode episode on {scenario}-00, recorded to {recording}", flush=True)
+    status, text = _subcommand(
+        [
+            "episode",
+            "--policy",
+            str(policy),
+            "--scenario",
+            scenario,
+            "--heldout",
+            f"{scenario}-00",
+            "--obs-mode",
+            "vision",
+            "--rerun",
+            str(recording),
+            "--json",
+            str(out / "episode.json"),
+        ],
+        capture=True,
+    )
+    print(text, end="")
+    if status != 0:
+        return status
+    report = "\n".join(
+        [
+            f"# stereo-sketch demo: scenario '{scenario}', seed {args.seed}",
+            "",
+            f"- policy: `{policy}` (and `policy_plain.npz` without memory)",
+            f"- training report, hidden states, learning curve: `{train_dir}/report.md`, "
+            f"`hidden_states.json`, `curve.png`, `fig4_*.png`",
+            f"- evaluation JSON: `{out}/evaluate_oracle.json`, `{out}/evaluate_vision.json`",
+            f"- episode: `{out}/episode.json`; recording `{recording}` "
+            f"(open with `rerun {recording}`)",
+            "",
+            "## Evaluation on the held-out layouts",
+            "",
+            *tables,
+            "## One episode in vision mode (the paper's Table 2)",
+            "",
+            f"```\n{text.strip()}\n```",
+            "",
+        ]
+    )
+    _write_atomic(out / "report.md", report)
+    print(f"done: {out / 'report.md'}")
+    return 0
 
 
 def register(subparsers: Any) -> None:
     """Adds the ``demo`` subcommand."""
-    p = subparsers.add_parser("demo", help="run the matchers on a generated textured scene")
-    p.add_argument("--seed", type=int, default=0, help="texture seed")
+    p = subparsers.add_parser(
+        "demo", help="the main job: train, find hidden states, retrain, evaluate, record"
+    )
+    p.add_argument("--scenario", default="paper", choices=("open", "paper", "cluttered"))
+    p.add_argument("--minutes", type=float, default=3.0, help="time box of the training")
+    p.add_argument("--episodes", type=int, default=1_000_000, help="plain-phase episode cap")
+    p.add_argument("--memory-episodes", type=int, default=3_000, help="episodes with memory")
+    p.add_argument("--count", type=int, default=10, help="held-out layouts per evaluation")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default="runs/demo", help="output folder")
     p.set_defaults(run=run)
+
+
+if __name__ == "__main__":  # pragma: no cover - a convenience for python -m
+    from stereo_sketch.cli import main
+
+    sys.exit(main(["demo", *sys.argv[1:]]))

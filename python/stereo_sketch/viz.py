@@ -137,6 +137,11 @@ class RerunLogger:
             text += f" | action {action}"
         rec.log("status", rr.TextLog(text))
 
+    def log_picture(self, step: int, rgb: NDArray[np.uint8]) -> None:
+        """Logs an RGB picture (e.g. the simulator's top view beside both images)."""
+        self.rec.set_time("frame", sequence=step)
+        self.rec.log("view", self._rr.Image(rgb))
+
     def close(self) -> None:
         """Flushes the recording (the file is complete after this)."""
         self.rec.flush()

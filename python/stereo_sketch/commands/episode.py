@@ -29,6 +29,7 @@ from stereo_sketch.learn.policy_file import PolicyFileError
 from stereo_sketch.sim.layout import Layout
 from stereo_sketch.sim.scenarios import SCENARIOS, generate, load_heldout
 from stereo_sketch.states import StereoState
+from stereo_sketch.viz import RerunLogger
 
 
 @dataclass(frozen=True, slots=True)
@@ -86,6 +87,35 @@ class SnapshotRecorder:
 
     def close(self) -> None:
         """Nothing to flush."""
+
+
+class RerunRecorder:
+    """Logs what the robot sees at every state step to a rerun recording (vision mode).
+
+    Both camera images, the disparity grid, the regions, the target and hidden cells and the
+    motion vectors (:class:`stereo_sketch.viz.RerunLogger`); in oracle mode, which has no
+    vision, the env's picture (top view and both images) instead.
+    """
+
+    def __init__(self, path: Path) -> None:
+        self.logger = RerunLogger(path)
+
+    def on_step(self, step: StateStep, env: Any) -> bool:
+        """Log the frame this state step starts from."""
+        base = env.unwrapped
+        frame, vision = base.last_frame, base.last_vision
+        if frame is not None and vision is not None:
+            self.logger.log(step.step, frame.left.image, frame.right.image, vision)
+            return True
+        picture = env.render()
+        if picture is None:
+            return False
+        self.logger.log_picture(step.step, np.asarray(picture))
+        return True
+
+    def close(self) -> None:
+        """Finish the file."""
+        self.logger.close()
 
 
 def table2(steps: list[StateStep]) -> str:
@@ -162,7 +192,11 @@ def run(args: argparse.Namespace) -> int:
     """The ``episode`` subcommand."""
     try:
         layout = _layout(args)
-        recorder = SnapshotRecorder(Path(args.snapshots)) if args.snapshots else None
+        recorder: Recorder | None = None
+        if args.snapshots:
+            recorder = SnapshotRecorder(Path(args.snapshots))
+        elif args.rerun:
+            recorder = RerunRecorder(Path(args.rerun))
         steps, result = play(args.policy, layout, args.obs_mode, recorder)
     except (NotImplementedError, PolicyFileError, ValueError) as exc:
         print(f"stereo-sketch episode: {exc}", file=sys.stderr)
@@ -190,6 +224,10 @@ def register(subparsers: Any) -> None:
     p.add_argument("--heldout", metavar="NAME", help="a held-out layout, e.g. paper-03")
     p.add_argument("--seed", type=int, default=0, help="draw a layout from this seed instead")
     p.add_argument("--obs-mode", choices=("oracle", "vision"), default="oracle")
-    p.add_argument("--snapshots", metavar="DIR", help="write a picture per state step")
+    shown = p.add_mutually_exclusive_group()
+    shown.add_argument("--snapshots", metavar="DIR", help="write a picture per state step")
+    shown.add_argument(
+        "--rerun", metavar="FILE", help="write a rerun recording (.rrd) of what the robot sees"
+    )
     p.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
     p.set_defaults(run=run)

@@ -40,6 +40,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
+from stereo_sketch._native import PipelineOutput
 from stereo_sketch.actions import N_ACTIONS
 from stereo_sketch.sim.camera import CameraConfig, RenderConfig, SceneRenderer, StereoFrame
 from stereo_sketch.sim.layout import Layout, Pose
@@ -132,6 +133,7 @@ class StereoSketchEnv(gym.Env[int, int]):
         self._last: tuple[StereoState, OracleStatus, OracleStatus] | None = None
         self._frame: StereoFrame | None = None
         self._pipeline = make_pipeline(cfg.status) if obs_mode == "vision" else None
+        self._last_vision: PipelineOutput | None = None
         self._selection: tuple[Selection, Selection] | None = None
 
     # ------------------------------------------------------------------ gymnasium API
@@ -254,10 +256,21 @@ class StereoSketchEnv(gym.Env[int, int]):
             status_or_lost(out.left.status_index, self._selection[0]),
             status_or_lost(out.right.status_index, self._selection[1]),
         )
+        self._last_vision = out
         if self.images:
             info["vision"] = out
         info["vision_state"] = seen
         return seen
+
+    @property
+    def last_frame(self) -> StereoFrame | None:
+        """The images of the latest observation (with ``images=True`` or in vision mode)."""
+        return self._frame
+
+    @property
+    def last_vision(self) -> PipelineOutput | None:
+        """The vision pipeline's output for the latest observation (vision mode only)."""
+        return self._last_vision
 
     @property
     def layout(self) -> Layout:

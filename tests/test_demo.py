@@ -1,0 +1,41 @@
+"""The main job end to end, with a tiny budget: every step runs and leaves its files."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from stereo_sketch.cli import main
+
+
+def test_demo_trains_evaluates_both_modes_and_records(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "demo"
+    status = main(
+        ["demo", "--minutes", "0.05", "--memory-episodes", "20", "--count", "2", "--out", str(out)]
+    )
+    assert status == 0
+    for name in (
+        "train/policy.npz",
+        "evaluate_oracle.json",
+        "evaluate_vision.json",
+        "episode.json",
+    ):
+        assert (out / name).is_file(), name
+    assert (out / "episode.rrd").stat().st_size > 1000
+    for mode in ("oracle", "vision"):
+        data = json.loads((out / f"evaluate_{mode}.json").read_text())
+        assert data["obs_mode"] == mode and data["layouts"] == 2
+    report = (out / "report.md").read_text()
+    assert "Table 2" in report and "vision mode" in report
+    printed = capsys.readouterr().out
+    assert "[4/4]" in printed and "done:" in printed
+
+
+def test_matcher_demo_finds_both_depths(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["matcher-demo"]) == 0
+    printed = capsys.readouterr().out
+    assert "near (box) cells" in printed
