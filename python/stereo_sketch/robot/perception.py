@@ -106,14 +106,10 @@ class NativePerception:
 
     def __init__(self, pipeline: VisualPipeline | None = None) -> None:
         if pipeline is None:
-            try:
-                from stereo_sketch import VisualPipeline as Pipeline
-            except ImportError:
-                raise RuntimeError(
-                    "the native VisualPipeline is not in this build of stereo_sketch; rebuild "
-                    "it (make build), or run the simulator with [perception] kind = 'oracle'"
-                ) from None
-            pipeline = Pipeline()
+            from stereo_sketch.vision import make_pipeline
+
+            # The status cut points of the simulator's oracle, that the policy was trained on.
+            pipeline = make_pipeline()
         self.pipeline = pipeline
 
     def reset(self, selection: TargetSelection) -> None:
