@@ -5,9 +5,9 @@ use numpy::{
     PyUntypedArray, PyUntypedArrayMethods,
 };
 use pyo3::prelude::*;
-use sketch_vision::Grid;
+use sketch_vision::{GrayImage, Grid};
 
-use crate::vision_error;
+use crate::{vision_error, CoreError};
 
 /// Python type name of an object, for error messages.
 fn type_name(obj: &Bound<'_, PyAny>) -> String {
@@ -62,19 +62,18 @@ pub(crate) fn readonly_2d<'py, T: Element>(
         .map_err(|e| vision_error(format!("{what}: cannot borrow the array: {e}")))
 }
 
-/// The `(height, width)` of a checked image and its pixels.
-pub(crate) fn pixels<'a>(
+/// A checked image as the core's borrowed view (no copy).
+pub(crate) fn gray<'a>(
     arr: &'a PyReadonlyArray2<'_, u8>,
-    what: &str,
-) -> PyResult<(&'a [u8], usize, usize)> {
+    what: &'static str,
+) -> PyResult<GrayImage<'a>> {
     let shape = arr.shape();
     let (h, w) = (shape[0], shape[1]);
     let data = arr
         .as_slice()
         .map_err(|e| vision_error(format!("{what}: {e}")))?;
-    Ok((data, w, h))
+    Ok(GrayImage::new(what, data, w, h).map_err(CoreError)?)
 }
-
 /// A `(rows, cols)` array from one value per cell, row-major.
 pub(crate) fn grid_array<'py, T: Element>(
     py: Python<'py>,

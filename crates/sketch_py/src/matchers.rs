@@ -2,9 +2,9 @@
 
 use numpy::{PyArray2, PyArrayMethods, PyReadonlyArray3, PyUntypedArray, PyUntypedArrayMethods};
 use pyo3::prelude::*;
-use sketch_vision::{GrayImage, GridMatch, Reference};
+use sketch_vision::{GridMatch, Reference};
 
-use crate::arrays::{grid_array, pixels, readonly_2d};
+use crate::arrays::{gray, grid_array, readonly_2d};
 use crate::config;
 use crate::{vision_error, CoreError};
 
@@ -293,17 +293,13 @@ impl StereoMatcher {
             readonly_2d::<u8>("right", "uint8", right)?,
         );
         let coarse = coarse_pair(coarse_left, coarse_right)?;
-        let (ld, lw, lh) = pixels(&la, "left")?;
-        let (rd, rw, rh) = pixels(&ra, "right")?;
-        let l = GrayImage::new("left", ld, lw, lh).map_err(CoreError)?;
-        let r = GrayImage::new("right", rd, rw, rh).map_err(CoreError)?;
+        let l = gray(&la, "left")?;
+        let r = gray(&ra, "right")?;
         let m = match &coarse {
             None => py.detach(|| self.inner.match_pair(&l, &r, reference)),
             Some((ca, cb)) => {
-                let (cld, clw, clh) = pixels(ca, "coarse_left")?;
-                let (crd, crw, crh) = pixels(cb, "coarse_right")?;
-                let cl = GrayImage::new("coarse_left", cld, clw, clh).map_err(CoreError)?;
-                let cr = GrayImage::new("coarse_right", crd, crw, crh).map_err(CoreError)?;
+                let cl = gray(ca, "coarse_left")?;
+                let cr = gray(cb, "coarse_right")?;
                 py.detach(|| self.inner.match_pyramid(&l, &r, &cl, &cr, reference))
             }
         }
@@ -326,17 +322,13 @@ impl StereoMatcher {
             readonly_2d::<u8>("right", "uint8", right)?,
         );
         let coarse = coarse_pair(coarse_left, coarse_right)?;
-        let (ld, lw, lh) = pixels(&la, "left")?;
-        let (rd, rw, rh) = pixels(&ra, "right")?;
-        let l = GrayImage::new("left", ld, lw, lh).map_err(CoreError)?;
-        let r = GrayImage::new("right", rd, rw, rh).map_err(CoreError)?;
+        let l = gray(&la, "left")?;
+        let r = gray(&ra, "right")?;
         let pair = match &coarse {
             None => py.detach(|| self.inner.match_both(&l, &r)),
             Some((ca, cb)) => {
-                let (cld, clw, clh) = pixels(ca, "coarse_left")?;
-                let (crd, crw, crh) = pixels(cb, "coarse_right")?;
-                let cl = GrayImage::new("coarse_left", cld, clw, clh).map_err(CoreError)?;
-                let cr = GrayImage::new("coarse_right", crd, crw, crh).map_err(CoreError)?;
+                let cl = gray(ca, "coarse_left")?;
+                let cr = gray(cb, "coarse_right")?;
                 py.detach(|| self.inner.match_both_pyramid(&l, &r, &cl, &cr))
             }
         }
@@ -420,10 +412,8 @@ impl MotionMatcher {
             Some(obj) if obj.is_none() => None,
             Some(obj) => Some(prediction(obj, level.rows, level.cols)?),
         };
-        let (pd, pw, ph) = pixels(&pa, "prev")?;
-        let (cd, cw, ch) = pixels(&ca, "curr")?;
-        let p = GrayImage::new("prev", pd, pw, ph).map_err(CoreError)?;
-        let c = GrayImage::new("curr", cd, cw, ch).map_err(CoreError)?;
+        let p = gray(&pa, "prev")?;
+        let c = gray(&ca, "curr")?;
         let level = py
             .detach(|| self.inner.match_frames(&p, &c, pred.as_deref()))
             .map_err(CoreError)?;

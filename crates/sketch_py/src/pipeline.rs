@@ -9,7 +9,7 @@ use sketch_vision::state::{self, TargetStatus};
 use sketch_vision::track::TrackState;
 use sketch_vision::Grid;
 
-use crate::arrays::{grid_array, pixels, readonly_2d};
+use crate::arrays::{gray, grid_array, readonly_2d};
 use crate::config;
 use crate::matchers::{MotionResult, StereoResult};
 use crate::{vision_error, CoreError};
@@ -158,10 +158,8 @@ impl VisualPipeline {
             readonly_2d::<u8>("left", "uint8", left)?,
             readonly_2d::<u8>("right", "uint8", right)?,
         );
-        let (ld, lw, lh) = pixels(&la, "left")?;
-        let (rd, rw, rh) = pixels(&ra, "right")?;
-        let l = sketch_vision::GrayImage::new("left", ld, lw, lh).map_err(CoreError)?;
-        let r = sketch_vision::GrayImage::new("right", rd, rw, rh).map_err(CoreError)?;
+        let l = gray(&la, "left")?;
+        let r = gray(&ra, "right")?;
         let inner = &mut self.inner;
         let out = py
             .detach(|| inner.step(&l, &r, ego_shift_px))
