@@ -139,14 +139,8 @@ def main() -> int:
             s, _, _ = evaluate_policy(nc, lays, "paper", "oracle", args.seed)
             r["oracle_plain_no_curriculum"] = _row(f"{set_name}: no curriculum, oracle", s)
         for name, path in (("vision_memory_policy", policy), ("vision_plain_policy", plain)):
-            try:
-                s, _, _ = evaluate_policy(
-                    path, lays[: args.vision_count], "paper", "vision", args.seed
-                )
-                r[name] = _row(f"{set_name}: {name}", s)
-            except NotImplementedError as exc:
-                r[name] = {"error": str(exc)}
-                print(f"vision: {exc}")
+            s, _, _ = evaluate_policy(path, lays[: args.vision_count], "paper", "vision", args.seed)
+            r[name] = _row(f"{set_name}: {name}", s)
         res[set_name] = r
     report["results"] = res
     (out / "targets.json").write_text(json.dumps(report, indent=1) + "\n")

@@ -24,10 +24,7 @@ def policy_env(
     render_mode: str | None = None,
     config: EnvConfig | None = None,
 ) -> gym.Env[int, int]:
-    """The env a policy runs in: held actions (its training cap) and its memory, if any.
-
-    Raises the env's own error (``NotImplementedError``) for an unavailable observation mode.
-    """
+    """The env a policy runs in: held actions (its training cap) and its memory, if any."""
     repeats = int(policy.config.get("max_repeats", 50))
     env: gym.Env[int, int] = make_env(scenario, obs_mode, repeats, config, render_mode)
     if policy.memory is not None:

@@ -198,7 +198,7 @@ def run(args: argparse.Namespace) -> int:
         elif args.rerun:
             recorder = RerunRecorder(Path(args.rerun))
         steps, result = play(args.policy, layout, args.obs_mode, recorder)
-    except (NotImplementedError, PolicyFileError, ValueError) as exc:
+    except (PolicyFileError, ValueError) as exc:
         print(f"stereo-sketch episode: {exc}", file=sys.stderr)
         return 2
     outcome = "goal" if result["success"] else "collision" if result["collision"] else "truncated"

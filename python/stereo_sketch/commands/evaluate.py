@@ -93,7 +93,7 @@ def run(args: argparse.Namespace) -> int:
             else:
                 s, r = evaluate_privileged(layouts, args.scenario, args.seed)
             runs.append((name, s, r, {}))
-    except (NotImplementedError, PolicyFileError) as exc:
+    except PolicyFileError as exc:
         print(f"stereo-sketch evaluate: {exc}", file=sys.stderr)
         return 2
     if not runs:

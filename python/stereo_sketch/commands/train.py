@@ -437,7 +437,7 @@ def run(args: argparse.Namespace) -> int:
             progress=not args.quiet,
             interrupt_after=args.interrupt_after,
         )
-    except (NotImplementedError, PolicyFileError, ValueError) as exc:
+    except (PolicyFileError, ValueError) as exc:
         print(f"stereo-sketch train: {exc}", file=sys.stderr)
         return 2
     if result.interrupted:

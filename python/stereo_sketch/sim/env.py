@@ -224,7 +224,7 @@ class StereoSketchEnv(gym.Env[int, int]):
         self._last = (state, left, right)
         observed = state
         if self._pipeline is not None:
-            observed = self._see(info)
+            observed = self._see(pose, info)
         info.update(
             state=state,
             left=left,
@@ -239,16 +239,15 @@ class StereoSketchEnv(gym.Env[int, int]):
         )
         return observed.id, info
 
-    def _see(self, info: dict[str, Any]) -> StereoState:
+    def _see(self, pose: Pose, info: dict[str, Any]) -> StereoState:
         """The state the native pipeline makes of this frame (vision mode)."""
         assert self._pipeline is not None and self._frame is not None
         if self._selection is None:
             self._selection = operator_selection(self._frame, self.config.camera)
             reset_pipeline(self._pipeline, self._selection)
         # Odometry: the robot's yaw change since the last frame moves the scene sideways.
-        pose = self._world.pose if self._world is not None else None
         ego = None
-        if pose is not None and len(self._path) >= 2:
+        if len(self._path) >= 2:
             turn = math.remainder(pose.theta - self._path[-2].theta, math.tau)
             ego = self.config.camera.focal * math.tan(turn)
         out = self._pipeline.step(self._frame.left.image, self._frame.right.image, ego)
