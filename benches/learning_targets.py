@@ -34,18 +34,14 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from stereo_sketch.commands.evaluate import (
     evaluate_policy,
     evaluate_privileged,
     evaluate_random,
 )
 from stereo_sketch.commands.train import TrainConfig, train
-from stereo_sketch.learn.curriculum import Curriculum
-from stereo_sketch.learn.evaluation import heldout_layouts
+from stereo_sketch.learn.evaluation import easy_starts, heldout_layouts
 from stereo_sketch.sim.layout import Layout
-from stereo_sketch.sim.scenarios import HELDOUT_SEED
 
 
 def _row(name: str, summary: Any) -> dict[str, Any]:
@@ -53,12 +49,9 @@ def _row(name: str, summary: Any) -> dict[str, Any]:
     return dict(summary.to_json())
 
 
-def easy_heldout(layouts: list[Layout], t: float = 0.15) -> list[Layout]:
-    """Held-out layouts with the start moved near the target (an easy mission), from a seed
-    stream of the held-out root that training never uses."""
-    cur = Curriculum("paper")
-    rng = np.random.default_rng(np.random.SeedSequence([HELDOUT_SEED, 99]))
-    return [cur.easy(lay, t, rng) for lay in layouts]
+def easy_heldout(layouts: list[Layout]) -> list[Layout]:
+    """Held-out layouts with the start moved near the target (``evaluate --easy-starts``)."""
+    return easy_starts(layouts)
 
 
 def train_runs(args: argparse.Namespace, out: Path) -> dict[str, Any]:

@@ -13,7 +13,7 @@ import pytest
 from stereo_sketch.actions import Wheel, action_of
 from stereo_sketch.cli import main
 from stereo_sketch.commands.episode import SnapshotRecorder, play, table2
-from stereo_sketch.learn.evaluation import EpisodeResult, heldout_layouts, summarise
+from stereo_sketch.learn.evaluation import EpisodeResult, easy_starts, heldout_layouts, summarise
 from stereo_sketch.learn.policy_file import PolicyFile, stereo_state_space, write_policy
 from stereo_sketch.learn.qlearner import QLearner
 from stereo_sketch.sim.scenarios import load_heldout
@@ -118,3 +118,20 @@ def test_heldout_extension_continues_the_packaged_set() -> None:
     assert more[:10] == packaged
     assert [lay.name for lay in more[10:]] == ["paper-10", "paper-11"]
     assert more[10] not in packaged
+
+
+def test_easy_starts_move_the_robot_near_the_target_reproducibly() -> None:
+    layouts = heldout_layouts("paper", 6)
+    easy = easy_starts(layouts)
+    assert easy == easy_starts(layouts)  # a fixed held-out sub-stream
+    moved = 0
+    for far, near in zip(layouts, easy, strict=True):
+        assert near.target == far.target and near.obstacles == far.obstacles
+        if near == far:
+            continue  # no valid start near this target: the layout's own start is kept
+        moved += 1
+        tx, ty = near.target.centre
+        d_far = float(np.hypot(far.robot.x - tx, far.robot.y - ty))
+        d_near = float(np.hypot(near.robot.x - tx, near.robot.y - ty))
+        assert 0.7 <= d_near <= 0.7 + 0.15 * max(d_far - 0.7, 0.0) + 1e-9
+    assert moved == len(layouts)

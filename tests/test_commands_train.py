@@ -21,6 +21,7 @@ from stereo_sketch.sim.layout import Layout
 
 SHORT = ["--episodes", "80", "--memory-episodes", "30", "--checkpoint-every", "20", "--quiet"]
 SHORT += ["--detect-min-samples", "12", "--detect-min-context", "4", "--curriculum-advance", "2"]
+SHORT += ["--max-repeats", "10"]
 
 
 @pytest.fixture(scope="module")

@@ -21,18 +21,23 @@ def test_demo_trains_evaluates_both_modes_and_records(
     for name in (
         "train/policy.npz",
         "evaluate_oracle.json",
+        "evaluate_oracle_easy.json",
         "evaluate_vision.json",
         "episode.json",
     ):
         assert (out / name).is_file(), name
     assert (out / "episode.rrd").stat().st_size > 1000
-    for mode in ("oracle", "vision"):
-        data = json.loads((out / f"evaluate_{mode}.json").read_text())
-        assert data["obs_mode"] == mode and data["layouts"] == 2
+    for name, mode, easy in (
+        ("oracle", "oracle", False),
+        ("oracle_easy", "oracle", True),
+        ("vision", "vision", False),
+    ):
+        data = json.loads((out / f"evaluate_{name}.json").read_text())
+        assert data["obs_mode"] == mode and data["layouts"] == 2 and data["easy_starts"] is easy
     report = (out / "report.md").read_text()
-    assert "Table 2" in report and "vision mode" in report
+    assert "Table 2" in report and "vision mode" in report and "starts moved" in report
     printed = capsys.readouterr().out
-    assert "[4/4]" in printed and "done:" in printed
+    assert "[5/5]" in printed and "done:" in printed
 
 
 def test_matcher_demo_finds_both_depths(capsys: pytest.CaptureFixture[str]) -> None:

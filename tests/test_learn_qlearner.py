@@ -160,3 +160,49 @@ def test_a_capped_hold_is_a_dead_end_only_when_asked(cap_is_failure: bool) -> No
         assert learner.q[0, 1] == 0.0
     else:
         assert learner.q[0, 1] == pytest.approx(0.9 * 0.9, abs=0.05)
+
+
+class DurationEnv(gym.Env[int, int]):
+    """From state 0, action 0 is one long hold (10 primitives) to state 3, one step before the
+    goal; action 1 is two short ones (1 primitive each) through states 1 and 2 to the same
+    place as state 3. Any action in states 2 and 3 reaches the goal."""
+
+    def __init__(self) -> None:
+        self.observation_space = spaces.Discrete(4)  # type: ignore[assignment]
+        self.action_space = spaces.Discrete(2)  # type: ignore[assignment]
+        self._s = 0
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, object] | None = None
+    ) -> tuple[int, dict[str, object]]:
+        super().reset(seed=seed)
+        self._s = 0
+        return 0, {}
+
+    def step(self, action: int) -> tuple[int, float, bool, bool, dict[str, object]]:
+        if self._s in (2, 3):
+            return self._s, 1.0, True, False, {"primitives": 1}
+        if self._s == 0 and action == 0:
+            self._s = 3
+            return 3, 0.0, False, False, {"primitives": 10}
+        self._s += 1
+        return self._s, 0.0, False, False, {"primitives": 1}
+
+
+@pytest.mark.parametrize("per_primitive", [False, True])
+def test_the_discount_counts_actions_or_primitives(per_primitive: bool) -> None:
+    cfg = QConfig(alpha=0.5, gamma=0.9, epsilon_start=1.0, epsilon_end=1.0)
+    cfg = dataclasses.replace(cfg, discount_per_primitive=per_primitive)
+    learner = QLearner(4, 2, cfg, seed=0)
+    learner.fit(DurationEnv(), episodes=400)
+    assert learner.q[3].max() == pytest.approx(1.0)  # the goal step is terminal: no discount
+    if per_primitive:
+        # Ten primitives cost 0.9**10; two actions of one primitive each cost 0.9**2.
+        assert learner.q[0, 0] == pytest.approx(0.9**10, abs=1e-6)
+        assert learner.q[0, 1] == pytest.approx(0.9**2, abs=1e-6)
+        assert learner.greedy(0) == 1
+    else:
+        # Counted per action, the one long hold is the shorter way.
+        assert learner.q[0, 0] == pytest.approx(0.9, abs=1e-6)
+        assert learner.q[0, 1] == pytest.approx(0.9**2, abs=1e-6)
+        assert learner.greedy(0) == 0

@@ -122,7 +122,7 @@ def test_target_turned_out_of_one_view_only() -> None:
 
 
 @pytest.mark.parametrize(
-    ("x", "disparity"), [(4.6, Disparity.FAR), (2.8, Disparity.MIDDLE), (2.0, Disparity.NEAR)]
+    ("x", "disparity"), [(4.6, Disparity.FAR), (2.8, Disparity.MIDDLE), (1.7, Disparity.NEAR)]
 )
 def test_disparity_class_follows_the_depth(x: float, disparity: Disparity) -> None:
     _, left, right = _status(_target(x, 2.0))

@@ -219,7 +219,10 @@ def test_native_pipeline_replay_reproduces_the_live_log(tmp_path: Path) -> None:
         [JsonlLog(tmp_path / "replay.jsonl")],
         pace=False,
     ).run()
-    assert live.steps >= 10 and replay.reason == "end_of_frames"
+    # Driving straight at the target may end the live run at the goal; the replay then sees
+    # the same goal on the last recorded frame, otherwise it runs out of frames.
+    assert live.steps >= 10 and live.reason in ("max_steps", "goal")
+    assert replay.reason == ("goal" if live.reason == "goal" else "end_of_frames")
     live_steps, _ = read_jsonl(tmp_path / "live.jsonl")
     replay_steps, _ = read_jsonl(tmp_path / "replay.jsonl")
     fields = ("step", "state", "action", "left", "right", "status")

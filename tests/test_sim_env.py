@@ -203,10 +203,12 @@ def test_hold_until_change_repeats_until_the_observation_changes() -> None:
     assert not terminated and not truncated and not info["capped"]
     obs, _, terminated, _, info = env.step(1)
     assert (obs, info["primitives"]) == (2, 4)
-    # Action 0 never changes the observation: the cap ends the hold as a truncation.
+    # Action 0 never changes the observation: the cap ends the hold, not the episode.
     obs, reward, terminated, truncated, info = env.step(0)
-    assert info["primitives"] == 10 and info["capped"] and truncated and not terminated
+    assert info["primitives"] == 10 and info["capped"] and not truncated and not terminated
     assert (obs, reward) == (2, 5.0)
+    obs, _, _, _, info = env.step(1)  # the learner chooses again in the same state
+    assert (obs, info["primitives"], info["capped"]) == (3, 4, False)
     env.reset()
     for _ in range(2):
         env.step(1)

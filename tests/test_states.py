@@ -95,14 +95,14 @@ def test_status_config_cut_points() -> None:
     assert cfg.appearance(0.6, 5, 5) is Appearance.LEFT_OCCLUDED  # a tie counts as left
     assert cfg.appearance(0.05, 5, 9) is Appearance.COMPLETELY_OCCLUDED
     assert cfg.position(0.0, 256) is Position.LEFT
-    assert cfg.position(85.0, 256) is Position.LEFT
-    assert cfg.position(86.0, 256) is Position.CENTRE
-    assert cfg.position(170.0, 256) is Position.CENTRE
-    assert cfg.position(171.0, 256) is Position.RIGHT
+    assert cfg.position(102.0, 256) is Position.LEFT
+    assert cfg.position(103.0, 256) is Position.CENTRE
+    assert cfg.position(153.0, 256) is Position.CENTRE
+    assert cfg.position(154.0, 256) is Position.RIGHT
     assert cfg.disparity(19.9) is Disparity.FAR
     assert cfg.disparity(20.0) is Disparity.MIDDLE
-    assert cfg.disparity(39.9) is Disparity.MIDDLE
-    assert cfg.disparity(40.0) is Disparity.NEAR
+    assert cfg.disparity(59.9) is Disparity.MIDDLE
+    assert cfg.disparity(60.0) is Disparity.NEAR
     with pytest.raises(ValueError):
         StatusConfig(far_max_px=50.0, near_min_px=40.0)
     with pytest.raises(ValueError):

@@ -7,7 +7,7 @@ import sys
 from collections.abc import Sequence
 
 from stereo_sketch import demo, matcher_demo
-from stereo_sketch.commands import episode, evaluate, train
+from stereo_sketch.commands import episode, evaluate, finetune, train
 from stereo_sketch.robot import run_command
 from stereo_sketch.sim import snapshot
 
@@ -24,6 +24,7 @@ def build_parser() -> argparse.ArgumentParser:
     snapshot.register(sub)
     train.register(sub)
     evaluate.register(sub)
+    finetune.register(sub)
     episode.register(sub)
     run_command.register(sub)
     return parser

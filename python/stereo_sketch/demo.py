@@ -4,7 +4,9 @@ It runs the paper's whole procedure with the other subcommands, into one output 
 
 1. ``train``: Q-learning on the scenario (time-boxed), hidden-state detection from the MLE
    transition model, and Q-learning again with one memory per confirmed hidden state;
-2. ``evaluate`` on the held-out layouts, with oracle states and with vision states;
+2. ``evaluate`` on the held-out layouts, with oracle states and with vision states, and with
+   oracle states from starts moved 0.7–1 m from the target (``--easy-starts``: the approach
+   and the final manoeuvre apart from getting past the obstacle);
 3. ``episode``: one held-out episode in vision mode, printed as the paper's Table 2 and
    recorded for rerun (``episode.rrd``: what the robot sees at every state step);
 4. ``report.md``: the evaluation tables and where every file is.
@@ -61,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
     train_dir = out / "train"
     policy = train_dir / "policy.npz"
     scenario = args.scenario
-    print(f"[1/4] training on '{scenario}' for about {args.minutes} min -> {train_dir}", flush=True)
+    print(f"[1/5] training on '{scenario}' for about {args.minutes} min -> {train_dir}", flush=True)
     status, _ = _subcommand(
         [
             "train",
@@ -82,9 +84,15 @@ def run(args: argparse.Namespace) -> int:
     if status != 0:
         return status
     tables = []
-    for step, mode in ((2, "oracle"), (3, "vision")):
-        target = out / f"evaluate_{mode}.json"
-        print(f"[{step}/4] evaluating in {mode} mode on {args.count} held-out layouts", flush=True)
+    evaluations = (("oracle", False), ("oracle", True), ("vision", False))
+    for step, (mode, easy) in enumerate(evaluations, start=2):
+        name = f"evaluate_{mode}{'_easy' if easy else ''}"
+        where = (
+            "held-out layouts, starts moved 0.7-1 m from the target"
+            if easy
+            else ("held-out layouts")
+        )
+        print(f"[{step}/5] evaluating in {mode} mode on {args.count} {where}", flush=True)
         status, text = _subcommand(
             [
                 "evaluate",
@@ -99,16 +107,17 @@ def run(args: argparse.Namespace) -> int:
                 "--seed",
                 str(args.seed),
                 "--json",
-                str(target),
+                str(out / f"{name}.json"),
+                *(["--easy-starts"] if easy else []),
             ],
             capture=True,
         )
         print(text, end="")
         if status != 0:
             return status
-        tables.append(f"### {mode} mode\n\n```\n{text.strip()}\n```\n")
+        tables.append(f"### {mode} mode, {where}\n\n```\n{text.strip()}\n```\n")
     recording = out / "episode.rrd"
-    print(f"[4/4] one vision-mode episode on {scenario}-00, recorded to {recording}", flush=True)
+    print(f"[5/5] one vision-mode episode on {scenario}-00, recorded to {recording}", flush=True)
     status, text = _subcommand(
         [
             "episode",
@@ -137,11 +146,12 @@ def run(args: argparse.Namespace) -> int:
             f"- policy: `{policy}` (and `policy_plain.npz` without memory)",
             f"- training report, hidden states, learning curve: `{train_dir}/report.md`, "
             f"`hidden_states.json`, `curve.png`, `fig4_*.png`",
-            f"- evaluation JSON: `{out}/evaluate_oracle.json`, `{out}/evaluate_vision.json`",
+            f"- evaluation JSON: `{out}/evaluate_oracle.json`, `evaluate_oracle_easy.json`, "
+            "`evaluate_vision.json`",
             f"- episode: `{out}/episode.json`; recording `{recording}` "
             f"(open with `rerun {recording}`)",
             "",
-            "## Evaluation on the held-out layouts",
+            "## Evaluation",
             "",
             *tables,
             "## One episode in vision mode (the paper's Table 2)",

@@ -24,20 +24,28 @@ class StatusConfig:
         complete_max_visible: a target with at most this visible fraction is *completely
             occluded*. Larger calls more nearly hidden targets complete.
         left_max: the target centre is in the *left* part of the image when its column is below
-            this fraction of the image width; 1/3 gives the paper's thirds.
+            this fraction of the image width. The paper names three parts without sizes; 0.4
+            (a centre band of 20 %) rather than thirds, because the goal of Table 1 (right part
+            of the left image, left part of the right image) needs the disparity to exceed
+            ``(right_min - left_max) * width``: with thirds that is 85 px, a depth of 0.44 m and
+            a heading window of about ±4°; with 0.4/0.6 it is 51 px (0.73 m) and the goal
+            region is three to four times larger (measured over poses in front of the target).
         right_min: ... and in the *right* part when it is at or above this fraction.
         far_max_px: a disparity (fine pixels) below this is *far*. With f = 221.7 px and
             B = 0.17 m, 20 px is a depth of 1.88 m.
-        near_min_px: a disparity at or above this is *near*; 40 px is a depth of 0.94 m.
+        near_min_px: a disparity at or above this is *near*; 60 px is a depth of 0.63 m,
+            where the goal becomes reachable (above), so that *near* does not lump together
+            targets close enough to reach with targets a metre away (an aliasing that made
+            the learned policy turn back and forth at 0.9 m instead of driving on).
             Between the two is *middle*.
     """
 
     no_occlusion_min_visible: float = 0.95
     complete_max_visible: float = 0.05
-    left_max: float = 1.0 / 3.0
-    right_min: float = 2.0 / 3.0
+    left_max: float = 0.4
+    right_min: float = 0.6
     far_max_px: float = 20.0
-    near_min_px: float = 40.0
+    near_min_px: float = 60.0
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.complete_max_visible < self.no_occlusion_min_visible <= 1.0:

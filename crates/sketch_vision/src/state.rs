@@ -131,7 +131,8 @@ pub fn statuses_of(state: usize) -> Result<(TargetStatus, TargetStatus)> {
 /// (`stereo_sketch.status_config.StatusConfig` passes its values here).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StatusThresholds {
-    /// Centre column below this fraction of the width is *left* (1/3: the paper's thirds).
+    /// Centre column below this fraction of the width is *left* (0.4; see `StatusConfig` for
+    /// why not thirds).
     pub left_max: f64,
     /// Centre column at or above this fraction is *right*.
     pub right_min: f64,
@@ -142,12 +143,12 @@ pub struct StatusThresholds {
 }
 
 impl StatusThresholds {
-    /// The defaults of `StatusConfig`: thirds, far below 20 px, near from 40 px.
+    /// The defaults of `StatusConfig`: a 20 % centre band, far below 20 px, near from 60 px.
     pub const DEFAULT: StatusThresholds = StatusThresholds {
-        left_max: 1.0 / 3.0,
-        right_min: 2.0 / 3.0,
+        left_max: 0.4,
+        right_min: 0.6,
         far_max_px: 20.0,
-        near_min_px: 40.0,
+        near_min_px: 60.0,
     };
 
     /// Checks `0 < left_max ≤ right_min < 1` and `0 < far_max_px ≤ near_min_px`.
@@ -247,12 +248,14 @@ mod tests {
     #[test]
     fn class_boundaries() {
         let t = StatusThresholds::DEFAULT;
-        assert_eq!(t.position(85.0, 256.0), Position::Left);
-        assert_eq!(t.position(256.0 / 3.0, 256.0), Position::Centre);
-        assert_eq!(t.position(2.0 * 256.0 / 3.0, 256.0), Position::Right);
+        assert_eq!(t.position(102.3, 256.0), Position::Left);
+        assert_eq!(t.position(0.4 * 256.0, 256.0), Position::Centre);
+        assert_eq!(t.position(153.5, 256.0), Position::Centre);
+        assert_eq!(t.position(0.6 * 256.0, 256.0), Position::Right);
         assert_eq!(t.disparity(19.99), DisparityClass::Far);
         assert_eq!(t.disparity(20.0), DisparityClass::Middle);
-        assert_eq!(t.disparity(40.0), DisparityClass::Near);
+        assert_eq!(t.disparity(59.99), DisparityClass::Middle);
+        assert_eq!(t.disparity(60.0), DisparityClass::Near);
         let bad = StatusThresholds { left_max: 0.7, ..t };
         assert!(bad.validate().is_err());
     }

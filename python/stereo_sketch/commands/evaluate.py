@@ -22,6 +22,7 @@ from stereo_sketch.learn.baselines import PrivilegedController, RandomPolicy
 from stereo_sketch.learn.evaluation import (
     EpisodeResult,
     Summary,
+    easy_starts,
     evaluate,
     heldout_layouts,
     make_env,
@@ -73,10 +74,13 @@ def evaluate_privileged(
 def run(args: argparse.Namespace) -> int:
     """The ``evaluate`` subcommand."""
     layouts = heldout_layouts(args.scenario, args.count)
+    if args.easy_starts:
+        layouts = easy_starts(layouts)
     out: dict[str, Any] = {
         "scenario": args.scenario,
         "obs_mode": args.obs_mode,
         "layouts": len(layouts),
+        "easy_starts": bool(args.easy_starts),
         "results": {},
     }
     tables = []
@@ -100,7 +104,8 @@ def run(args: argparse.Namespace) -> int:
         print("stereo-sketch evaluate: give --policy and/or --baseline", file=sys.stderr)
         return 2
     for name, summary, results, meta in runs:
-        tables.append(summary.table(f"{name}, {args.scenario}, {args.obs_mode}"))
+        where = f"{args.scenario}{', easy starts' if args.easy_starts else ''}"
+        tables.append(summary.table(f"{name}, {where}, {args.obs_mode}"))
         out["results"][name] = {
             **meta,
             "summary": summary.to_json(),
@@ -128,5 +133,10 @@ def register(subparsers: Any) -> None:
     p.add_argument("--obs-mode", choices=("oracle", "vision"), default="oracle")
     p.add_argument("--count", type=int, default=10, help="held-out layouts (10 are packaged)")
     p.add_argument("--seed", type=int, default=0, help="seeds the resets and the bootstrap")
+    p.add_argument(
+        "--easy-starts",
+        action="store_true",
+        help="move each start 0.7-1 m from the target (the approach without the obstacle)",
+    )
     p.add_argument("--json", metavar="FILE", help="write the JSON here instead of stdout")
     p.set_defaults(run=run)

@@ -90,6 +90,9 @@ class TrainConfig:
     curriculum: bool = True
     q: QConfig = field(
         default_factory=lambda: QConfig(
+            alpha=0.1,
+            gamma=0.98,
+            discount_per_primitive=True,
             epsilon_start=0.3,
             epsilon_end=0.05,
             epsilon_decay_episodes=15_000,
@@ -98,6 +101,9 @@ class TrainConfig:
     )
     memory_q: QConfig = field(
         default_factory=lambda: QConfig(
+            alpha=0.1,
+            gamma=0.98,
+            discount_per_primitive=True,
             epsilon_start=0.2,
             epsilon_end=0.05,
             epsilon_decay_episodes=3_000,
@@ -389,6 +395,7 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
     q = QConfig(
         alpha=args.alpha,
         gamma=args.gamma,
+        discount_per_primitive=args.discount_per_primitive,
         exploration=args.exploration,
         epsilon_start=args.epsilon_start,
         epsilon_end=args.epsilon_end,
@@ -467,8 +474,15 @@ def register(subparsers: Any) -> None:
     p.add_argument("--out", default="runs/train", help="output directory")
     p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.npz")
     p.add_argument("--checkpoint-every", type=int, default=1_000, help="episodes per checkpoint")
-    p.add_argument("--alpha", type=float, default=0.2)
-    p.add_argument("--gamma", type=float, default=0.95)
+    p.add_argument("--alpha", type=float, default=0.1)
+    p.add_argument("--gamma", type=float, default=0.98)
+    p.add_argument(
+        "--discount-per-primitive",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="discount gamma**k for a hold of k primitives (semi-Markov); "
+        "--no-discount-per-primitive discounts once per action",
+    )
     p.add_argument("--exploration", choices=("epsilon", "boltzmann"), default="epsilon")
     p.add_argument("--epsilon-start", type=float, default=0.3)
     p.add_argument("--epsilon-end", type=float, default=0.05)
@@ -483,7 +497,7 @@ def register(subparsers: Any) -> None:
     p.add_argument(
         "--cap-is-failure",
         action="store_true",
-        help="learn a capped hold (no state change) as a dead end, not a truncation",
+        help="learn a capped hold (no state change) as a dead end with no value",
     )
     p.add_argument("--detect-min-samples", type=int, default=40, help="per (state, action)")
     p.add_argument("--detect-min-context", type=int, default=8, help="per context row")

@@ -19,10 +19,11 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from stereo_sketch.learn.curriculum import Curriculum, CurriculumConfig
 from stereo_sketch.learn.stats import Interval, mean_interval, wilson
 from stereo_sketch.sim.env import EnvConfig, StereoSketchEnv
 from stereo_sketch.sim.layout import Layout
-from stereo_sketch.sim.scenarios import generate, heldout_rng, load_heldout
+from stereo_sketch.sim.scenarios import HELDOUT_SEED, generate, heldout_rng, load_heldout
 from stereo_sketch.sim.wrappers import HoldUntilChange
 
 PACKAGED_PER_LEVEL = 10
@@ -52,6 +53,23 @@ def heldout_layouts(scenario: str, count: int, env_config: EnvConfig | None = No
     return out
 
 
+EASY_STARTS_STREAM = 99
+"""The held-out root's sub-stream that moves the starts of :func:`easy_starts`."""
+
+
+def easy_starts(layouts: list[Layout], t: float = 0.15) -> list[Layout]:
+    """``layouts`` with each start moved 0.7–1 m from the target (``t`` of the way from the
+    nearest start to the layout's own), within ±60° of the original start's bearing from the
+    target and facing it within ±25°: an easy mission, which measures the approach and the
+    final manoeuvre apart from getting past the obstacle. The moves come from a sub-stream of
+    the held-out seed root, so training never draws them. The wide bearing range and the many
+    tries find a free start for every packaged and streamed paper layout; a layout where none
+    is found keeps its own start."""
+    cur = Curriculum("paper", CurriculumConfig(bearing_jitter_deg=60.0, tries=200))
+    rng = np.random.default_rng(np.random.SeedSequence([HELDOUT_SEED, EASY_STARTS_STREAM]))
+    return [cur.easy(lay, t, rng) for lay in layouts]
+
+
 @dataclass(frozen=True, slots=True)
 class EpisodeResult:
     """One evaluation episode.
@@ -61,7 +79,7 @@ class EpisodeResult:
         success: reached the goal state (the true one, ``info["oracle_goal"]``, in vision
             mode, where the episode ends when the vision says goal).
         collision: ended in a collision.
-        truncated: ended by the hold cap or the step limit.
+        truncated: ended by the step limit.
         actions: learner actions (held primitives).
         primitives: control periods.
         metres: path length driven (m).

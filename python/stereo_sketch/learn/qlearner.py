@@ -37,6 +37,10 @@ class QConfig:
             stochastic (or aliased) transitions less.
         gamma: discount in [0, 1); with reward only at the goal, larger prefers short paths less
             sharply but propagates the goal's value farther.
+        discount_per_primitive: discount by ``gamma ** k`` for a held action of ``k``
+            primitives (``info["primitives"]``; semi-Markov Q-learning) instead of once per
+            action, so that a long hold costs what its time costs: a stall at the cap or a
+            long blind drive is worth much less than a short move to the same state.
         exploration: ``"epsilon"`` (ε-greedy) or ``"boltzmann"`` (softmax over Q / temperature).
         epsilon_start, epsilon_end, epsilon_decay_episodes: ε falls linearly from start to end
             over that many episodes, then stays.
@@ -44,13 +48,14 @@ class QConfig:
         q_init: the initial Q value; a value above 0 is optimistic and drives the learner to
             try every action once in a state before it settles.
         cap_is_failure: learn a step whose ``info["capped"]`` is set (a held action that
-            never changed the state, e.g. standing still) as terminal with no value, instead
-            of bootstrapping through the truncation; otherwise such a stall costs only one
-            discount and "stop" stays nearly as good as the best action.
+            never changed the state, e.g. standing still) as a dead end with no value,
+            instead of bootstrapping through the self-transition (which costs one discount);
+            the episode goes on either way.
     """
 
     alpha: float = 0.2
     gamma: float = 0.95
+    discount_per_primitive: bool = False
     exploration: Exploration = "epsilon"
     epsilon_start: float = 1.0
     epsilon_end: float = 0.05
@@ -187,12 +192,18 @@ class QLearner:
         return int(self.rng.choice(self.n_actions, p=p))
 
     def update(
-        self, state: int, action: int, reward: float, next_state: int, terminal: bool
+        self,
+        state: int,
+        action: int,
+        reward: float,
+        next_state: int,
+        terminal: bool,
+        primitives: int = 1,
     ) -> None:
-        """One Watkins update."""
-        target = (
-            reward if terminal else reward + self.config.gamma * float(self.q[next_state].max())
-        )
+        """One Watkins update (``primitives`` sets the discount's power when configured)."""
+        c = self.config
+        discount = c.gamma ** max(primitives, 1) if c.discount_per_primitive else c.gamma
+        target = reward if terminal else reward + discount * float(self.q[next_state].max())
         a = self.config.alpha
         self.q[state, action] += a * (target - self.q[state, action])
         self.visits[state, action] += 1
@@ -273,11 +284,12 @@ class QLearner:
             nxt = int(obs)
             r = float(reward)
             stalled = self.config.cap_is_failure and bool(info.get("capped", False))
-            self.update(state, action, r, nxt, terminated or stalled)
+            taken = int(info.get("primitives", 1))
+            self.update(state, action, r, nxt, terminated or stalled, taken)
             if transitions is not None:
                 transitions.record(context2, context, state, action, nxt, terminated, r)
             actions += 1
-            primitives += int(info.get("primitives", 1))
+            primitives += taken
             total += r
             if nxt != state:
                 context2, context = context, state

@@ -3,8 +3,12 @@
 One change of the image often needs several control periods far from the target and only one
 near it (the "state-action deviation problem"); holding the primitive until the state changes
 makes one learner step one state transition. A cap bounds the hold: a primitive that never
-changes the state (driving into open space, turning with the target lost) ends the episode as
-truncated, so the learner cannot stall.
+changes the state (driving into open space, turning with the target lost) ends the *action*
+after ``max_repeats`` primitives, and the learner chooses again in the same state. The episode
+goes on: moving blind for a while (past an obstacle, with the target lost) is a legitimate
+step, and only the env's own step limit truncates an episode. The learner sees a capped hold as
+a self-transition, which costs it one discount, so standing still never beats a move that
+makes progress.
 """
 
 from __future__ import annotations
@@ -20,7 +24,7 @@ class HoldUntilChange(gym.Wrapper[int, int, int, int]):
 
     Works on any env with ``Discrete`` observation and action spaces. The reward is the sum of
     the primitives' rewards; ``info`` is the last primitive's, plus ``primitives`` (how many
-    were taken) and ``capped`` (True when the cap ended the hold, which sets ``truncated``).
+    were taken) and ``capped`` (True when the cap ended the hold; the episode goes on).
 
     Args:
         env: the wrapped environment.
@@ -60,7 +64,6 @@ class HoldUntilChange(gym.Wrapper[int, int, int, int]):
             if terminated or truncated or int(obs) != self._obs:
                 capped = False
                 break
-        truncated = truncated or capped
         self._obs = int(obs)
         info = dict(info, primitives=taken, capped=capped)
         return obs, total, terminated, truncated, info

@@ -1,0 +1,168 @@
+"""``stereo-sketch finetune``: go on learning a trained policy in another observation mode.
+
+The paper learns on exact states in simulation and then acts on the states its vision reports.
+Those differ from the oracle's (docs/matching.md, issue 4), so the values learned on exact
+states are not quite the values of the states the vision reports. Fine-tuning continues
+Q-learning from the trained table on the vision's states, with the same held actions, the same
+hidden-state memory and a small constant ε, on layouts drawn from the scenario generator
+(never the held-out set). The policy file it writes is the trained one with the new table and
+the fine-tuning recorded in its training metadata; ``evaluate`` compares the two.
+
+    stereo-sketch finetune --policy runs/paper/policy.npz --obs-mode vision --episodes 200 \
+        --out runs/paper_vision
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from stereo_sketch.commands.common import load_policy, policy_env
+from stereo_sketch.learn.policy_file import PolicyFile, PolicyFileError, write_policy
+from stereo_sketch.learn.progress import ProgressLine, learning_curve_png
+from stereo_sketch.learn.qlearner import EpisodeStats, QConfig, QLearner, success_rate
+from stereo_sketch.sim.env import OBS_MODES
+from stereo_sketch.sim.scenarios import SCENARIOS
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class FinetuneResult:
+    """What a fine-tuning run produced."""
+
+    policy: Path
+    history: list[EpisodeStats]
+    seconds: float
+
+
+def finetune(
+    policy_path: str | Path,
+    out: Path,
+    obs_mode: str = "vision",
+    scenario: str = "paper",
+    episodes: int = 200,
+    epsilon: float = 0.1,
+    alpha: float | None = None,
+    seed: int = 1,
+    max_minutes: float | None = None,
+    progress: bool = True,
+) -> FinetuneResult:
+    """Continue learning ``policy_path`` for ``episodes`` episodes in ``obs_mode``."""
+    if episodes < 1:
+        raise ValueError("episodes must be >= 1")
+    if not 0.0 <= epsilon <= 1.0:
+        raise ValueError(f"epsilon must be in [0, 1], got {epsilon}")
+    if obs_mode not in OBS_MODES:
+        raise ValueError(f"obs_mode must be one of {OBS_MODES}, got {obs_mode!r}")
+    if scenario not in SCENARIOS:
+        raise ValueError(f"scenario must be one of {SCENARIOS}, got {scenario!r}")
+    policy = load_policy(policy_path)
+    env = policy_env(policy, scenario, obs_mode)
+    trained = policy.config.get("memory_q" if policy.memory is not None else "q")
+    base = QConfig.from_json(trained) if isinstance(trained, dict) else QConfig()
+    q_config = dataclasses.replace(
+        base,
+        alpha=base.alpha if alpha is None else alpha,
+        epsilon_start=epsilon,
+        epsilon_end=epsilon,
+        exploration="epsilon",
+    )
+    learner = QLearner(policy.q.shape[0], policy.n_actions, q_config, seed)
+    learner.q = policy.q.copy()
+    learner.visits = policy.visits.copy()
+    out.mkdir(parents=True, exist_ok=True)
+    bar = ProgressLine(f"finetune ({obs_mode})", episodes, stream=sys.stderr) if progress else None
+    started = time.perf_counter()
+
+    def on_episode(stats: EpisodeStats) -> None:
+        if bar is not None:
+            bar(stats, learner.episodes_done)
+
+    try:
+        history = learner.fit(
+            env,
+            episodes=episodes,
+            on_episode=on_episode,
+            max_seconds=None if max_minutes is None else 60.0 * max_minutes,
+        )
+    finally:
+        if bar is not None:
+            bar.close()
+    seconds = time.perf_counter() - started
+    meta = {
+        "obs_mode": obs_mode,
+        "scenario": scenario,
+        "episodes": len(history),
+        "epsilon": epsilon,
+        "alpha": q_config.alpha,
+        "seed": seed,
+        "seconds": seconds,
+        "success_rate": success_rate(history, len(history)),
+        "from": str(policy_path),
+    }
+    path = out / "policy.npz"
+    write_policy(
+        path,
+        PolicyFile.from_learner(
+            learner,
+            state_space=policy.state_space,
+            memory=policy.memory,
+            config=policy.config,
+            training={**policy.training, "finetune": meta},
+            checkpoint=False,
+        ),
+    )
+    (out / "finetune.json").write_text(json.dumps(meta, indent=1) + "\n")
+    (out / "curve.png").write_bytes(learning_curve_png(history))
+    return FinetuneResult(policy=path, history=history, seconds=seconds)
+
+
+def run(args: argparse.Namespace) -> int:
+    """The ``finetune`` subcommand."""
+    try:
+        result = finetune(
+            args.policy,
+            Path(args.out),
+            obs_mode=args.obs_mode,
+            scenario=args.scenario,
+            episodes=args.episodes,
+            epsilon=args.epsilon,
+            alpha=args.alpha,
+            seed=args.seed,
+            max_minutes=args.max_minutes,
+            progress=not args.quiet,
+        )
+    except (PolicyFileError, ValueError) as exc:
+        print(f"stereo-sketch finetune: {exc}", file=sys.stderr)
+        return 2
+    rate = success_rate(result.history, len(result.history))
+    print(
+        f"fine-tuned {len(result.history)} episodes in {result.seconds:.1f} s "
+        f"(success while learning {rate:.2f}); policy {result.policy}"
+    )
+    return 0
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``finetune`` subcommand."""
+    p = subparsers.add_parser(
+        "finetune",
+        help="continue learning a trained policy in another observation mode",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--policy", required=True, help="a policy file written by train")
+    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--obs-mode", choices=OBS_MODES, default="vision")
+    p.add_argument("--scenario", choices=SCENARIOS, default="paper")
+    p.add_argument("--episodes", type=int, default=200)
+    p.add_argument("--epsilon", type=float, default=0.1, help="constant exploration")
+    p.add_argument("--alpha", type=float, default=None, help="default: the policy's own")
+    p.add_argument("--seed", type=int, default=1, help="layouts and exploration")
+    p.add_argument("--max-minutes", type=float, default=None, help="time box")
+    p.add_argument("--quiet", action="store_true", help="no progress line")
+    p.set_defaults(run=run)

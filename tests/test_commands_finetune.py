@@ -1,0 +1,80 @@
+"""``stereo-sketch finetune``: a trained policy goes on learning in vision mode, keeps its
+memory table and configuration, and a bad policy file or argument fails with a clear message."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from stereo_sketch.actions import Wheel, action_of
+from stereo_sketch.cli import main
+from stereo_sketch.commands.common import load_policy
+from stereo_sketch.commands.finetune import finetune
+from stereo_sketch.learn.memory import MemoryAugmentedStates
+from stereo_sketch.learn.policy_file import PolicyFile, stereo_state_space, write_policy
+from stereo_sketch.learn.qlearner import QLearner
+from stereo_sketch.states import N_STATES
+
+
+@pytest.fixture()
+def policy_path(tmp_path: Path) -> Path:
+    """A hand-made policy with one hidden state's memory: drive ahead, short holds."""
+    memory = MemoryAugmentedStates(N_STATES, {5: [7, 9]})
+    learner = QLearner(memory.n_augmented, 9)
+    learner.q[:, action_of(Wheel.FORWARD, Wheel.FORWARD)] = 0.5
+    path = tmp_path / "policy.npz"
+    write_policy(
+        path,
+        PolicyFile.from_learner(
+            learner,
+            state_space=stereo_state_space(),
+            memory=memory,
+            config={"max_repeats": 10},
+            training={"episodes": 123},
+            checkpoint=False,
+        ),
+    )
+    return path
+
+
+def test_finetune_in_vision_mode_keeps_memory_and_learns(policy_path: Path, tmp_path: Path) -> None:
+    out = tmp_path / "ft"
+    result = finetune(policy_path, out, episodes=2, epsilon=0.5, seed=3, progress=False)
+    assert len(result.history) == 2 and result.history[0].primitives > 0
+    tuned = load_policy(result.policy)
+    before = load_policy(policy_path)
+    assert tuned.memory is not None and tuned.memory.to_array().tolist() == (
+        before.memory.to_array().tolist()  # type: ignore[union-attr]
+    )
+    assert tuned.config == before.config
+    assert tuned.training["episodes"] == 123
+    meta = tuned.training["finetune"]
+    assert meta["obs_mode"] == "vision" and meta["episodes"] == 2 and meta["epsilon"] == 0.5
+    # Every step it took was counted, and the table moved where it learned.
+    steps = sum(h.actions for h in result.history)
+    assert int(tuned.visits.sum() - before.visits.sum()) == steps
+    assert not np.array_equal(tuned.q, before.q)
+    assert json.loads((out / "finetune.json").read_text())["episodes"] == 2
+    assert (out / "curve.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_finetune_command_and_its_errors(
+    policy_path: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "cli"
+    args = ["finetune", "--policy", str(policy_path), "--out", str(out), "--quiet"]
+    assert main([*args, "--obs-mode", "oracle", "--episodes", "2"]) == 0
+    assert "fine-tuned 2 episodes" in capsys.readouterr().out
+    assert load_policy(out / "policy.npz").training["finetune"]["obs_mode"] == "oracle"
+
+    broken = tmp_path / "broken.npz"
+    broken.write_bytes(policy_path.read_bytes()[:200])
+    assert main(["finetune", "--policy", str(broken), "--out", str(out), "--quiet"]) == 2
+    assert "truncated or corrupt" in capsys.readouterr().err
+    assert main([*args, "--episodes", "0"]) == 2
+    assert "episodes must be >= 1" in capsys.readouterr().err
+    assert main([*args, "--epsilon", "1.5"]) == 2
+    assert "epsilon" in capsys.readouterr().err
