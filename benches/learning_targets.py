@@ -1,7 +1,7 @@
 """The learning targets of the behaviour-learning issue, measured on the held-out layouts.
 
     .venv/bin/python benches/learning_targets.py [--minutes 10] [--count 100] [--out runs/targets]
-        [--vision-count 20] [--no-curriculum-baseline] [--evaluate-only]
+        [--vision-count 20] [--finetune-minutes 5] [--no-curriculum-baseline] [--evaluate-only]
 
 It trains the default ``stereo-sketch train`` configuration time-boxed to ``--minutes`` of
 wall clock on this machine (plain phase; the memory phase runs inside the same box), then
@@ -10,7 +10,8 @@ seed stream; never used in training), each with a 95% interval:
 
 - oracle mode: success rate (target >= 85%) and collision rate (target <= 10%);
 - the hidden-state memory: the plain policy against the memory policy, success and actions;
-- vision mode, the same policy, on ``--vision-count`` layouts (target success >= 70%);
+- vision mode, the same policy, on ``--vision-count`` layouts (target success >= 70%), and
+  the policy fine-tuned in vision mode for ``--finetune-minutes`` (``stereo-sketch finetune``);
 - baselines on the same layouts: random, and the privileged map-and-pose controller (path
   length comparison); and, unless ``--no-curriculum-baseline``, the same time box without
   the curriculum.
@@ -39,6 +40,7 @@ from stereo_sketch.commands.evaluate import (
     evaluate_privileged,
     evaluate_random,
 )
+from stereo_sketch.commands.finetune import finetune
 from stereo_sketch.commands.train import TrainConfig, train
 from stereo_sketch.learn.evaluation import easy_starts, heldout_layouts
 from stereo_sketch.sim.layout import Layout
@@ -91,6 +93,9 @@ def main() -> int:
     p.add_argument("--out", default="runs/targets")
     p.add_argument("--no-curriculum-baseline", action="store_true")
     p.add_argument(
+        "--finetune-minutes", type=float, default=5.0, help="vision fine-tuning (0: none)"
+    )
+    p.add_argument(
         "--evaluate-only", action="store_true", help="reuse OUT/train, OUT/no_curriculum"
     )
     args = p.parse_args()
@@ -106,6 +111,16 @@ def main() -> int:
     }
     if not args.evaluate_only:
         report["timing"] = train_runs(args, out)
+        if args.finetune_minutes > 0:
+            tuned = finetune(
+                out / "train" / "policy.npz",
+                out / "finetune_vision",
+                obs_mode="vision",
+                episodes=10**9,
+                max_minutes=args.finetune_minutes,
+                seed=args.seed + 1,
+            )
+            report["finetune"] = {"episodes": len(tuned.history), "seconds": tuned.seconds}
     summary = json.loads((out / "train" / "train.json").read_text())
     report["training"] = {
         "plain_episodes": summary["plain_episodes"],
@@ -131,7 +146,11 @@ def main() -> int:
         if nc.exists():
             s, _, _ = evaluate_policy(nc, lays, "paper", "oracle", args.seed)
             r["oracle_plain_no_curriculum"] = _row(f"{set_name}: no curriculum, oracle", s)
-        for name, path in (("vision_memory_policy", policy), ("vision_plain_policy", plain)):
+        vision = [("vision_memory_policy", policy), ("vision_plain_policy", plain)]
+        tuned_path = out / "finetune_vision" / "policy.npz"
+        if tuned_path.exists():
+            vision.append(("vision_finetuned_memory_policy", tuned_path))
+        for name, path in vision:
             s, _, _ = evaluate_policy(path, lays[: args.vision_count], "paper", "vision", args.seed)
             r[name] = _row(f"{set_name}: {name}", s)
         res[set_name] = r
