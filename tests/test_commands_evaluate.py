@@ -3,6 +3,7 @@ snapshots, and clear errors for a bad policy file."""
 
 from __future__ import annotations
 
+import argparse
 import itertools
 import json
 from pathlib import Path
@@ -12,7 +13,7 @@ import pytest
 
 from stereo_sketch.actions import Wheel, action_of
 from stereo_sketch.cli import main
-from stereo_sketch.commands.episode import SnapshotRecorder, play, table2
+from stereo_sketch.commands.episode import SnapshotRecorder, layout_from_args, play, table2
 from stereo_sketch.learn.evaluation import EpisodeResult, easy_starts, heldout_layouts, summarise
 from stereo_sketch.learn.policy_file import PolicyFile, stereo_state_space, write_policy
 from stereo_sketch.learn.qlearner import QLearner
@@ -135,3 +136,18 @@ def test_easy_starts_move_the_robot_near_the_target_reproducibly() -> None:
         d_near = float(np.hypot(near.robot.x - tx, near.robot.y - ty))
         assert 0.7 <= d_near <= 0.7 + 0.15 * max(d_far - 0.7, 0.0) + 1e-9
     assert moved == len(layouts)
+
+
+def test_episode_from_an_easy_start(
+    policy_path: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    json_out = tmp_path / "ep.json"
+    args = ["episode", "--policy", str(policy_path), "--heldout", "paper-04", "--easy-start"]
+    assert main([*args, "--json", str(json_out)]) == 0
+    assert capsys.readouterr().out.startswith("layout paper-04:")
+    moved = easy_starts(heldout_layouts("paper", 5))[4]
+    assert moved.robot != load_heldout("paper")[4].robot
+    ns = argparse.Namespace(scenario="paper", heldout="paper-04", easy_start=True, seed=0)
+    assert layout_from_args(ns) == moved
+    assert main(["episode", "--policy", str(policy_path), "--easy-start"]) == 2
+    assert "--easy-start needs --heldout" in capsys.readouterr().err

@@ -24,7 +24,7 @@ from PIL import Image
 
 from stereo_sketch.actions import wheels_of
 from stereo_sketch.commands.common import describe, load_policy, policy_env
-from stereo_sketch.learn.evaluation import heldout_layouts, run_episode
+from stereo_sketch.learn.evaluation import easy_starts, heldout_layouts, run_episode
 from stereo_sketch.learn.policy_file import PolicyFileError
 from stereo_sketch.sim.layout import Layout
 from stereo_sketch.sim.scenarios import SCENARIOS, generate, load_heldout
@@ -176,14 +176,21 @@ def play(
     return steps, {**asdict(result), "policy": describe(policy)}
 
 
-def _layout(args: argparse.Namespace) -> Layout:
+def layout_from_args(args: argparse.Namespace) -> Layout:
+    """The layout the arguments name: a held-out one (maybe with an easy start) or a drawn one."""
+    if args.easy_start and not args.heldout:
+        raise ValueError("--easy-start needs --heldout")
     if args.heldout:
         named = {lay.name: lay for lay in load_heldout()}
-        if args.heldout not in named:
-            extended = {lay.name: lay for lay in heldout_layouts(args.scenario, 100)}
-            if args.heldout not in extended:
+        if args.heldout not in named or args.easy_start:
+            # A start's move depends on the layouts before it (one stream), as in evaluate.
+            extended = heldout_layouts(args.scenario, 100)
+            if args.easy_start:
+                extended = easy_starts(extended)
+            by_name = {lay.name: lay for lay in extended}
+            if args.heldout not in by_name:
                 raise ValueError(f"no held-out layout named {args.heldout!r}")
-            return extended[args.heldout]
+            return by_name[args.heldout]
         return named[args.heldout]
     return generate(args.scenario, np.random.default_rng(args.seed))
 
@@ -191,7 +198,7 @@ def _layout(args: argparse.Namespace) -> Layout:
 def run(args: argparse.Namespace) -> int:
     """The ``episode`` subcommand."""
     try:
-        layout = _layout(args)
+        layout = layout_from_args(args)
         recorder: Recorder | None = None
         if args.snapshots:
             recorder = SnapshotRecorder(Path(args.snapshots))
@@ -222,6 +229,11 @@ def register(subparsers: Any) -> None:
     p.add_argument("--policy", required=True, help="policy file (policy.npz)")
     p.add_argument("--scenario", choices=SCENARIOS, default="paper")
     p.add_argument("--heldout", metavar="NAME", help="a held-out layout, e.g. paper-03")
+    p.add_argument(
+        "--easy-start",
+        action="store_true",
+        help="the held-out layout with its start moved near the target (as evaluate --easy-starts)",
+    )
     p.add_argument("--seed", type=int, default=0, help="draw a layout from this seed instead")
     p.add_argument("--obs-mode", choices=("oracle", "vision"), default="oracle")
     shown = p.add_mutually_exclusive_group()
