@@ -24,9 +24,11 @@ def test_demo_trains_evaluates_both_modes_and_records(
         "evaluate_oracle_easy.json",
         "evaluate_vision.json",
         "episode.json",
+        "episode_easy.json",
     ):
         assert (out / name).is_file(), name
     assert (out / "episode.rrd").stat().st_size > 1000
+    assert (out / "episode_easy.rrd").stat().st_size > 1000
     for name, mode, easy in (
         ("oracle", "oracle", False),
         ("oracle_easy", "oracle", True),

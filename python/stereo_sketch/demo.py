@@ -7,8 +7,9 @@ It runs the paper's whole procedure with the other subcommands, into one output 
 2. ``evaluate`` on the held-out layouts, with oracle states and with vision states, and with
    oracle states from starts moved 0.7–1 m from the target (``--easy-starts``: the approach
    and the final manoeuvre apart from getting past the obstacle);
-3. ``episode``: one held-out episode in vision mode, printed as the paper's Table 2 and
-   recorded for rerun (``episode.rrd``: what the robot sees at every state step);
+3. ``episode``: a held-out episode in vision mode from the layout's own start and one from
+   a start near the target, printed as the paper's Table 2 and recorded for rerun
+   (``episode.rrd``, ``episode_easy.rrd``: what the robot sees at every state step);
 4. ``report.md``: the evaluation tables and where every file is.
 """
 
@@ -116,29 +117,34 @@ def run(args: argparse.Namespace) -> int:
         if status != 0:
             return status
         tables.append(f"### {mode} mode, {where}\n\n```\n{text.strip()}\n```\n")
-    recording = out / "episode.rrd"
-    print(f"[5/5] one vision-mode episode on {scenario}-00, recorded to {recording}", flush=True)
-    status, text = _subcommand(
-        [
-            "episode",
-            "--policy",
-            str(policy),
-            "--scenario",
-            scenario,
-            "--heldout",
-            f"{scenario}-00",
-            "--obs-mode",
-            "vision",
-            "--rerun",
-            str(recording),
-            "--json",
-            str(out / "episode.json"),
-        ],
-        capture=True,
-    )
-    print(text, end="")
-    if status != 0:
-        return status
+    episodes = []
+    for name, easy in (("episode", False), ("episode_easy", True)):
+        recording = out / f"{name}.rrd"
+        where = f"{scenario}-00" + (" with the start moved near the target" if easy else "")
+        print(f"[5/5] one vision-mode episode on {where}, recorded to {recording}", flush=True)
+        status, text = _subcommand(
+            [
+                "episode",
+                "--policy",
+                str(policy),
+                "--scenario",
+                scenario,
+                "--heldout",
+                f"{scenario}-00",
+                "--obs-mode",
+                "vision",
+                "--rerun",
+                str(recording),
+                "--json",
+                str(out / f"{name}.json"),
+                *(["--easy-start"] if easy else []),
+            ],
+            capture=True,
+        )
+        print(text, end="")
+        if status != 0:
+            return status
+        episodes.append(f"### {where}\n\n```\n{text.strip()}\n```\n")
     report = "\n".join(
         [
             f"# stereo-sketch demo: scenario '{scenario}', seed {args.seed}",
@@ -148,15 +154,15 @@ def run(args: argparse.Namespace) -> int:
             f"`hidden_states.json`, `curve.png`, `fig4_*.png`",
             f"- evaluation JSON: `{out}/evaluate_oracle.json`, `evaluate_oracle_easy.json`, "
             "`evaluate_vision.json`",
-            f"- episode: `{out}/episode.json`; recording `{recording}` "
-            f"(open with `rerun {recording}`)",
+            f"- episodes: `{out}/episode.json`, `episode_easy.json`; recordings "
+            f"`{out}/episode.rrd`, `episode_easy.rrd` (open with `rerun {out}/episode.rrd`)",
             "",
             "## Evaluation",
             "",
             *tables,
-            "## One episode in vision mode (the paper's Table 2)",
+            "## Episodes in vision mode (the paper's Table 2)",
             "",
-            f"```\n{text.strip()}\n```",
+            *episodes,
             "",
         ]
     )
