@@ -40,6 +40,13 @@ def _subcommand(argv: list[str], capture: bool = False) -> tuple[int, str]:
     return status, buf.getvalue()
 
 
+def _shown(argv: list[str]) -> tuple[int, str]:
+    """Runs a subcommand, prints its stdout and returns it with the exit status."""
+    status, text = _subcommand(argv, capture=True)
+    print(text, end="")
+    return status, text
+
+
 def _write_atomic(path: Path, text: str) -> None:
     fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
     with os.fdopen(fd, "w") as f:
@@ -84,64 +91,26 @@ def run(args: argparse.Namespace) -> int:
     )
     if status != 0:
         return status
-    tables = []
+    tables, episodes = [], []
+    common = ["--policy", str(policy), "--scenario", scenario]
     evaluations = (("oracle", False), ("oracle", True), ("vision", False))
     for step, (mode, easy) in enumerate(evaluations, start=2):
         name = f"evaluate_{mode}{'_easy' if easy else ''}"
-        where = (
-            "held-out layouts, starts moved 0.7-1 m from the target"
-            if easy
-            else ("held-out layouts")
-        )
+        where = "held-out layouts" + (", starts moved 0.7-1 m from the target" if easy else "")
         print(f"[{step}/5] evaluating in {mode} mode on {args.count} {where}", flush=True)
-        status, text = _subcommand(
-            [
-                "evaluate",
-                "--policy",
-                str(policy),
-                "--scenario",
-                scenario,
-                "--obs-mode",
-                mode,
-                "--count",
-                str(args.count),
-                "--seed",
-                str(args.seed),
-                "--json",
-                str(out / f"{name}.json"),
-                *(["--easy-starts"] if easy else []),
-            ],
-            capture=True,
-        )
-        print(text, end="")
+        argv = ["evaluate", *common, "--obs-mode", mode, "--count", str(args.count)]
+        argv += ["--seed", str(args.seed), "--json", str(out / f"{name}.json")]
+        status, text = _shown([*argv, *(["--easy-starts"] if easy else [])])
         if status != 0:
             return status
         tables.append(f"### {mode} mode, {where}\n\n```\n{text.strip()}\n```\n")
-    episodes = []
     for name, easy in (("episode", False), ("episode_easy", True)):
         recording = out / f"{name}.rrd"
         where = f"{scenario}-00" + (" with the start moved near the target" if easy else "")
         print(f"[5/5] one vision-mode episode on {where}, recorded to {recording}", flush=True)
-        status, text = _subcommand(
-            [
-                "episode",
-                "--policy",
-                str(policy),
-                "--scenario",
-                scenario,
-                "--heldout",
-                f"{scenario}-00",
-                "--obs-mode",
-                "vision",
-                "--rerun",
-                str(recording),
-                "--json",
-                str(out / f"{name}.json"),
-                *(["--easy-start"] if easy else []),
-            ],
-            capture=True,
-        )
-        print(text, end="")
+        argv = ["episode", *common, "--heldout", f"{scenario}-00", "--obs-mode", "vision"]
+        argv += ["--rerun", str(recording), "--json", str(out / f"{name}.json")]
+        status, text = _shown([*argv, *(["--easy-start"] if easy else [])])
         if status != 0:
             return status
         episodes.append(f"### {where}\n\n```\n{text.strip()}\n```\n")
