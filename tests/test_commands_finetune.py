@@ -13,6 +13,7 @@ from stereo_sketch.actions import Wheel, action_of
 from stereo_sketch.cli import main
 from stereo_sketch.commands.common import load_policy
 from stereo_sketch.commands.finetune import finetune
+from stereo_sketch.learn.curriculum import EasyStarts
 from stereo_sketch.learn.memory import MemoryAugmentedStates
 from stereo_sketch.learn.policy_file import PolicyFile, stereo_state_space, write_policy
 from stereo_sketch.learn.qlearner import QLearner
@@ -78,3 +79,20 @@ def test_finetune_command_and_its_errors(
     assert "episodes must be >= 1" in capsys.readouterr().err
     assert main([*args, "--epsilon", "1.5"]) == 2
     assert "epsilon" in capsys.readouterr().err
+
+
+def test_finetune_from_easy_starts(policy_path: Path, tmp_path: Path) -> None:
+    options = EasyStarts("paper")
+    for episode in range(5):
+        layout = options(episode, np.random.default_rng(episode))["layout"]
+        tx, ty = layout.target.centre
+        assert 0.7 <= float(np.hypot(layout.robot.x - tx, layout.robot.y - ty)) <= 1.05
+    result = finetune(
+        policy_path,
+        tmp_path / "ft",
+        obs_mode="oracle",
+        episodes=2,
+        easy_starts=True,
+        progress=False,
+    )
+    assert load_policy(result.policy).training["finetune"]["easy_starts"] is True

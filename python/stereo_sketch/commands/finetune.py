@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from stereo_sketch.commands.common import load_policy, policy_env
+from stereo_sketch.learn.curriculum import EasyStarts
 from stereo_sketch.learn.policy_file import PolicyFile, PolicyFileError, write_policy
 from stereo_sketch.learn.progress import ProgressLine, learning_curve_png
 from stereo_sketch.learn.qlearner import EpisodeStats, QConfig, QLearner, success_rate
@@ -50,8 +51,10 @@ def finetune(
     seed: int = 1,
     max_minutes: float | None = None,
     progress: bool = True,
+    easy_starts: bool = False,
 ) -> FinetuneResult:
-    """Continue learning ``policy_path`` for ``episodes`` episodes in ``obs_mode``."""
+    """Continue learning ``policy_path`` for ``episodes`` episodes in ``obs_mode``
+    (``easy_starts``: every start moved near the target, as ``evaluate --easy-starts``)."""
     if episodes < 1:
         raise ValueError("episodes must be >= 1")
     if not 0.0 <= epsilon <= 1.0:
@@ -86,6 +89,7 @@ def finetune(
         history = learner.fit(
             env,
             episodes=episodes,
+            reset_options=EasyStarts(scenario) if easy_starts else None,
             on_episode=on_episode,
             max_seconds=None if max_minutes is None else 60.0 * max_minutes,
         )
@@ -98,6 +102,7 @@ def finetune(
         "scenario": scenario,
         "episodes": len(history),
         "epsilon": epsilon,
+        "easy_starts": easy_starts,
         "alpha": q_config.alpha,
         "seed": seed,
         "seconds": seconds,
@@ -135,6 +140,7 @@ def run(args: argparse.Namespace) -> int:
             seed=args.seed,
             max_minutes=args.max_minutes,
             progress=not args.quiet,
+            easy_starts=args.easy_starts,
         )
     except (PolicyFileError, ValueError) as exc:
         print(f"stereo-sketch finetune: {exc}", file=sys.stderr)
@@ -164,5 +170,6 @@ def register(subparsers: Any) -> None:
     p.add_argument("--alpha", type=float, default=None, help="default: the policy's own")
     p.add_argument("--seed", type=int, default=1, help="layouts and exploration")
     p.add_argument("--max-minutes", type=float, default=None, help="time box")
+    p.add_argument("--easy-starts", action="store_true", help="start every episode near the target")
     p.add_argument("--quiet", action="store_true", help="no progress line")
     p.set_defaults(run=run)

@@ -140,3 +140,24 @@ class Curriculum:
             if is_valid(moved, self.scenario_config):
                 return moved
         return layout
+
+
+EASY_STARTS = CurriculumConfig(bearing_jitter_deg=60.0, tries=200)
+"""The moved starts of ``evaluate --easy-starts`` and ``finetune --easy-starts``: 0.7–1 m from
+the target, within ±60° of the original start's bearing from it, facing it within ±25°. The
+wide bearing range and the many tries find a free start for every paper layout tried."""
+
+
+class EasyStarts:
+    """``reset_options`` for :meth:`QLearner.fit`: generated layouts, each start moved near the
+    target as :data:`EASY_STARTS` says (``t`` of the way from 0.7 m to the layout's own)."""
+
+    def __init__(self, scenario: str, env_config: EnvConfig | None = None, t: float = 0.15):
+        self.curriculum = Curriculum(scenario, EASY_STARTS, env_config)
+        self.t = t
+
+    def __call__(self, episode: int, rng: np.random.Generator) -> dict[str, Any]:
+        """The reset options of ``episode``: a drawn layout with its start moved."""
+        cur = self.curriculum
+        layout = generate(cur.scenario, rng, cur.scenario_config)
+        return {"layout": cur.easy(layout, self.t, rng)}

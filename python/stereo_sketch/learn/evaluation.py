@@ -19,7 +19,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from stereo_sketch.learn.curriculum import Curriculum, CurriculumConfig
+from stereo_sketch.learn.curriculum import EASY_STARTS, Curriculum
 from stereo_sketch.learn.stats import Interval, mean_interval, wilson
 from stereo_sketch.sim.env import EnvConfig, StereoSketchEnv
 from stereo_sketch.sim.layout import Layout
@@ -65,7 +65,7 @@ def easy_starts(layouts: list[Layout], t: float = 0.15) -> list[Layout]:
     the held-out seed root, so training never draws them. The wide bearing range and the many
     tries find a free start for every packaged and streamed paper layout; a layout where none
     is found keeps its own start."""
-    cur = Curriculum("paper", CurriculumConfig(bearing_jitter_deg=60.0, tries=200))
+    cur = Curriculum("paper", EASY_STARTS)
     rng = np.random.default_rng(np.random.SeedSequence([HELDOUT_SEED, EASY_STARTS_STREAM]))
     return [cur.easy(lay, t, rng) for lay in layouts]
 
