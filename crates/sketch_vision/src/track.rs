@@ -8,7 +8,11 @@
 //!    the velocity is the least-squares slope of the last `history` centres, its x, y part
 //!    blended with the mean motion vector of the target's previous cells (`motion_weight`) where
 //!    the motion matcher gives trustworthy vectors; while it is completely occluded the velocity
-//!    stays frozen at its last value. The neighbours' means are moved by their own mean motion;
+//!    stays frozen at its last value. When the robot's turn is known
+//!    ([`TrackInput::ego_shift_cells`]) the remembered centres are moved by it first, so that the
+//!    velocity is the target's own image motion, and the turn is added to it; a completely
+//!    occluded target then holds still in the world and only the turn moves it. The neighbours'
+//!    means are moved by their own mean motion;
 //! 2. **re-clusters** the frame ([`Segmenter::segment`]: the cells with a valid stereo match
 //!    that is not mismatched in the sense of [`crate::occlusion`]) with the predicted means
 //!    (target first, then the neighbours) as initial clusters;
@@ -230,9 +234,11 @@ pub struct TrackInput<'a> {
     /// Motion cells previous → current of this camera (`None` on the first frame).
     pub motion: Option<&'a [CellMatch]>,
     /// How far the static scene moved right in this frame, in cells (the robot's own turning,
-    /// e.g. from a global image shift); 0 when unknown. It moves a target that is out of sight
-    /// (occluded or lost), so that it comes back where the robot's turn brought it.
-    pub ego_shift_cells: f64,
+    /// e.g. from odometry or a global image shift); `None` when unknown. It moves a target that
+    /// is out of sight (occluded or lost), so that it comes back where the robot's turn brought
+    /// it, and it is taken out of the target's velocity, which then holds only the target's own
+    /// image motion (a turn that stops does not carry the target on).
+    pub ego_shift_cells: Option<f64>,
 }
 
 impl<'a> TrackInput<'a> {
@@ -250,14 +256,15 @@ impl<'a> TrackInput<'a> {
             stereo: &stereo.fine.cells,
             disparity,
             motion: motion.map(|m| m.cells.as_slice()),
-            ego_shift_cells: 0.0,
+            ego_shift_cells: None,
         }
     }
 
-    /// The same input with the static scene's shift in this frame, in cells.
+    /// The same input with the static scene's shift in this frame, in cells (unknown when not
+    /// finite).
     pub fn with_ego_shift(self, cells: f64) -> Self {
         Self {
-            ego_shift_cells: cells,
+            ego_shift_cells: cells.is_finite().then_some(cells),
             ..self
         }
     }
@@ -666,17 +673,18 @@ impl RegionTracker {
         seeds
     }
 
-    /// The prediction: while visible, the model's velocity with its image part blended with the
-    /// mean motion of the target's cells; while occluded, the velocity frozen at the last sight.
+    /// The prediction: while visible, the model's own velocity plus the robot's turn, its image
+    /// part blended with the mean motion of the target's cells; while occluded, with the turn
+    /// known, the target holds still in the world and only the turn moves it, else the velocity
+    /// stays frozen at the last sight.
     fn predict(&self, input: &TrackInput<'_>, model: &Model) -> Prediction {
+        let ego = input.ego_shift_cells.unwrap_or(0.0);
         let mut v = model.velocity;
         let mut motion = None;
-        if matches!(self.state, TrackState::Occluded(_)) && input.ego_shift_cells.is_finite() {
-            // Out of sight the target holds still in the world; only the robot's turn moves it.
-            if input.ego_shift_cells != 0.0 {
-                v = [input.ego_shift_cells, 0.0, v[2]];
-            }
+        if matches!(self.state, TrackState::Occluded(_)) && input.ego_shift_cells.is_some() {
+            v = [0.0, 0.0, v[2]];
         }
+        v[0] += ego;
         if self.state == TrackState::Visible {
             if let Some((mx, my)) = self.mean_motion(input, |i| model.cells[i]) {
                 v = self.blend(v, mx, my);
@@ -693,13 +701,23 @@ impl RegionTracker {
         }
     }
 
+    /// The part of an image velocity that is the target's own: without this frame's turn.
+    fn own(input: &TrackInput<'_>, v: [f64; 3]) -> [f64; 3] {
+        [v[0] - input.ego_shift_cells.unwrap_or(0.0), v[1], v[2]]
+    }
+
     fn blend(&self, v: [f64; 3], mx: f64, my: f64) -> [f64; 3] {
         let w = self.config.motion_weight;
         [w * mx + (1.0 - w) * v[0], w * my + (1.0 - w) * v[1], v[2]]
     }
 
     fn track(&mut self, input: &TrackInput<'_>) -> Result<TrackFrame> {
-        let model = self.model.clone().expect("track needs a model");
+        let mut model = self.model.clone().expect("track needs a model");
+        // The remembered centres as they would lie in this frame: the turn moved them all.
+        let ego = input.ego_shift_cells.unwrap_or(0.0);
+        for h in model.history.iter_mut() {
+            h[0] += ego;
+        }
         let pred = self.predict(input, &model);
         let mut seeds = vec![pred.mean];
         seeds.extend(self.neighbour_seeds(input));
@@ -893,10 +911,11 @@ impl RegionTracker {
         push(&mut history, [cx, cy, d], self.config.history);
         let mut velocity = slope(&history);
         if let Some([mx, my]) = frame.prediction.and_then(|p| p.motion) {
-            velocity = self.blend(velocity, mx, my);
+            let [ox, oy, _] = Self::own(input, [mx, my, 0.0]);
+            velocity = self.blend(velocity, ox, oy);
         }
         if let (false, Some(p)) = (measured, frame.prediction) {
-            velocity = p.velocity;
+            velocity = Self::own(input, p.velocity);
         }
         let model = Model {
             extent,
@@ -979,7 +998,7 @@ impl RegionTracker {
             disparity_px: pred.disparity_px,
             cells: vec![false; input.grid.len()],
             history,
-            velocity: pred.velocity,
+            velocity: Self::own(input, pred.velocity),
         };
         frame.target_clusters.clear();
         let occlusion = self.judge(input, &model.cells, model.extent, model.disparity_px)?;
@@ -1036,11 +1055,7 @@ impl RegionTracker {
         frame.state = TrackState::Lost(side);
         let cols = input.grid.cols as f64;
         // The lost target holds still in the world: the robot's turn carries its extent.
-        let shift = if input.ego_shift_cells.is_finite() {
-            input.ego_shift_cells
-        } else {
-            0.0
-        };
+        let shift = input.ego_shift_cells.unwrap_or(0.0);
         let e = model.extent.shifted(shift, 0.0);
         let model = Model { extent: e, ..model };
         let probe = match side {
@@ -1258,7 +1273,7 @@ mod tests {
             stereo: &f.stereo,
             disparity: &f.disparity,
             motion,
-            ego_shift_cells: 0.0,
+            ego_shift_cells: None,
         }
     }
 
@@ -1335,6 +1350,46 @@ mod tests {
     #[test]
     fn the_same_helped_by_motion_vectors() {
         run_through_occlusion(true);
+    }
+
+    #[test]
+    fn a_hidden_target_moves_with_the_turn_and_stops_when_the_turn_stops() {
+        let mut t = tracker();
+        t.reset(TargetSelection::Nearest).unwrap();
+        t.update(&input(&frame(2.0, None), None)).unwrap();
+        // Hidden behind a wide occluder; the robot turns (the scene moves 1 cell right a frame)
+        // for two frames, then stands still for three.
+        let mut centres = Vec::new();
+        for ego in [1.0, 1.0, 0.0, 0.0, 0.0] {
+            let f = frame(2.0, Some((0, 12)));
+            let out = t.update(&input(&f, None).with_ego_shift(ego)).unwrap();
+            assert!(
+                matches!(out.state, TrackState::Occluded(_)),
+                "{:?}",
+                out.state
+            );
+            centres.push(out.target.unwrap().extent.centre().0);
+        }
+        assert_eq!(centres, vec![5.0, 6.0, 6.0, 6.0, 6.0]);
+    }
+
+    #[test]
+    fn the_turn_is_not_taken_for_the_targets_own_motion() {
+        // A still target seen while the robot turns: it moves 1 cell right a frame in the image,
+        // all of it the turn. When the turn stops the prediction stops too.
+        let mut t = tracker();
+        t.reset(TargetSelection::Nearest).unwrap();
+        for step in 0..4 {
+            let f = frame(2.0 + step as f64, None);
+            let ego = if step == 0 { 0.0 } else { 1.0 };
+            t.update(&input(&f, None).with_ego_shift(ego)).unwrap();
+        }
+        let out = t
+            .update(&input(&frame(5.0, None), None).with_ego_shift(0.0))
+            .unwrap();
+        let p = out.prediction.unwrap();
+        assert!(p.velocity[0].abs() < 1e-9, "{:?}", p.velocity);
+        assert_eq!(out.target.unwrap().extent.centre().0, 7.0);
     }
 
     #[test]
@@ -1618,7 +1673,7 @@ mod tests {
             stereo: &f.stereo[..80],
             disparity: &f.disparity[..80],
             motion: None,
-            ego_shift_cells: 0.0,
+            ego_shift_cells: None,
         };
         assert!(matches!(t.update(&i), Err(VisionError::BadGrid(_))));
         t.reset(TargetSelection::Nearest).unwrap();
