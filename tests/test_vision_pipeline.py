@@ -55,6 +55,23 @@ def test_occlusion_side_agrees_with_the_oracle(offset: float, appearance: Appear
         assert seen == truth, (truth.short, seen.short)
 
 
+@pytest.mark.parametrize(
+    ("target_y", "appearance"),
+    [(2.5, Appearance.RIGHT_OCCLUDED), (1.5, Appearance.LEFT_OCCLUDED)],
+)
+def test_a_low_obstacle_hides_the_bottom_on_the_side_towards_the_image_centre(
+    target_y: float, appearance: Appearance
+) -> None:
+    # A pole left (right) of the image centre behind a 0.45 m box: only its bottom is hidden, and
+    # with the cameras tilted down that bottom leans towards the centre, to the right (left) of
+    # the pole's centre column, which is where the oracle counts the hidden pixels.
+    target = regular_prism((3.2, target_y), 0.2, 8, 1.4, 1)
+    layout = Layout(Pose(1.0, 2.0, 0.0), target, (box((2.4, target_y), (0.2, 0.6), 0.0, 0.45, 7),))
+    for truth, seen in watch(layout):
+        assert truth.left.appearance == truth.right.appearance == appearance
+        assert seen == truth, (truth.short, seen.short)
+
+
 def test_a_wide_tall_obstacle_hides_the_target_completely() -> None:
     for truth, seen in watch(fig5_layout(0.0, width=0.9, height=1.3)):
         assert truth.left.appearance == Appearance.COMPLETELY_OCCLUDED
@@ -108,6 +125,12 @@ def test_binding_rejects_bad_input_and_stays_usable() -> None:
         VisualPipeline(left_max=0.9)
     with pytest.raises(VisionError, match="max_occluded_frames"):
         VisualPipeline(max_occluded_frames=-1)
+    with pytest.raises(VisionError, match="rig focal_px"):
+        VisualPipeline(rig=(0.0, 0.17, 0.6, 10.0, 128.0, 120.0))
+    with pytest.raises(VisionError, match="rig tilt"):
+        VisualPipeline(rig=(221.7, 0.17, 0.6, 95.0, 128.0, 120.0))
+    with pytest.raises(ValueError, match="rig"):
+        VisualPipeline(rig=(1.0, 2.0))  # type: ignore[arg-type]
 
 
 def test_overlay_png_and_rerun_recording(tmp_path: Path) -> None:

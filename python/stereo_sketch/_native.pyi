@@ -236,6 +236,7 @@ class VisualPipeline:
         max_occluded_frames: int = ...,
         depth_gate_px: float = ...,
         max_global_shift_px: int = ...,
+        rig: tuple[float, float, float, float, float, float] | None = None,
     ) -> Self: ...
     def reset(
         self,

@@ -2,22 +2,34 @@
 
 :func:`make_pipeline` is the one place where :class:`~stereo_sketch.status_config.StatusConfig`
 reaches the native :class:`~stereo_sketch._native.VisualPipeline`, so that vision and the
-simulator's oracle cut appearance, position and disparity at the same points.
+simulator's oracle cut appearance, position and disparity at the same points. It also gives the
+pipeline the camera rig's geometry, so that the tracker knows where an upright target standing on
+the floor ends below (its hidden bottom counts) and how its outline leans.
 """
 
 from __future__ import annotations
 
 from stereo_sketch._native import MotionConfig, StereoConfig, VisualPipeline
+from stereo_sketch.sim.camera import LEFT, CameraConfig
 from stereo_sketch.status_config import StatusConfig
+
+
+def rig_of(camera: CameraConfig) -> tuple[float, float, float, float, float, float]:
+    """The native ``rig`` tuple: focal (px), baseline (m), height (m), tilt (degrees), cx, cy."""
+    cx, cy = camera.principal_point(LEFT)
+    return (camera.focal, camera.baseline, camera.mount_height, camera.tilt_deg, cx, cy)
 
 
 def make_pipeline(
     status: StatusConfig | None = None,
     stereo: StereoConfig | None = None,
     motion: MotionConfig | None = None,
+    camera: CameraConfig | None = None,
 ) -> VisualPipeline:
-    """A pipeline whose class cut points are those of ``status`` (the oracle's by default)."""
+    """A pipeline whose class cut points are those of ``status`` (the oracle's by default), for
+    the rig ``camera`` (the simulator's default rig when None)."""
     s = status or StatusConfig()
+    cam = camera or CameraConfig()
     return VisualPipeline(
         stereo,
         motion,
@@ -27,4 +39,5 @@ def make_pipeline(
         near_min_px=s.near_min_px,
         no_occlusion_min_visible=s.no_occlusion_min_visible,
         complete_max_visible=s.complete_max_visible,
+        rig=rig_of(cam),
     )

@@ -68,6 +68,7 @@ impl VisualPipeline {
         max_occluded_frames = D.tracker.max_occluded_frames as i64,
         depth_gate_px = D.tracker.depth_gate_px,
         max_global_shift_px = D.max_global_shift_px as i64,
+        rig = None,
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -84,6 +85,7 @@ impl VisualPipeline {
         max_occluded_frames: i64,
         depth_gate_px: f64,
         max_global_shift_px: i64,
+        rig: Option<(f64, f64, f64, f64, f64, f64)>,
     ) -> PyResult<Self> {
         let (stereo, kernel) = stereo
             .map_or_else(config::StereoConfig::paper, Ok)?
@@ -117,6 +119,16 @@ impl VisualPipeline {
                 "invalid config: max_global_shift_px = {max_global_shift_px} (must be >= 0)"
             ))
         })?;
+        // The rig (focal px, baseline m, height m, tilt degrees, principal point px) makes the
+        // tracker ground the target on the floor and let it lean (sketch_vision::rig).
+        cfg.tracker.rig = rig.map(|(f, b, h, tilt_deg, cx, cy)| sketch_vision::Rig {
+            focal_px: f,
+            baseline_m: b,
+            height_m: h,
+            tilt_rad: tilt_deg.to_radians(),
+            centre_x_px: cx,
+            centre_y_px: cy,
+        });
         let inner = core::VisualPipeline::new(cfg, kernel).map_err(CoreError)?;
         Ok(Self { inner })
     }

@@ -13,6 +13,7 @@ pub mod kernel;
 pub mod motion;
 pub mod occlusion;
 pub mod pipeline;
+pub mod rig;
 pub mod segment;
 pub mod state;
 pub mod stereo;
@@ -27,6 +28,7 @@ pub use motion::{MotionConfig, MotionMatcher};
 pub use occlusion::{
     Appearance, CellBox, CellJudgement, OcclusionConfig, OcclusionInput, OcclusionResult,
 };
+pub use rig::Rig;
 pub use segment::{Cluster, SegmentConfig, Segmentation, Segmenter};
 pub use stereo::{Reference, StereoConfig, StereoMatch, StereoMatcher, StereoPairMatch};
 pub use track::{

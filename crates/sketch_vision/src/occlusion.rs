@@ -287,6 +287,13 @@ pub struct OcclusionInput<'a> {
     pub extent: CellBox,
     /// The target's disparity in fine pixels.
     pub target_disparity_px: f64,
+    /// Where the images of vertical lines meet (cell coordinates; below the image for cameras
+    /// tilted down, see [`crate::rig`]), or `None` when they are image columns. With it the
+    /// extent's columns hold at its middle row and lean towards this point above and below, and
+    /// each judged cell counts by how much of it the leaning extent covers, split at the centre
+    /// column like the oracle's pixels: a hidden bottom strip of a pole lies towards the image
+    /// centre.
+    pub vanishing: Option<[f64; 2]>,
 }
 
 /// The judgment for one image.
@@ -302,10 +309,11 @@ pub struct OcclusionResult {
     pub mismatched: usize,
     /// Occluder cells.
     pub occluder: usize,
-    /// `matched / (matched + hidden)`, 0 when both are 0.
+    /// `matched / (matched + hidden)`, 0 when both are 0 (with a vanishing point, each cell
+    /// weighted by the part of it that the leaning extent covers).
     pub visible_fraction: f64,
     /// Hidden cells left of the centre column of the extent's in-image part (a cell on it counts
-    /// half).
+    /// half; with a vanishing point, the covered part of each cell left of that column).
     pub hidden_left: f64,
     /// Hidden cells right of it.
     pub hidden_right: f64,
@@ -507,14 +515,25 @@ pub fn judge(config: &OcclusionConfig, input: &OcclusionInput<'_>) -> Result<Occ
         disparity_px: input.target_disparity_px,
     };
     out.position_fraction = out.centre_column_px / input.image_width as f64;
+    // The extent's horizontal offset at row centre y: 0 without a vanishing point, else the lean
+    // of its centre line through the vanishing point, 0 at its middle row.
+    let ym = (e.y0.max(0.0) + e.y1.min(grid.rows as f64)) * 0.5;
+    let ex = e.centre().0;
+    let lean = |y: f64| match input.vanishing {
+        Some([vx, vy]) if (vy - ym).abs() > 1e-9 => (ex - vx) * (ym - y) / (vy - ym),
+        _ => 0.0,
+    };
+    let (mut seen_w, mut hidden_w) = (0.0, 0.0);
     for row in 0..grid.rows {
+        let off = lean(row as f64 + 0.5);
+        let band = e.shifted(off, 0.0);
         for col in 0..grid.cols {
             let i = row * grid.cols + col;
             if !ring.holds_cell(col, row) {
                 continue;
             }
             out.neighbour_matched |= f.nearer[i];
-            if !e.holds_cell(col, row) {
+            if !band.holds_cell(col, row) {
                 continue;
             }
             let j = if (input.target[i] || f.rescued[i]) && !f.bad[i] {
@@ -537,22 +556,32 @@ pub fn judge(config: &OcclusionConfig, input: &OcclusionInput<'_>) -> Result<Occ
                 CellJudgement::Occluder => out.occluder += 1,
                 _ => {}
             }
-            if matches!(j, CellJudgement::Mismatched | CellJudgement::Occluder) {
+            // The cell's share left and right of the centre column: the part of it the (leaning)
+            // extent covers, or the whole cell by its centre without a vanishing point.
+            let (l, r) = if input.vanishing.is_some() {
+                let (a, b) = (band.x0.max(col as f64), band.x1.min(col as f64 + 1.0));
+                ((b.min(cx) - a).max(0.0), (b - a.max(cx)).max(0.0))
+            } else {
                 let x = col as f64 + 0.5;
-                if x < cx {
-                    out.hidden_left += 1.0;
-                } else if x > cx {
-                    out.hidden_right += 1.0;
-                } else {
-                    out.hidden_left += 0.5;
-                    out.hidden_right += 0.5;
+                match x.total_cmp(&cx) {
+                    std::cmp::Ordering::Less => (1.0, 0.0),
+                    std::cmp::Ordering::Greater => (0.0, 1.0),
+                    std::cmp::Ordering::Equal => (0.5, 0.5),
                 }
+            };
+            match j {
+                CellJudgement::Matched => seen_w += l + r,
+                CellJudgement::Mismatched | CellJudgement::Occluder => {
+                    hidden_w += l + r;
+                    out.hidden_left += l;
+                    out.hidden_right += r;
+                }
+                _ => {}
             }
         }
     }
-    let hidden = out.mismatched + out.occluder;
-    if out.matched + hidden > 0 {
-        out.visible_fraction = out.matched as f64 / (out.matched + hidden) as f64;
+    if seen_w + hidden_w > 0.0 {
+        out.visible_fraction = seen_w / (seen_w + hidden_w);
     }
     out.appearance = if out.matched == 0 || out.visible_fraction <= config.complete_max_visible {
         Appearance::CompletelyOccluded
@@ -651,6 +680,7 @@ mod tests {
             target: &s.target,
             extent,
             target_disparity_px: 30.0,
+            vanishing: None,
         }
     }
 
@@ -900,5 +930,39 @@ mod tests {
             ..OcclusionConfig::DEFAULT
         };
         assert!(bad.validate().is_err());
+    }
+
+    /// A pole one cell wide, its bottom two rows behind a low nearer box: `col` is its column.
+    fn hidden_bottom(col: usize, vanishing: Option<[f64; 2]>) -> OcclusionResult {
+        let s = scene((col, col + 1, 2, 6), Some((col - 1, col + 2, 6, 8)), &[]);
+        let extent = CellBox {
+            x0: col as f64,
+            y0: 2.0,
+            x1: col as f64 + 1.0,
+            y1: 8.0,
+        };
+        let mut i = input(&s, extent);
+        i.vanishing = vanishing;
+        judge(&OcclusionConfig::DEFAULT, &i).unwrap()
+    }
+
+    #[test]
+    fn a_hidden_bottom_strip_lies_towards_the_image_centre() {
+        // Straight columns: the hidden cells lie on the centre column, a tie, called left.
+        let flat = hidden_bottom(3, None);
+        assert_eq!((flat.matched, flat.occluder), (4, 2));
+        assert_eq!(flat.appearance, Appearance::LeftOccluded);
+        assert_eq!(flat.hidden_left, flat.hidden_right);
+        // Vertical lines meeting below the image: the bottom of a pole left of the centre leans
+        // right, so its hidden part lies right of its centre column (as the oracle counts
+        // pixels); right of the centre, it lies left.
+        let v = Some([8.0, 80.0]);
+        let left = hidden_bottom(3, v);
+        assert_eq!(left.appearance, Appearance::RightOccluded, "{left:?}");
+        assert!(left.hidden_right > left.hidden_left);
+        assert!((left.visible_fraction - 4.0 / 6.0).abs() < 0.05);
+        let right = hidden_bottom(12, v);
+        assert_eq!(right.appearance, Appearance::LeftOccluded, "{right:?}");
+        assert!(right.hidden_left > right.hidden_right);
     }
 }

@@ -48,6 +48,7 @@ use crate::occlusion::{
     hidden_cells, judge, motion_mismatched, stereo_mismatched, Appearance, CellBox,
     OcclusionConfig, OcclusionInput, OcclusionResult,
 };
+use crate::rig::Rig;
 use crate::segment::{SegmentConfig, Segmentation, Segmenter};
 use crate::stereo::StereoMatch;
 use nalgebra::Vector3;
@@ -137,6 +138,11 @@ pub struct TrackerConfig {
     /// Fewest cells of a region chosen by [`TargetSelection::Nearest`] or re-found after a loss.
     /// Larger ignores small, possibly wrong regions. Default 2.
     pub min_target_cells: usize,
+    /// The camera rig, for an upright target standing on the floor ([`crate::rig`]): when
+    /// given, the extent's bottom is the floor row at the target's disparity (a low obstacle in
+    /// front hides the bottom, which no visible cell then shows), and the judgment lets the
+    /// extent lean like a vertical pole. `None` (the default) assumes nothing about the target.
+    pub rig: Option<Rig>,
 }
 
 impl TrackerConfig {
@@ -151,6 +157,7 @@ impl TrackerConfig {
         max_occluded_frames: 15,
         touch_cells: 2,
         min_target_cells: 2,
+        rig: None,
     };
 
     /// Checks every field: the sub-configs, `depth_gate_px` and `gate_cells` finite and ≥ 0,
@@ -159,6 +166,9 @@ impl TrackerConfig {
     pub fn validate(&self) -> Result<()> {
         self.segment.validate()?;
         self.occlusion.validate()?;
+        if let Some(r) = &self.rig {
+            r.validate()?;
+        }
         let bad = |field: &'static str, value: String, why: &'static str| {
             Err(VisionError::InvalidConfig { field, value, why })
         };
@@ -878,6 +888,31 @@ impl RegionTracker {
             target: cells,
             extent,
             target_disparity_px: disparity_px,
+            vanishing: self.config.rig.and_then(|r| {
+                let g = input.grid;
+                let b = g.block as f64;
+                r.vanishing_row_px().map(|v| {
+                    [
+                        (r.centre_x_px - g.margin_x as f64) / b,
+                        (v - g.margin_y as f64) / b,
+                    ]
+                })
+            }),
+        }
+    }
+
+    /// The extent with its bottom on the floor row of the target's disparity, when the rig is
+    /// known (see [`TrackerConfig::rig`]) and that row lies below the extent's top.
+    fn grounded(&self, input: &TrackInput<'_>, extent: CellBox, disparity_px: f64) -> CellBox {
+        let g = input.grid;
+        let floor = self
+            .config
+            .rig
+            .and_then(|r| r.floor_row_px(disparity_px))
+            .map(|v| (v - g.margin_y as f64) / g.block as f64);
+        match floor {
+            Some(y1) if y1 > extent.y0 => CellBox { y1, ..extent },
+            _ => extent,
         }
     }
 
@@ -905,6 +940,7 @@ impl RegionTracker {
         measured: bool,
     ) -> Result<()> {
         let (mean, d) = self.cells_mean(input, &cells);
+        let extent = self.grounded(input, extent, d);
         let occlusion = self.judge(input, &cells, extent, d)?;
         let (cx, cy) = extent.centre();
         let mut history = old.map(|m| m.history).unwrap_or_default();
@@ -993,7 +1029,7 @@ impl RegionTracker {
             self.config.history,
         );
         let model = Model {
-            extent: pred.extent,
+            extent: self.grounded(input, pred.extent, pred.disparity_px),
             mean: pred.mean,
             disparity_px: pred.disparity_px,
             cells: vec![false; input.grid.len()],

@@ -132,7 +132,9 @@ class StereoSketchEnv(gym.Env[int, int]):
         self._steps = 0
         self._last: tuple[StereoState, OracleStatus, OracleStatus] | None = None
         self._frame: StereoFrame | None = None
-        self._pipeline = make_pipeline(cfg.status) if obs_mode == "vision" else None
+        self._pipeline = (
+            make_pipeline(cfg.status, camera=cfg.camera) if obs_mode == "vision" else None
+        )
         self._last_vision: PipelineOutput | None = None
         self._selection: tuple[Selection, Selection] | None = None
 
