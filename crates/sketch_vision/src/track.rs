@@ -11,7 +11,8 @@
 //!    stays frozen at its last value. When the robot's turn is known
 //!    ([`TrackInput::ego_shift_cells`]) the remembered centres are moved by it first, so that the
 //!    velocity is the target's own image motion, and the turn is added to it; a completely
-//!    occluded target then holds still in the world and only the turn moves it. The neighbours'
+//!    occluded target then holds still in the world (disparity included) and only the turn
+//!    moves it. The neighbours'
 //!    means are moved by their own mean motion;
 //! 2. **re-clusters** the frame ([`Segmenter::segment`]: the cells with a valid stereo match
 //!    that is not mismatched in the sense of [`crate::occlusion`]) with the predicted means
@@ -685,14 +686,15 @@ impl RegionTracker {
 
     /// The prediction: while visible, the model's own velocity plus the robot's turn, its image
     /// part blended with the mean motion of the target's cells; while occluded, with the turn
-    /// known, the target holds still in the world and only the turn moves it, else the velocity
-    /// stays frozen at the last sight.
+    /// known, the target holds still in the world and only the turn moves it (its disparity
+    /// holds too: a depth velocity extrapolated over many hidden frames drifts far), else the
+    /// velocity stays frozen at the last sight.
     fn predict(&self, input: &TrackInput<'_>, model: &Model) -> Prediction {
         let ego = input.ego_shift_cells.unwrap_or(0.0);
         let mut v = model.velocity;
         let mut motion = None;
         if matches!(self.state, TrackState::Occluded(_)) && input.ego_shift_cells.is_some() {
-            v = [0.0, 0.0, v[2]];
+            v = [0.0, 0.0, 0.0];
         }
         v[0] += ego;
         if self.state == TrackState::Visible {
