@@ -142,7 +142,9 @@ pub struct TrackerConfig {
     /// The camera rig, for an upright target standing on the floor ([`crate::rig`]): when
     /// given, the extent's bottom is the floor row at the target's disparity (a low obstacle in
     /// front hides the bottom, which no visible cell then shows), and the judgment lets the
-    /// extent lean like a vertical pole. `None` (the default) assumes nothing about the target.
+    /// extent lean like a vertical pole; the robot's turn then moves a target out of sight by
+    /// the exact image motion of a rotation, more near the image's sides. `None` (the default)
+    /// assumes nothing about the target and moves it by the turn's shift alone.
     pub rig: Option<Rig>,
 }
 
@@ -704,12 +706,55 @@ impl RegionTracker {
             }
         }
         let scale = self.config.segment.disparity_scale;
+        // Out of sight the turn moves the extent exactly (each edge by its own amount, see
+        // `turned_x`); in sight the measured motion already holds the turn's true amount.
+        let extent = if self.state == TrackState::Visible {
+            model.extent.shifted(v[0], v[1])
+        } else {
+            self.turned(input, model.extent).shifted(v[0] - ego, v[1])
+        };
+        let dx = extent.centre().0 - model.extent.centre().0;
         Prediction {
-            extent: model.extent.shifted(v[0], v[1]),
-            mean: model.mean + Vector3::new(v[0], v[1], v[2] / scale),
+            extent,
+            mean: model.mean + Vector3::new(dx, v[1], v[2] / scale),
             disparity_px: model.disparity_px + v[2],
             velocity: v,
             motion,
+        }
+    }
+
+    /// Where column `x` (cells) of a point that holds still in the world lies after this
+    /// frame's turn: with the rig known, the exact image motion of a rotation about the optical
+    /// centre, `cx + f·tan(atan((u − cx)/f) + atan(ego/f))` (a point near the image's side
+    /// moves up to a third more than one in the centre), else `x + ego`; `x` without a turn.
+    fn turned_x(&self, input: &TrackInput<'_>, x: f64) -> f64 {
+        let Some(ego) = input.ego_shift_cells else {
+            return x;
+        };
+        let Some(r) = self.config.rig else {
+            return x + ego;
+        };
+        let g = input.grid;
+        let (b, m, f) = (g.block as f64, g.margin_x as f64, r.focal_px);
+        let angle = ((m + x * b - r.centre_x_px) / f).atan() + (ego * b / f).atan();
+        // Turned past the side of the camera: far outside the image on that side.
+        let angle = angle.clamp(-1.5, 1.5);
+        (r.centre_x_px + f * angle.tan() - m) / b
+    }
+
+    /// The box moved by this frame's turn ([`Self::turned_x`] of both side edges). A box that
+    /// the turn would squeeze to nothing (turned past the camera's side) keeps its width.
+    fn turned(&self, input: &TrackInput<'_>, b: CellBox) -> CellBox {
+        let t = CellBox {
+            x0: self.turned_x(input, b.x0),
+            x1: self.turned_x(input, b.x1),
+            ..b
+        };
+        if t.is_valid() && t.width() > 1e-3 {
+            t
+        } else {
+            let c = b.centre().0;
+            b.shifted(self.turned_x(input, c) - c, 0.0)
         }
     }
 
@@ -726,9 +771,8 @@ impl RegionTracker {
     fn track(&mut self, input: &TrackInput<'_>) -> Result<TrackFrame> {
         let mut model = self.model.clone().expect("track needs a model");
         // The remembered centres as they would lie in this frame: the turn moved them all.
-        let ego = input.ego_shift_cells.unwrap_or(0.0);
         for h in model.history.iter_mut() {
-            h[0] += ego;
+            h[0] = self.turned_x(input, h[0]);
         }
         let pred = self.predict(input, &model);
         let mut seeds = vec![pred.mean];
@@ -1093,8 +1137,7 @@ impl RegionTracker {
         frame.state = TrackState::Lost(side);
         let cols = input.grid.cols as f64;
         // The lost target holds still in the world: the robot's turn carries its extent.
-        let shift = input.ego_shift_cells.unwrap_or(0.0);
-        let e = model.extent.shifted(shift, 0.0);
+        let e = self.turned(input, model.extent);
         let model = Model { extent: e, ..model };
         let probe = match side {
             Side::Left if e.x0 < 0.0 => e.shifted(-e.x0, 0.0),
@@ -1388,6 +1431,34 @@ mod tests {
     #[test]
     fn the_same_helped_by_motion_vectors() {
         run_through_occlusion(true);
+    }
+
+    #[test]
+    fn with_the_rig_known_a_hidden_target_near_the_side_moves_more_with_the_turn() {
+        let rig = Rig::paper();
+        let mut t = RegionTracker::new(TrackerConfig {
+            rig: Some(rig),
+            ..TrackerConfig::DEFAULT
+        })
+        .unwrap();
+        t.reset(TargetSelection::Nearest).unwrap();
+        t.update(&input(&frame(11.0, None), None)).unwrap();
+        // Hidden, the robot standing; then it turns so that the image centre moves one cell
+        // right.
+        let f = frame(11.0, Some((8, 16)));
+        let out = t.update(&input(&f, None).with_ego_shift(0.0)).unwrap();
+        assert_eq!(out.target.unwrap().extent.x0, 11.0);
+        let out = t.update(&input(&f, None).with_ego_shift(1.0)).unwrap();
+        assert_eq!(out.state, TrackState::Occluded(2));
+        let e = out.target.unwrap().extent;
+        let f_px = rig.focal_px;
+        let turn = (16.0 / f_px).atan();
+        let moved =
+            |x: f64| (128.0 + f_px * (((x * 16.0 - 128.0) / f_px).atan() + turn).tan()) / 16.0;
+        assert!((e.x0 - moved(11.0)).abs() < 1e-9 && (e.x1 - moved(15.0)).abs() < 1e-9);
+        // More than the centre's one cell: 1.06 cells for the edge 48 px right of the centre,
+        // 1.3 for the one at 112 px.
+        assert!(e.x0 - 11.0 > 1.05 && e.x1 - 15.0 > 1.25, "{e:?}");
     }
 
     #[test]
