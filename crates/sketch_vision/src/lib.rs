@@ -7,6 +7,7 @@
 #![warn(missing_docs)]
 
 pub mod block;
+pub mod columns;
 pub mod error;
 pub mod image;
 pub mod kernel;

@@ -287,6 +287,11 @@ pub struct OcclusionInput<'a> {
     pub extent: CellBox,
     /// The target's disparity in fine pixels.
     pub target_disparity_px: f64,
+    /// The target's centre column (cells) measured finer than the extent (e.g. at pixel
+    /// resolution, [`crate::columns`]) for its position, or `None`: then the centre of the
+    /// extent's in-image part is taken. The hidden part is split into left and right at the
+    /// extent's centre either way (the measured columns show only the visible part).
+    pub centre_column: Option<f64>,
     /// Where the images of vertical lines meet (cell coordinates; below the image for cameras
     /// tilted down, see [`crate::rig`]), or `None` when they are image columns. With it the
     /// extent's columns hold at its middle row and lean towards this point above and below, and
@@ -319,8 +324,9 @@ pub struct OcclusionResult {
     pub hidden_right: f64,
     /// Whether a valid nearer cell lies in the extent or the ring around it.
     pub neighbour_matched: bool,
-    /// The centre column of the extent's in-image part, in pixels (Python's oracle also takes the
-    /// in-image part of the projection).
+    /// The target's centre column in pixels: the measured one when given
+    /// ([`OcclusionInput::centre_column`]), else the centre of the extent's in-image part
+    /// (Python's oracle also takes the in-image part of the projection).
     pub centre_column_px: f64,
     /// `centre_column_px / image_width`: compare with Python's `left_max` / `right_min`.
     pub position_fraction: f64,
@@ -499,6 +505,7 @@ pub fn judge(config: &OcclusionConfig, input: &OcclusionInput<'_>) -> Result<Occ
     } else {
         e.centre().0
     };
+    let position = input.centre_column.filter(|c| c.is_finite()).unwrap_or(cx);
     let ring = e.dilated(1.0);
     let mut out = OcclusionResult {
         appearance: Appearance::NoOcclusion,
@@ -510,7 +517,7 @@ pub fn judge(config: &OcclusionConfig, input: &OcclusionInput<'_>) -> Result<Occ
         hidden_left: 0.0,
         hidden_right: 0.0,
         neighbour_matched: false,
-        centre_column_px: grid.margin_x as f64 + cx * grid.block as f64,
+        centre_column_px: grid.margin_x as f64 + position * grid.block as f64,
         position_fraction: 0.0,
         disparity_px: input.target_disparity_px,
     };
@@ -680,6 +687,7 @@ mod tests {
             target: &s.target,
             extent,
             target_disparity_px: 30.0,
+            centre_column: None,
             vanishing: None,
         }
     }
@@ -964,5 +972,18 @@ mod tests {
         let right = hidden_bottom(12, v);
         assert_eq!(right.appearance, Appearance::LeftOccluded, "{right:?}");
         assert!(right.hidden_left > right.hidden_right);
+    }
+
+    #[test]
+    fn a_measured_centre_is_the_position_but_not_the_split() {
+        // Hidden on the right; the measured centre (of the visible part) lies left of the
+        // extent's, but the hidden cells are still split at the extent's centre.
+        let s = scene((6, 8, 3, 7), Some((8, 12, 2, 9)), &[]);
+        let mut i = input(&s, EXTENT);
+        i.centre_column = Some(7.0);
+        let r = judge(&OcclusionConfig::DEFAULT, &i).unwrap();
+        assert_eq!(r.centre_column_px, 7.0 * 16.0);
+        assert_eq!(r.appearance, Appearance::RightOccluded);
+        assert_eq!((r.hidden_left, r.hidden_right), (0.0, 8.0));
     }
 }

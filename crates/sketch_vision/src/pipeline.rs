@@ -281,8 +281,14 @@ impl VisualPipeline {
         for (k, stereo) in stereo.into_iter().enumerate() {
             let disparity = stereo.disparity();
             let ego = shifts[k] as f64 / stereo.fine.grid.block as f64;
-            let input =
-                TrackInput::new(&stereo, &disparity, motion[k].as_ref()).with_ego_shift(ego);
+            let (tmpl, search) = if k == 0 {
+                (*left, *right)
+            } else {
+                (*right, *left)
+            };
+            let input = TrackInput::new(&stereo, &disparity, motion[k].as_ref())
+                .with_ego_shift(ego)
+                .with_images(stereo.reference, tmpl, search);
             let track = self.trackers[k].update(&input)?;
             let status = self.status_of(&track);
             cameras.push(CameraOutput {
@@ -477,6 +483,28 @@ mod tests {
         assert_eq!(out.frame, 1);
         assert!(out.cameras[0].motion.is_none());
         assert!(out.times.total >= out.times.stereo);
+    }
+
+    #[test]
+    fn the_position_is_measured_finer_than_the_cells() {
+        // The box spans x 100..164 (centre 132), across cell edges: the pixel columns that match
+        // at its disparity find its centre closer than the cell extent does.
+        let mut p = VisualPipeline::new(PipelineConfig::DEFAULT, Kernel::auto()).unwrap();
+        p.reset(PixelSelection::Nearest, PixelSelection::Nearest)
+            .unwrap();
+        let out = run(&mut p, 100, 0);
+        let o = out.cameras[0].track.occlusion.as_ref().unwrap();
+        let e = out.cameras[0].track.target.as_ref().unwrap().extent;
+        let cells = e.centre().0 * 16.0;
+        assert!(
+            (o.centre_column_px - 132.0).abs() <= 3.0,
+            "{} {e:?}",
+            o.centre_column_px
+        );
+        assert!(
+            (o.centre_column_px - 132.0).abs() < (cells - 132.0).abs(),
+            "{cells}"
+        );
     }
 
     #[test]

@@ -44,14 +44,16 @@
 //! succeeds the tracker is [`TrackState::Unselected`] and retries on each frame.
 
 use crate::block::{CellMatch, Grid, GridMatch, Reason};
+use crate::columns::{target_columns, ColumnQuery};
 use crate::error::{Result, VisionError};
+use crate::image::GrayImage;
 use crate::occlusion::{
     hidden_cells, judge, motion_mismatched, stereo_mismatched, Appearance, CellBox,
     OcclusionConfig, OcclusionInput, OcclusionResult,
 };
 use crate::rig::Rig;
 use crate::segment::{SegmentConfig, Segmentation, Segmenter};
-use crate::stereo::StereoMatch;
+use crate::stereo::{Reference, StereoMatch};
 use nalgebra::Vector3;
 use std::collections::VecDeque;
 
@@ -252,6 +254,11 @@ pub struct TrackInput<'a> {
     /// it, and it is taken out of the target's velocity, which then holds only the target's own
     /// image motion (a turn that stops does not carry the target on).
     pub ego_shift_cells: Option<f64>,
+    /// Which image holds the stereo templates, this camera's image and the other camera's:
+    /// when given, the visible target's columns are measured at pixel resolution
+    /// ([`crate::columns`]) for its position and the split of its hidden part into left and
+    /// right. `None` takes the extent's centre column.
+    pub images: Option<(Reference, GrayImage<'a>, GrayImage<'a>)>,
 }
 
 impl<'a> TrackInput<'a> {
@@ -270,6 +277,21 @@ impl<'a> TrackInput<'a> {
             disparity,
             motion: motion.map(|m| m.cells.as_slice()),
             ego_shift_cells: None,
+            images: None,
+        }
+    }
+
+    /// The same input with the stereo pair: `tmpl` is this camera's image (the templates of
+    /// `reference`), `search` the other camera's.
+    pub fn with_images(
+        self,
+        reference: Reference,
+        tmpl: GrayImage<'a>,
+        search: GrayImage<'a>,
+    ) -> Self {
+        Self {
+            images: Some((reference, tmpl, search)),
+            ..self
         }
     }
 
@@ -799,7 +821,7 @@ impl RegionTracker {
         };
         let (_, d) = self.cells_mean(input, &cells);
         let (extent, measured) = self.update_extent(input, &cells, obs, pred.extent, d)?;
-        if self.judge(input, &cells, extent, d)?.matched == 0 {
+        if self.judge(input, &cells, extent, d, false)?.matched == 0 {
             return self.carry(input, frame, pred, model);
         }
         self.finish_visible(input, &mut frame, cells, extent, Some(model), measured)?;
@@ -934,6 +956,7 @@ impl RegionTracker {
             target: cells,
             extent,
             target_disparity_px: disparity_px,
+            centre_column: None,
             vanishing: self.config.rig.and_then(|r| {
                 let g = input.grid;
                 let b = g.block as f64;
@@ -968,11 +991,46 @@ impl RegionTracker {
         cells: &[bool],
         extent: CellBox,
         disparity_px: f64,
+        measure: bool,
     ) -> Result<OcclusionResult> {
-        judge(
-            &self.config.occlusion,
-            &self.occlusion_input(input, cells, extent, disparity_px),
-        )
+        let mut oi = self.occlusion_input(input, cells, extent, disparity_px);
+        if measure {
+            oi.centre_column = self.measured_centre(input, cells, extent, disparity_px);
+        }
+        judge(&self.config.occlusion, &oi)
+    }
+
+    /// The centre (cells) of the visible target's columns measured at pixel resolution over the
+    /// rows of its cells, searched within a cell of the extent ([`target_columns`]); `None`
+    /// without images or target cells, or when the measured columns miss the extent.
+    fn measured_centre(
+        &self,
+        input: &TrackInput<'_>,
+        cells: &[bool],
+        extent: CellBox,
+        disparity_px: f64,
+    ) -> Option<f64> {
+        let (reference, tmpl, search) = input.images?;
+        let g = input.grid;
+        let rows = cells
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| **c)
+            .map(|(i, _)| i / g.cols);
+        let (r0, r1) = rows.fold(None, |acc: Option<(usize, usize)>, r| {
+            Some(acc.map_or((r, r), |(a, b)| (a.min(r), b.max(r))))
+        })?;
+        let b = g.block as f64;
+        let px = |x: f64| (g.margin_x as f64 + x * b).round() as i64;
+        let q = ColumnQuery {
+            reference,
+            rows: (g.margin_y + r0 * g.block, g.margin_y + (r1 + 1) * g.block),
+            cols: (px(extent.x0 - 1.0), px(extent.x1 + 1.0)),
+            disparity_px,
+        };
+        let (a, z) = target_columns(&tmpl, &search, &q)?;
+        let (a, z) = ((a - g.margin_x as f64) / b, (z - g.margin_x as f64) / b);
+        (z > extent.x0 && a < extent.x1).then_some((a + z) * 0.5)
     }
 
     /// Ends a frame in which target cells were found: updates the model and judges the occlusion.
@@ -987,7 +1045,7 @@ impl RegionTracker {
     ) -> Result<()> {
         let (mean, d) = self.cells_mean(input, &cells);
         let extent = self.grounded(input, extent, d);
-        let occlusion = self.judge(input, &cells, extent, d)?;
+        let occlusion = self.judge(input, &cells, extent, d, true)?;
         let (cx, cy) = extent.centre();
         let mut history = old.map(|m| m.history).unwrap_or_default();
         push(&mut history, [cx, cy, d], self.config.history);
@@ -1083,7 +1141,7 @@ impl RegionTracker {
             velocity: Self::own(input, pred.velocity),
         };
         frame.target_clusters.clear();
-        let occlusion = self.judge(input, &model.cells, model.extent, model.disparity_px)?;
+        let occlusion = self.judge(input, &model.cells, model.extent, model.disparity_px, false)?;
         self.fill_frame(input, &mut frame, &model, occlusion);
         self.model = Some(model);
         Ok(frame)
@@ -1355,6 +1413,7 @@ mod tests {
             disparity: &f.disparity,
             motion,
             ego_shift_cells: None,
+            images: None,
         }
     }
 
@@ -1783,6 +1842,7 @@ mod tests {
             disparity: &f.disparity[..80],
             motion: None,
             ego_shift_cells: None,
+            images: None,
         };
         assert!(matches!(t.update(&i), Err(VisionError::BadGrid(_))));
         t.reset(TargetSelection::Nearest).unwrap();
