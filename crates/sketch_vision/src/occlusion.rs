@@ -297,7 +297,8 @@ pub struct OcclusionInput<'a> {
     /// extent's columns hold at its middle row and lean towards this point above and below, and
     /// each judged cell counts by how much of it the leaning extent covers, split at the centre
     /// column like the oracle's pixels: a hidden bottom strip of a pole lies towards the image
-    /// centre.
+    /// centre. A hidden part that is a bottom strip (every hidden cell below a matched cell of
+    /// its column) is then wholly on the side of the target's centre that faces this point.
     pub vanishing: Option<[f64; 2]>,
 }
 
@@ -589,6 +590,25 @@ pub fn judge(config: &OcclusionConfig, input: &OcclusionInput<'_>) -> Result<Occ
     }
     if seen_w + hidden_w > 0.0 {
         out.visible_fraction = seen_w / (seen_w + hidden_w);
+    }
+    // A hidden bottom strip (every hidden cell below a matched cell of its column): with
+    // vertical lines leaning towards the vanishing point, its pixels lie on the image centre's
+    // side of the target's centre column; at cell size the leaning weights are too coarse to
+    // tell.
+    let hides = |j: CellJudgement| matches!(j, CellJudgement::Mismatched | CellJudgement::Occluder);
+    let bottom_strip = out.cells.iter().any(|&j| hides(j))
+        && (0..grid.len()).all(|i| {
+            let (col, row) = (i % grid.cols, i / grid.cols);
+            !hides(out.cells[i])
+                || (0..row).any(|r| out.cells[r * grid.cols + col] == CellJudgement::Matched)
+        });
+    if let (true, Some([vx, _])) = (bottom_strip, input.vanishing) {
+        let total = out.hidden_left + out.hidden_right;
+        (out.hidden_left, out.hidden_right) = if position < vx {
+            (0.0, total)
+        } else {
+            (total, 0.0)
+        };
     }
     out.appearance = if out.matched == 0 || out.visible_fraction <= config.complete_max_visible {
         Appearance::CompletelyOccluded
@@ -985,5 +1005,26 @@ mod tests {
         assert_eq!(r.centre_column_px, 7.0 * 16.0);
         assert_eq!(r.appearance, Appearance::RightOccluded);
         assert_eq!((r.hidden_left, r.hidden_right), (0.0, 8.0));
+    }
+
+    #[test]
+    fn a_hidden_bottom_strip_takes_the_image_centres_side_whatever_its_cells_say() {
+        // A pole two cells wide left of the centre; a low box hides the bottom of its left
+        // column only. The cells say left; the lean says the hidden pixels lie right of the
+        // pole's centre column, as the oracle finds most often for a bottom strip.
+        let s = scene((3, 5, 2, 8), Some((2, 4, 6, 8)), &[]);
+        let extent = CellBox {
+            x0: 3.0,
+            y0: 2.0,
+            x1: 5.0,
+            y1: 8.0,
+        };
+        let flat = judge(&OcclusionConfig::DEFAULT, &input(&s, extent)).unwrap();
+        assert_eq!(flat.appearance, Appearance::LeftOccluded);
+        let mut i = input(&s, extent);
+        i.vanishing = Some([8.0, 80.0]);
+        let leaning = judge(&OcclusionConfig::DEFAULT, &i).unwrap();
+        assert_eq!(leaning.appearance, Appearance::RightOccluded, "{leaning:?}");
+        assert_eq!(leaning.hidden_left, 0.0);
     }
 }
