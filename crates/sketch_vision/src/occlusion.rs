@@ -316,7 +316,8 @@ pub struct OcclusionResult {
     /// Occluder cells.
     pub occluder: usize,
     /// `matched / (matched + hidden)`, 0 when both are 0 (with a vanishing point, each cell
-    /// weighted by the part of it that the leaning extent covers).
+    /// weighted by the part of it that the leaning extent covers; the first and last rows also
+    /// stand for the extent's part in the image rows above and below the grid).
     pub visible_fraction: f64,
     /// Hidden cells left of the centre column of the extent's in-image part (a cell on it counts
     /// half; with a vanishing point, the covered part of each cell left of that column).
@@ -531,6 +532,19 @@ pub fn judge(config: &OcclusionConfig, input: &OcclusionInput<'_>) -> Result<Occ
         Some([vx, vy]) if (vy - ym).abs() > 1e-9 => (ex - vx) * (ym - y) / (vy - ym),
         _ => 0.0,
     };
+    // The image rows above and below the grid (its margins) hold part of the target too, which
+    // the oracle counts: the grid's first and last rows stand for the extent's part there.
+    let margin_rows = grid.margin_y as f64 / grid.block as f64;
+    let band_rows = |row: usize| {
+        let mut w = 1.0;
+        if row == 0 {
+            w += (-e.y0).clamp(0.0, margin_rows);
+        }
+        if row + 1 == grid.rows {
+            w += (e.y1 - grid.rows as f64).clamp(0.0, margin_rows);
+        }
+        w
+    };
     let (mut seen_w, mut hidden_w) = (0.0, 0.0);
     for row in 0..grid.rows {
         let off = lean(row as f64 + 0.5);
@@ -577,6 +591,7 @@ pub fn judge(config: &OcclusionConfig, input: &OcclusionInput<'_>) -> Result<Occ
                     std::cmp::Ordering::Equal => (0.5, 0.5),
                 }
             };
+            let (l, r) = (l * band_rows(row), r * band_rows(row));
             match j {
                 CellJudgement::Matched => seen_w += l + r,
                 CellJudgement::Mismatched | CellJudgement::Occluder => {
@@ -1026,5 +1041,34 @@ mod tests {
         let leaning = judge(&OcclusionConfig::DEFAULT, &i).unwrap();
         assert_eq!(leaning.appearance, Appearance::RightOccluded, "{leaning:?}");
         assert_eq!(leaning.hidden_left, 0.0);
+    }
+
+    #[test]
+    fn the_grid_margins_count_through_the_first_and_last_rows() {
+        // A pole from above the image's top to row 3, visible in rows 0..2 and hidden by a
+        // nearer box in row 2; the grid starts 2 cells below the image's top, which the
+        // extent reaches: row 0 stands for those rows too (visible 4 of 5 rows, not 2 of 3).
+        let s = scene((6, 7, 0, 2), Some((5, 8, 2, 3)), &[]);
+        let extent = CellBox {
+            x0: 6.0,
+            y0: -2.0,
+            x1: 7.0,
+            y1: 3.0,
+        };
+        let mut i = input(&s, extent);
+        i.grid.margin_y = 32;
+        let r = judge(&OcclusionConfig::DEFAULT, &i).unwrap();
+        assert!(
+            (r.visible_fraction - 4.0 / 5.0).abs() < 1e-9,
+            "{}",
+            r.visible_fraction
+        );
+        i.grid.margin_y = 0;
+        let r = judge(&OcclusionConfig::DEFAULT, &i).unwrap();
+        assert!(
+            (r.visible_fraction - 2.0 / 3.0).abs() < 1e-9,
+            "{}",
+            r.visible_fraction
+        );
     }
 }
