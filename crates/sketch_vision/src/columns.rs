@@ -61,23 +61,33 @@ pub fn target_columns(
     let (t, s) = (tmpl.data(), search.data());
     let wu = w as usize;
     // cost[k][x - x0]: SAD of column x against the searched column x + sign·(d + k − REACH),
-    // `None` where that column is outside the image.
+    // `None` where that column is outside the image. Rows outside, columns inside: the inner
+    // loop runs along contiguous pixels.
     let width = (x1 - x0) as usize;
     let offsets = 2 * REACH as usize + 1;
     let mut cost = vec![vec![None; width]; offsets];
     for (k, row) in cost.iter_mut().enumerate() {
-        let dd = d + k as i64 - REACH;
-        for (j, c) in row.iter_mut().enumerate() {
-            let x = x0 + j as i64;
-            let xs = x + sign * dd;
-            if !(0..w).contains(&xs) {
-                continue;
+        let shift = sign * (d + k as i64 - REACH);
+        // Columns j whose searched column x0 + j + shift lies in [0, w).
+        let lo = (-shift - x0).clamp(0, width as i64) as usize;
+        let hi = (w - shift - x0).clamp(0, width as i64) as usize;
+        if lo >= hi {
+            continue;
+        }
+        let mut sums = vec![0u32; hi - lo];
+        for y in (y0..y1).step_by(ROW_STEP) {
+            let ta = y * wu + (x0 as usize + lo);
+            let sa = (y * wu) as i64 + x0 + lo as i64 + shift;
+            let (tr, sr) = (
+                &t[ta..ta + sums.len()],
+                &s[sa as usize..sa as usize + sums.len()],
+            );
+            for ((acc, &a), &b) in sums.iter_mut().zip(tr).zip(sr) {
+                *acc += u32::from(a.abs_diff(b));
             }
-            let sum: u32 = (y0..y1)
-                .step_by(ROW_STEP)
-                .map(|y| u32::from(t[y * wu + x as usize].abs_diff(s[y * wu + xs as usize])))
-                .sum();
-            *c = Some(sum);
+        }
+        for (c, v) in row[lo..hi].iter_mut().zip(sums) {
+            *c = Some(v);
         }
     }
     let smooth = |row: &[Option<u32>], j: usize| -> Option<u32> {
