@@ -287,6 +287,19 @@ pub struct OcclusionInput<'a> {
     pub extent: CellBox,
     /// The target's disparity in fine pixels.
     pub target_disparity_px: f64,
+    /// The target's centre column (cells) measured finer than the extent (e.g. at pixel
+    /// resolution, [`crate::columns`]) for its position, or `None`: then the centre of the
+    /// extent's in-image part is taken. The hidden part is split into left and right at the
+    /// extent's centre either way (the measured columns show only the visible part).
+    pub centre_column: Option<f64>,
+    /// Where the images of vertical lines meet (cell coordinates; below the image for cameras
+    /// tilted down, see [`crate::rig`]), or `None` when they are image columns. With it the
+    /// extent's columns hold at its middle row and lean towards this point above and below, and
+    /// each judged cell counts by how much of it the leaning extent covers, split at the centre
+    /// column like the oracle's pixels: a hidden bottom strip of a pole lies towards the image
+    /// centre. A hidden part that is a bottom strip (every hidden cell below a matched cell of
+    /// its column) is then wholly on the side of the target's centre that faces this point.
+    pub vanishing: Option<[f64; 2]>,
 }
 
 /// The judgment for one image.
@@ -302,17 +315,20 @@ pub struct OcclusionResult {
     pub mismatched: usize,
     /// Occluder cells.
     pub occluder: usize,
-    /// `matched / (matched + hidden)`, 0 when both are 0.
+    /// `matched / (matched + hidden)`, 0 when both are 0 (with a vanishing point, each cell
+    /// weighted by the part of it that the leaning extent covers; the first and last rows also
+    /// stand for the extent's part in the image rows above and below the grid).
     pub visible_fraction: f64,
     /// Hidden cells left of the centre column of the extent's in-image part (a cell on it counts
-    /// half).
+    /// half; with a vanishing point, the covered part of each cell left of that column).
     pub hidden_left: f64,
     /// Hidden cells right of it.
     pub hidden_right: f64,
     /// Whether a valid nearer cell lies in the extent or the ring around it.
     pub neighbour_matched: bool,
-    /// The centre column of the extent's in-image part, in pixels (Python's oracle also takes the
-    /// in-image part of the projection).
+    /// The target's centre column in pixels: the measured one when given
+    /// ([`OcclusionInput::centre_column`]), else the centre of the extent's in-image part
+    /// (Python's oracle also takes the in-image part of the projection).
     pub centre_column_px: f64,
     /// `centre_column_px / image_width`: compare with Python's `left_max` / `right_min`.
     pub position_fraction: f64,
@@ -491,6 +507,7 @@ pub fn judge(config: &OcclusionConfig, input: &OcclusionInput<'_>) -> Result<Occ
     } else {
         e.centre().0
     };
+    let position = input.centre_column.filter(|c| c.is_finite()).unwrap_or(cx);
     let ring = e.dilated(1.0);
     let mut out = OcclusionResult {
         appearance: Appearance::NoOcclusion,
@@ -502,19 +519,43 @@ pub fn judge(config: &OcclusionConfig, input: &OcclusionInput<'_>) -> Result<Occ
         hidden_left: 0.0,
         hidden_right: 0.0,
         neighbour_matched: false,
-        centre_column_px: grid.margin_x as f64 + cx * grid.block as f64,
+        centre_column_px: grid.margin_x as f64 + position * grid.block as f64,
         position_fraction: 0.0,
         disparity_px: input.target_disparity_px,
     };
     out.position_fraction = out.centre_column_px / input.image_width as f64;
+    // The extent's horizontal offset at row centre y: 0 without a vanishing point, else the lean
+    // of its centre line through the vanishing point, 0 at its middle row.
+    let ym = (e.y0.max(0.0) + e.y1.min(grid.rows as f64)) * 0.5;
+    let ex = e.centre().0;
+    let lean = |y: f64| match input.vanishing {
+        Some([vx, vy]) if (vy - ym).abs() > 1e-9 => (ex - vx) * (ym - y) / (vy - ym),
+        _ => 0.0,
+    };
+    // The image rows above and below the grid (its margins) hold part of the target too, which
+    // the oracle counts: the grid's first and last rows stand for the extent's part there.
+    let margin_rows = grid.margin_y as f64 / grid.block as f64;
+    let band_rows = |row: usize| {
+        let mut w = 1.0;
+        if row == 0 {
+            w += (-e.y0).clamp(0.0, margin_rows);
+        }
+        if row + 1 == grid.rows {
+            w += (e.y1 - grid.rows as f64).clamp(0.0, margin_rows);
+        }
+        w
+    };
+    let (mut seen_w, mut hidden_w) = (0.0, 0.0);
     for row in 0..grid.rows {
+        let off = lean(row as f64 + 0.5);
+        let band = e.shifted(off, 0.0);
         for col in 0..grid.cols {
             let i = row * grid.cols + col;
             if !ring.holds_cell(col, row) {
                 continue;
             }
             out.neighbour_matched |= f.nearer[i];
-            if !e.holds_cell(col, row) {
+            if !band.holds_cell(col, row) {
                 continue;
             }
             let j = if (input.target[i] || f.rescued[i]) && !f.bad[i] {
@@ -537,22 +578,52 @@ pub fn judge(config: &OcclusionConfig, input: &OcclusionInput<'_>) -> Result<Occ
                 CellJudgement::Occluder => out.occluder += 1,
                 _ => {}
             }
-            if matches!(j, CellJudgement::Mismatched | CellJudgement::Occluder) {
+            // The cell's share left and right of the centre column: the part of it the (leaning)
+            // extent covers, or the whole cell by its centre without a vanishing point.
+            let (l, r) = if input.vanishing.is_some() {
+                let (a, b) = (band.x0.max(col as f64), band.x1.min(col as f64 + 1.0));
+                ((b.min(cx) - a).max(0.0), (b - a.max(cx)).max(0.0))
+            } else {
                 let x = col as f64 + 0.5;
-                if x < cx {
-                    out.hidden_left += 1.0;
-                } else if x > cx {
-                    out.hidden_right += 1.0;
-                } else {
-                    out.hidden_left += 0.5;
-                    out.hidden_right += 0.5;
+                match x.total_cmp(&cx) {
+                    std::cmp::Ordering::Less => (1.0, 0.0),
+                    std::cmp::Ordering::Greater => (0.0, 1.0),
+                    std::cmp::Ordering::Equal => (0.5, 0.5),
                 }
+            };
+            let (l, r) = (l * band_rows(row), r * band_rows(row));
+            match j {
+                CellJudgement::Matched => seen_w += l + r,
+                CellJudgement::Mismatched | CellJudgement::Occluder => {
+                    hidden_w += l + r;
+                    out.hidden_left += l;
+                    out.hidden_right += r;
+                }
+                _ => {}
             }
         }
     }
-    let hidden = out.mismatched + out.occluder;
-    if out.matched + hidden > 0 {
-        out.visible_fraction = out.matched as f64 / (out.matched + hidden) as f64;
+    if seen_w + hidden_w > 0.0 {
+        out.visible_fraction = seen_w / (seen_w + hidden_w);
+    }
+    // A hidden bottom strip (every hidden cell below a matched cell of its column): with
+    // vertical lines leaning towards the vanishing point, its pixels lie on the image centre's
+    // side of the target's centre column; at cell size the leaning weights are too coarse to
+    // tell.
+    let hides = |j: CellJudgement| matches!(j, CellJudgement::Mismatched | CellJudgement::Occluder);
+    let bottom_strip = out.cells.iter().any(|&j| hides(j))
+        && (0..grid.len()).all(|i| {
+            let (col, row) = (i % grid.cols, i / grid.cols);
+            !hides(out.cells[i])
+                || (0..row).any(|r| out.cells[r * grid.cols + col] == CellJudgement::Matched)
+        });
+    if let (true, Some([vx, _])) = (bottom_strip, input.vanishing) {
+        let total = out.hidden_left + out.hidden_right;
+        (out.hidden_left, out.hidden_right) = if position < vx {
+            (0.0, total)
+        } else {
+            (total, 0.0)
+        };
     }
     out.appearance = if out.matched == 0 || out.visible_fraction <= config.complete_max_visible {
         Appearance::CompletelyOccluded
@@ -651,6 +722,8 @@ mod tests {
             target: &s.target,
             extent,
             target_disparity_px: 30.0,
+            centre_column: None,
+            vanishing: None,
         }
     }
 
@@ -900,5 +973,102 @@ mod tests {
             ..OcclusionConfig::DEFAULT
         };
         assert!(bad.validate().is_err());
+    }
+
+    /// A pole one cell wide, its bottom two rows behind a low nearer box: `col` is its column.
+    fn hidden_bottom(col: usize, vanishing: Option<[f64; 2]>) -> OcclusionResult {
+        let s = scene((col, col + 1, 2, 6), Some((col - 1, col + 2, 6, 8)), &[]);
+        let extent = CellBox {
+            x0: col as f64,
+            y0: 2.0,
+            x1: col as f64 + 1.0,
+            y1: 8.0,
+        };
+        let mut i = input(&s, extent);
+        i.vanishing = vanishing;
+        judge(&OcclusionConfig::DEFAULT, &i).unwrap()
+    }
+
+    #[test]
+    fn a_hidden_bottom_strip_lies_towards_the_image_centre() {
+        // Straight columns: the hidden cells lie on the centre column, a tie, called left.
+        let flat = hidden_bottom(3, None);
+        assert_eq!((flat.matched, flat.occluder), (4, 2));
+        assert_eq!(flat.appearance, Appearance::LeftOccluded);
+        assert_eq!(flat.hidden_left, flat.hidden_right);
+        // Vertical lines meeting below the image: the bottom of a pole left of the centre leans
+        // right, so its hidden part lies right of its centre column (as the oracle counts
+        // pixels); right of the centre, it lies left.
+        let v = Some([8.0, 80.0]);
+        let left = hidden_bottom(3, v);
+        assert_eq!(left.appearance, Appearance::RightOccluded, "{left:?}");
+        assert!(left.hidden_right > left.hidden_left);
+        assert!((left.visible_fraction - 4.0 / 6.0).abs() < 0.05);
+        let right = hidden_bottom(12, v);
+        assert_eq!(right.appearance, Appearance::LeftOccluded, "{right:?}");
+        assert!(right.hidden_left > right.hidden_right);
+    }
+
+    #[test]
+    fn a_measured_centre_is_the_position_but_not_the_split() {
+        // Hidden on the right; the measured centre (of the visible part) lies left of the
+        // extent's, but the hidden cells are still split at the extent's centre.
+        let s = scene((6, 8, 3, 7), Some((8, 12, 2, 9)), &[]);
+        let mut i = input(&s, EXTENT);
+        i.centre_column = Some(7.0);
+        let r = judge(&OcclusionConfig::DEFAULT, &i).unwrap();
+        assert_eq!(r.centre_column_px, 7.0 * 16.0);
+        assert_eq!(r.appearance, Appearance::RightOccluded);
+        assert_eq!((r.hidden_left, r.hidden_right), (0.0, 8.0));
+    }
+
+    #[test]
+    fn a_hidden_bottom_strip_takes_the_image_centres_side_whatever_its_cells_say() {
+        // A pole two cells wide left of the centre; a low box hides the bottom of its left
+        // column only. The cells say left; the lean says the hidden pixels lie right of the
+        // pole's centre column, as the oracle finds most often for a bottom strip.
+        let s = scene((3, 5, 2, 8), Some((2, 4, 6, 8)), &[]);
+        let extent = CellBox {
+            x0: 3.0,
+            y0: 2.0,
+            x1: 5.0,
+            y1: 8.0,
+        };
+        let flat = judge(&OcclusionConfig::DEFAULT, &input(&s, extent)).unwrap();
+        assert_eq!(flat.appearance, Appearance::LeftOccluded);
+        let mut i = input(&s, extent);
+        i.vanishing = Some([8.0, 80.0]);
+        let leaning = judge(&OcclusionConfig::DEFAULT, &i).unwrap();
+        assert_eq!(leaning.appearance, Appearance::RightOccluded, "{leaning:?}");
+        assert_eq!(leaning.hidden_left, 0.0);
+    }
+
+    #[test]
+    fn the_grid_margins_count_through_the_first_and_last_rows() {
+        // A pole from above the image's top to row 3, visible in rows 0..2 and hidden by a
+        // nearer box in row 2; the grid starts 2 cells below the image's top, which the
+        // extent reaches: row 0 stands for those rows too (visible 4 of 5 rows, not 2 of 3).
+        let s = scene((6, 7, 0, 2), Some((5, 8, 2, 3)), &[]);
+        let extent = CellBox {
+            x0: 6.0,
+            y0: -2.0,
+            x1: 7.0,
+            y1: 3.0,
+        };
+        let mut i = input(&s, extent);
+        i.grid.margin_y = 32;
+        let r = judge(&OcclusionConfig::DEFAULT, &i).unwrap();
+        assert!(
+            (r.visible_fraction - 4.0 / 5.0).abs() < 1e-9,
+            "{}",
+            r.visible_fraction
+        );
+        i.grid.margin_y = 0;
+        let r = judge(&OcclusionConfig::DEFAULT, &i).unwrap();
+        assert!(
+            (r.visible_fraction - 2.0 / 3.0).abs() < 1e-9,
+            "{}",
+            r.visible_fraction
+        );
     }
 }

@@ -8,7 +8,12 @@
 //!    the velocity is the least-squares slope of the last `history` centres, its x, y part
 //!    blended with the mean motion vector of the target's previous cells (`motion_weight`) where
 //!    the motion matcher gives trustworthy vectors; while it is completely occluded the velocity
-//!    stays frozen at its last value. The neighbours' means are moved by their own mean motion;
+//!    stays frozen at its last value. When the robot's turn is known
+//!    ([`TrackInput::ego_shift_cells`]) the remembered centres are moved by it first, so that the
+//!    velocity is the target's own image motion, and the turn is added to it; a completely
+//!    occluded target then holds still in the world (disparity included) and only the turn
+//!    moves it. The neighbours'
+//!    means are moved by their own mean motion;
 //! 2. **re-clusters** the frame ([`Segmenter::segment`]: the cells with a valid stereo match
 //!    that is not mismatched in the sense of [`crate::occlusion`]) with the predicted means
 //!    (target first, then the neighbours) as initial clusters;
@@ -39,13 +44,16 @@
 //! succeeds the tracker is [`TrackState::Unselected`] and retries on each frame.
 
 use crate::block::{CellMatch, Grid, GridMatch, Reason};
+use crate::columns::{target_columns, ColumnQuery};
 use crate::error::{Result, VisionError};
+use crate::image::GrayImage;
 use crate::occlusion::{
     hidden_cells, judge, motion_mismatched, stereo_mismatched, Appearance, CellBox,
     OcclusionConfig, OcclusionInput, OcclusionResult,
 };
+use crate::rig::Rig;
 use crate::segment::{SegmentConfig, Segmentation, Segmenter};
-use crate::stereo::StereoMatch;
+use crate::stereo::{Reference, StereoMatch};
 use nalgebra::Vector3;
 use std::collections::VecDeque;
 
@@ -133,6 +141,13 @@ pub struct TrackerConfig {
     /// Fewest cells of a region chosen by [`TargetSelection::Nearest`] or re-found after a loss.
     /// Larger ignores small, possibly wrong regions. Default 2.
     pub min_target_cells: usize,
+    /// The camera rig, for an upright target standing on the floor ([`crate::rig`]): when
+    /// given, the extent's bottom is the floor row at the target's disparity (a low obstacle in
+    /// front hides the bottom, which no visible cell then shows), and the judgment lets the
+    /// extent lean like a vertical pole; the robot's turn then moves a target out of sight by
+    /// the exact image motion of a rotation, more near the image's sides. `None` (the default)
+    /// assumes nothing about the target and moves it by the turn's shift alone.
+    pub rig: Option<Rig>,
 }
 
 impl TrackerConfig {
@@ -147,6 +162,7 @@ impl TrackerConfig {
         max_occluded_frames: 15,
         touch_cells: 2,
         min_target_cells: 2,
+        rig: None,
     };
 
     /// Checks every field: the sub-configs, `depth_gate_px` and `gate_cells` finite and ≥ 0,
@@ -155,6 +171,9 @@ impl TrackerConfig {
     pub fn validate(&self) -> Result<()> {
         self.segment.validate()?;
         self.occlusion.validate()?;
+        if let Some(r) = &self.rig {
+            r.validate()?;
+        }
         let bad = |field: &'static str, value: String, why: &'static str| {
             Err(VisionError::InvalidConfig { field, value, why })
         };
@@ -230,9 +249,16 @@ pub struct TrackInput<'a> {
     /// Motion cells previous → current of this camera (`None` on the first frame).
     pub motion: Option<&'a [CellMatch]>,
     /// How far the static scene moved right in this frame, in cells (the robot's own turning,
-    /// e.g. from a global image shift); 0 when unknown. It moves a target that is out of sight
-    /// (occluded or lost), so that it comes back where the robot's turn brought it.
-    pub ego_shift_cells: f64,
+    /// e.g. from odometry or a global image shift); `None` when unknown. It moves a target that
+    /// is out of sight (occluded or lost), so that it comes back where the robot's turn brought
+    /// it, and it is taken out of the target's velocity, which then holds only the target's own
+    /// image motion (a turn that stops does not carry the target on).
+    pub ego_shift_cells: Option<f64>,
+    /// Which image holds the stereo templates, this camera's image and the other camera's:
+    /// when given, the visible target's columns are measured at pixel resolution
+    /// ([`crate::columns`]) for its position and the split of its hidden part into left and
+    /// right. `None` takes the extent's centre column.
+    pub images: Option<(Reference, GrayImage<'a>, GrayImage<'a>)>,
 }
 
 impl<'a> TrackInput<'a> {
@@ -250,14 +276,30 @@ impl<'a> TrackInput<'a> {
             stereo: &stereo.fine.cells,
             disparity,
             motion: motion.map(|m| m.cells.as_slice()),
-            ego_shift_cells: 0.0,
+            ego_shift_cells: None,
+            images: None,
         }
     }
 
-    /// The same input with the static scene's shift in this frame, in cells.
+    /// The same input with the stereo pair: `tmpl` is this camera's image (the templates of
+    /// `reference`), `search` the other camera's.
+    pub fn with_images(
+        self,
+        reference: Reference,
+        tmpl: GrayImage<'a>,
+        search: GrayImage<'a>,
+    ) -> Self {
+        Self {
+            images: Some((reference, tmpl, search)),
+            ..self
+        }
+    }
+
+    /// The same input with the static scene's shift in this frame, in cells (unknown when not
+    /// finite).
     pub fn with_ego_shift(self, cells: f64) -> Self {
         Self {
-            ego_shift_cells: cells,
+            ego_shift_cells: cells.is_finite().then_some(cells),
             ..self
         }
     }
@@ -666,17 +708,19 @@ impl RegionTracker {
         seeds
     }
 
-    /// The prediction: while visible, the model's velocity with its image part blended with the
-    /// mean motion of the target's cells; while occluded, the velocity frozen at the last sight.
+    /// The prediction: while visible, the model's own velocity plus the robot's turn, its image
+    /// part blended with the mean motion of the target's cells; while occluded, with the turn
+    /// known, the target holds still in the world and only the turn moves it (its disparity
+    /// holds too: a depth velocity extrapolated over many hidden frames drifts far), else the
+    /// velocity stays frozen at the last sight.
     fn predict(&self, input: &TrackInput<'_>, model: &Model) -> Prediction {
+        let ego = input.ego_shift_cells.unwrap_or(0.0);
         let mut v = model.velocity;
         let mut motion = None;
-        if matches!(self.state, TrackState::Occluded(_)) && input.ego_shift_cells.is_finite() {
-            // Out of sight the target holds still in the world; only the robot's turn moves it.
-            if input.ego_shift_cells != 0.0 {
-                v = [input.ego_shift_cells, 0.0, v[2]];
-            }
+        if matches!(self.state, TrackState::Occluded(_)) && input.ego_shift_cells.is_some() {
+            v = [0.0, 0.0, 0.0];
         }
+        v[0] += ego;
         if self.state == TrackState::Visible {
             if let Some((mx, my)) = self.mean_motion(input, |i| model.cells[i]) {
                 v = self.blend(v, mx, my);
@@ -684,13 +728,61 @@ impl RegionTracker {
             }
         }
         let scale = self.config.segment.disparity_scale;
+        // Out of sight the turn moves the extent exactly (each edge by its own amount, see
+        // `turned_x`); in sight the measured motion already holds the turn's true amount.
+        let extent = if self.state == TrackState::Visible {
+            model.extent.shifted(v[0], v[1])
+        } else {
+            self.turned(input, model.extent).shifted(v[0] - ego, v[1])
+        };
+        let dx = extent.centre().0 - model.extent.centre().0;
         Prediction {
-            extent: model.extent.shifted(v[0], v[1]),
-            mean: model.mean + Vector3::new(v[0], v[1], v[2] / scale),
+            extent,
+            mean: model.mean + Vector3::new(dx, v[1], v[2] / scale),
             disparity_px: model.disparity_px + v[2],
             velocity: v,
             motion,
         }
+    }
+
+    /// Where column `x` (cells) of a point that holds still in the world lies after this
+    /// frame's turn: with the rig known, the exact image motion of a rotation about the optical
+    /// centre, `cx + f·tan(atan((u − cx)/f) + atan(ego/f))` (a point near the image's side
+    /// moves up to a third more than one in the centre), else `x + ego`; `x` without a turn.
+    fn turned_x(&self, input: &TrackInput<'_>, x: f64) -> f64 {
+        let Some(ego) = input.ego_shift_cells else {
+            return x;
+        };
+        let Some(r) = self.config.rig else {
+            return x + ego;
+        };
+        let g = input.grid;
+        let (b, m, f) = (g.block as f64, g.margin_x as f64, r.focal_px);
+        let angle = ((m + x * b - r.centre_x_px) / f).atan() + (ego * b / f).atan();
+        // Turned past the side of the camera: far outside the image on that side.
+        let angle = angle.clamp(-1.5, 1.5);
+        (r.centre_x_px + f * angle.tan() - m) / b
+    }
+
+    /// The box moved by this frame's turn ([`Self::turned_x`] of both side edges). A box that
+    /// the turn would squeeze to nothing (turned past the camera's side) keeps its width.
+    fn turned(&self, input: &TrackInput<'_>, b: CellBox) -> CellBox {
+        let t = CellBox {
+            x0: self.turned_x(input, b.x0),
+            x1: self.turned_x(input, b.x1),
+            ..b
+        };
+        if t.is_valid() && t.width() > 1e-3 {
+            t
+        } else {
+            let c = b.centre().0;
+            b.shifted(self.turned_x(input, c) - c, 0.0)
+        }
+    }
+
+    /// The part of an image velocity that is the target's own: without this frame's turn.
+    fn own(input: &TrackInput<'_>, v: [f64; 3]) -> [f64; 3] {
+        [v[0] - input.ego_shift_cells.unwrap_or(0.0), v[1], v[2]]
     }
 
     fn blend(&self, v: [f64; 3], mx: f64, my: f64) -> [f64; 3] {
@@ -699,7 +791,11 @@ impl RegionTracker {
     }
 
     fn track(&mut self, input: &TrackInput<'_>) -> Result<TrackFrame> {
-        let model = self.model.clone().expect("track needs a model");
+        let mut model = self.model.clone().expect("track needs a model");
+        // The remembered centres as they would lie in this frame: the turn moved them all.
+        for h in model.history.iter_mut() {
+            h[0] = self.turned_x(input, h[0]);
+        }
         let pred = self.predict(input, &model);
         let mut seeds = vec![pred.mean];
         seeds.extend(self.neighbour_seeds(input));
@@ -725,7 +821,7 @@ impl RegionTracker {
         };
         let (_, d) = self.cells_mean(input, &cells);
         let (extent, measured) = self.update_extent(input, &cells, obs, pred.extent, d)?;
-        if self.judge(input, &cells, extent, d)?.matched == 0 {
+        if self.judge(input, &cells, extent, d, false)?.matched == 0 {
             return self.carry(input, frame, pred, model);
         }
         self.finish_visible(input, &mut frame, cells, extent, Some(model), measured)?;
@@ -860,6 +956,32 @@ impl RegionTracker {
             target: cells,
             extent,
             target_disparity_px: disparity_px,
+            centre_column: None,
+            vanishing: self.config.rig.and_then(|r| {
+                let g = input.grid;
+                let b = g.block as f64;
+                r.vanishing_row_px().map(|v| {
+                    [
+                        (r.centre_x_px - g.margin_x as f64) / b,
+                        (v - g.margin_y as f64) / b,
+                    ]
+                })
+            }),
+        }
+    }
+
+    /// The extent with its bottom on the floor row of the target's disparity, when the rig is
+    /// known (see [`TrackerConfig::rig`]) and that row lies below the extent's top.
+    fn grounded(&self, input: &TrackInput<'_>, extent: CellBox, disparity_px: f64) -> CellBox {
+        let g = input.grid;
+        let floor = self
+            .config
+            .rig
+            .and_then(|r| r.floor_row_px(disparity_px))
+            .map(|v| (v - g.margin_y as f64) / g.block as f64);
+        match floor {
+            Some(y1) if y1 > extent.y0 => CellBox { y1, ..extent },
+            _ => extent,
         }
     }
 
@@ -869,11 +991,46 @@ impl RegionTracker {
         cells: &[bool],
         extent: CellBox,
         disparity_px: f64,
+        measure: bool,
     ) -> Result<OcclusionResult> {
-        judge(
-            &self.config.occlusion,
-            &self.occlusion_input(input, cells, extent, disparity_px),
-        )
+        let mut oi = self.occlusion_input(input, cells, extent, disparity_px);
+        if measure {
+            oi.centre_column = self.measured_centre(input, cells, extent, disparity_px);
+        }
+        judge(&self.config.occlusion, &oi)
+    }
+
+    /// The centre (cells) of the visible target's columns measured at pixel resolution over the
+    /// rows of its cells, searched within a cell of the extent ([`target_columns`]); `None`
+    /// without images or target cells, or when the measured columns miss the extent.
+    fn measured_centre(
+        &self,
+        input: &TrackInput<'_>,
+        cells: &[bool],
+        extent: CellBox,
+        disparity_px: f64,
+    ) -> Option<f64> {
+        let (reference, tmpl, search) = input.images?;
+        let g = input.grid;
+        let rows = cells
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| **c)
+            .map(|(i, _)| i / g.cols);
+        let (r0, r1) = rows.fold(None, |acc: Option<(usize, usize)>, r| {
+            Some(acc.map_or((r, r), |(a, b)| (a.min(r), b.max(r))))
+        })?;
+        let b = g.block as f64;
+        let px = |x: f64| (g.margin_x as f64 + x * b).round() as i64;
+        let q = ColumnQuery {
+            reference,
+            rows: (g.margin_y + r0 * g.block, g.margin_y + (r1 + 1) * g.block),
+            cols: (px(extent.x0 - 1.0), px(extent.x1 + 1.0)),
+            disparity_px,
+        };
+        let (a, z) = target_columns(&tmpl, &search, &q)?;
+        let (a, z) = ((a - g.margin_x as f64) / b, (z - g.margin_x as f64) / b);
+        (z > extent.x0 && a < extent.x1).then_some((a + z) * 0.5)
     }
 
     /// Ends a frame in which target cells were found: updates the model and judges the occlusion.
@@ -887,16 +1044,18 @@ impl RegionTracker {
         measured: bool,
     ) -> Result<()> {
         let (mean, d) = self.cells_mean(input, &cells);
-        let occlusion = self.judge(input, &cells, extent, d)?;
+        let extent = self.grounded(input, extent, d);
+        let occlusion = self.judge(input, &cells, extent, d, true)?;
         let (cx, cy) = extent.centre();
         let mut history = old.map(|m| m.history).unwrap_or_default();
         push(&mut history, [cx, cy, d], self.config.history);
         let mut velocity = slope(&history);
         if let Some([mx, my]) = frame.prediction.and_then(|p| p.motion) {
-            velocity = self.blend(velocity, mx, my);
+            let [ox, oy, _] = Self::own(input, [mx, my, 0.0]);
+            velocity = self.blend(velocity, ox, oy);
         }
         if let (false, Some(p)) = (measured, frame.prediction) {
-            velocity = p.velocity;
+            velocity = Self::own(input, p.velocity);
         }
         let model = Model {
             extent,
@@ -974,15 +1133,15 @@ impl RegionTracker {
             self.config.history,
         );
         let model = Model {
-            extent: pred.extent,
+            extent: self.grounded(input, pred.extent, pred.disparity_px),
             mean: pred.mean,
             disparity_px: pred.disparity_px,
             cells: vec![false; input.grid.len()],
             history,
-            velocity: pred.velocity,
+            velocity: Self::own(input, pred.velocity),
         };
         frame.target_clusters.clear();
-        let occlusion = self.judge(input, &model.cells, model.extent, model.disparity_px)?;
+        let occlusion = self.judge(input, &model.cells, model.extent, model.disparity_px, false)?;
         self.fill_frame(input, &mut frame, &model, occlusion);
         self.model = Some(model);
         Ok(frame)
@@ -1036,12 +1195,7 @@ impl RegionTracker {
         frame.state = TrackState::Lost(side);
         let cols = input.grid.cols as f64;
         // The lost target holds still in the world: the robot's turn carries its extent.
-        let shift = if input.ego_shift_cells.is_finite() {
-            input.ego_shift_cells
-        } else {
-            0.0
-        };
-        let e = model.extent.shifted(shift, 0.0);
+        let e = self.turned(input, model.extent);
         let model = Model { extent: e, ..model };
         let probe = match side {
             Side::Left if e.x0 < 0.0 => e.shifted(-e.x0, 0.0),
@@ -1258,7 +1412,8 @@ mod tests {
             stereo: &f.stereo,
             disparity: &f.disparity,
             motion,
-            ego_shift_cells: 0.0,
+            ego_shift_cells: None,
+            images: None,
         }
     }
 
@@ -1335,6 +1490,74 @@ mod tests {
     #[test]
     fn the_same_helped_by_motion_vectors() {
         run_through_occlusion(true);
+    }
+
+    #[test]
+    fn with_the_rig_known_a_hidden_target_near_the_side_moves_more_with_the_turn() {
+        let rig = Rig::paper();
+        let mut t = RegionTracker::new(TrackerConfig {
+            rig: Some(rig),
+            ..TrackerConfig::DEFAULT
+        })
+        .unwrap();
+        t.reset(TargetSelection::Nearest).unwrap();
+        t.update(&input(&frame(11.0, None), None)).unwrap();
+        // Hidden, the robot standing; then it turns so that the image centre moves one cell
+        // right.
+        let f = frame(11.0, Some((8, 16)));
+        let out = t.update(&input(&f, None).with_ego_shift(0.0)).unwrap();
+        assert_eq!(out.target.unwrap().extent.x0, 11.0);
+        let out = t.update(&input(&f, None).with_ego_shift(1.0)).unwrap();
+        assert_eq!(out.state, TrackState::Occluded(2));
+        let e = out.target.unwrap().extent;
+        let f_px = rig.focal_px;
+        let turn = (16.0 / f_px).atan();
+        let moved =
+            |x: f64| (128.0 + f_px * (((x * 16.0 - 128.0) / f_px).atan() + turn).tan()) / 16.0;
+        assert!((e.x0 - moved(11.0)).abs() < 1e-9 && (e.x1 - moved(15.0)).abs() < 1e-9);
+        // More than the centre's one cell: 1.06 cells for the edge 48 px right of the centre,
+        // 1.3 for the one at 112 px.
+        assert!(e.x0 - 11.0 > 1.05 && e.x1 - 15.0 > 1.25, "{e:?}");
+    }
+
+    #[test]
+    fn a_hidden_target_moves_with_the_turn_and_stops_when_the_turn_stops() {
+        let mut t = tracker();
+        t.reset(TargetSelection::Nearest).unwrap();
+        t.update(&input(&frame(2.0, None), None)).unwrap();
+        // Hidden behind a wide occluder; the robot turns (the scene moves 1 cell right a frame)
+        // for two frames, then stands still for three.
+        let mut centres = Vec::new();
+        for ego in [1.0, 1.0, 0.0, 0.0, 0.0] {
+            let f = frame(2.0, Some((0, 12)));
+            let out = t.update(&input(&f, None).with_ego_shift(ego)).unwrap();
+            assert!(
+                matches!(out.state, TrackState::Occluded(_)),
+                "{:?}",
+                out.state
+            );
+            centres.push(out.target.unwrap().extent.centre().0);
+        }
+        assert_eq!(centres, vec![5.0, 6.0, 6.0, 6.0, 6.0]);
+    }
+
+    #[test]
+    fn the_turn_is_not_taken_for_the_targets_own_motion() {
+        // A still target seen while the robot turns: it moves 1 cell right a frame in the image,
+        // all of it the turn. When the turn stops the prediction stops too.
+        let mut t = tracker();
+        t.reset(TargetSelection::Nearest).unwrap();
+        for step in 0..4 {
+            let f = frame(2.0 + step as f64, None);
+            let ego = if step == 0 { 0.0 } else { 1.0 };
+            t.update(&input(&f, None).with_ego_shift(ego)).unwrap();
+        }
+        let out = t
+            .update(&input(&frame(5.0, None), None).with_ego_shift(0.0))
+            .unwrap();
+        let p = out.prediction.unwrap();
+        assert!(p.velocity[0].abs() < 1e-9, "{:?}", p.velocity);
+        assert_eq!(out.target.unwrap().extent.centre().0, 7.0);
     }
 
     #[test]
@@ -1618,7 +1841,8 @@ mod tests {
             stereo: &f.stereo[..80],
             disparity: &f.disparity[..80],
             motion: None,
-            ego_shift_cells: 0.0,
+            ego_shift_cells: None,
+            images: None,
         };
         assert!(matches!(t.update(&i), Err(VisionError::BadGrid(_))));
         t.reset(TargetSelection::Nearest).unwrap();
