@@ -466,7 +466,8 @@ mod tests {
         let mut p = VisualPipeline::new(PipelineConfig::DEFAULT, Kernel::auto()).unwrap();
         p.reset(PixelSelection::Nearest, PixelSelection::Nearest)
             .unwrap();
-        let out = run(&mut p, 96, 0);
+        // Box centres 144 (left image) and 114 (right, 30 px disparity): both in the centre band.
+        let out = run(&mut p, 112, 0);
         let expect = TargetStatus::Seen {
             appearance: Appearance::NoOcclusion,
             position: Position::Centre,
