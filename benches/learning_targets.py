@@ -17,7 +17,7 @@ seed stream; never used in training), each with a 95% interval:
   the curriculum.
 
 All of it twice: on the held-out layouts as they are, and on the same layouts with the start
-moved 0.7–1 m from the target (an easy mission, from a held-out seed stream), where the
+moved 1.2–1.5 m from the target (an easy mission, from a held-out seed stream), where the
 effect of memory and curriculum shows even when the far starts are not learned.
 
 Everything is printed and written to ``OUT/targets.json``. Timings are wall clock; on a

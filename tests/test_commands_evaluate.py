@@ -134,7 +134,7 @@ def test_easy_starts_move_the_robot_near_the_target_reproducibly() -> None:
         tx, ty = near.target.centre
         d_far = float(np.hypot(far.robot.x - tx, far.robot.y - ty))
         d_near = float(np.hypot(near.robot.x - tx, near.robot.y - ty))
-        assert 0.7 <= d_near <= 0.7 + 0.15 * max(d_far - 0.7, 0.0) + 1e-9
+        assert 1.2 <= d_near <= 1.2 + 0.15 * max(d_far - 1.2, 0.0) + 1e-9
     assert moved == len(layouts)
 
 

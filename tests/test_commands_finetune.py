@@ -86,7 +86,7 @@ def test_finetune_from_easy_starts(policy_path: Path, tmp_path: Path) -> None:
     for episode in range(5):
         layout = options(episode, np.random.default_rng(episode))["layout"]
         tx, ty = layout.target.centre
-        assert 0.7 <= float(np.hypot(layout.robot.x - tx, layout.robot.y - ty)) <= 1.05
+        assert 1.2 <= float(np.hypot(layout.robot.x - tx, layout.robot.y - ty)) <= 1.5
     result = finetune(
         policy_path,
         tmp_path / "ft",

@@ -5,7 +5,7 @@ It runs the paper's whole procedure with the other subcommands, into one output 
 1. ``train``: Q-learning on the scenario (time-boxed), hidden-state detection from the MLE
    transition model, and Q-learning again with one memory per confirmed hidden state;
 2. ``evaluate`` on the held-out layouts, with oracle states and with vision states, and with
-   oracle states from starts moved 0.7–1 m from the target (``--easy-starts``: the approach
+   oracle states from starts moved 1.2–1.5 m from the target (``--easy-starts``: the approach
    and the final manoeuvre apart from getting past the obstacle);
 3. ``episode``: a held-out episode in vision mode from the layout's own start and one from
    a start near the target, printed as the paper's Table 2 and recorded for rerun
@@ -96,7 +96,7 @@ def run(args: argparse.Namespace) -> int:
     evaluations = (("oracle", False), ("oracle", True), ("vision", False))
     for step, (mode, easy) in enumerate(evaluations, start=2):
         name = f"evaluate_{mode}{'_easy' if easy else ''}"
-        where = "held-out layouts" + (", starts moved 0.7-1 m from the target" if easy else "")
+        where = "held-out layouts" + (", starts moved 1.2-1.5 m from the target" if easy else "")
         print(f"[{step}/5] evaluating in {mode} mode on {args.count} {where}", flush=True)
         argv = ["evaluate", *common, "--obs-mode", mode, "--count", str(args.count)]
         argv += ["--seed", str(args.seed), "--json", str(out / f"{name}.json")]

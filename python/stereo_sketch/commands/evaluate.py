@@ -136,7 +136,7 @@ def register(subparsers: Any) -> None:
     p.add_argument(
         "--easy-starts",
         action="store_true",
-        help="move each start 0.7-1 m from the target (the approach without the obstacle)",
+        help="move each start 1.2-1.5 m from the target (the approach without the obstacle)",
     )
     p.add_argument("--json", metavar="FILE", help="write the JSON here instead of stdout")
     p.set_defaults(run=run)

@@ -142,9 +142,11 @@ class Curriculum:
         return layout
 
 
-EASY_STARTS = CurriculumConfig(bearing_jitter_deg=60.0, tries=200)
-"""The moved starts of ``evaluate --easy-starts`` and ``finetune --easy-starts``: 0.7–1 m from
-the target, within ±60° of the original start's bearing from it, facing it within ±25°. The
+EASY_STARTS = CurriculumConfig(start_distance=1.2, bearing_jitter_deg=60.0, tries=200)
+"""The moved starts of ``evaluate --easy-starts`` and ``finetune --easy-starts``: 1.2–1.5 m
+(robot centre to target centre) from the target, within ±60° of the original start's bearing
+from it, facing it within ±25°. The goal state begins about 0.8 m from the target's centre, so
+the robot has to drive half a metre and line up; the obstacle is mostly not in the way. The
 wide bearing range and the many tries find a free start for every paper layout tried."""
 
 

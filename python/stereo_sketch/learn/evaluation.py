@@ -58,7 +58,7 @@ EASY_STARTS_STREAM = 99
 
 
 def easy_starts(layouts: list[Layout], t: float = 0.15) -> list[Layout]:
-    """``layouts`` with each start moved 0.7–1 m from the target (``t`` of the way from the
+    """``layouts`` with each start moved 1.2–1.5 m from the target (``t`` of the way from the
     nearest start to the layout's own), within ±60° of the original start's bearing from the
     target and facing it within ±25°: an easy mission, which measures the approach and the
     final manoeuvre apart from getting past the obstacle. The moves come from a sub-stream of
