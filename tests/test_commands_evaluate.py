@@ -13,7 +13,13 @@ import pytest
 
 from stereo_sketch.actions import Wheel, action_of
 from stereo_sketch.cli import main
-from stereo_sketch.commands.episode import SnapshotRecorder, layout_from_args, play, table2
+from stereo_sketch.commands.episode import (
+    SnapshotRecorder,
+    layout_from_args,
+    outcome_name,
+    play,
+    table2,
+)
 from stereo_sketch.learn.evaluation import EpisodeResult, easy_starts, heldout_layouts, summarise
 from stereo_sketch.learn.policy_file import PolicyFile, stereo_state_space, write_policy
 from stereo_sketch.learn.qlearner import QLearner
@@ -151,3 +157,11 @@ def test_episode_from_an_easy_start(
     assert layout_from_args(ns) == moved
     assert main(["episode", "--policy", str(policy_path), "--easy-start"]) == 2
     assert "--easy-start needs --heldout" in capsys.readouterr().err
+
+
+def test_episode_outcome_names() -> None:
+    base = {"success": False, "collision": False, "truncated": False}
+    assert outcome_name({**base, "success": True}) == "goal"
+    assert outcome_name({**base, "collision": True}) == "collision"
+    assert outcome_name({**base, "truncated": True}) == "truncated"
+    assert "vision said goal" in outcome_name(base)

@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from stereo_sketch.cli import main
+from stereo_sketch.demo import shortened_table
 
 
 def test_demo_trains_evaluates_both_modes_and_records(
@@ -46,3 +47,16 @@ def test_matcher_demo_finds_both_depths(capsys: pytest.CaptureFixture[str]) -> N
     assert main(["matcher-demo"]) == 0
     printed = capsys.readouterr().out
     assert "near (box) cells" in printed
+
+
+def test_the_report_shortens_a_long_table_2() -> None:
+    table = "\n".join(f"row {i}" for i in range(100))
+    short = shortened_table(table, head=5, tail=3)
+    assert short.splitlines() == [
+        *(f"row {i}" for i in range(5)),
+        "... 92 rows left out ...",
+        "row 97",
+        "row 98",
+        "row 99",
+    ]
+    assert shortened_table("a\nb") == "a\nb"

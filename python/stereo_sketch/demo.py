@@ -47,6 +47,15 @@ def _shown(argv: list[str]) -> tuple[int, str]:
     return status, text
 
 
+def shortened_table(table: str, head: int = 22, tail: int = 6) -> str:
+    """A long Table 2 for the report: its first and last rows (the JSON has every row)."""
+    lines = table.splitlines()
+    if len(lines) <= head + tail + 1:
+        return table
+    cut = len(lines) - head - tail
+    return "\n".join([*lines[:head], f"... {cut} rows left out ...", *lines[-tail:]])
+
+
 def _write_atomic(path: Path, text: str) -> None:
     fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
     with os.fdopen(fd, "w") as f:
@@ -113,7 +122,7 @@ def run(args: argparse.Namespace) -> int:
         status, text = _shown([*argv, *(["--easy-start"] if easy else [])])
         if status != 0:
             return status
-        episodes.append(f"### {where}\n\n```\n{text.strip()}\n```\n")
+        episodes.append(f"### {where}\n\n```\n{shortened_table(text.strip())}\n```\n")
     report = "\n".join(
         [
             f"# stereo-sketch demo: scenario '{scenario}', seed {args.seed}",

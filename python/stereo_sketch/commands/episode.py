@@ -176,6 +176,18 @@ def play(
     return steps, {**asdict(result), "policy": describe(policy)}
 
 
+def outcome_name(result: dict[str, Any]) -> str:
+    """How an episode ended; in vision mode it can stop where the vision, not the truth, says
+    goal."""
+    if result["success"]:
+        return "goal"
+    if result["collision"]:
+        return "collision"
+    if result["truncated"]:
+        return "truncated"
+    return "stopped where the vision said goal (not the true goal)"
+
+
 def layout_from_args(args: argparse.Namespace) -> Layout:
     """The layout the arguments name: a held-out one (maybe with an easy start) or a drawn one."""
     if args.easy_start and not args.heldout:
@@ -208,7 +220,7 @@ def run(args: argparse.Namespace) -> int:
     except (PolicyFileError, ValueError) as exc:
         print(f"stereo-sketch episode: {exc}", file=sys.stderr)
         return 2
-    outcome = "goal" if result["success"] else "collision" if result["collision"] else "truncated"
+    outcome = outcome_name(result)
     print(
         f"layout {layout.name or '(drawn)'}: {outcome} after {result['actions']} state steps, "
         f"{result['primitives']} primitive steps, {result['metres']:.2f} m"

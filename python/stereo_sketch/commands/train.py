@@ -426,6 +426,7 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
             episodes=args.curriculum_episodes,
             advance_at=args.curriculum_advance,
             start_distance=args.start_distance,
+            bearing_jitter_deg=args.curriculum_bearing_jitter,
         ),
         detection=DetectionConfig(
             min_samples=args.detect_min_samples, min_context=args.detect_min_context
@@ -493,6 +494,12 @@ def register(subparsers: Any) -> None:
         "--curriculum-advance", type=float, default=0.4, help="success rate that moves a level on"
     )
     p.add_argument("--start-distance", type=float, default=0.7, help="nearest easy start (m)")
+    p.add_argument(
+        "--curriculum-bearing-jitter",
+        type=float,
+        default=40.0,
+        help="how far (degrees, seen from the target) an easy start may lie off the original",
+    )
     p.add_argument("--q-init", type=float, default=0.0, help="initial Q (> 0 is optimistic)")
     p.add_argument(
         "--cap-is-failure",
