@@ -2,7 +2,8 @@
 
 The update is Watkins's ``Q(s,a) ← (1-α) Q(s,a) + α [r + γ max_a' Q(s',a')]``, with no
 bootstrap past a terminal step (a goal or, in our task, a collision: the paper's reset with no
-penalty) but bootstrapping through a truncation (a cap or step limit is not the world's end).
+penalty) but bootstrapping through a truncation (the step limit is not the world's end).
+With ``discount_per_primitive`` the γ of a held action is ``γ**k`` for its k primitives.
 
 Reproducibility is a design goal: all exploration draws come from one ``numpy`` Generator owned
 by the learner, and every episode's ``reset`` is seeded from ``(seed, episode index)``. So the
