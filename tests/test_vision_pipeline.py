@@ -3,6 +3,7 @@ the env's vision mode, bad input to the binding, and the visualisation outputs."
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -10,10 +11,11 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 from PIL import Image
 
-from stereo_sketch import VisionError, VisualPipeline
+from stereo_sketch import StereoConfig, VisionError, VisualPipeline
 from stereo_sketch.sim.env import StereoSketchEnv
 from stereo_sketch.sim.layout import Layout, Pose, box, regular_prism
-from stereo_sketch.states import Appearance, StereoState
+from stereo_sketch.sim.scenarios import load_heldout
+from stereo_sketch.states import GOAL_ID, Appearance, StereoState
 from stereo_sketch.vision import make_pipeline
 from stereo_sketch.viz import RerunLogger, overlay_image, save_overlay_png
 
@@ -169,3 +171,25 @@ def test_overlay_png_and_rerun_recording(tmp_path: Path) -> None:
     logger.log(1, left, right, p.step(left, right), action="S S")
     logger.close()
     assert recording.stat().st_size > 10_000
+
+
+def test_the_goal_is_seen_0_4_m_from_the_target() -> None:
+    """At the goal, 0.4 m ahead, the target's disparity (~110 px) is past the paper's coarse
+    search (96 px): the pipeline's default searches wider, so the vision sees the goal where
+    the paper's range leaves the target unmatched (completely occluded)."""
+    lay = dataclasses.replace(load_heldout("open")[0], obstacles=())
+    tx, ty = lay.target.centre
+    # The cameras sit 0.2 m ahead of the axle; put them 0.4 m from the target's centre.
+    lay = dataclasses.replace(lay, robot=Pose(tx - 0.6, ty, 0.0))
+    seen = {}
+    for name, stereo in (("default", None), ("paper", StereoConfig())):
+        env = StereoSketchEnv(obs_mode="vision")
+        env._pipeline = make_pipeline(env.config.status, stereo=stereo)  # the one difference
+        env.reset(seed=0, options={"layout": lay})
+        for _ in range(2):
+            _, _, _, _, info = env.step(STOP)
+        assert info["state"].id == GOAL_ID
+        seen[name] = info["vision_state"]
+    assert seen["default"] is not None and seen["default"].id == GOAL_ID
+    assert seen["paper"] is not None
+    assert seen["paper"].left.appearance is Appearance.COMPLETELY_OCCLUDED

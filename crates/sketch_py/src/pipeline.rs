@@ -87,9 +87,14 @@ impl VisualPipeline {
         max_global_shift_px: i64,
         rig: Option<(f64, f64, f64, f64, f64, f64)>,
     ) -> PyResult<Self> {
-        let (stereo, kernel) = stereo
+        let stereo_given = stereo.is_some();
+        let (mut stereo, kernel) = stereo
             .map_or_else(config::StereoConfig::paper, Ok)?
             .to_core()?;
+        if !stereo_given {
+            // The pipeline's own default: the paper's sizes with a wider coarse search.
+            stereo = D.stereo;
+        }
         let (motion, _) = motion
             .map_or_else(config::MotionConfig::paper, Ok)?
             .to_core()?;

@@ -5,7 +5,7 @@
 
 use std::time::Instant;
 
-use crate::block::GridMatch;
+use crate::block::{GridMatch, LevelConfig};
 use crate::error::{Result, VisionError};
 use crate::image::GrayImage;
 use crate::kernel::Kernel;
@@ -59,7 +59,7 @@ pub struct PipelineConfig {
 impl PipelineConfig {
     /// The paper's matcher sizes and the default tracker and thresholds.
     pub const DEFAULT: PipelineConfig = PipelineConfig {
-        stereo: StereoConfig::PAPER,
+        stereo: Self::NEAR_STEREO,
         motion: MotionConfig::PAPER,
         // Carried longer than the tracker's own default: the robot's turns are compensated by
         // the global shift, and the paper's scenario hides the target for seconds.
@@ -69,6 +69,19 @@ impl PipelineConfig {
         },
         status: StatusThresholds::DEFAULT,
         max_global_shift_px: 64,
+    };
+
+    /// The paper's stereo sizes with a coarse search of 96 instead of 64 coarse px (disparities
+    /// up to 160 fine px instead of 96, a depth of 0.24 m instead of 0.39 m with the
+    /// simulator's rig): the goal state has the target 0.2–0.6 m ahead, where the paper's range
+    /// leaves it unmatched and called completely occluded. Measured with
+    /// `benches/state_accuracy.py`: whole status 72.5 → 73.1 %, appearance 73.7 → 74.7 %.
+    pub const NEAR_STEREO: StereoConfig = StereoConfig {
+        coarse: LevelConfig {
+            search_w: 96,
+            ..StereoConfig::PAPER.coarse
+        },
+        ..StereoConfig::PAPER
     };
 
     /// Checks every part, and that stereo and motion use the same fine grid (the tracker joins
