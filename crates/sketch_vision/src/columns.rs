@@ -14,10 +14,14 @@ use crate::stereo::Reference;
 /// Half-width (px) of the horizontal window over which the column costs are summed: single
 /// columns are too noisy.
 const SMOOTH: i64 = 2;
-/// Disparities at least this far (px) from the target's count as "elsewhere".
+/// Disparities at least this far (px) beyond the target's own band count as "elsewhere".
 const AWAY: i64 = 3;
-/// Farthest disparity offset looked at (px).
-const REACH: i64 = 8;
+/// How far (px) past "elsewhere" the offsets are looked at.
+const BEYOND: i64 = 5;
+/// The target's own disparities span this fraction of its mean either way: a near target's
+/// sides lie deeper than its front (an octagon of radius 0.12 m half a metre away spans
+/// 60–80 px), so its columns match a few pixels off the mean.
+const OWN_BAND: f64 = 0.06;
 /// Every this many rows of the band are summed (the cost grows with the band's area).
 const ROW_STEP: usize = 2;
 /// A column is the target's when its cost at the target's disparity is below this fraction of
@@ -60,14 +64,17 @@ pub fn target_columns(
     }
     let (t, s) = (tmpl.data(), search.data());
     let wu = w as usize;
-    // cost[k][x - x0]: SAD of column x against the searched column x + sign·(d + k − REACH),
+    // cost[k][x - x0]: SAD of column x against the searched column x + sign·(d + k − reach),
     // `None` where that column is outside the image. Rows outside, columns inside: the inner
     // loop runs along contiguous pixels.
     let width = (x1 - x0) as usize;
-    let offsets = 2 * REACH as usize + 1;
+    let band = (OWN_BAND * d as f64).round().max(0.0) as i64;
+    let away = band + AWAY;
+    let reach = away + BEYOND;
+    let offsets = 2 * reach as usize + 1;
     let mut cost = vec![vec![None; width]; offsets];
     for (k, row) in cost.iter_mut().enumerate() {
-        let shift = sign * (d + k as i64 - REACH);
+        let shift = sign * (d + k as i64 - reach);
         // Columns j whose searched column x0 + j + shift lies in [0, w).
         let lo = (-shift - x0).clamp(0, width as i64) as usize;
         let hi = (w - shift - x0).clamp(0, width as i64) as usize;
@@ -97,11 +104,15 @@ pub fn target_columns(
     };
     let on: Vec<bool> = (0..width)
         .map(|j| {
-            let Some(here) = smooth(&cost[REACH as usize], j) else {
+            let Some(here) = (0..offsets)
+                .filter(|&k| (k as i64 - reach).abs() <= band)
+                .filter_map(|k| smooth(&cost[k], j))
+                .min()
+            else {
                 return false;
             };
             let elsewhere = (0..offsets)
-                .filter(|&k| (k as i64 - REACH).abs() >= AWAY)
+                .filter(|&k| (k as i64 - reach).abs() >= away)
                 .filter_map(|k| smooth(&cost[k], j))
                 .min();
             elsewhere.is_some_and(|e| f64::from(here) < RATIO * f64::from(e))
@@ -178,6 +189,34 @@ mod tests {
             cols: (30, 100),
             disparity_px: d,
         }
+    }
+
+    #[test]
+    fn a_near_target_whose_sides_lie_deeper_is_found_whole() {
+        // A wide pole at disparity 40 in its left half and 37 in its right half (its right
+        // side deeper, as an octagon's at close range); the measured mean is 38.5. Both halves
+        // lie within the target's own band (6 %: ±2 px of 38), so the run covers the pole,
+        // not only the half that matches the mean.
+        let (a, b) = (50_i64, 110_i64);
+        let mut l = vec![120u8; W * H];
+        let mut r = vec![120u8; W * H];
+        for y in 0..H as i64 {
+            for x in 0..W as i64 {
+                if (a..b).contains(&x) {
+                    l[y as usize * W + x as usize] = noise(x, y);
+                    let d = if x < 80 { 40 } else { 37 };
+                    r[y as usize * W + (x - d) as usize] = noise(x, y);
+                }
+            }
+        }
+        let li = GrayImage::new("l", &l, W, H).unwrap();
+        let ri = GrayImage::new("r", &r, W, H).unwrap();
+        let q = ColumnQuery {
+            cols: (40, 120),
+            ..query(38.5)
+        };
+        let (x0, x1) = target_columns(&li, &ri, &q).expect("found");
+        assert!(x0 <= 53.0 && x1 >= 107.0, "{x0}..{x1}");
     }
 
     #[test]
