@@ -16,9 +16,10 @@ from PIL import Image
 
 import stereo_sketch.sim  # registers the env
 from stereo_sketch.cli import main as cli_main
-from stereo_sketch.sim.env import EnvConfig, StereoSketchEnv
+from stereo_sketch.sim.env import EnvConfig, StereoSketchEnv, episode_end
 from stereo_sketch.sim.layout import Layout, Pose, box, regular_prism
 from stereo_sketch.sim.scenarios import load_heldout
+from stereo_sketch.sim.world import CollisionType
 from stereo_sketch.sim.wrappers import HoldUntilChange
 from stereo_sketch.states import GOAL_ID, N_STATES, Appearance
 
@@ -258,3 +259,15 @@ def test_sim_snapshot_writes_a_picture_of_a_paper_layout(
     assert held.exists()
     assert cli_main(["sim-snapshot", "--heldout", "nope", "--out", str(held)]) == 2
     assert math.isfinite(picture.mean())
+
+
+def test_a_collision_is_never_a_goal() -> None:
+    other = GOAL_ID + 1
+    assert episode_end(GOAL_ID, GOAL_ID, None) == (True, True, False)
+    assert episode_end(GOAL_ID, GOAL_ID, CollisionType.TARGET) == (True, True, False)
+    assert episode_end(GOAL_ID, GOAL_ID, CollisionType.OBSTACLE) == (False, False, True)
+    assert episode_end(GOAL_ID, GOAL_ID, CollisionType.BOUNDARY) == (False, False, True)
+    assert episode_end(other, other, CollisionType.TARGET) == (False, False, True)
+    # In vision mode the observation is the vision's: a false goal is not the true one.
+    assert episode_end(GOAL_ID, other, None) == (True, False, False)
+    assert episode_end(other, GOAL_ID, None) == (False, True, False)

@@ -83,6 +83,18 @@ class EnvConfig:
             raise ValueError("max_steps must be >= 1")
 
 
+def episode_end(obs: int, true_id: int, hit: CollisionType | None) -> tuple[bool, bool, bool]:
+    """``(goal, oracle_goal, collision)`` of a primitive that ended observing ``obs`` (the true
+    state being ``true_id``) and hitting ``hit``.
+
+    Touching the target as the goal is observed is arriving; touching anything else, or the
+    target before the goal, is a collision, and a collision is never a goal (a primitive that
+    reaches the goal while it bumps an obstacle counts once, as a collision).
+    """
+    collision = hit is not None and not (hit == CollisionType.TARGET and obs == GOAL_ID)
+    return obs == GOAL_ID and not collision, true_id == GOAL_ID and not collision, collision
+
+
 class StereoSketchEnv(gym.Env[int, int]):
     """The target-reaching task of the paper in the pymunk world, with discrete states.
 
@@ -179,10 +191,9 @@ class StereoSketchEnv(gym.Env[int, int]):
         self._steps += 1
         self._path.append(self._world.pose)
         obs, info = self._observe(collision=outcome.hit)
-        goal = obs == GOAL_ID
-        collision = outcome.hit is not None and not (outcome.hit == CollisionType.TARGET and goal)
+        goal, oracle_goal, collision = episode_end(obs, info["state"].id, outcome.hit)
         info["goal"] = goal
-        info["oracle_goal"] = info["state"].id == GOAL_ID
+        info["oracle_goal"] = oracle_goal
         info["collision"] = collision
         terminated = goal or collision
         truncated = not terminated and self._steps >= self.config.max_steps
