@@ -152,7 +152,7 @@ wide bearing range and the many tries find a free start for every paper layout t
 
 class EasyStarts:
     """``reset_options`` for :meth:`QLearner.fit`: generated layouts, each start moved near the
-    target as :data:`EASY_STARTS` says (``t`` of the way from 0.7 m to the layout's own)."""
+    target as :data:`EASY_STARTS` says (``t`` of the way from 1.2 m to the layout's own)."""
 
     def __init__(self, scenario: str, env_config: EnvConfig | None = None, t: float = 0.15):
         self.curriculum = Curriculum(scenario, EASY_STARTS, env_config)

@@ -7,8 +7,8 @@ changes the state (driving into open space, turning with the target lost) ends t
 after ``max_repeats`` primitives, and the learner chooses again in the same state. The episode
 goes on: moving blind for a while (past an obstacle, with the target lost) is a legitimate
 step, and only the env's own step limit truncates an episode. The learner sees a capped hold as
-a self-transition, which costs it one discount, so standing still never beats a move that
-makes progress.
+a self-transition, which costs it a discount (γ per action, or γ^k for k primitives), so
+standing still never beats a move that makes progress.
 """
 
 from __future__ import annotations
