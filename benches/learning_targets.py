@@ -43,17 +43,11 @@ from stereo_sketch.commands.evaluate import (
 from stereo_sketch.commands.finetune import finetune
 from stereo_sketch.commands.train import TrainConfig, train
 from stereo_sketch.learn.evaluation import easy_starts, heldout_layouts
-from stereo_sketch.sim.layout import Layout
 
 
 def _row(name: str, summary: Any) -> dict[str, Any]:
     print(summary.table(name), flush=True)
     return dict(summary.to_json())
-
-
-def easy_heldout(layouts: list[Layout]) -> list[Layout]:
-    """Held-out layouts with the start moved near the target (``evaluate --easy-starts``)."""
-    return easy_starts(layouts)
 
 
 def train_runs(args: argparse.Namespace, out: Path) -> dict[str, Any]:
@@ -102,7 +96,7 @@ def main() -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     layouts = heldout_layouts("paper", args.count)
-    easy = easy_heldout(layouts)
+    easy = easy_starts(layouts)
     report: dict[str, Any] = {
         "command": " ".join([sys.executable, *sys.argv]),
         "cpus": os.cpu_count(),

@@ -54,6 +54,20 @@ from stereo_sketch.states import N_STATES, StereoState
 CHECKPOINT = "checkpoint.npz"
 
 
+def phase_learner(epsilon_start: float, decay_episodes: int) -> QConfig:
+    """A phase's default learner: α 0.1 and γ 0.98 per primitive (semi-Markov) in both phases,
+    which differ only in how much and how long they explore."""
+    return QConfig(
+        alpha=0.1,
+        gamma=0.98,
+        discount_per_primitive=True,
+        epsilon_start=epsilon_start,
+        epsilon_end=0.05,
+        epsilon_decay_episodes=decay_episodes,
+        temperature_decay_episodes=decay_episodes,
+    )
+
+
 @dataclass(frozen=True, slots=True)
 class TrainConfig:
     """One training run.
@@ -88,28 +102,8 @@ class TrainConfig:
     max_minutes: float | None = None
     memory_share: float = 0.15
     curriculum: bool = True
-    q: QConfig = field(
-        default_factory=lambda: QConfig(
-            alpha=0.1,
-            gamma=0.98,
-            discount_per_primitive=True,
-            epsilon_start=0.3,
-            epsilon_end=0.05,
-            epsilon_decay_episodes=15_000,
-            temperature_decay_episodes=15_000,
-        )
-    )
-    memory_q: QConfig = field(
-        default_factory=lambda: QConfig(
-            alpha=0.1,
-            gamma=0.98,
-            discount_per_primitive=True,
-            epsilon_start=0.2,
-            epsilon_end=0.05,
-            epsilon_decay_episodes=3_000,
-            temperature_decay_episodes=3_000,
-        )
-    )
+    q: QConfig = field(default_factory=lambda: phase_learner(0.3, 15_000))
+    memory_q: QConfig = field(default_factory=lambda: phase_learner(0.2, 3_000))
     curriculum_config: CurriculumConfig = field(default_factory=CurriculumConfig)
     detection: DetectionConfig = field(default_factory=DetectionConfig)
 
@@ -475,12 +469,13 @@ def register(subparsers: Any) -> None:
     p.add_argument("--out", default="runs/train", help="output directory")
     p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.npz")
     p.add_argument("--checkpoint-every", type=int, default=1_000, help="episodes per checkpoint")
-    p.add_argument("--alpha", type=float, default=0.1)
-    p.add_argument("--gamma", type=float, default=0.98)
+    defaults = TrainConfig().q
+    p.add_argument("--alpha", type=float, default=defaults.alpha)
+    p.add_argument("--gamma", type=float, default=defaults.gamma)
     p.add_argument(
         "--discount-per-primitive",
         action=argparse.BooleanOptionalAction,
-        default=True,
+        default=defaults.discount_per_primitive,
         help="discount gamma**k for a hold of k primitives (semi-Markov); "
         "--no-discount-per-primitive discounts once per action",
     )

@@ -158,8 +158,11 @@ class EasyStarts:
         self.curriculum = Curriculum(scenario, EASY_STARTS, env_config)
         self.t = t
 
+    def move(self, layout: Layout, rng: np.random.Generator) -> Layout:
+        """``layout`` with its start moved (its own start when no free one is found)."""
+        return self.curriculum.easy(layout, self.t, rng)
+
     def __call__(self, episode: int, rng: np.random.Generator) -> dict[str, Any]:
         """The reset options of ``episode``: a drawn layout with its start moved."""
         cur = self.curriculum
-        layout = generate(cur.scenario, rng, cur.scenario_config)
-        return {"layout": cur.easy(layout, self.t, rng)}
+        return {"layout": self.move(generate(cur.scenario, rng, cur.scenario_config), rng)}

@@ -19,7 +19,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from stereo_sketch.learn.curriculum import EASY_STARTS, Curriculum
+from stereo_sketch.learn.curriculum import EasyStarts
 from stereo_sketch.learn.stats import Interval, mean_interval, wilson
 from stereo_sketch.sim.env import EnvConfig, StereoSketchEnv
 from stereo_sketch.sim.layout import Layout
@@ -65,9 +65,9 @@ def easy_starts(layouts: list[Layout], t: float = 0.15) -> list[Layout]:
     the held-out seed root, so training never draws them. The wide bearing range and the many
     tries find a free start for every packaged and streamed paper layout; a layout where none
     is found keeps its own start."""
-    cur = Curriculum("paper", EASY_STARTS)
+    mover = EasyStarts("paper", t=t)
     rng = np.random.default_rng(np.random.SeedSequence([HELDOUT_SEED, EASY_STARTS_STREAM]))
-    return [cur.easy(lay, t, rng) for lay in layouts]
+    return [mover.move(lay, rng) for lay in layouts]
 
 
 @dataclass(frozen=True, slots=True)
