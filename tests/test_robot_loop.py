@@ -163,16 +163,18 @@ def test_late_frame_seen_by_the_loop_itself() -> None:
 def test_serial_device_vanishing_mid_run() -> None:
     fake = FakeCreate2(vanish_after=3)
 
-    def unplugged_before_the_next_frame(_: int) -> None:
-        # The device thread unplugs after decoding its 3rd drive; on a loaded machine the loop
-        # could otherwise send all 200 frames' commands into the pty before that happens.
+    def device_keeps_up(frame: int) -> None:
+        # The device unplugs after decoding its 3rd drive, but it decodes what it reads in
+        # chunks: without waiting, the loop can write all 200 frames' drives into the pty
+        # before the device has read the first, and nothing ever fails. So each frame waits
+        # until the device has decoded the drives sent so far (or is gone).
         deadline = time.monotonic() + 0.5
-        while fake.drives >= 3 and not fake.vanished and time.monotonic() < deadline:
+        while fake.drives < frame and not fake.vanished and time.monotonic() < deadline:
             time.sleep(0.001)
 
     try:
         base = Create2Base(open_port(fake.path, 115200, 0.5), cap=0.5, bump_check=False)
-        source = ListSource(200, on_read=unplugged_before_the_next_frame)
+        source = ListSource(200, on_read=device_keeps_up)
         loop = make_loop(ScriptedPerception([10]), source, base)
         result = loop.run()
         base.close()
