@@ -176,7 +176,8 @@ def test_overlay_png_and_rerun_recording(tmp_path: Path) -> None:
 def test_the_goal_is_seen_0_4_m_from_the_target() -> None:
     """At the goal, 0.4 m ahead, the target's disparity (~110 px) is past the paper's coarse
     search (96 px): the pipeline's default searches wider, so the vision sees the goal where
-    the paper's range leaves the target unmatched (completely occluded)."""
+    the paper's range leaves the target's cells unmatched (then only the pixel evidence sees
+    part of it, so it is judged occluded, not the goal)."""
     lay = dataclasses.replace(load_heldout("open")[0], obstacles=())
     tx, ty = lay.target.centre
     # The cameras sit 0.2 m ahead of the axle; put them 0.4 m from the target's centre.
@@ -191,5 +192,5 @@ def test_the_goal_is_seen_0_4_m_from_the_target() -> None:
         assert info["state"].id == GOAL_ID
         seen[name] = info["vision_state"]
     assert seen["default"] is not None and seen["default"].id == GOAL_ID
-    assert seen["paper"] is not None
-    assert seen["paper"].left.appearance is Appearance.COMPLETELY_OCCLUDED
+    assert seen["paper"] is not None and seen["paper"].id != GOAL_ID
+    assert seen["paper"].left.appearance is not Appearance.NO_OCCLUSION

@@ -14,6 +14,7 @@ pub mod kernel;
 pub mod motion;
 pub mod occlusion;
 pub mod pipeline;
+pub mod pixels;
 pub mod rig;
 pub mod segment;
 pub mod state;

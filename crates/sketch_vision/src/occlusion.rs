@@ -33,6 +33,7 @@
 
 use crate::block::{CellMatch, Grid, Reason};
 use crate::error::{Result, VisionError};
+use crate::pixels::PixelVisibility;
 
 /// The target's appearance in one image. The codes equal Python's `stereo_sketch.states.Appearance`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -300,6 +301,9 @@ pub struct OcclusionInput<'a> {
     /// centre. A hidden part that is a bottom strip (every hidden cell below a matched cell of
     /// its column) is then wholly on the side of the target's centre that faces this point.
     pub vanishing: Option<[f64; 2]>,
+    /// The pixels' evidence over the extent ([`crate::pixels`]), when the images are at hand:
+    /// it corrects a verdict the cells are too coarse for ([`PixelVisibility::refine`]).
+    pub pixels: Option<PixelVisibility>,
 }
 
 /// The judgment for one image.
@@ -636,6 +640,9 @@ pub fn judge(config: &OcclusionConfig, input: &OcclusionInput<'_>) -> Result<Occ
     } else {
         Appearance::LeftOccluded
     };
+    if let Some(p) = input.pixels {
+        out.appearance = p.refine(out.appearance, out.hidden_left, out.hidden_right);
+    }
     Ok(out)
 }
 
@@ -724,6 +731,7 @@ mod tests {
             target_disparity_px: 30.0,
             centre_column: None,
             vanishing: None,
+            pixels: None,
         }
     }
 

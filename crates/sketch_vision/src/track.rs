@@ -51,6 +51,7 @@ use crate::occlusion::{
     hidden_cells, judge, motion_mismatched, stereo_mismatched, Appearance, CellBox,
     OcclusionConfig, OcclusionInput, OcclusionResult,
 };
+use crate::pixels::{pixel_visibility, PixelQuery, PixelVisibility};
 use crate::rig::Rig;
 use crate::segment::{SegmentConfig, Segmentation, Segmenter};
 use crate::stereo::{Reference, StereoMatch};
@@ -957,6 +958,7 @@ impl RegionTracker {
             extent,
             target_disparity_px: disparity_px,
             centre_column: None,
+            pixels: None,
             vanishing: self.config.rig.and_then(|r| {
                 let g = input.grid;
                 let b = g.block as f64;
@@ -997,7 +999,30 @@ impl RegionTracker {
         if measure {
             oi.centre_column = self.measured_centre(input, cells, extent, disparity_px);
         }
+        oi.pixels = Self::pixel_evidence(input, extent, disparity_px);
         judge(&self.config.occlusion, &oi)
+    }
+
+    /// The pixels' evidence over the extent ([`pixel_visibility`]), when the images are given.
+    fn pixel_evidence(
+        input: &TrackInput<'_>,
+        extent: CellBox,
+        disparity_px: f64,
+    ) -> Option<PixelVisibility> {
+        let (reference, tmpl, search) = input.images?;
+        let g = input.grid;
+        let (b, mx, my) = (g.block as f64, g.margin_x as f64, g.margin_y as f64);
+        let q = PixelQuery {
+            reference,
+            rect: [
+                mx + extent.x0 * b,
+                my + extent.y0 * b,
+                mx + extent.x1 * b,
+                my + extent.y1 * b,
+            ],
+            disparity_px,
+        };
+        pixel_visibility(&tmpl, &search, &q)
     }
 
     /// The centre (cells) of the visible target's columns measured at pixel resolution over the

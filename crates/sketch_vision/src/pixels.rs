@@ -1,0 +1,365 @@
+//! How much of the target's extent shows the target, judged pixel by pixel from the images.
+//!
+//! The cell judgment ([`crate::occlusion`]) sees a pole 20–30 px wide in one or two 16-px
+//! cells. When part of it is hidden, or it stands at the image's edge, the cells that hold its
+//! visible part also hold the occluder or the background, so their stereo match fails and the
+//! cells say "completely occluded" although the target is in plain view. The images still show
+//! it: a textured pixel of the visible target matches the other image at the target's own
+//! disparity (a 5×5 window's mean absolute difference far below the window's own texture),
+//! while a textured pixel of an occluder does not. The floor and the background are plain, so
+//! a pixel without texture is neither. [`PixelVisibility::refine`] uses the counts to correct
+//! the cells' verdict where they are too coarse.
+
+use crate::image::GrayImage;
+use crate::occlusion::Appearance;
+use crate::stereo::Reference;
+
+/// Half-size (px) of the square window compared at each judged pixel.
+const RADIUS: i64 = 2;
+/// Every this many rows and columns of the box a pixel is judged (the counts are ratios).
+const STEP: usize = 2;
+/// A pixel is textured when the window's mean absolute deviation from its mean exceeds this
+/// (grey levels; the renderer's noise on the plain floor stays below it).
+const TEXTURE_MIN: f64 = 6.0;
+/// A textured pixel shows the target when its best mean absolute difference within the
+/// target's disparity band is below this fraction of its texture.
+const MATCH_MAX: f64 = 0.4;
+/// It shows something else (hides the target) when that difference is above this fraction.
+const MISMATCH_MIN: f64 = 1.0;
+/// The target's own disparities span this fraction of its mean either way (as in
+/// [`crate::columns`]: the sides of a near octagon lie deeper than its front).
+const OWN_BAND: f64 = 0.06;
+
+/// Above this pixel-visible fraction a target the cells call completely occluded is seen.
+const SEEN_MIN: f64 = 0.03;
+/// ... and that many pixels at least show it.
+const SEEN_MIN_PIXELS: u32 = 4;
+/// Such a target is not occluded from this fraction on, else partly occluded.
+const NO_OCCLUSION_MIN: f64 = 0.7;
+/// Below this fraction a target the cells call not occluded is partly occluded.
+const PARTIAL_MAX: f64 = 0.5;
+
+/// Where to look: a box of the template image and the target's disparity.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PixelQuery {
+    /// Which image holds the templates (the other is searched).
+    pub reference: Reference,
+    /// The box `[x0, y0, x1, y1)` in pixels; clipped to the image.
+    pub rect: [f64; 4],
+    /// The target's disparity (px).
+    pub disparity_px: f64,
+}
+
+/// The counts of judged pixels in the box (every [`STEP`]-th row and column).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PixelVisibility {
+    /// Textured pixels that match at the target's disparity.
+    pub visible: u32,
+    /// Textured pixels that do not.
+    pub hidden: u32,
+    /// Mean column (px) of the visible pixels (NaN when none).
+    pub visible_x: f64,
+    /// Mean column (px) of the hidden pixels (NaN when none).
+    pub hidden_x: f64,
+}
+
+impl PixelVisibility {
+    /// `visible / (visible + hidden)`, or `None` when no textured pixel was judged.
+    pub fn fraction(&self) -> Option<f64> {
+        let n = self.visible + self.hidden;
+        (n > 0).then(|| f64::from(self.visible) / f64::from(n))
+    }
+
+    /// The appearance after the pixels' evidence: a target the cells call completely occluded
+    /// is seen when enough pixels show it (not occluded, or occluded on the side the cells'
+    /// hidden counts give, else on the side where the hidden pixels lie); a target the cells
+    /// call not occluded is partly occluded when most of its textured pixels do not show it.
+    /// Partial verdicts of the cells stand: their side comes from the leaning extent, which the
+    /// pixel means cannot see.
+    pub fn refine(&self, cells: Appearance, hidden_left: f64, hidden_right: f64) -> Appearance {
+        let Some(f) = self.fraction() else {
+            return cells;
+        };
+        let side = || {
+            let right = if hidden_left + hidden_right > 0.0 {
+                hidden_right > hidden_left
+            } else {
+                self.hidden_x > self.visible_x
+            };
+            if right {
+                Appearance::RightOccluded
+            } else {
+                Appearance::LeftOccluded
+            }
+        };
+        match cells {
+            Appearance::CompletelyOccluded if f > SEEN_MIN && self.visible >= SEEN_MIN_PIXELS => {
+                if f >= NO_OCCLUSION_MIN {
+                    Appearance::NoOcclusion
+                } else {
+                    side()
+                }
+            }
+            Appearance::NoOcclusion if f < PARTIAL_MAX && self.hidden > 0 && self.visible > 0 => {
+                side()
+            }
+            other => other,
+        }
+    }
+}
+
+/// Judges the pixels of the query's box (see the module text); `None` when the box holds no
+/// pixel whose window fits in both images, or the disparity is not finite.
+pub fn pixel_visibility(
+    tmpl: &GrayImage<'_>,
+    search: &GrayImage<'_>,
+    q: &PixelQuery,
+) -> Option<PixelVisibility> {
+    let (w, h) = (tmpl.width() as i64, tmpl.height() as i64);
+    if !q.disparity_px.is_finite() || search.width() != tmpl.width() {
+        return None;
+    }
+    let [x0, y0, x1, y1] = q.rect;
+    if [x0, y0, x1, y1].iter().any(|v| !v.is_finite()) {
+        return None;
+    }
+    // Judged pixels: their window must lie in the template image.
+    let x0 = (x0.floor() as i64).max(RADIUS);
+    let x1 = (x1.ceil() as i64).min(w - RADIUS);
+    let y0 = (y0.floor() as i64).max(RADIUS);
+    let y1 = (y1.ceil() as i64).min(h - RADIUS);
+    if x0 >= x1 || y0 >= y1 {
+        return None;
+    }
+    let sign = match q.reference {
+        Reference::Left => -1,
+        Reference::Right => 1,
+    };
+    let d = q.disparity_px.round() as i64;
+    let band = (OWN_BAND * d as f64).round().max(0.0) as i64;
+    // The padded box the windows cover, and its summed-area tables.
+    let (px0, px1, py0, py1) = (x0 - RADIUS, x1 + RADIUS, y0 - RADIUS, y1 + RADIUS);
+    let (bw, bh) = ((px1 - px0) as usize, (py1 - py0) as usize);
+    let (t, s) = (tmpl.data(), search.data());
+    let at = |img: &[u8], x: i64, y: i64| img[(y * w + x) as usize];
+    let side = (2 * RADIUS + 1) as usize;
+    let area = (side * side) as f64;
+    let mut best: Vec<Option<u32>> = vec![None; bw * bh];
+    let mut sat = vec![0u32; (bw + 1) * (bh + 1)];
+    let window_sum = |sat: &[u32], x: usize, y: usize| {
+        // Window with top-left (x, y) in padded-box coordinates.
+        let (a, b) = (x, x + side);
+        let (c, e) = (y, y + side);
+        let row = bw + 1;
+        sat[e * row + b] + sat[c * row + a] - sat[c * row + b] - sat[e * row + a]
+    };
+    for k in -band..=band {
+        let shift = sign * (d + k);
+        // Judged columns whose searched window lies in the search image.
+        let (lo, hi) = ((RADIUS - shift).max(x0), (w - RADIUS - shift).min(x1));
+        if lo >= hi {
+            continue;
+        }
+        for yy in 0..bh {
+            let y = py0 + yy as i64;
+            let mut run = 0u32;
+            for xx in 0..bw {
+                let x = px0 + xx as i64;
+                let sx = x + shift;
+                if (0..w).contains(&sx) {
+                    run += u32::from(at(t, x, y).abs_diff(at(s, sx, y)));
+                }
+                sat[(yy + 1) * (bw + 1) + xx + 1] = sat[yy * (bw + 1) + xx + 1] + run;
+            }
+        }
+        for y in (y0..y1).step_by(STEP) {
+            for x in (x0..x1).step_by(STEP).filter(|x| (lo..hi).contains(x)) {
+                let (xx, yy) = ((x - x0) as usize, (y - y0) as usize);
+                let v = window_sum(&sat, xx, yy);
+                let cell = &mut best[yy * bw + xx];
+                *cell = Some(cell.map_or(v, |b| b.min(v)));
+            }
+        }
+    }
+    let mut out = PixelVisibility {
+        visible: 0,
+        hidden: 0,
+        visible_x: 0.0,
+        hidden_x: 0.0,
+    };
+    for y in (y0..y1).step_by(STEP) {
+        for x in (x0..x1).step_by(STEP) {
+            let Some(cost) = best[(y - y0) as usize * bw + (x - x0) as usize] else {
+                continue;
+            };
+            let mut sum = 0u32;
+            for v in y - RADIUS..=y + RADIUS {
+                for u in x - RADIUS..=x + RADIUS {
+                    sum += u32::from(at(t, u, v));
+                }
+            }
+            let mean = f64::from(sum) / area;
+            let mut dev = 0.0;
+            for v in y - RADIUS..=y + RADIUS {
+                for u in x - RADIUS..=x + RADIUS {
+                    dev += (f64::from(at(t, u, v)) - mean).abs();
+                }
+            }
+            let texture = dev / area;
+            if texture <= TEXTURE_MIN {
+                continue;
+            }
+            let diff = f64::from(cost) / area;
+            if diff < MATCH_MAX * texture {
+                out.visible += 1;
+                out.visible_x += x as f64;
+            } else if diff > MISMATCH_MIN * texture {
+                out.hidden += 1;
+                out.hidden_x += x as f64;
+            }
+        }
+    }
+    out.visible_x /= f64::from(out.visible);
+    out.hidden_x /= f64::from(out.hidden);
+    Some(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const W: usize = 128;
+    const H: usize = 64;
+
+    fn noise(x: i64, y: i64) -> u8 {
+        let mut v = (x as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+            ^ (y as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F);
+        v ^= v >> 29;
+        v = v.wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        (v >> 56) as u8
+    }
+
+    /// A textured pole over columns `[40, 70)` of the left image at disparity 10, in front of a
+    /// plain background; columns `[a, 70)` of it are covered by a textured occluder at
+    /// disparity 14 (none when `a >= 70`).
+    fn pair(a: i64) -> (Vec<u8>, Vec<u8>) {
+        let mut l = vec![120u8; W * H];
+        let mut r = vec![120u8; W * H];
+        // World texture coordinates: the pole's by its right-image column, the occluder's by
+        // its own, so both images sample the same surfaces.
+        for y in 0..H as i64 {
+            for x in 0..W as i64 {
+                let i = y as usize * W + x as usize;
+                if (a..70).contains(&x) {
+                    l[i] = noise(x - 14 + 9000, y);
+                } else if (40..70).contains(&x) {
+                    l[i] = noise(x - 10, y);
+                }
+                // Right image: the pole at x + 10 in the left, the occluder at x + 14.
+                let (xl_pole, xl_occ) = (x + 10, x + 14);
+                if (a..70).contains(&xl_occ) {
+                    r[i] = noise(x + 9000, y);
+                } else if (40..70).contains(&xl_pole) {
+                    r[i] = noise(x, y);
+                }
+            }
+        }
+        (l, r)
+    }
+
+    fn judge(a: i64) -> PixelVisibility {
+        let (l, r) = pair(a);
+        let (li, ri) = (
+            GrayImage::new("left", &l, W, H).unwrap(),
+            GrayImage::new("right", &r, W, H).unwrap(),
+        );
+        let q = PixelQuery {
+            reference: Reference::Left,
+            rect: [40.0, 8.0, 70.0, 56.0],
+            disparity_px: 10.0,
+        };
+        pixel_visibility(&li, &ri, &q).unwrap()
+    }
+
+    #[test]
+    fn a_plain_view_of_the_target_is_all_visible() {
+        let p = judge(70);
+        assert!(p.visible > 100, "{p:?}");
+        assert!(p.fraction().unwrap() > 0.95, "{p:?}");
+    }
+
+    #[test]
+    fn an_occluded_right_half_is_hidden_on_the_right() {
+        let p = judge(55);
+        let f = p.fraction().unwrap();
+        assert!((0.35..0.65).contains(&f), "{p:?}");
+        assert!(p.hidden_x > p.visible_x, "{p:?}");
+        // The cells call it completely occluded (too coarse): the pixels see its left half.
+        assert_eq!(
+            p.refine(Appearance::CompletelyOccluded, 0.0, 0.0),
+            Appearance::RightOccluded
+        );
+        // The cells' side, when they have hidden cells, is kept.
+        assert_eq!(
+            p.refine(Appearance::CompletelyOccluded, 2.0, 1.0),
+            Appearance::LeftOccluded
+        );
+    }
+
+    #[test]
+    fn a_fully_covered_target_stays_completely_occluded() {
+        let p = judge(40);
+        assert!(p.fraction().unwrap() < SEEN_MIN, "{p:?}");
+        assert_eq!(
+            p.refine(Appearance::CompletelyOccluded, 1.0, 1.0),
+            Appearance::CompletelyOccluded
+        );
+    }
+
+    #[test]
+    fn a_target_the_cells_see_whole_is_called_occluded_only_when_the_pixels_say_so() {
+        let seen = judge(70);
+        assert_eq!(
+            seen.refine(Appearance::NoOcclusion, 0.0, 0.0),
+            Appearance::NoOcclusion
+        );
+        let mostly_hidden = judge(48);
+        assert!(mostly_hidden.fraction().unwrap() < PARTIAL_MAX);
+        assert_eq!(
+            mostly_hidden.refine(Appearance::NoOcclusion, 0.0, 0.0),
+            Appearance::RightOccluded
+        );
+        // Partial verdicts of the cells stand.
+        assert_eq!(
+            mostly_hidden.refine(Appearance::LeftOccluded, 0.0, 0.0),
+            Appearance::LeftOccluded
+        );
+    }
+
+    #[test]
+    fn a_plain_box_or_a_bad_query_gives_no_evidence() {
+        let l = vec![120u8; W * H];
+        let li = GrayImage::new("left", &l, W, H).unwrap();
+        let q = PixelQuery {
+            reference: Reference::Left,
+            rect: [40.0, 8.0, 70.0, 56.0],
+            disparity_px: 10.0,
+        };
+        let p = pixel_visibility(&li, &li, &q).unwrap();
+        assert_eq!((p.visible, p.hidden, p.fraction()), (0, 0, None));
+        assert_eq!(
+            p.refine(Appearance::CompletelyOccluded, 0.0, 0.0),
+            Appearance::CompletelyOccluded
+        );
+        let nan = PixelQuery {
+            disparity_px: f64::NAN,
+            ..q
+        };
+        assert!(pixel_visibility(&li, &li, &nan).is_none());
+        let outside = PixelQuery {
+            rect: [200.0, 8.0, 260.0, 56.0],
+            ..q
+        };
+        assert!(pixel_visibility(&li, &li, &outside).is_none());
+    }
+}
