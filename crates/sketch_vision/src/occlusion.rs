@@ -176,9 +176,13 @@ impl CellBox {
         }
     }
 
-    /// Whether the box overlaps the grid `[0, cols) × [0, rows)` at all.
-    pub fn overlaps_grid(&self, cols: usize, rows: usize) -> bool {
-        self.x1 > 0.0 && self.x0 < cols as f64 && self.y1 > 0.0 && self.y0 < rows as f64
+    /// Whether a carried (unseen) target with this extent counts as in view: its centre column
+    /// lies in the grid's columns and it overlaps the rows. A carried extent lags the target
+    /// when the robot moves; one that is more outside than in is taken as gone out of view
+    /// (where it is in fact still half in view, its visible half is found as target cells).
+    pub fn centre_in_grid(&self, cols: usize, rows: usize) -> bool {
+        let cx = self.centre().0;
+        (0.0..cols as f64).contains(&cx) && self.y1 > 0.0 && self.y0 < rows as f64
     }
 }
 
@@ -918,6 +922,24 @@ mod tests {
         let r = judge_default(&s, EXTENT);
         assert_eq!(r.cells[4 * COLS + 7], CellJudgement::Unknown);
         assert_eq!(r.appearance, Appearance::NoOcclusion);
+    }
+
+    #[test]
+    fn a_box_is_in_view_while_its_centre_column_is() {
+        let b = CellBox {
+            x0: -1.5,
+            y0: 2.0,
+            x1: 1.0,
+            y1: 6.0,
+        };
+        assert!(!b.centre_in_grid(16, 10), "more outside than in");
+        assert!(b.shifted(1.0, 0.0).centre_in_grid(16, 10));
+        assert!(!b.shifted(17.0, 0.0).centre_in_grid(16, 10));
+        assert!(b.shifted(15.0, 0.0).centre_in_grid(16, 10));
+        assert!(
+            !b.shifted(1.0, 8.0).centre_in_grid(16, 10),
+            "below the rows"
+        );
     }
 
     #[test]

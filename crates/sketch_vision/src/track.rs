@@ -1140,7 +1140,7 @@ impl RegionTracker {
         };
         let (cx, cy) = pred.extent.centre();
         let cols = input.grid.cols as f64;
-        let out_of_view = !pred.extent.overlaps_grid(input.grid.cols, input.grid.rows);
+        let out_of_view = !pred.extent.centre_in_grid(input.grid.cols, input.grid.rows);
         self.lost_in_view = !out_of_view && frames > self.config.max_occluded_frames;
         frame.state = if out_of_view || frames > self.config.max_occluded_frames {
             TrackState::Lost(if cx < cols / 2.0 {
@@ -1233,7 +1233,7 @@ impl RegionTracker {
             self.find_target(&frame.segmentation, input, &gate, model.disparity_px);
         let count = cells.iter().filter(|c| **c).count();
         let found = bbox(input.grid.cols, &cells).filter(|_| count >= self.config.min_target_cells);
-        let in_view = e.overlaps_grid(input.grid.cols, input.grid.rows);
+        let in_view = e.centre_in_grid(input.grid.cols, input.grid.rows);
         if found.is_none() && in_view && !self.lost_in_view {
             // Back in view but hidden: carried as completely occluded again.
             let (cx, cy) = e.centre();
