@@ -141,18 +141,19 @@ pub fn pixel_visibility(
     let (px0, px1, py0, py1) = (x0 - RADIUS, x1 + RADIUS, y0 - RADIUS, y1 + RADIUS);
     let (bw, bh) = ((px1 - px0) as usize, (py1 - py0) as usize);
     let (t, s) = (tmpl.data(), search.data());
-    let at = |img: &[u8], x: i64, y: i64| img[(y * w + x) as usize];
+    let wu = w as usize;
     let side = (2 * RADIUS + 1) as usize;
-    let area = (side * side) as f64;
-    let mut best: Vec<Option<u32>> = vec![None; bw * bh];
-    let mut sat = vec![0u32; (bw + 1) * (bh + 1)];
+    let area = (side * side) as u32;
+    let row = bw + 1;
     let window_sum = |sat: &[u32], x: usize, y: usize| {
-        // Window with top-left (x, y) in padded-box coordinates.
-        let (a, b) = (x, x + side);
-        let (c, e) = (y, y + side);
-        let row = bw + 1;
-        sat[e * row + b] + sat[c * row + a] - sat[c * row + b] - sat[e * row + a]
+        // The window whose top-left is (x, y) in padded-box coordinates.
+        sat[(y + side) * row + x + side] + sat[y * row + x]
+            - sat[y * row + x + side]
+            - sat[(y + side) * row + x]
     };
+    let mut best: Vec<Option<u32>> = vec![None; bw * bh];
+    let mut sat = vec![0u32; row * (bh + 1)];
+    let mut diff = vec![0u32; bw];
     for k in -band..=band {
         let shift = sign * (d + k);
         // Judged columns whose searched window lies in the search image.
@@ -160,16 +161,24 @@ pub fn pixel_visibility(
         if lo >= hi {
             continue;
         }
+        // Padded-box columns whose searched pixel exists: [a, z).
+        let (a, z) = ((-shift).max(px0), (w - shift).min(px1));
         for yy in 0..bh {
-            let y = py0 + yy as i64;
-            let mut run = 0u32;
-            for xx in 0..bw {
-                let x = px0 + xx as i64;
-                let sx = x + shift;
-                if (0..w).contains(&sx) {
-                    run += u32::from(at(t, x, y).abs_diff(at(s, sx, y)));
+            let y = (py0 + yy as i64) as usize * wu;
+            diff.fill(0);
+            if a < z {
+                let tr = &t[y + a as usize..y + z as usize];
+                let sr = &s[y + (a + shift) as usize..y + (z + shift) as usize];
+                for ((out, &p), &q) in diff[(a - px0) as usize..].iter_mut().zip(tr).zip(sr) {
+                    *out = u32::from(p.abs_diff(q));
                 }
-                sat[(yy + 1) * (bw + 1) + xx + 1] = sat[yy * (bw + 1) + xx + 1] + run;
+            }
+            let (above, here) = sat.split_at_mut((yy + 1) * row);
+            let above = &above[yy * row..];
+            let mut run = 0u32;
+            for ((out, &up), &dv) in here[1..row].iter_mut().zip(&above[1..row]).zip(&diff) {
+                run += dv;
+                *out = up + run;
             }
         }
         for y in (y0..y1).step_by(STEP) {
@@ -192,28 +201,25 @@ pub fn pixel_visibility(
             let Some(cost) = best[(y - y0) as usize * bw + (x - x0) as usize] else {
                 continue;
             };
-            let mut sum = 0u32;
-            for v in y - RADIUS..=y + RADIUS {
-                for u in x - RADIUS..=x + RADIUS {
-                    sum += u32::from(at(t, u, v));
-                }
-            }
-            let mean = f64::from(sum) / area;
-            let mut dev = 0.0;
-            for v in y - RADIUS..=y + RADIUS {
-                for u in x - RADIUS..=x + RADIUS {
-                    dev += (f64::from(at(t, u, v)) - mean).abs();
-                }
-            }
-            let texture = dev / area;
+            // The window's rows, and its mean absolute deviation times area² (integers).
+            let rows = (y - RADIUS..=y + RADIUS).map(|v| {
+                let i = v as usize * wu + (x - RADIUS) as usize;
+                &t[i..i + side]
+            });
+            let sum: u32 = rows.clone().flatten().map(|&p| u32::from(p)).sum();
+            let dev: u32 = rows
+                .flatten()
+                .map(|&p| (u32::from(p) * area).abs_diff(sum))
+                .sum();
+            let texture = f64::from(dev) / f64::from(area * area);
             if texture <= TEXTURE_MIN {
                 continue;
             }
-            let diff = f64::from(cost) / area;
-            if diff < MATCH_MAX * texture {
+            let mean_diff = f64::from(cost) / f64::from(area);
+            if mean_diff < MATCH_MAX * texture {
                 out.visible += 1;
                 out.visible_x += x as f64;
-            } else if diff > MISMATCH_MIN * texture {
+            } else if mean_diff > MISMATCH_MIN * texture {
                 out.hidden += 1;
                 out.hidden_x += x as f64;
             }

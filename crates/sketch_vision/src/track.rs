@@ -822,7 +822,8 @@ impl RegionTracker {
         };
         let (_, d) = self.cells_mean(input, &cells);
         let (extent, measured) = self.update_extent(input, &cells, obs, pred.extent, d)?;
-        if self.judge(input, &cells, extent, d, false)?.matched == 0 {
+        let cells_only = self.occlusion_input(input, &cells, extent, d);
+        if judge(&self.config.occlusion, &cells_only)?.matched == 0 {
             return self.carry(input, frame, pred, model);
         }
         self.finish_visible(input, &mut frame, cells, extent, Some(model), measured)?;
