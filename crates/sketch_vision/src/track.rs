@@ -1027,8 +1027,9 @@ impl RegionTracker {
     }
 
     /// The centre (cells) of the visible target's columns measured at pixel resolution over the
-    /// rows of its cells, searched within a cell of the extent ([`target_columns`]); `None`
-    /// without images or target cells, or when the measured columns miss the extent.
+    /// rows of its cells, searched within two cells of the extent (a near pole's cells often
+    /// cover only its middle) ([`target_columns`]); `None` without images or target cells, or
+    /// when the measured columns miss the extent.
     fn measured_centre(
         &self,
         input: &TrackInput<'_>,
@@ -1051,7 +1052,7 @@ impl RegionTracker {
         let q = ColumnQuery {
             reference,
             rows: (g.margin_y + r0 * g.block, g.margin_y + (r1 + 1) * g.block),
-            cols: (px(extent.x0 - 1.0), px(extent.x1 + 1.0)),
+            cols: (px(extent.x0 - 2.0), px(extent.x1 + 2.0)),
             disparity_px,
         };
         let (a, z) = target_columns(&tmpl, &search, &q)?;
