@@ -20,8 +20,8 @@ const AWAY: i64 = 3;
 const BEYOND: i64 = 5;
 /// The target's own disparities span this fraction of its mean either way: a near target's
 /// sides lie deeper than its front (an octagon of radius 0.12 m half a metre away spans
-/// 60–80 px), so its columns match a few pixels off the mean.
-const OWN_BAND: f64 = 0.06;
+/// 60–80 px), so its columns match a few pixels off the mean. [`crate::pixels`] uses it too.
+pub(crate) const OWN_BAND: f64 = 0.06;
 /// Every this many rows of the band are summed (the cost grows with the band's area).
 const ROW_STEP: usize = 2;
 /// A column is the target's when its cost at the target's disparity is below this fraction of

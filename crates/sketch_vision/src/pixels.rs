@@ -10,6 +10,7 @@
 //! a pixel without texture is neither. [`PixelVisibility::refine`] uses the counts to correct
 //! the cells' verdict where they are too coarse.
 
+use crate::columns::OWN_BAND;
 use crate::image::GrayImage;
 use crate::occlusion::Appearance;
 use crate::stereo::Reference;
@@ -26,9 +27,6 @@ const TEXTURE_MIN: f64 = 6.0;
 const MATCH_MAX: f64 = 0.4;
 /// It shows something else (hides the target) when that difference is above this fraction.
 const MISMATCH_MIN: f64 = 1.0;
-/// The target's own disparities span this fraction of its mean either way (as in
-/// [`crate::columns`]: the sides of a near octagon lie deeper than its front).
-const OWN_BAND: f64 = 0.06;
 
 /// Above this pixel-visible fraction a target the cells call completely occluded is seen.
 const SEEN_MIN: f64 = 0.03;
@@ -238,11 +236,7 @@ mod tests {
     const H: usize = 64;
 
     fn noise(x: i64, y: i64) -> u8 {
-        let mut v = (x as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
-            ^ (y as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F);
-        v ^= v >> 29;
-        v = v.wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        (v >> 56) as u8
+        crate::synthetic::value_noise(x, y, 0).round() as u8
     }
 
     /// A textured pole over columns `[40, 70)` of the left image at disparity 10, in front of a
