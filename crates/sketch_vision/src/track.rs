@@ -433,6 +433,8 @@ pub struct RegionTracker {
     /// The target was lost by staying hidden too long while in view (not by leaving the view):
     /// then only a sighting brings it back.
     lost_in_view: bool,
+    /// The appearance of the last frame (`None` while unselected or lost).
+    last_appearance: Option<Appearance>,
 }
 
 impl RegionTracker {
@@ -449,6 +451,7 @@ impl RegionTracker {
             prev: None,
             prev_target_clusters: Vec::new(),
             lost_in_view: false,
+            last_appearance: None,
         })
     }
 
@@ -492,6 +495,7 @@ impl RegionTracker {
         self.prev = None;
         self.prev_target_clusters.clear();
         self.lost_in_view = false;
+        self.last_appearance = None;
         Ok(())
     }
 
@@ -527,6 +531,7 @@ impl RegionTracker {
             _ => self.track(input)?,
         };
         self.state = frame.state;
+        self.last_appearance = frame.appearance();
         self.prev = Some(frame.segmentation.clone());
         self.prev_target_clusters = frame.target_clusters.clone();
         Ok(frame)
@@ -1172,7 +1177,21 @@ impl RegionTracker {
             velocity: Self::own(input, pred.velocity),
         };
         frame.target_clusters.clear();
-        let occlusion = self.judge(input, &model.cells, model.extent, model.disparity_px, false)?;
+        let mut occlusion =
+            self.judge(input, &model.cells, model.extent, model.disparity_px, false)?;
+        // No target cell found, but nothing seen hiding it either (no occluder, no mismatch
+        // next to one): the paper's judgment has no evidence of an occlusion, so a target seen
+        // in the last frame keeps its appearance (its cells were lost to a coarse grid at the
+        // image's edge, or to a thin visible sliver).
+        if let (Appearance::CompletelyOccluded, Some(last)) =
+            (occlusion.appearance, self.last_appearance)
+        {
+            if last != Appearance::CompletelyOccluded
+                && occlusion.mismatched + occlusion.occluder == 0
+            {
+                occlusion.appearance = last;
+            }
+        }
         self.fill_frame(input, &mut frame, &model, occlusion);
         self.model = Some(model);
         Ok(frame)
@@ -1531,6 +1550,54 @@ mod tests {
         ] {
             assert!(seen.contains(&a), "{a:?} never seen: {seen:?}");
         }
+    }
+
+    #[test]
+    fn a_target_lost_to_mismatches_with_nothing_in_front_keeps_its_appearance() {
+        let mut t = tracker();
+        t.reset(TargetSelection::Box {
+            extent: CellBox {
+                x0: 1.0,
+                y0: 3.0,
+                x1: 5.0,
+                y1: 7.0,
+            },
+            disparity_px: None,
+        })
+        .unwrap();
+        for _ in 0..3 {
+            let out = t.update(&input(&frame(1.0, None), None)).unwrap();
+            assert_eq!(out.appearance(), Some(Appearance::NoOcclusion));
+        }
+        // The target's cells all fail to match, and nothing nearer stands in front.
+        let mut f = frame(1.0, None);
+        for (i, &on) in f.target.iter().enumerate() {
+            if on {
+                f.stereo[i].reason = Reason::NotUnique;
+                f.disparity[i] = f32::NAN;
+            }
+        }
+        let out = t.update(&input(&f, None)).unwrap();
+        assert_eq!(out.state, TrackState::Occluded(1));
+        assert_eq!(out.appearance(), Some(Appearance::NoOcclusion));
+        // With a nearer region over it the same loss is a complete occlusion.
+        let mut t = tracker();
+        t.reset(TargetSelection::Box {
+            extent: CellBox {
+                x0: 1.0,
+                y0: 3.0,
+                x1: 5.0,
+                y1: 7.0,
+            },
+            disparity_px: None,
+        })
+        .unwrap();
+        for _ in 0..3 {
+            t.update(&input(&frame(1.0, None), None)).unwrap();
+        }
+        let out = t.update(&input(&frame(1.0, Some((0, 6))), None)).unwrap();
+        assert_eq!(out.state, TrackState::Occluded(1));
+        assert_eq!(out.appearance(), Some(Appearance::CompletelyOccluded));
     }
 
     #[test]
