@@ -30,6 +30,11 @@
 //! of the centre column of the extent's in-image part that holds more hidden cells (a tie counts
 //! as left, as in `StatusConfig.appearance` in Python); and not occluded otherwise. The cut
 //! points default to Python's `StatusConfig` (0.95 and 0.05).
+//!
+//! When the images are at hand, the pixels' evidence over the extent ([`crate::pixels`]) then
+//! corrects a verdict the 16-px cells are too coarse for: a thin or half-hidden pole whose cells
+//! all fail is seen, and one whose cells all match while most of its pixels are covered is
+//! occluded ([`PixelVisibility::refine`]).
 
 use crate::block::{CellMatch, Grid, Reason};
 use crate::error::{Result, VisionError};

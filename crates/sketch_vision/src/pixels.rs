@@ -48,7 +48,7 @@ pub struct PixelQuery {
     pub disparity_px: f64,
 }
 
-/// The counts of judged pixels in the box (every [`STEP`]-th row and column).
+/// The counts of judged pixels in the box (every second row and column).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PixelVisibility {
     /// Textured pixels that match at the target's disparity.

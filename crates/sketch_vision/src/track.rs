@@ -657,8 +657,8 @@ impl RegionTracker {
         Ok(frame)
     }
 
-    /// Mean in F and mean disparity (px) of the given cells, which are all valid.
-    /// The mean feature of the target cells, and the target's disparity: the median of theirs
+    /// The mean feature (in F) of the given cells, which are all valid, and the target's
+    /// disparity (px): the median of theirs
     /// (the mean is pulled down by the cells on the target's outline, which mix in the
     /// background; measured on `benches/state_accuracy.py`, the median raised the disparity
     /// agreement 95.9 → 96.2 % on seed 0 and 92.9 → 93.6 % on seed 1).
