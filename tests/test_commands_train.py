@@ -103,3 +103,23 @@ def test_resume_without_a_checkpoint_and_a_steps_budget(
     assert main(["train", *args, "--out", str(out)]) == 0
     training = read_policy(out / "policy.npz").training
     assert training["steps"] >= 60
+
+
+def test_memory_for_the_candidates_with_the_cap_renewing_the_context(tmp_path: Path) -> None:
+    out = tmp_path / "candidates"
+    args = [*SHORT, "--memory-for", "candidates", "--cap-renews-context", "--trace-lambda", "0.5"]
+    assert main(["train", *args, "--out", str(out)]) == 0
+    report = json.loads((out / "hidden_states.json").read_text())
+    policy = read_policy(out / "policy.npz", expected_space=stereo_state_space())
+    assert policy.memory is not None, "the short run found no candidate"
+    # Every candidate with a context seen often enough has a memory, confirmed or not.
+    assert set(policy.memory.hidden_states) <= set(report["candidates"])
+    assert len(policy.memory.hidden_states) > len(report["confirmed"])
+    assert policy.config["memory_for"] == "candidates"
+    for phase in ("q", "memory_q"):
+        assert policy.config[phase]["cap_renews_context"] is True
+        assert policy.config[phase]["trace_lambda"] == 0.5
+    with pytest.raises(ValueError, match="memory_for"):
+        TrainConfig(memory_for="all")
+    with pytest.raises(ValueError, match="memory_share"):
+        TrainConfig(memory_share=1.0)

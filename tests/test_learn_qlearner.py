@@ -206,3 +206,107 @@ def test_the_discount_counts_actions_or_primitives(per_primitive: bool) -> None:
         assert learner.q[0, 0] == pytest.approx(0.9, abs=1e-6)
         assert learner.q[0, 1] == pytest.approx(0.9**2, abs=1e-6)
         assert learner.greedy(0) == 0
+
+
+class ChainEnv(gym.Env[int, int]):
+    """States 0 → 1 → 2 → goal, whatever the action (two actions, alike)."""
+
+    def __init__(self) -> None:
+        self.observation_space = spaces.Discrete(3)  # type: ignore[assignment]
+        self.action_space = spaces.Discrete(2)  # type: ignore[assignment]
+        self._s = 0
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, object] | None = None
+    ) -> tuple[int, dict[str, object]]:
+        super().reset(seed=seed)
+        self._s = 0
+        return 0, {}
+
+    def step(self, action: int) -> tuple[int, float, bool, bool, dict[str, object]]:
+        if self._s == 2:
+            return 2, 1.0, True, False, {}
+        self._s += 1
+        return self._s, 0.0, False, False, {}
+
+
+@pytest.mark.parametrize("trace", ["watkins", "sarsa"])
+def test_a_trace_carries_the_goal_back_in_one_episode(trace: str) -> None:
+    # α 0.5, γ 0.9, λ 0.8, greedy with all Q equal: the goal's error δ = 1 at state 2 reaches
+    # state 1 with trace γλ = 0.72 and state 0 with (γλ)² = 0.5184.
+    cfg = QConfig(alpha=0.5, gamma=0.9, epsilon_start=0.0, epsilon_end=0.0)
+    traced = QLearner(
+        3,
+        2,
+        dataclasses.replace(cfg, trace_lambda=0.8, trace=trace),
+        seed=0,  # type: ignore[arg-type]
+    )
+    traced.fit(ChainEnv(), episodes=1)
+    assert traced.q.max(axis=1) == pytest.approx([0.5 * 0.5184, 0.5 * 0.72, 0.5])
+    assert int((traced.q > 0).sum()) == 3  # only the pairs taken
+    one_step = QLearner(3, 2, cfg, seed=0)
+    one_step.fit(ChainEnv(), episodes=1)
+    assert one_step.q.max(axis=1) == pytest.approx([0.0, 0.0, 0.5])
+
+
+def test_watkins_cuts_the_trace_at_an_exploratory_action_sarsa_does_not() -> None:
+    out = {}
+    for trace in ("watkins", "sarsa"):
+        cfg = QConfig(alpha=0.5, gamma=0.9, trace_lambda=0.8, trace=trace)  # type: ignore[arg-type]
+        learner = QLearner(3, 2, cfg)
+        learner.q[1] = [0.4, 0.0]  # action 1 in state 1 is not greedy
+        traces: dict[tuple[int, int], float] = {}
+        # 0 --a0--> 1, then the exploratory action 1 is drawn in state 1.
+        learner._trace_update(traces, 0, 0, 0.0, 1, False, 1, following=1)
+        q00 = learner.q[0, 0]
+        # 1 --a1--> 2 with reward 1 at a terminal step.
+        learner._trace_update(traces, 1, 1, 1.0, 2, True, 1, following=-1)
+        out[trace] = (q00, learner.q[0, 0], learner.q[1, 1])
+    # Watkins: the first target bootstraps on max Q(1) = 0.4; the trace of (0, a0) is cut,
+    # so the goal does not reach it.
+    w0, w1, w11 = out["watkins"]
+    assert w0 == pytest.approx(0.5 * 0.9 * 0.4)
+    assert w1 == w0
+    assert w11 == pytest.approx(0.5)
+    # Sarsa: the first target is Q(1, a1) = 0, and the goal's δ = 1 reaches (0, a0) with 0.72.
+    s0, s1, s11 = out["sarsa"]
+    assert s0 == 0.0
+    assert s1 == pytest.approx(0.5 * 0.72)
+    assert s11 == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize("trace", ["watkins", "sarsa"])
+def test_traces_solve_the_gridworld_and_resume_exactly(trace: str) -> None:
+    env = GridWorld()
+    cfg = QConfig(
+        alpha=0.5,
+        gamma=0.9,
+        epsilon_start=1.0,
+        epsilon_end=0.1,
+        epsilon_decay_episodes=300,
+        trace_lambda=0.7,
+        trace=trace,  # type: ignore[arg-type]
+    )
+    learner = QLearner(25, 4, cfg, seed=3)
+    learner.fit(env, episodes=1500)
+    shortest = env.shortest()
+    for start in env.free:
+        if start != env.goal:
+            assert greedy_path_length(env, learner, start) == shortest[start], start
+    # Traces live within an episode, so a split at an episode boundary equals the whole.
+    whole = QLearner(25, 4, cfg, seed=5)
+    whole.fit(env, episodes=90)
+    first = QLearner(25, 4, cfg, seed=5)
+    first.fit(env, episodes=40)
+    resumed = QLearner.from_state(first.q, first.visits, first.state_dict())
+    resumed.fit(GridWorld(), episodes=50)
+    np.testing.assert_array_equal(resumed.q, whole.q)
+
+
+def test_trace_arguments_are_checked() -> None:
+    with pytest.raises(ValueError, match="trace_lambda"):
+        QConfig(trace_lambda=1.0)
+    with pytest.raises(ValueError, match="trace_lambda"):
+        QConfig(trace_lambda=-0.1)
+    with pytest.raises(ValueError, match="trace must"):
+        QConfig(trace="tree")  # type: ignore[arg-type]

@@ -52,6 +52,7 @@ from stereo_sketch.sim.scenarios import SCENARIOS
 from stereo_sketch.states import N_STATES, StereoState
 
 CHECKPOINT = "checkpoint.npz"
+MEMORY_FOR = ("confirmed", "candidates")
 
 
 def phase_learner(epsilon_start: float, decay_episodes: int) -> QConfig:
@@ -89,6 +90,10 @@ class TrainConfig:
         memory_q: the memory phase's learner (its schedule counts from the phase's start).
         curriculum_config: the easy-missions schedule.
         detection: the hidden-state thresholds.
+        memory_for: which hidden states get a memory: ``"confirmed"`` (those whose context
+            dependence one memory removes) or ``"candidates"`` (every state whose successor
+            depends on the context, as the paper allocates "one memory to each candidate";
+            a state needing a longer history then still gets the one).
     """
 
     scenario: str = "paper"
@@ -106,10 +111,15 @@ class TrainConfig:
     memory_q: QConfig = field(default_factory=lambda: phase_learner(0.2, 3_000))
     curriculum_config: CurriculumConfig = field(default_factory=CurriculumConfig)
     detection: DetectionConfig = field(default_factory=DetectionConfig)
+    memory_for: str = "confirmed"
 
     def __post_init__(self) -> None:
         if (self.episodes is None) == (self.steps is None):
             raise ValueError("give exactly one of episodes and steps")
+        if not 0.0 <= self.memory_share < 1.0:
+            raise ValueError(f"memory_share must be in [0, 1), got {self.memory_share}")
+        if self.memory_for not in MEMORY_FOR:
+            raise ValueError(f"memory_for must be one of {MEMORY_FOR}, got {self.memory_for!r}")
         if self.checkpoint_every < 1:
             raise ValueError("checkpoint_every must be >= 1")
         if self.scenario not in SCENARIOS:
@@ -292,7 +302,13 @@ def train(
             report = transitions.detect(cfg.detection)
             report_json = report.to_json()
             _write_report(out, report)
-            memory = MemoryAugmentedStates(N_STATES, report.contexts)
+            contexts = report.contexts
+            if cfg.memory_for == "candidates":
+                contexts = {
+                    s: transitions.contexts_of(s, cfg.detection.min_context)
+                    for s in report.candidates
+                }
+            memory = MemoryAugmentedStates(N_STATES, contexts)
             plain_q = learner.q
             plain_done, plain_steps = learner.episodes_done, learner.steps_done
             learner = QLearner(memory.n_augmented, learner.n_actions, cfg.memory_q, cfg.seed)
@@ -303,7 +319,8 @@ def train(
             checkpoint(learner, phase)
         assert memory is not None
         if cfg.memory_episodes > 0 and memory.hidden_states:
-            run_phase(learner, memory.wrap(env), "memory", {"episodes": cfg.memory_episodes})
+            wrapped = memory.wrap(env, cfg.memory_q.cap_renews_context)
+            run_phase(learner, wrapped, "memory", {"episodes": cfg.memory_episodes})
     except Interrupted:
         return TrainResult(
             out / "policy.npz", out / "policy_plain.npz", None, learner.history, elapsed(), True
@@ -397,6 +414,9 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
         temperature_decay_episodes=args.epsilon_decay,
         q_init=args.q_init,
         cap_is_failure=args.cap_is_failure,
+        trace_lambda=args.trace_lambda,
+        trace=args.trace,
+        cap_renews_context=args.cap_renews_context,
     )
     return TrainConfig(
         scenario=args.scenario,
@@ -425,6 +445,8 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
         detection=DetectionConfig(
             min_samples=args.detect_min_samples, min_context=args.detect_min_context
         ),
+        memory_for=args.memory_for,
+        memory_share=args.memory_share,
     )
 
 
@@ -500,6 +522,36 @@ def register(subparsers: Any) -> None:
         "--cap-is-failure",
         action="store_true",
         help="learn a capped hold (no state change) as a dead end with no value",
+    )
+    p.add_argument(
+        "--trace-lambda",
+        type=float,
+        default=defaults.trace_lambda,
+        help="eligibility-trace lambda in [0, 1); 0 is one-step learning",
+    )
+    p.add_argument(
+        "--trace",
+        choices=("watkins", "sarsa"),
+        default=defaults.trace,
+        help="with --trace-lambda > 0: Watkins's Q(lambda) or Sarsa(lambda)",
+    )
+    p.add_argument(
+        "--cap-renews-context",
+        action="store_true",
+        help="a capped hold makes the state its own context (the memory is the state of the "
+        "previous decision)",
+    )
+    p.add_argument(
+        "--memory-for",
+        choices=MEMORY_FOR,
+        default="confirmed",
+        help="which hidden states get one memory",
+    )
+    p.add_argument(
+        "--memory-share",
+        type=float,
+        default=TrainConfig().memory_share,
+        help="the memory phase's share of --max-minutes",
     )
     p.add_argument("--detect-min-samples", type=int, default=40, help="per (state, action)")
     p.add_argument("--detect-min-context", type=int, default=8, help="per context row")

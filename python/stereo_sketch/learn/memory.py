@@ -90,25 +90,33 @@ class MemoryAugmentedStates:
             raise ValueError("memory table ids are not in canonical order")
         return out
 
-    def wrap(self, env: gym.Env[int, int]) -> MemoryEnv:
-        """``env`` with augmented observations."""
-        return MemoryEnv(env, self)
+    def wrap(self, env: gym.Env[int, int], cap_renews_context: bool = False) -> MemoryEnv:
+        """``env`` with augmented observations (see :class:`MemoryEnv`)."""
+        return MemoryEnv(env, self, cap_renews_context)
 
 
 class MemoryEnv(gym.Wrapper[int, int, int, int]):
     """Observations become augmented ids; ``info["raw_state"]`` keeps the plain one.
 
     The context is the last *different* plain state seen in the episode, the same rule the
-    learner uses when it records transitions.
+    learner uses when it records transitions; with ``cap_renews_context`` (the learner's
+    ``QConfig.cap_renews_context``) a capped hold (``info["capped"]``) makes the state its own
+    context, so the context is always the state of the previous decision.
     """
 
-    def __init__(self, env: gym.Env[int, int], memory: MemoryAugmentedStates) -> None:
+    def __init__(
+        self,
+        env: gym.Env[int, int],
+        memory: MemoryAugmentedStates,
+        cap_renews_context: bool = False,
+    ) -> None:
         if not isinstance(env.observation_space, spaces.Discrete):
             raise TypeError("MemoryEnv needs a Discrete observation space")
         if int(env.observation_space.n) != memory.n_states:
             raise ValueError("the memory table was built for another state space")
         super().__init__(env)
         self.memory = memory
+        self.cap_renews_context = cap_renews_context
         self.observation_space = spaces.Discrete(memory.n_augmented)  # type: ignore[assignment]
         self._state = START
         self._context = START
@@ -125,7 +133,8 @@ class MemoryEnv(gym.Wrapper[int, int, int, int]):
         """Step and augment the observation with the remembered context."""
         obs, reward, terminated, truncated, info = self.env.step(action)
         nxt = int(obs)
-        if nxt != self._state:
+        renewed = self.cap_renews_context and bool(info.get("capped", False))
+        if nxt != self._state or renewed:
             self._context, self._state = self._state, nxt
         aug = self.memory.augment(nxt, self._context)
         return aug, reward, terminated, truncated, dict(info, raw_state=nxt)

@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 from stereo_sketch.learn.transitions import START, TransitionModel
 
 Exploration = Literal["epsilon", "boltzmann"]
+Trace = Literal["watkins", "sarsa"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -52,6 +53,24 @@ class QConfig:
             never changed the state, e.g. standing still) as a dead end with no value,
             instead of bootstrapping through the self-transition (which costs one discount);
             the episode goes on either way.
+        trace_lambda: λ of eligibility traces in [0, 1); 0 is one-step learning. With λ > 0 a
+            step's error also updates the steps before it, each weighted by the product of
+            γ (γ^k per hold with ``discount_per_primitive``) and λ since it was taken
+            (replacing traces: revisiting a state resets its trace to 1 and clears its other
+            actions'). Larger carries an outcome farther back in one episode, which in
+            aliased states weighs the real returns of an action more than the bootstrapped
+            value of the aliased state it leads to (Loch & Singh 1998).
+        trace: ``"watkins"`` (Watkins's Q(λ): the target bootstraps on max Q, and an
+            exploratory action cuts the traces) or ``"sarsa"`` (Sarsa(λ): the target is the Q of
+            the action actually taken next, so the values are those of the exploring policy).
+            Unused with ``trace_lambda`` 0.
+        cap_renews_context: a capped hold (``info["capped"]``: the state did not change)
+            counts as entering the state anew, from itself: the context recorded for the next
+            step (and the memory of :class:`~stereo_sketch.learn.memory.MemoryEnv` built with
+            the same rule) is then the state itself. The context is so always the state of
+            the previous decision, and a memory can tell the first hold in a state (a blind
+            drive just after the target was lost) from the holds after it; without it a
+            remembered context outlives any number of capped holds.
     """
 
     alpha: float = 0.2
@@ -66,6 +85,9 @@ class QConfig:
     temperature_decay_episodes: int = 2000
     q_init: float = 0.0
     cap_is_failure: bool = False
+    trace_lambda: float = 0.0
+    trace: Trace = "watkins"
+    cap_renews_context: bool = False
 
     def __post_init__(self) -> None:
         if not 0.0 < self.alpha <= 1.0:
@@ -82,6 +104,10 @@ class QConfig:
             raise ValueError("temperatures must be positive")
         if self.epsilon_decay_episodes < 0 or self.temperature_decay_episodes < 0:
             raise ValueError("decay lengths must be >= 0")
+        if not 0.0 <= self.trace_lambda < 1.0:
+            raise ValueError(f"trace_lambda must be in [0, 1), got {self.trace_lambda}")
+        if self.trace not in ("watkins", "sarsa"):
+            raise ValueError(f"trace must be 'watkins' or 'sarsa', got {self.trace}")
 
     def to_json(self) -> dict[str, Any]:
         """A JSON-ready dict; :meth:`from_json` reads it back."""
@@ -91,6 +117,10 @@ class QConfig:
     def from_json(cls, data: dict[str, Any]) -> QConfig:
         """Parse :meth:`to_json`'s dict (unknown keys are an error)."""
         return cls(**data)
+
+
+_TRACE_FLOOR = 1e-3
+"""A trace below this is dropped: its share of any later update is under 0.1 %."""
 
 
 def _linear(start: float, end: float, length: int, episode: int) -> float:
@@ -209,6 +239,56 @@ class QLearner:
         self.q[state, action] += a * (target - self.q[state, action])
         self.visits[state, action] += 1
 
+    def _trace_update(
+        self,
+        traces: dict[tuple[int, int], float],
+        state: int,
+        action: int,
+        reward: float,
+        next_state: int,
+        terminal: bool,
+        primitives: int,
+        following: int,
+    ) -> None:
+        """One Q(λ) or Sarsa(λ) step with replacing traces (``traces`` is the episode's).
+
+        ``following`` is the action drawn for ``next_state`` (-1 at the episode's end, where a
+        truncation bootstraps on max Q, as the one-step update does).
+        """
+        c = self.config
+        discount = c.gamma ** max(primitives, 1) if c.discount_per_primitive else c.gamma
+        row = self.q[next_state]
+        best = float(row.max())
+        if terminal:
+            target = reward
+        elif c.trace == "sarsa" and following >= 0:
+            target = reward + discount * float(row[following])
+        else:
+            target = reward + discount * best
+        # Watkins's Q(λ) follows the greedy policy only: an exploratory next action ends
+        # the traces (ties with the best count as greedy; judged on Q before this update).
+        cut = terminal or following < 0
+        if c.trace == "watkins" and not cut:
+            cut = bool(row[following] < best)
+        delta = target - float(self.q[state, action])
+        for other in range(self.n_actions):
+            traces.pop((state, other), None)
+        traces[(state, action)] = 1.0
+        self.visits[state, action] += 1
+        step = c.alpha * delta
+        for (s, a), e in traces.items():
+            self.q[s, a] += step * e
+        if cut:
+            traces.clear()
+            return
+        decay = discount * c.trace_lambda
+        for key in list(traces):
+            e = traces[key] * decay
+            if e < _TRACE_FLOOR:
+                del traces[key]
+            else:
+                traces[key] = e
+
     # ------------------------------------------------------------------ training
     def fit(
         self,
@@ -279,20 +359,34 @@ class QLearner:
         actions = primitives = 0
         total = 0.0
         terminated = truncated = False
+        traced = self.config.trace_lambda > 0.0
+        traces: dict[tuple[int, int], float] = {}
+        action = self.act(state, explore) if traced else -1
         while not (terminated or truncated):
-            action = self.act(state, explore)
+            if not traced:
+                action = self.act(state, explore)
             obs, reward, terminated, truncated, info = env.step(action)
             nxt = int(obs)
             r = float(reward)
             stalled = self.config.cap_is_failure and bool(info.get("capped", False))
             taken = int(info.get("primitives", 1))
-            self.update(state, action, r, nxt, terminated or stalled, taken)
+            if traced:
+                # The next action is drawn before the update: Sarsa's target needs it, and
+                # Watkins's cuts the traces when it is exploratory.
+                following = -1 if terminated or truncated else self.act(nxt, explore)
+                self._trace_update(
+                    traces, state, action, r, nxt, terminated or stalled, taken, following
+                )
+                action = following
+            else:
+                self.update(state, action, r, nxt, terminated or stalled, taken)
             if transitions is not None:
                 transitions.record(context2, context, state, action, nxt, terminated, r)
             actions += 1
             primitives += taken
             total += r
-            if nxt != state:
+            renewed = self.config.cap_renews_context and bool(info.get("capped", False))
+            if nxt != state or renewed:
                 context2, context = context, state
             state = nxt
         self.episodes_done += 1
