@@ -11,7 +11,7 @@ import pytest
 from gymnasium import spaces
 
 from stereo_sketch.learn.baselines import value_iteration
-from stereo_sketch.learn.qlearner import QConfig, QLearner, episode_seed
+from stereo_sketch.learn.qlearner import QConfig, QLearner, Trace, episode_seed
 from stereo_sketch.learn.transitions import TransitionModel
 from tests.learn_envs import GridWorld
 
@@ -231,16 +231,11 @@ class ChainEnv(gym.Env[int, int]):
 
 
 @pytest.mark.parametrize("trace", ["watkins", "sarsa"])
-def test_a_trace_carries_the_goal_back_in_one_episode(trace: str) -> None:
+def test_a_trace_carries_the_goal_back_in_one_episode(trace: Trace) -> None:
     # α 0.5, γ 0.9, λ 0.8, greedy with all Q equal: the goal's error δ = 1 at state 2 reaches
     # state 1 with trace γλ = 0.72 and state 0 with (γλ)² = 0.5184.
     cfg = QConfig(alpha=0.5, gamma=0.9, epsilon_start=0.0, epsilon_end=0.0)
-    traced = QLearner(
-        3,
-        2,
-        dataclasses.replace(cfg, trace_lambda=0.8, trace=trace),
-        seed=0,  # type: ignore[arg-type]
-    )
+    traced = QLearner(3, 2, dataclasses.replace(cfg, trace_lambda=0.8, trace=trace), seed=0)
     traced.fit(ChainEnv(), episodes=1)
     assert traced.q.max(axis=1) == pytest.approx([0.5 * 0.5184, 0.5 * 0.72, 0.5])
     assert int((traced.q > 0).sum()) == 3  # only the pairs taken
@@ -251,8 +246,9 @@ def test_a_trace_carries_the_goal_back_in_one_episode(trace: str) -> None:
 
 def test_watkins_cuts_the_trace_at_an_exploratory_action_sarsa_does_not() -> None:
     out = {}
-    for trace in ("watkins", "sarsa"):
-        cfg = QConfig(alpha=0.5, gamma=0.9, trace_lambda=0.8, trace=trace)  # type: ignore[arg-type]
+    kinds: tuple[Trace, ...] = ("watkins", "sarsa")
+    for trace in kinds:
+        cfg = QConfig(alpha=0.5, gamma=0.9, trace_lambda=0.8, trace=trace)
         learner = QLearner(3, 2, cfg)
         learner.q[1] = [0.4, 0.0]  # action 1 in state 1 is not greedy
         traces: dict[tuple[int, int], float] = {}
@@ -276,7 +272,7 @@ def test_watkins_cuts_the_trace_at_an_exploratory_action_sarsa_does_not() -> Non
 
 
 @pytest.mark.parametrize("trace", ["watkins", "sarsa"])
-def test_traces_solve_the_gridworld_and_resume_exactly(trace: str) -> None:
+def test_traces_solve_the_gridworld_and_resume_exactly(trace: Trace) -> None:
     env = GridWorld()
     cfg = QConfig(
         alpha=0.5,
@@ -285,7 +281,7 @@ def test_traces_solve_the_gridworld_and_resume_exactly(trace: str) -> None:
         epsilon_end=0.1,
         epsilon_decay_episodes=300,
         trace_lambda=0.7,
-        trace=trace,  # type: ignore[arg-type]
+        trace=trace,
     )
     learner = QLearner(25, 4, cfg, seed=3)
     learner.fit(env, episodes=1500)
