@@ -80,7 +80,12 @@ def main() -> int:
     """Train (unless ``--evaluate-only``), evaluate, print and write the figures."""
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--minutes", type=float, default=10.0, help="training time box")
-    p.add_argument("--memory-share", type=float, default=0.15, help="of the box for memory")
+    p.add_argument(
+        "--memory-share",
+        type=float,
+        default=TrainConfig().memory_share,
+        help="of the box for memory",
+    )
     p.add_argument("--count", type=int, default=100, help="held-out layouts (oracle)")
     p.add_argument("--vision-count", type=int, default=20, help="held-out layouts (vision)")
     p.add_argument("--seed", type=int, default=0)
