@@ -1554,21 +1554,25 @@ mod tests {
 
     #[test]
     fn a_target_lost_to_mismatches_with_nothing_in_front_keeps_its_appearance() {
-        let mut t = tracker();
-        t.reset(TargetSelection::Box {
-            extent: CellBox {
-                x0: 1.0,
-                y0: 3.0,
-                x1: 5.0,
-                y1: 7.0,
-            },
-            disparity_px: None,
-        })
-        .unwrap();
-        for _ in 0..3 {
-            let out = t.update(&input(&frame(1.0, None), None)).unwrap();
-            assert_eq!(out.appearance(), Some(Appearance::NoOcclusion));
-        }
+        // Three frames of the plain target, chosen by its box, then `last`.
+        let after_three_plain_frames = |last: &Frame| {
+            let mut t = tracker();
+            t.reset(TargetSelection::Box {
+                extent: CellBox {
+                    x0: 1.0,
+                    y0: 3.0,
+                    x1: 5.0,
+                    y1: 7.0,
+                },
+                disparity_px: None,
+            })
+            .unwrap();
+            for _ in 0..3 {
+                let out = t.update(&input(&frame(1.0, None), None)).unwrap();
+                assert_eq!(out.appearance(), Some(Appearance::NoOcclusion));
+            }
+            t.update(&input(last, None)).unwrap()
+        };
         // The target's cells all fail to match, and nothing nearer stands in front.
         let mut f = frame(1.0, None);
         for (i, &on) in f.target.iter().enumerate() {
@@ -1577,25 +1581,11 @@ mod tests {
                 f.disparity[i] = f32::NAN;
             }
         }
-        let out = t.update(&input(&f, None)).unwrap();
+        let out = after_three_plain_frames(&f);
         assert_eq!(out.state, TrackState::Occluded(1));
         assert_eq!(out.appearance(), Some(Appearance::NoOcclusion));
         // With a nearer region over it the same loss is a complete occlusion.
-        let mut t = tracker();
-        t.reset(TargetSelection::Box {
-            extent: CellBox {
-                x0: 1.0,
-                y0: 3.0,
-                x1: 5.0,
-                y1: 7.0,
-            },
-            disparity_px: None,
-        })
-        .unwrap();
-        for _ in 0..3 {
-            t.update(&input(&frame(1.0, None), None)).unwrap();
-        }
-        let out = t.update(&input(&frame(1.0, Some((0, 6))), None)).unwrap();
+        let out = after_three_plain_frames(&frame(1.0, Some((0, 6))));
         assert_eq!(out.state, TrackState::Occluded(1));
         assert_eq!(out.appearance(), Some(Appearance::CompletelyOccluded));
     }
