@@ -36,6 +36,9 @@ const SEEN_MIN_PIXELS: u32 = 4;
 const NO_OCCLUSION_MIN: f64 = 0.7;
 /// Below this fraction a target the cells call not occluded is partly occluded.
 const PARTIAL_MAX: f64 = 0.5;
+/// A partial verdict from the pixels needs the hidden pixels this far (a fraction of the box's
+/// width or height) from the visible ones.
+const APART: f64 = 0.35;
 
 /// Where to look: a box of the template image and the target's disparity.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -55,10 +58,12 @@ pub struct PixelVisibility {
     pub visible: u32,
     /// Textured pixels that do not.
     pub hidden: u32,
-    /// Mean column (px) of the visible pixels (NaN when none).
-    pub visible_x: f64,
-    /// Mean column (px) of the hidden pixels (NaN when none).
-    pub hidden_x: f64,
+    /// Mean column and row (px) of the visible pixels (NaN when none).
+    pub visible_at: [f64; 2],
+    /// Mean column and row (px) of the hidden pixels (NaN when none).
+    pub hidden_at: [f64; 2],
+    /// Width and height (px) of the judged part of the box.
+    pub size: [f64; 2],
 }
 
 impl PixelVisibility {
@@ -66,6 +71,16 @@ impl PixelVisibility {
     pub fn fraction(&self) -> Option<f64> {
         let n = self.visible + self.hidden;
         (n > 0).then(|| f64::from(self.visible) / f64::from(n))
+    }
+
+    /// Whether the hidden pixels lie apart from the visible ones, on one side or below them
+    /// (their means at least [`APART`] of the box's width or height apart), as an occluder's
+    /// do; the target's own failed matches lie scattered among its visible pixels.
+    pub fn hidden_apart(&self) -> bool {
+        let [vx, vy] = self.visible_at;
+        let [hx, hy] = self.hidden_at;
+        let [w, h] = self.size;
+        ((hx - vx).abs() / w).max((hy - vy).abs() / h) >= APART
     }
 
     /// The appearance after the pixels' evidence: a target the cells call completely occluded
@@ -82,7 +97,7 @@ impl PixelVisibility {
             let right = if hidden_left + hidden_right > 0.0 {
                 hidden_right > hidden_left
             } else {
-                self.hidden_x > self.visible_x
+                self.hidden_at[0] > self.visible_at[0]
             };
             if right {
                 Appearance::RightOccluded
@@ -92,13 +107,18 @@ impl PixelVisibility {
         };
         match cells {
             Appearance::CompletelyOccluded if f > SEEN_MIN && self.visible >= SEEN_MIN_PIXELS => {
-                if f >= NO_OCCLUSION_MIN {
+                if f >= NO_OCCLUSION_MIN || !self.hidden_apart() {
                     Appearance::NoOcclusion
                 } else {
                     side()
                 }
             }
-            Appearance::NoOcclusion if f < PARTIAL_MAX && self.hidden > 0 && self.visible > 0 => {
+            Appearance::NoOcclusion
+                if f < PARTIAL_MAX
+                    && self.hidden > 0
+                    && self.visible > 0
+                    && self.hidden_apart() =>
+            {
                 side()
             }
             other => other,
@@ -191,8 +211,9 @@ pub fn pixel_visibility(
     let mut out = PixelVisibility {
         visible: 0,
         hidden: 0,
-        visible_x: 0.0,
-        hidden_x: 0.0,
+        visible_at: [0.0; 2],
+        hidden_at: [0.0; 2],
+        size: [(x1 - x0) as f64, (y1 - y0) as f64],
     };
     for y in (y0..y1).step_by(STEP) {
         for x in (x0..x1).step_by(STEP) {
@@ -216,15 +237,21 @@ pub fn pixel_visibility(
             let mean_diff = f64::from(cost) / f64::from(area);
             if mean_diff < MATCH_MAX * texture {
                 out.visible += 1;
-                out.visible_x += x as f64;
+                out.visible_at[0] += x as f64;
+                out.visible_at[1] += y as f64;
             } else if mean_diff > MISMATCH_MIN * texture {
                 out.hidden += 1;
-                out.hidden_x += x as f64;
+                out.hidden_at[0] += x as f64;
+                out.hidden_at[1] += y as f64;
             }
         }
     }
-    out.visible_x /= f64::from(out.visible);
-    out.hidden_x /= f64::from(out.hidden);
+    for v in out.visible_at.iter_mut() {
+        *v /= f64::from(out.visible);
+    }
+    for v in out.hidden_at.iter_mut() {
+        *v /= f64::from(out.hidden);
+    }
     Some(out)
 }
 
@@ -293,7 +320,8 @@ mod tests {
         let p = judge(55);
         let f = p.fraction().unwrap();
         assert!((0.35..0.65).contains(&f), "{p:?}");
-        assert!(p.hidden_x > p.visible_x, "{p:?}");
+        assert!(p.hidden_at[0] > p.visible_at[0], "{p:?}");
+        assert!(p.hidden_apart(), "{p:?}");
         // The cells call it completely occluded (too coarse): the pixels see its left half.
         assert_eq!(
             p.refine(Appearance::CompletelyOccluded, 0.0, 0.0),
@@ -303,6 +331,44 @@ mod tests {
         assert_eq!(
             p.refine(Appearance::CompletelyOccluded, 2.0, 1.0),
             Appearance::LeftOccluded
+        );
+    }
+
+    #[test]
+    fn failed_matches_scattered_over_the_target_are_no_occlusion() {
+        // Every other 3-px band of the pole in the right image has other texture: half its
+        // pixels fail, but across the whole pole, not on one side.
+        let (l, mut r) = pair(70);
+        for y in 0..H {
+            for x in 30..60 {
+                if (x / 3) % 2 == 0 {
+                    r[y * W + x] = noise(x as i64 + 5000, y as i64);
+                }
+            }
+        }
+        let (li, ri) = (
+            GrayImage::new("left", &l, W, H).unwrap(),
+            GrayImage::new("right", &r, W, H).unwrap(),
+        );
+        let q = PixelQuery {
+            reference: Reference::Left,
+            rect: [40.0, 8.0, 70.0, 56.0],
+            disparity_px: 10.0,
+        };
+        let p = pixel_visibility(&li, &ri, &q).unwrap();
+        let f = p.fraction().unwrap();
+        assert!(
+            f > SEEN_MIN && f < PARTIAL_MAX && p.visible >= SEEN_MIN_PIXELS,
+            "{p:?}"
+        );
+        assert!(!p.hidden_apart(), "{p:?}");
+        assert_eq!(
+            p.refine(Appearance::NoOcclusion, 0.0, 0.0),
+            Appearance::NoOcclusion
+        );
+        assert_eq!(
+            p.refine(Appearance::CompletelyOccluded, 0.0, 0.0),
+            Appearance::NoOcclusion
         );
     }
 
