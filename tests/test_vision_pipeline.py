@@ -175,14 +175,16 @@ def test_overlay_png_and_rerun_recording(tmp_path: Path) -> None:
 
 def test_the_goal_is_seen_0_4_m_from_the_target() -> None:
     """At the goal, 0.4 m ahead, the target's disparity (~110 px) is past the paper's coarse
-    search (96 px): the pipeline's default searches wider, so the vision sees the goal where
-    the paper's range leaves the target's cells unmatched (then only the pixel evidence sees
-    part of it, so it is judged occluded, not the goal)."""
+    search (96 px): the pipeline's default searches wider, so the target's cells match and the
+    vision sees the goal. With the paper's range no target cell matches; only the pixel
+    evidence of the occlusion judgment (which looks at the images at the tracked disparity)
+    still sees the pole there."""
     lay = dataclasses.replace(load_heldout("open")[0], obstacles=())
     tx, ty = lay.target.centre
     # The cameras sit 0.2 m ahead of the axle; put them 0.4 m from the target's centre.
     lay = dataclasses.replace(lay, robot=Pose(tx - 0.6, ty, 0.0))
     seen = {}
+    matched = {}
     for name, stereo in (("default", None), ("paper", StereoConfig())):
         env = StereoSketchEnv(obs_mode="vision")
         env._pipeline = make_pipeline(env.config.status, stereo=stereo)  # the one difference
@@ -191,6 +193,11 @@ def test_the_goal_is_seen_0_4_m_from_the_target() -> None:
             _, _, _, _, info = env.step(STOP)
         assert info["state"].id == GOAL_ID
         seen[name] = info["vision_state"]
+        out = env.last_vision
+        assert out is not None
+        matched[name] = [
+            int((getattr(out, side).judgement == 1).sum()) for side in ("left", "right")
+        ]
     assert seen["default"] is not None and seen["default"].id == GOAL_ID
-    assert seen["paper"] is not None and seen["paper"].id != GOAL_ID
-    assert seen["paper"].left.appearance is not Appearance.NO_OCCLUSION
+    assert min(matched["default"]) > 0, matched
+    assert matched["paper"] == [0, 0], matched
