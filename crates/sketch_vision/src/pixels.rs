@@ -84,11 +84,12 @@ impl PixelVisibility {
     }
 
     /// The appearance after the pixels' evidence: a target the cells call completely occluded
-    /// is seen when enough pixels show it (not occluded, or occluded on the side the cells'
-    /// hidden counts give, else on the side where the hidden pixels lie); a target the cells
-    /// call not occluded is partly occluded when most of its textured pixels do not show it.
-    /// Partial verdicts of the cells stand: their side comes from the leaning extent, which the
-    /// pixel means cannot see.
+    /// is seen when enough pixels show it (not occluded, or, when the hidden pixels lie apart
+    /// from the visible ones ([`Self::hidden_apart`]), occluded on the side the cells' hidden
+    /// counts give, else on the side where the hidden pixels lie); a target the cells call not
+    /// occluded is partly occluded when most of its textured pixels do not show it and those
+    /// lie apart. Partial verdicts of the cells stand: their side comes from the leaning
+    /// extent, which the pixel means cannot see.
     pub fn refine(&self, cells: Appearance, hidden_left: f64, hidden_right: f64) -> Appearance {
         let Some(f) = self.fraction() else {
             return cells;
