@@ -74,7 +74,7 @@ impl PixelVisibility {
     }
 
     /// Whether the hidden pixels lie apart from the visible ones, on one side or below them
-    /// (their means at least [`APART`] of the box's width or height apart), as an occluder's
+    /// (their means at least 0.35 of the box's width or height apart), as an occluder's
     /// do; the target's own failed matches lie scattered among its visible pixels.
     pub fn hidden_apart(&self) -> bool {
         let [vx, vy] = self.visible_at;
