@@ -295,11 +295,11 @@ mod tests {
         (l, r)
     }
 
-    fn judge(a: i64) -> PixelVisibility {
-        let (l, r) = pair(a);
+    /// The pole's box judged in a pair of images.
+    fn judge_pair(l: &[u8], r: &[u8]) -> PixelVisibility {
         let (li, ri) = (
-            GrayImage::new("left", &l, W, H).unwrap(),
-            GrayImage::new("right", &r, W, H).unwrap(),
+            GrayImage::new("left", l, W, H).unwrap(),
+            GrayImage::new("right", r, W, H).unwrap(),
         );
         let q = PixelQuery {
             reference: Reference::Left,
@@ -307,6 +307,11 @@ mod tests {
             disparity_px: 10.0,
         };
         pixel_visibility(&li, &ri, &q).unwrap()
+    }
+
+    fn judge(a: i64) -> PixelVisibility {
+        let (l, r) = pair(a);
+        judge_pair(&l, &r)
     }
 
     #[test]
@@ -347,16 +352,7 @@ mod tests {
                 }
             }
         }
-        let (li, ri) = (
-            GrayImage::new("left", &l, W, H).unwrap(),
-            GrayImage::new("right", &r, W, H).unwrap(),
-        );
-        let q = PixelQuery {
-            reference: Reference::Left,
-            rect: [40.0, 8.0, 70.0, 56.0],
-            disparity_px: 10.0,
-        };
-        let p = pixel_visibility(&li, &ri, &q).unwrap();
+        let p = judge_pair(&l, &r);
         let f = p.fraction().unwrap();
         assert!(
             f > SEEN_MIN && f < PARTIAL_MAX && p.visible >= SEEN_MIN_PIXELS,

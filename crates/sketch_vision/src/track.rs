@@ -1491,7 +1491,8 @@ mod tests {
         RegionTracker::new(TrackerConfig::DEFAULT).unwrap()
     }
 
-    fn run_through_occlusion(with_motion: bool) {
+    /// A tracker given the operator's box around the target of `frame(1.0, _)`.
+    fn boxed_tracker() -> RegionTracker {
         let mut t = tracker();
         t.reset(TargetSelection::Box {
             extent: CellBox {
@@ -1503,6 +1504,11 @@ mod tests {
             disparity_px: None,
         })
         .unwrap();
+        t
+    }
+
+    fn run_through_occlusion(with_motion: bool) {
+        let mut t = boxed_tracker();
         let occ = Some((7, 13));
         let mut prev: Option<Frame> = None;
         let mut seen = Vec::new();
@@ -1554,19 +1560,9 @@ mod tests {
 
     #[test]
     fn a_target_lost_to_mismatches_with_nothing_in_front_keeps_its_appearance() {
-        // Three frames of the plain target, chosen by its box, then `last`.
+        // Three frames of the plain target, then `last`.
         let after_three_plain_frames = |last: &Frame| {
-            let mut t = tracker();
-            t.reset(TargetSelection::Box {
-                extent: CellBox {
-                    x0: 1.0,
-                    y0: 3.0,
-                    x1: 5.0,
-                    y1: 7.0,
-                },
-                disparity_px: None,
-            })
-            .unwrap();
+            let mut t = boxed_tracker();
             for _ in 0..3 {
                 let out = t.update(&input(&frame(1.0, None), None)).unwrap();
                 assert_eq!(out.appearance(), Some(Appearance::NoOcclusion));
