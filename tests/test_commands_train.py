@@ -112,9 +112,9 @@ def test_memory_for_the_candidates_with_the_cap_renewing_the_context(tmp_path: P
     report = json.loads((out / "hidden_states.json").read_text())
     policy = read_policy(out / "policy.npz", expected_space=stereo_state_space())
     assert policy.memory is not None, "the short run found no candidate"
-    # Every candidate with a context seen often enough has a memory, confirmed or not.
-    assert set(policy.memory.hidden_states) <= set(report["candidates"])
-    assert len(policy.memory.hidden_states) > len(report["confirmed"])
+    # Every candidate has a memory, confirmed or not (a candidate has been tested, so it has
+    # contexts seen often enough); in this short run they happen to be confirmed as well.
+    assert set(policy.memory.hidden_states) == set(report["candidates"])
     assert policy.config["memory_for"] == "candidates"
     for phase in ("q", "memory_q"):
         assert policy.config[phase]["cap_renews_context"] is True

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stereo_sketch.sim.camera import CameraConfig, SceneRenderer
+from stereo_sketch.sim.camera import ID_FIRST_OBSTACLE, CameraConfig, SceneRenderer
 from stereo_sketch.sim.layout import Layout, Pose, Prism, box, regular_prism
 from stereo_sketch.sim.oracle import OracleStatus, stereo_status
 from stereo_sketch.states import (
@@ -137,3 +137,54 @@ def test_target_close_and_centred_is_the_goal_state() -> None:
     assert left.status.position is Position.RIGHT
     assert right.status.position is Position.LEFT
     assert state.id == GOAL_ID
+
+
+@pytest.mark.parametrize(
+    ("shift", "appearance"), [(0.3, Appearance.LEFT_OCCLUDED), (-0.3, Appearance.RIGHT_OCCLUDED)]
+)
+@pytest.mark.parametrize("full", [False, True])
+def test_a_low_obstacle_across_the_bottom_is_named_by_the_way_it_extends(
+    shift: float, appearance: Appearance, full: bool
+) -> None:
+    # A 0.35 m box, 1 m wide, hides the bottom of the target ahead across its whole width in
+    # both images; shifted to the left (+y) it reaches farther past the target's left edge.
+    blocker = box((2.0, 2.0 + shift), (0.1, 1.0), 0.0, 0.35, 6)
+    _, left, right = _status(_target(3.0, 2.0), (blocker,), full=full)
+    for s in (left, right):
+        assert s.status.appearance is appearance
+        assert s.measure is not None and s.measure.occluder_reach is not None
+        reach_left, reach_right = s.measure.occluder_reach
+        assert (reach_left > reach_right + 20) == (appearance is Appearance.LEFT_OCCLUDED)
+        assert (reach_right > reach_left + 20) == (appearance is Appearance.RIGHT_OCCLUDED)
+        assert s.measure.hidden_left > 0 and s.measure.hidden_right > 0
+
+
+def test_without_an_occluder_there_is_no_reach() -> None:
+    _, left, _ = _status(_target(3.0, 2.0))
+    assert left.measure is not None and left.measure.occluder_reach is None
+
+
+@pytest.mark.parametrize(
+    "obstacle",
+    [
+        box((2.0, 2.3), (0.3, 0.6), 0.3, 0.5, 6),  # ahead, left
+        box((1.6, 1.8), (0.3, 0.4), 0.0, 0.9, 6),  # near: its bottom is below the image
+        box((1.5, 2.5), (0.8, 0.3), 0.0, 0.9, 6),  # beside the rig, reaching past the camera
+    ],
+)
+def test_obstacle_columns_are_those_the_rendered_id_buffer_shows(obstacle: Prism) -> None:
+    renderer = SceneRenderer(Layout(ROBOT, _target(3.5, 1.0), (obstacle,), (6.0, 6.0)), CAM)
+    frame = renderer.render(ROBOT, np.random.default_rng(0))
+    for camera, image in enumerate((frame.left, frame.right)):
+        covered = np.nonzero((image.geometry.ids == ID_FIRST_OBSTACLE).any(axis=0))[0]
+        columns = renderer.obstacle_columns(ROBOT, camera, 0)
+        assert columns is not None and len(covered) > 0
+        assert columns[0] == pytest.approx(covered.min(), abs=1.0)
+        assert columns[1] == pytest.approx(covered.max() + 1, abs=1.0)
+        assert image.geometry.obstacle_columns(0) == columns
+
+
+def test_an_obstacle_behind_the_camera_has_no_columns() -> None:
+    behind = box((0.3, 2.0), (0.3, 0.6), 0.0, 0.5, 6)
+    renderer = SceneRenderer(Layout(ROBOT, _target(3.0, 2.0), (behind,), (6.0, 6.0)), CAM)
+    assert renderer.obstacle_columns(ROBOT, 0, 0) is None

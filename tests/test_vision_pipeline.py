@@ -75,17 +75,25 @@ def test_occlusion_side_agrees_with_the_oracle(offset: float, appearance: Appear
 
 
 @pytest.mark.parametrize(
-    ("target_y", "appearance"),
-    [(2.5, Appearance.RIGHT_OCCLUDED), (1.5, Appearance.LEFT_OCCLUDED)],
+    ("target_y", "shift", "appearance"),
+    [
+        (2.5, 0.15, Appearance.LEFT_OCCLUDED),
+        (2.5, -0.35, Appearance.RIGHT_OCCLUDED),
+        (1.5, 0.35, Appearance.LEFT_OCCLUDED),
+        (1.5, -0.15, Appearance.RIGHT_OCCLUDED),
+    ],
 )
-def test_a_low_obstacle_hides_the_bottom_on_the_side_towards_the_image_centre(
-    target_y: float, appearance: Appearance
+def test_a_low_obstacle_hiding_the_bottom_names_the_side_it_extends_to(
+    target_y: float, shift: float, appearance: Appearance
 ) -> None:
-    # A pole left (right) of the image centre behind a 0.45 m box: only its bottom is hidden, and
-    # with the cameras tilted down that bottom leans towards the centre, to the right (left) of
-    # the pole's centre column, which is where the oracle counts the hidden pixels.
+    # A pole left (right) of the image centre behind a 1 m wide, 0.45 m high box that hides
+    # only its bottom, across the pole's whole width, the box shifted to the pole's left (+y)
+    # or right: the side is the way the box reaches farther in the image (parallax moves the
+    # nearer box outwards, hence the larger shift towards the image centre), wherever the pole
+    # stands (by the hidden pixels' halves, the pole's lean towards the centre would decide).
     target = regular_prism((3.2, target_y), 0.2, 8, 1.4, 1)
-    layout = Layout(Pose(1.0, 2.0, 0.0), target, (box((2.4, target_y), (0.2, 0.6), 0.0, 0.45, 7),))
+    blocker = box((2.4, target_y + shift), (0.2, 1.0), 0.0, 0.45, 7)
+    layout = Layout(Pose(1.0, 2.0, 0.0), target, (blocker,))
     for truth, seen in watch(layout):
         assert truth.left.appearance == truth.right.appearance == appearance
         assert seen == truth, (truth.short, seen.short)

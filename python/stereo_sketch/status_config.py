@@ -68,10 +68,11 @@ class StatusConfig:
     ) -> Appearance:
         """The appearance class of a target seen with ``visible_fraction`` of it unhidden.
 
-        ``hidden_left`` and ``hidden_right`` are the amounts (pixels, cells, any unit) of the
-        hidden part that lie left and right of the target's centre column; the larger side names
-        a partial occlusion. A hidden bottom strip (the paper's case of a low obstacle) falls on
-        whichever side holds more of it; an exact tie counts as left.
+        ``hidden_left`` and ``hidden_right`` weigh the evidence (any unit) for each side; the
+        larger names a partial occlusion, and an exact tie counts as left. The oracle passes how
+        far the occluder reaches past the target's columns on each side (so a low obstacle
+        hiding the whole bottom is named by the way it extends), or, with no obstacle to
+        measure, the hidden pixels left and right of the target's centre column.
         """
         if visible_fraction >= self.no_occlusion_min_visible:
             return Appearance.NO_OCCLUSION

@@ -406,6 +406,15 @@ impl CameraOutput {
             .as_ref()
             .map(|o| o.visible_fraction)
     }
+    /// How far (px) the occluder reaches past the target's columns, left and right (negative
+    /// where it stops short), or None when no nearer region hides the target: a partial
+    /// occlusion is on the side it reaches farther.
+    #[getter]
+    fn occluder_reach_px(&self) -> Option<(f64, f64)> {
+        let block = self.inner.stereo.fine.grid.block as f64;
+        let o = self.inner.track.occlusion.as_ref()?;
+        o.occluder_reach.map(|[l, r]| (l * block, r * block))
+    }
     /// The target's centre column as a fraction of the image width, or None.
     #[getter]
     fn position_fraction(&self) -> Option<f64> {

@@ -26,10 +26,17 @@
 //!
 //! Mismatched and occluder cells are *hidden*. The target is completely occluded when no cell is
 //! matched (or the visible fraction `matched / (matched + hidden)` is at most
-//! `complete_max_visible`); occluded on the left or right when part of it is hidden, on the side
-//! of the centre column of the extent's in-image part that holds more hidden cells (a tie counts
-//! as left, as in `StatusConfig.appearance` in Python); and not occluded otherwise. The cut
-//! points default to Python's `StatusConfig` (0.95 and 0.05).
+//! `complete_max_visible`); occluded on the left or right when part of it is hidden; and not
+//! occluded otherwise. The cut points default to Python's `StatusConfig` (0.95 and 0.05).
+//!
+//! The side of a partial occlusion is the side its occluder reaches farther past the target's
+//! columns, as the oracle names it: the nearer cells connected to the hidden cells, their
+//! columns measured at pixel resolution when the images are at hand
+//! ([`OcclusionResult::occluder_reach`]). An occluder of the target's left half reaches past its
+//! left edge; a low box hiding a strip across the whole bottom is named by the way it extends,
+//! which tells a robot the short way round. Without a nearer cell (`need_matched_neighbour`
+//! off) the side holding more hidden cells left or right of the centre column decides. A tie
+//! counts as left, as in `StatusConfig.appearance` in Python.
 //!
 //! When the images are at hand, the pixels' evidence over the extent ([`crate::pixels`]) then
 //! corrects a verdict the 16-px cells are too coarse for: a thin or half-hidden pole whose cells
@@ -37,8 +44,11 @@
 //! occluded ([`PixelVisibility::refine`]).
 
 use crate::block::{CellMatch, Grid, Reason};
+use crate::columns::{target_columns, ColumnQuery};
 use crate::error::{Result, VisionError};
+use crate::image::GrayImage;
 use crate::pixels::PixelVisibility;
+use crate::stereo::Reference;
 
 /// The target's appearance in one image. The codes equal Python's `stereo_sketch.states.Appearance`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -302,13 +312,17 @@ pub struct OcclusionInput<'a> {
     /// extent's in-image part is taken. The hidden part is split into left and right at the
     /// extent's centre either way (the measured columns show only the visible part).
     pub centre_column: Option<f64>,
+    /// The visible target's columns `[first, last)` (cells) measured at pixel resolution, or
+    /// `None`: then the extent's in-image part. The occluder's reach is measured from them.
+    pub visible_columns: Option<(f64, f64)>,
+    /// This image (the reference) and the other one, when at hand: the occluder's columns are
+    /// then measured at pixel resolution too ([`crate::columns`]), not to the cell.
+    pub images: Option<(Reference, GrayImage<'a>, GrayImage<'a>)>,
     /// Where the images of vertical lines meet (cell coordinates; below the image for cameras
     /// tilted down, see [`crate::rig`]), or `None` when they are image columns. With it the
     /// extent's columns hold at its middle row and lean towards this point above and below, and
-    /// each judged cell counts by how much of it the leaning extent covers, split at the centre
-    /// column like the oracle's pixels: a hidden bottom strip of a pole lies towards the image
-    /// centre. A hidden part that is a bottom strip (every hidden cell below a matched cell of
-    /// its column) is then wholly on the side of the target's centre that faces this point.
+    /// each judged cell counts by how much of it the leaning extent covers (for the visible
+    /// fraction and the hidden counts left and right of the centre column).
     pub vanishing: Option<[f64; 2]>,
     /// The pixels' evidence over the extent ([`crate::pixels`]), when the images are at hand:
     /// it corrects a verdict the cells are too coarse for ([`PixelVisibility::refine`]).
@@ -337,6 +351,12 @@ pub struct OcclusionResult {
     pub hidden_left: f64,
     /// Hidden cells right of it.
     pub hidden_right: f64,
+    /// How far (cells) the nearer region that hides the target reaches past the columns of the
+    /// extent's in-image part, left and right (negative where it stops short), or `None` when
+    /// no nearer cell is connected to the extent's hidden cells. A partial occlusion is on the
+    /// side it reaches farther, as the oracle names it: an occluder of the left half reaches
+    /// past the left edge, and a low one hiding the whole bottom is named by the way it extends.
+    pub occluder_reach: Option<[f64; 2]>,
     /// Whether a valid nearer cell lies in the extent or the ring around it.
     pub neighbour_matched: bool,
     /// The target's centre column in pixels: the measured one when given
@@ -531,6 +551,7 @@ pub fn judge(config: &OcclusionConfig, input: &OcclusionInput<'_>) -> Result<Occ
         visible_fraction: 0.0,
         hidden_left: 0.0,
         hidden_right: 0.0,
+        occluder_reach: None,
         neighbour_matched: false,
         centre_column_px: grid.margin_x as f64 + position * grid.block as f64,
         position_fraction: 0.0,
@@ -619,40 +640,148 @@ pub fn judge(config: &OcclusionConfig, input: &OcclusionInput<'_>) -> Result<Occ
     if seen_w + hidden_w > 0.0 {
         out.visible_fraction = seen_w / (seen_w + hidden_w);
     }
-    // A hidden bottom strip (every hidden cell below a matched cell of its column): with
-    // vertical lines leaning towards the vanishing point, its pixels lie on the image centre's
-    // side of the target's centre column; at cell size the leaning weights are too coarse to
-    // tell.
-    let hides = |j: CellJudgement| matches!(j, CellJudgement::Mismatched | CellJudgement::Occluder);
-    let bottom_strip = out.cells.iter().any(|&j| hides(j))
-        && (0..grid.len()).all(|i| {
-            let (col, row) = (i % grid.cols, i / grid.cols);
-            !hides(out.cells[i])
-                || (0..row).any(|r| out.cells[r * grid.cols + col] == CellJudgement::Matched)
-        });
-    if let (true, Some([vx, _])) = (bottom_strip, input.vanishing) {
-        let total = out.hidden_left + out.hidden_right;
-        (out.hidden_left, out.hidden_right) = if position < vx {
-            (0.0, total)
-        } else {
-            (total, 0.0)
-        };
-    }
+    let (t0, t1) = input.visible_columns.unwrap_or((x0, x1));
+    out.occluder_reach = occluder_reach(input, &f, &out.cells, t0, t1);
+    // The evidence for each side: the occluder's reach, else the hidden cells.
+    let [side_left, side_right] = out
+        .occluder_reach
+        .unwrap_or([out.hidden_left, out.hidden_right]);
     out.appearance = if out.matched == 0 || out.visible_fraction <= config.complete_max_visible {
         Appearance::CompletelyOccluded
     } else if out.visible_fraction >= config.no_occlusion_min_visible
         || (config.need_matched_neighbour && !out.neighbour_matched)
     {
         Appearance::NoOcclusion
-    } else if out.hidden_right > out.hidden_left {
+    } else if side_right > side_left {
         Appearance::RightOccluded
     } else {
         Appearance::LeftOccluded
     };
     if let Some(p) = input.pixels {
-        out.appearance = p.refine(out.appearance, out.hidden_left, out.hidden_right);
+        out.appearance = p.refine(out.appearance, side_left, side_right);
     }
     Ok(out)
+}
+
+/// Neighbouring cells of one occluder differ in disparity by at most this much (px), or by
+/// [`CONTINUITY_FRACTION`] of it where that is more ([`occluder_reach`]).
+const CONTINUITY_PX: f64 = 2.0;
+/// See [`CONTINUITY_PX`].
+const CONTINUITY_FRACTION: f64 = 0.1;
+
+/// How close (px) to the edge band without stereo partners an occluder's columns must come to
+/// be taken as running on to the image's edge ([`occluder_reach`]).
+const BAND_SLACK_PX: f64 = 8.0;
+
+/// [`OcclusionResult::occluder_reach`]: the nearer cells connected (8-neighbours, through
+/// nearer cells and hidden mismatched ones) to the hidden cells of the extent, and how far their
+/// columns reach past `[t0, t1)`, the target's columns. With the images, the occluder's columns
+/// are its pixel columns at its median disparity over the rows it hides (within a cell of its
+/// cells' span), where they are found.
+fn occluder_reach(
+    input: &OcclusionInput<'_>,
+    f: &Flags,
+    cells: &[CellJudgement],
+    t0: f64,
+    t1: f64,
+) -> Option<[f64; 2]> {
+    let grid = input.grid;
+    let (cols, rows) = (grid.cols, grid.rows);
+    let hides = |j: CellJudgement| matches!(j, CellJudgement::Mismatched | CellJudgement::Occluder);
+    let mut reached = vec![false; cells.len()];
+    let mut stack: Vec<usize> = (0..cells.len()).filter(|&i| hides(cells[i])).collect();
+    let hidden_rows = stack.iter().fold((rows, 0), |(a, b), &i| {
+        (a.min(i / cols), b.max(i / cols + 1))
+    });
+    // The disparity each reached cell carries on: its own for a nearer cell, its
+    // predecessor's for a mismatched one (NaN: none yet). A step to a nearer cell must keep
+    // it within the tolerance, so an occluder does not run on into another one at another depth.
+    let mut carried = vec![f64::NAN; cells.len()];
+    for &i in &stack {
+        reached[i] = true;
+        if f.nearer[i] {
+            carried[i] = input.disparity[i] as f64;
+        }
+    }
+    let mut nearer = Vec::new();
+    while let Some(i) = stack.pop() {
+        if f.nearer[i] {
+            nearer.push(i);
+        }
+        let d = carried[i];
+        for j in neighbours8(i, cols, rows) {
+            if reached[j] {
+                continue;
+            }
+            if f.nearer[j] {
+                let dj = input.disparity[j] as f64;
+                if d.is_nan() || (dj - d).abs() <= CONTINUITY_PX.max(CONTINUITY_FRACTION * d) {
+                    reached[j] = true;
+                    carried[j] = dj;
+                    stack.push(j);
+                }
+            } else if f.hidden[j] {
+                reached[j] = true;
+                carried[j] = d;
+                stack.push(j);
+            }
+        }
+    }
+    let lo = nearer.iter().map(|&i| i % cols).min()?;
+    let hi = nearer.iter().map(|&i| i % cols + 1).max()?;
+    let (mut o0, mut o1) = (lo as f64, hi as f64);
+    if let Some((reference, tmpl, search)) = input.images {
+        // The occluder's rows beside the target's hidden part, else all of its rows.
+        let in_rows = |i: &&usize| (hidden_rows.0..hidden_rows.1).contains(&(**i / cols));
+        let beside: Vec<usize> = nearer.iter().filter(in_rows).copied().collect();
+        let own = if beside.is_empty() { &nearer } else { &beside };
+        let r0 = own.iter().map(|&i| i / cols).min()?;
+        let r1 = own.iter().map(|&i| i / cols + 1).max()?;
+        let mut d: Vec<f64> = own.iter().map(|&i| input.disparity[i] as f64).collect();
+        d.sort_by(f64::total_cmp);
+        let b = grid.block as f64;
+        let px = |x: f64| (grid.margin_x as f64 + x * b).round() as i64;
+        // At the cells' nearest, median and farthest disparity: a box seen at an angle shows
+        // a side face whose disparity drifts away from its front's.
+        let (mut a0, mut z0) = (f64::INFINITY, f64::NEG_INFINITY);
+        for disparity_px in [d[0], d[d.len() / 2], d[d.len() - 1]] {
+            let q = ColumnQuery {
+                reference,
+                rows: (
+                    grid.margin_y + r0 * grid.block,
+                    grid.margin_y + r1 * grid.block,
+                ),
+                cols: (px(o0 - 1.0), px(o1 + 1.0)),
+                disparity_px,
+            };
+            if let Some((a, z)) = target_columns(&tmpl, &search, &q) {
+                let (a, z) = (
+                    (a - grid.margin_x as f64) / b,
+                    (z - grid.margin_x as f64) / b,
+                );
+                if z > o0 && a < o1 {
+                    (a0, z0) = (a0.min(a), z0.max(z));
+                }
+            }
+        }
+        if a0 < z0 {
+            (o0, o1) = (a0, z0);
+        }
+        // The band along one edge whose pixels have no partner in the other image (the left
+        // image's first d columns, the right image's last d) shows no disparity: an occluder
+        // that reaches it may go on to the edge, and the oracle's does as often as not.
+        let near_px = d[d.len() / 2];
+        let cell = |x: f64| (x - grid.margin_x as f64) / b;
+        let width = input.image_width as f64;
+        match reference {
+            Reference::Left if o0 <= cell(near_px + BAND_SLACK_PX) => o0 = o0.min(cell(0.0)),
+            Reference::Right if o1 >= cell(width - near_px - BAND_SLACK_PX) => {
+                o1 = o1.max(cell(width))
+            }
+            _ => {}
+        }
+    }
+    Some([t0 - o0, o1 - t1])
 }
 
 #[cfg(test)]
@@ -739,6 +868,8 @@ mod tests {
             extent,
             target_disparity_px: 30.0,
             centre_column: None,
+            visible_columns: None,
+            images: None,
             vanishing: None,
             pixels: None,
         }
@@ -1010,13 +1141,14 @@ mod tests {
         assert!(bad.validate().is_err());
     }
 
-    /// A pole one cell wide, its bottom two rows behind a low nearer box: `col` is its column.
-    fn hidden_bottom(col: usize, vanishing: Option<[f64; 2]>) -> OcclusionResult {
-        let s = scene((col, col + 1, 2, 6), Some((col - 1, col + 2, 6, 8)), &[]);
+    /// A pole one cell wide in column 6, its bottom two rows behind a low nearer box over
+    /// columns `box_cols`, with the given vanishing point.
+    fn hidden_bottom(box_cols: (usize, usize), vanishing: Option<[f64; 2]>) -> OcclusionResult {
+        let s = scene((6, 7, 2, 6), Some((box_cols.0, box_cols.1, 6, 8)), &[]);
         let extent = CellBox {
-            x0: col as f64,
+            x0: 6.0,
             y0: 2.0,
-            x1: col as f64 + 1.0,
+            x1: 7.0,
             y1: 8.0,
         };
         let mut i = input(&s, extent);
@@ -1025,23 +1157,152 @@ mod tests {
     }
 
     #[test]
-    fn a_hidden_bottom_strip_lies_towards_the_image_centre() {
-        // Straight columns: the hidden cells lie on the centre column, a tie, called left.
-        let flat = hidden_bottom(3, None);
-        assert_eq!((flat.matched, flat.occluder), (4, 2));
-        assert_eq!(flat.appearance, Appearance::LeftOccluded);
-        assert_eq!(flat.hidden_left, flat.hidden_right);
-        // Vertical lines meeting below the image: the bottom of a pole left of the centre leans
-        // right, so its hidden part lies right of its centre column (as the oracle counts
-        // pixels); right of the centre, it lies left.
-        let v = Some([8.0, 80.0]);
-        let left = hidden_bottom(3, v);
-        assert_eq!(left.appearance, Appearance::RightOccluded, "{left:?}");
-        assert!(left.hidden_right > left.hidden_left);
-        assert!((left.visible_fraction - 4.0 / 6.0).abs() < 0.05);
-        let right = hidden_bottom(12, v);
-        assert_eq!(right.appearance, Appearance::LeftOccluded, "{right:?}");
-        assert!(right.hidden_left > right.hidden_right);
+    fn a_hidden_bottom_strip_is_on_the_side_its_occluder_reaches_farther() {
+        // The box reaches 3 cells past the pole on the left and 1 on the right: left occluded,
+        // and the other way round; with or without leaning columns (the lean decides which
+        // half of the pole holds more hidden pixels, not where the box is).
+        for v in [None, Some([8.0, 80.0]), Some([2.0, 80.0])] {
+            let left = hidden_bottom((3, 8), v);
+            assert_eq!((left.matched, left.occluder), (4, 2));
+            assert_eq!(left.occluder_reach, Some([3.0, 1.0]));
+            assert_eq!(left.appearance, Appearance::LeftOccluded, "{left:?}");
+            assert!((left.visible_fraction - 4.0 / 6.0).abs() < 0.05);
+            let right = hidden_bottom((5, 10), v);
+            assert_eq!(right.occluder_reach, Some([1.0, 3.0]));
+            assert_eq!(right.appearance, Appearance::RightOccluded, "{right:?}");
+        }
+        // Evenly: a tie, called left as in Python.
+        assert_eq!(
+            hidden_bottom((5, 8), None).appearance,
+            Appearance::LeftOccluded
+        );
+    }
+
+    #[test]
+    fn the_reach_stops_where_the_occluder_meets_another_region_at_another_depth() {
+        // The box of `hidden_bottom` over columns 3..8 at disparity 50, and beside it a nearer
+        // one over columns 8..14 at 70: the box still reaches 3 cells left and 1 right.
+        let mut s = scene((6, 7, 2, 6), Some((3, 8, 6, 8)), &[]);
+        for row in 6..8 {
+            for col in 8..14 {
+                s.disparity[row * COLS + col] = 70.0;
+            }
+        }
+        let extent = CellBox {
+            x0: 6.0,
+            y0: 2.0,
+            x1: 7.0,
+            y1: 8.0,
+        };
+        let r = judge(&OcclusionConfig::DEFAULT, &input(&s, extent)).unwrap();
+        assert_eq!(r.occluder_reach, Some([3.0, 1.0]));
+        assert_eq!(r.appearance, Appearance::LeftOccluded);
+    }
+
+    #[test]
+    fn the_reach_counts_the_whole_connected_occluder_not_only_its_cells_in_the_extent() {
+        // A pole two cells wide; a low box hides the bottom of its left column only, so the
+        // hidden cells lie left, but the box runs on below the pole and far to its right: it
+        // reaches farther right.
+        let mut s = scene((3, 5, 2, 8), Some((2, 4, 6, 8)), &[]);
+        let box_cells = (8..10).flat_map(|r| (2..12).map(move |c| (r, c)));
+        for (row, col) in box_cells.chain((6..8).flat_map(|r| (5..12).map(move |c| (r, c)))) {
+            s.disparity[row * COLS + col] = 50.0;
+        }
+        let extent = CellBox {
+            x0: 3.0,
+            y0: 2.0,
+            x1: 5.0,
+            y1: 8.0,
+        };
+        let r = judge(&OcclusionConfig::DEFAULT, &input(&s, extent)).unwrap();
+        assert!(r.hidden_left > 0.0, "{r:?}");
+        assert_eq!(r.occluder_reach, Some([1.0, 7.0]));
+        assert_eq!(r.appearance, Appearance::RightOccluded);
+    }
+
+    /// A 256×160 stereo pair (grid 16×10 of 16 px): a textured pole at disparity 30 over
+    /// left-image columns [96, 128) and rows [32, 128), and in front of its bottom a textured
+    /// box at disparity 50 over left columns `[box_x.0, box_x.1)` and rows [96, 128); the
+    /// background is plain.
+    fn box_pair(box_x: (i64, i64)) -> (Vec<u8>, Vec<u8>) {
+        let (w, h) = (256i64, 160i64);
+        let surface = |x_left: i64, y: i64| -> u8 {
+            if (box_x.0..box_x.1).contains(&x_left) && (96..128).contains(&y) {
+                crate::synthetic::value_noise(x_left, y, 7).round() as u8
+            } else if (96..128).contains(&x_left) && (32..128).contains(&y) {
+                crate::synthetic::value_noise(x_left, y, 3).round() as u8
+            } else {
+                120
+            }
+        };
+        let mut l = vec![0u8; (w * h) as usize];
+        let mut r = vec![0u8; (w * h) as usize];
+        for y in 0..h {
+            for x in 0..w {
+                let i = (y * w + x) as usize;
+                l[i] = surface(x, y);
+                // The right image shows at x the nearest surface whose left column is x + d.
+                let in_box = (box_x.0..box_x.1).contains(&(x + 50)) && (96..128).contains(&y);
+                let in_pole = (96..128).contains(&(x + 30)) && (32..128).contains(&y);
+                r[i] = if in_box {
+                    surface(x + 50, y)
+                } else if in_pole {
+                    surface(x + 30, y)
+                } else {
+                    120
+                };
+            }
+        }
+        (l, r)
+    }
+
+    /// The pole of [`box_pair`] (cells 6..8) judged with the box's cells `box_cells` nearer,
+    /// with the images or without.
+    fn judge_box(box_x: (i64, i64), box_cells: (usize, usize), images: bool) -> OcclusionResult {
+        let (l, r) = box_pair(box_x);
+        let s = scene((6, 8, 2, 6), Some((box_cells.0, box_cells.1, 6, 8)), &[]);
+        let extent = CellBox {
+            x0: 6.0,
+            y0: 2.0,
+            x1: 8.0,
+            y1: 8.0,
+        };
+        let mut i = input(&s, extent);
+        let (li, ri) = (
+            GrayImage::new("left", &l, 256, 160).unwrap(),
+            GrayImage::new("right", &r, 256, 160).unwrap(),
+        );
+        if images {
+            i.images = Some((Reference::Left, li, ri));
+        }
+        judge(&OcclusionConfig::DEFAULT, &i).unwrap()
+    }
+
+    #[test]
+    fn with_the_images_the_occluders_reach_is_measured_to_the_pixel() {
+        // The box covers left columns [76, 166): its cells 4..10 reach 2 cells past the pole
+        // either way (a tie, left), its pixels 1.25 cells left and 2.4 right.
+        let cells = judge_box((76, 166), (4, 10), false);
+        assert_eq!(cells.occluder_reach, Some([2.0, 2.0]));
+        assert_eq!(cells.appearance, Appearance::LeftOccluded);
+        let pixels = judge_box((76, 166), (4, 10), true);
+        let [l, r] = pixels.occluder_reach.unwrap();
+        assert!((l - 1.25).abs() < 0.2 && (r - 2.375).abs() < 0.2, "{l} {r}");
+        assert_eq!(pixels.appearance, Appearance::RightOccluded);
+    }
+
+    #[test]
+    fn an_occluder_reaching_the_band_without_stereo_partners_runs_to_the_image_edge() {
+        // The box covers left columns [20, 176); the left image's first 50 columns have no
+        // partner in the right image at its disparity, so its pixels match from column 50 only
+        // (2.9 cells past the pole against 3 on the right); reaching that band, it is taken to
+        // run on to the edge: 6 cells left, left occluded (as the oracle, 4.75 against 3).
+        let r = judge_box((20, 176), (4, 11), true);
+        let [left, right] = r.occluder_reach.unwrap();
+        assert_eq!(left, 6.0);
+        assert!((right - 3.0).abs() < 0.2, "{right}");
+        assert_eq!(r.appearance, Appearance::LeftOccluded);
     }
 
     #[test]
@@ -1055,27 +1316,6 @@ mod tests {
         assert_eq!(r.centre_column_px, 7.0 * 16.0);
         assert_eq!(r.appearance, Appearance::RightOccluded);
         assert_eq!((r.hidden_left, r.hidden_right), (0.0, 8.0));
-    }
-
-    #[test]
-    fn a_hidden_bottom_strip_takes_the_image_centres_side_whatever_its_cells_say() {
-        // A pole two cells wide left of the centre; a low box hides the bottom of its left
-        // column only. The cells say left; the lean says the hidden pixels lie right of the
-        // pole's centre column, as the oracle finds most often for a bottom strip.
-        let s = scene((3, 5, 2, 8), Some((2, 4, 6, 8)), &[]);
-        let extent = CellBox {
-            x0: 3.0,
-            y0: 2.0,
-            x1: 5.0,
-            y1: 8.0,
-        };
-        let flat = judge(&OcclusionConfig::DEFAULT, &input(&s, extent)).unwrap();
-        assert_eq!(flat.appearance, Appearance::LeftOccluded);
-        let mut i = input(&s, extent);
-        i.vanishing = Some([8.0, 80.0]);
-        let leaning = judge(&OcclusionConfig::DEFAULT, &i).unwrap();
-        assert_eq!(leaning.appearance, Appearance::RightOccluded, "{leaning:?}");
-        assert_eq!(leaning.hidden_left, 0.0);
     }
 
     #[test]

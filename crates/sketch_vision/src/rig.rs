@@ -7,7 +7,7 @@
 //! `Y = H·cos t − D·sin t` below the optical axis with `D = (Z − H·sin t) / cos t` (camera at
 //! height `H`, tilted down by `t`), so its row is `cy + f·Y/Z`. With the axes tilted down,
 //! vertical lines meet below the image at row `cy + f / tan t`: a pole's bottom lies nearer the
-//! image's centre column than its top, which decides the side of a hidden bottom strip.
+//! image's centre column than its top, and the judged extent leans with it.
 
 use crate::error::{Result, VisionError};
 

@@ -968,6 +968,8 @@ impl RegionTracker {
             extent,
             target_disparity_px: disparity_px,
             centre_column: None,
+            visible_columns: None,
+            images: input.images,
             pixels: None,
             vanishing: self.config.rig.and_then(|r| {
                 let g = input.grid;
@@ -1007,7 +1009,8 @@ impl RegionTracker {
     ) -> Result<OcclusionResult> {
         let mut oi = self.occlusion_input(input, cells, extent, disparity_px);
         if measure {
-            oi.centre_column = self.measured_centre(input, cells, extent, disparity_px);
+            oi.visible_columns = self.measured_columns(input, cells, extent, disparity_px);
+            oi.centre_column = oi.visible_columns.map(|(a, z)| (a + z) * 0.5);
         }
         oi.pixels = Self::pixel_evidence(input, extent, disparity_px);
         judge(&self.config.occlusion, &oi)
@@ -1035,17 +1038,17 @@ impl RegionTracker {
         pixel_visibility(&tmpl, &search, &q)
     }
 
-    /// The centre (cells) of the visible target's columns measured at pixel resolution over the
-    /// rows of its cells, searched within two cells of the extent (a near pole's cells often
+    /// The visible target's columns `[first, last)` (cells) measured at pixel resolution over
+    /// the rows of its cells, searched within two cells of the extent (a near pole's cells often
     /// cover only its middle) ([`target_columns`]); `None` without images or target cells, or
     /// when the measured columns miss the extent.
-    fn measured_centre(
+    fn measured_columns(
         &self,
         input: &TrackInput<'_>,
         cells: &[bool],
         extent: CellBox,
         disparity_px: f64,
-    ) -> Option<f64> {
+    ) -> Option<(f64, f64)> {
         let (reference, tmpl, search) = input.images?;
         let g = input.grid;
         let rows = cells
@@ -1066,7 +1069,7 @@ impl RegionTracker {
         };
         let (a, z) = target_columns(&tmpl, &search, &q)?;
         let (a, z) = ((a - g.margin_x as f64) / b, (z - g.margin_x as f64) / b);
-        (z > extent.x0 && a < extent.x1).then_some((a + z) * 0.5)
+        (z > extent.x0 && a < extent.x1).then_some((a, z))
     }
 
     /// Ends a frame in which target cells were found: updates the model and judges the occlusion.

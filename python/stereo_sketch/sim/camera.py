@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -34,6 +35,9 @@ ID_TARGET = 2
 """Id-buffer value of the target."""
 ID_FIRST_OBSTACLE = 3
 """Id-buffer value of ``layout.obstacles[0]``; obstacle ``i`` is ``3 + i``."""
+
+_NEAR_PLANE = 0.01
+"""Camera depth (m) below which a point counts as behind the camera for projections."""
 
 LEFT = 0
 """Camera index of the left camera."""
@@ -164,6 +168,11 @@ class RenderConfig:
             raise ValueError("light_patches must be >= 0")
 
 
+def _no_obstacles(index: int) -> tuple[float, float] | None:
+    """The obstacle columns of a geometry built without a scene: none."""
+    return None
+
+
 @dataclass(frozen=True, slots=True)
 class Geometry:
     """Ground-truth buffers of one camera at some pixel sampling.
@@ -175,6 +184,10 @@ class Geometry:
             inf where the target's unoccluded projection does not reach: the target's mask.
         columns: the full-resolution pixel column of each sample column (for positions).
         target_x: the target centre's camera-frame x (m): negative when it is to the left.
+        obstacle_columns: obstacle ``i`` (id ``ID_FIRST_OBSTACLE + i``) to the first and last
+            full-resolution column (continuous px, within the image) it covers in this image,
+            or None out of view (:meth:`SceneRenderer.obstacle_columns`, computed on demand):
+            the oracle names the side of a partial occlusion by where its occluder reaches.
     """
 
     ids: NDArray[np.uint8]
@@ -182,6 +195,7 @@ class Geometry:
     target_depth: Array
     columns: NDArray[np.float64]
     target_x: float
+    obstacle_columns: Callable[[int], tuple[float, float] | None] = _no_obstacles
 
 
 @dataclass(frozen=True, slots=True)
@@ -198,6 +212,22 @@ class StereoFrame:
 
     left: CameraImage
     right: CameraImage
+
+
+def _clip_hull(
+    pts: NDArray[np.float64], normal: NDArray[np.float64], offset: float
+) -> NDArray[np.float64]:
+    """Points whose convex hull is that of ``pts`` cut to the half-space ``normal·p >= offset``.
+
+    The points inside, and where the segment between each inside and outside pair crosses the
+    plane (every pair, not only the hull's edges: the extra points lie inside the cut hull).
+    """
+    side = pts @ normal - offset
+    inside = side >= 0.0
+    a, b = np.nonzero(inside[:, None] & ~inside[None, :])
+    t = side[a] / (side[a] - side[b])
+    cut = pts[a] + t[:, None] * (pts[b] - pts[a])
+    return np.concatenate([pts[inside], cut])
 
 
 def _ray_angles(
@@ -318,6 +348,14 @@ class SceneRenderer:
         tc = self.config.texture
         prisms: list[Prism] = [layout.target, *layout.obstacles]
         self.prisms = prisms
+        # Footprint corners of the obstacles, padded by repeating a corner (which leaves their
+        # hulls alone), and their heights: for :meth:`obstacle_columns`.
+        m = max((len(p.vertices) for p in layout.obstacles), default=0)
+        corners = np.zeros((len(layout.obstacles), m, 2))
+        for j, p in enumerate(layout.obstacles):
+            corners[j] = np.concatenate([p.array, np.repeat(p.array[:1], m - len(p.vertices), 0)])
+        heights = np.array([p.height for p in layout.obstacles], dtype=np.float64)
+        self._obstacle_corners = corners, heights
         n_obj = len(prisms)
         n_e = max(len(p.vertices) for p in prisms)
         # Padding edges have a zero normal and a positive offset: they never constrain a ray.
@@ -552,9 +590,62 @@ class SceneRenderer:
         t_depth = s_t * rays.inv_h
         tx = self._target_x(pose)
         return (
-            Geometry(ids[0], depth[0], t_depth[0], rays.columns, tx[0]),
-            Geometry(ids[1], depth[1], t_depth[1], rays.columns, tx[1]),
+            Geometry(
+                ids[0],
+                depth[0],
+                t_depth[0],
+                rays.columns,
+                tx[0],
+                functools.partial(self.obstacle_columns, pose, LEFT),
+            ),
+            Geometry(
+                ids[1],
+                depth[1],
+                t_depth[1],
+                rays.columns,
+                tx[1],
+                functools.partial(self.obstacle_columns, pose, RIGHT),
+            ),
         )
+
+    def obstacle_columns(self, pose: Pose, camera: int, index: int) -> tuple[float, float] | None:
+        """First and last column (continuous px) of obstacle ``index`` in one camera's image.
+
+        The columns of the part of the prism that lies in front of the camera and between the
+        image's top and bottom rows, clipped to the image's width: what the id buffer of a full
+        render shows of it (other obstacles in front aside). None when it is out of view.
+        """
+        cam = self.camera
+        corners, heights = self._obstacle_corners
+        tilt = math.radians(cam.tilt_deg)
+        fx, fy = pose.forward
+        ox, oy = self.camera.centres(pose)[camera]
+        rx, ry = corners[index, :, 0] - ox, corners[index, :, 1] - oy
+        fwd = np.tile(rx * fx + ry * fy, 2)
+        up = np.repeat([0.0, heights[index]], len(rx)) - cam.mount_height
+        pts = np.stack(
+            [
+                np.tile(rx * fy - ry * fx, 2),
+                -(math.sin(tilt) * fwd + math.cos(tilt) * up),
+                math.cos(tilt) * fwd - math.sin(tilt) * up,
+            ],
+            axis=1,
+        )
+        u0, v0 = cam.principal_point(camera)
+        # Half-spaces a·(x, y, z) >= b of the camera frame: in front of it, below the image's
+        # top row, above its bottom row.
+        normals = np.array(
+            [[0.0, 0.0, 1.0], [0.0, cam.focal, v0], [0.0, -cam.focal, cam.height - v0]]
+        )
+        offsets = np.array([_NEAR_PLANE, 0.0, 0.0])
+        if not (pts @ normals.T >= offsets).all():
+            for normal, offset in zip(normals, offsets, strict=True):
+                pts = _clip_hull(pts, normal, float(offset))
+            if len(pts) == 0:
+                return None
+        u = u0 + cam.focal * pts[:, 0] / pts[:, 2]
+        lo, hi = max(float(u.min()), 0.0), min(float(u.max()), float(cam.width))
+        return (lo, hi) if lo < hi else None
 
     def geometry(self, pose: Pose) -> tuple[Geometry, Geometry]:
         """Left and right ground truth on the oracle's sparse pixel grid (cheap).

@@ -4,8 +4,14 @@ The oracle measures what the vision pipeline estimates, on the same classes
 (:class:`~stereo_sketch.status_config.StatusConfig`):
 
 - the target's *unoccluded projection* is where its own depth buffer is finite, and the part of
-  it that the id buffer shows as the target is *visible*; their ratio is the visible fraction and
-  the hidden pixels left and right of the projection's centre column say which side is hidden;
+  it that the id buffer shows as the target is *visible*; their ratio is the visible fraction;
+- the *side* of a partial occlusion is the side its occluder (the obstacle that hides most of
+  the hidden pixels) reaches farther past the projection's columns, in the image: an obstacle
+  over the target's left half reaches past its left edge, and a low obstacle hiding a strip
+  across the whole bottom is named by the way it extends, which is what the images show and
+  what tells a robot the short way round. (Counting hidden pixels left and right of the
+  centre column instead decides a bottom strip by a few pixels of the target's lean in the
+  tilted cameras.) Without an obstacle id among the hidden pixels the counts decide;
 - the *position* is the centre column of the projection (its in-image part), in thirds;
 - the *disparity* is the mean of f·B/Z over the target's own surface (its unoccluded
   projection), so a completely occluded target still has one;
@@ -18,8 +24,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
-from stereo_sketch.sim.camera import ID_TARGET, CameraConfig, Geometry
+from stereo_sketch.sim.camera import ID_FIRST_OBSTACLE, ID_TARGET, CameraConfig, Geometry
 from stereo_sketch.states import ImageStatus, Side, StereoState
 from stereo_sketch.status_config import StatusConfig
 
@@ -32,6 +39,9 @@ class TargetMeasure:
         projected: samples of the unoccluded projection inside the image.
         visible: samples of it where the target is the nearest surface.
         hidden_left, hidden_right: hidden samples left and right of the centre column.
+        occluder_reach: how far (px) the occluder's columns reach past the projection's first
+            and last column, left and right (negative when it stops short), or None when no
+            obstacle hides the target.
         centre_column: mean full-resolution column (continuous, px) of the projection.
         depth: f·B / disparity_px, the harmonic mean depth of the target's surface (m).
         disparity_px: the mean disparity f·B/Z over the target's surface.
@@ -44,6 +54,7 @@ class TargetMeasure:
     centre_column: float
     depth: float
     disparity_px: float
+    occluder_reach: tuple[float, float] | None = None
 
     @property
     def visible_fraction(self) -> float:
@@ -74,18 +85,46 @@ def image_status(geometry: Geometry, camera: CameraConfig, config: StatusConfig)
     hidden_left = int(hidden_per_column[centres < centre].sum())
     hidden_right = int(hidden_per_column[centres > centre].sum())
     visible = projected - int(hidden_per_column.sum())
+    reach = _occluder_reach(geometry, mask, hidden, per_column)
     # A camera touching the target would see depth 0; 1 mm keeps the disparity finite.
     depth_m = np.maximum(geometry.target_depth[mask], 1e-3)
     inverse = float(np.mean(1.0 / depth_m, dtype=np.float64))
     disparity = camera.focal * camera.baseline * inverse
     depth = 1.0 / inverse
-    measure = TargetMeasure(projected, visible, hidden_left, hidden_right, centre, depth, disparity)
+    measure = TargetMeasure(
+        projected, visible, hidden_left, hidden_right, centre, depth, disparity, reach
+    )
+    sides = reach if reach is not None else (hidden_left, hidden_right)
     status = ImageStatus.seen(
-        config.appearance(measure.visible_fraction, hidden_left, hidden_right),
+        config.appearance(measure.visible_fraction, *sides),
         config.position(centre, camera.width),
         config.disparity(disparity),
     )
     return OracleStatus(status, measure)
+
+
+def _occluder_reach(
+    geometry: Geometry,
+    mask: NDArray[np.bool_],
+    hidden: NDArray[np.bool_],
+    per_column: NDArray[np.int64],
+) -> tuple[float, float] | None:
+    """(left, right) reach of the main occluder past the projection's columns, or None."""
+    ids = geometry.ids[hidden]
+    ids = ids[ids >= ID_FIRST_OBSTACLE]
+    if ids.size == 0:
+        return None
+    columns = geometry.obstacle_columns(int(np.bincount(ids).argmax()) - ID_FIRST_OBSTACLE)
+    if columns is None:
+        return None
+    first, last = columns
+    cols = geometry.columns[per_column > 0]
+    # A sample stands for the pixel columns around it: half a stride either way.
+    half = (
+        0.5 * float(geometry.columns[1] - geometry.columns[0]) if len(geometry.columns) > 1 else 0.5
+    )
+    t_first, t_last = float(cols.min()) + 0.5 - half, float(cols.max()) + 0.5 + half
+    return t_first - float(first), float(last) - t_last
 
 
 def stereo_status(
