@@ -99,6 +99,28 @@ def test_a_low_obstacle_hiding_the_bottom_names_the_side_it_extends_to(
         assert seen == truth, (truth.short, seen.short)
 
 
+def test_a_hidden_target_comes_nearer_as_the_robot_drives_on() -> None:
+    # A wall hides the target 2.4 m ahead from the start; the robot drives straight at it. The
+    # env passes the forward odometry, so the carried disparity grows with the oracle's and the
+    # class turns from far to middle on the same frame.
+    target = regular_prism((3.6, 2.0), 0.2, 8, 1.4, 1)
+    layout = Layout(Pose(1.0, 2.0, 0.0), target, (box((2.8, 2.0), (0.2, 1.2), 0.0, 1.1, 7),))
+    env = StereoSketchEnv(obs_mode="vision", images=True)
+    _, info = env.reset(seed=0, options={"layout": layout})
+    first = info["vision"].left.disparity_px
+    classes = []
+    for _ in range(13):
+        _, _, terminated, truncated, info = env.step(0)  # both wheels forward
+        assert not (terminated or truncated)
+        assert info["vision"].left.track_state == "occluded"
+        classes.append((info["state"].short, info["vision_state"].short))
+    assert all(truth == seen for truth, seen in classes), classes
+    assert classes[0][0] == "(CO,C,F) (CO,C,F)" and classes[-1][0] == "(CO,C,M) (CO,C,M)"
+    truth = info["left"].measure.disparity_px
+    assert info["vision"].left.disparity_px == pytest.approx(truth, rel=0.02)
+    assert info["vision"].left.disparity_px > first * 1.15
+
+
 def test_a_wide_tall_obstacle_hides_the_target_completely() -> None:
     for truth, seen in watch(fig5_layout(0.0, width=0.9, height=1.3)):
         assert truth.left.appearance == Appearance.COMPLETELY_OCCLUDED
@@ -142,6 +164,8 @@ def test_binding_rejects_bad_input_and_stays_usable() -> None:
         p.step(left[:, ::2], right[:, ::2])
     with pytest.raises(VisionError, match="ego_shift_px"):
         p.step(left, right, ego_shift_px=float("nan"))
+    with pytest.raises(VisionError, match="ego_forward_m"):
+        p.step(left, right, ego_forward_m=float("inf"))
     assert p.frame == 0
     out = p.step(left, right, ego_shift_px=0.0)
     assert out.frame == 1 and out.state_id is not None

@@ -163,13 +163,16 @@ impl VisualPipeline {
     /// Runs every stage on one pair of (240, 256) uint8 images, without the interpreter lock.
     /// `ego_shift_px`: how far the robot's own turn since the last frame moved the scene right
     /// in the image (about focal length × yaw change); estimated from the images when None.
-    #[pyo3(signature = (left, right, ego_shift_px = None))]
+    /// `ego_forward_m`: how far the cameras moved forward since the last frame (odometry); with
+    /// the rig given it brings a hidden target nearer, else (or when None) it holds still.
+    #[pyo3(signature = (left, right, ego_shift_px = None, ego_forward_m = None))]
     fn step(
         &mut self,
         py: Python<'_>,
         left: &Bound<'_, PyAny>,
         right: &Bound<'_, PyAny>,
         ego_shift_px: Option<f64>,
+        ego_forward_m: Option<f64>,
     ) -> PyResult<PipelineOutput> {
         let (la, ra) = (
             readonly_2d::<u8>("left", "uint8", left)?,
@@ -179,7 +182,7 @@ impl VisualPipeline {
         let r = gray(&ra, "right")?;
         let inner = &mut self.inner;
         let out = py
-            .detach(|| inner.step(&l, &r, ego_shift_px))
+            .detach(|| inner.step_with_odometry(&l, &r, ego_shift_px, ego_forward_m))
             .map_err(CoreError)?;
         Ok(PipelineOutput { inner: out })
     }

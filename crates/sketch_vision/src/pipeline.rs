@@ -228,10 +228,30 @@ impl VisualPipeline {
         right: &GrayImage<'_>,
         ego_shift_px: Option<f64>,
     ) -> Result<PipelineOutput> {
+        self.step_with_odometry(left, right, ego_shift_px, None)
+    }
+
+    /// [`Self::step`] with the forward motion too: `ego_forward_m` is how far (m) the cameras
+    /// moved forward since the previous frame (odometry). With the rig known it brings a hidden
+    /// target nearer ([`TrackInput::ego_forward_m`]); `None` holds its disparity and position.
+    pub fn step_with_odometry(
+        &mut self,
+        left: &GrayImage<'_>,
+        right: &GrayImage<'_>,
+        ego_shift_px: Option<f64>,
+        ego_forward_m: Option<f64>,
+    ) -> Result<PipelineOutput> {
         if let Some(e) = ego_shift_px {
             if !(e.is_finite() && e.abs() <= 4096.0) {
                 return Err(VisionError::BadPrediction(format!(
                     "ego_shift_px {e} is not finite or beyond ±4096 pixels"
+                )));
+            }
+        }
+        if let Some(t) = ego_forward_m {
+            if !(t.is_finite() && t.abs() <= 10.0) {
+                return Err(VisionError::BadPrediction(format!(
+                    "ego_forward_m {t} is not finite or beyond ±10 m"
                 )));
             }
         }
@@ -301,6 +321,7 @@ impl VisualPipeline {
             };
             let input = TrackInput::new(&stereo, &disparity, motion[k].as_ref())
                 .with_ego_shift(ego)
+                .with_ego_forward(ego_forward_m.unwrap_or(f64::NAN))
                 .with_images(stereo.reference, tmpl, search);
             let track = self.trackers[k].update(&input)?;
             let status = self.status_of(&track);
@@ -581,6 +602,12 @@ mod tests {
             p.step(&li, &ri, Some(f64::NAN)),
             Err(VisionError::BadPrediction(_))
         ));
+        for forward in [f64::INFINITY, 11.0] {
+            assert!(matches!(
+                p.step_with_odometry(&li, &ri, None, Some(forward)),
+                Err(VisionError::BadPrediction(_))
+            ));
+        }
         assert_eq!(p.frame(), 1);
         let out = p.step(&li, &ri, None).unwrap();
         assert_eq!(out.frame, 2);

@@ -255,6 +255,10 @@ pub struct TrackInput<'a> {
     /// it, and it is taken out of the target's velocity, which then holds only the target's own
     /// image motion (a turn that stops does not carry the target on).
     pub ego_shift_cells: Option<f64>,
+    /// How far (m) the camera moved forward along its optical axis's ground direction in this
+    /// frame (odometry), `None` when unknown. With the rig known it brings a hidden target
+    /// nearer: its disparity and its offset from the image centre grow by `Z / (Z − forward)`.
+    pub ego_forward_m: Option<f64>,
     /// Which image holds the stereo templates, this camera's image and the other camera's:
     /// when given, the visible target's columns are measured at pixel resolution
     /// ([`crate::columns`]) for its position and the split of its hidden part into left and
@@ -278,6 +282,7 @@ impl<'a> TrackInput<'a> {
             disparity,
             motion: motion.map(|m| m.cells.as_slice()),
             ego_shift_cells: None,
+            ego_forward_m: None,
             images: None,
         }
     }
@@ -304,7 +309,20 @@ impl<'a> TrackInput<'a> {
             ..self
         }
     }
+
+    /// The same input with the camera's forward motion in this frame, in metres (unknown when
+    /// not finite).
+    pub fn with_ego_forward(self, metres: f64) -> Self {
+        Self {
+            ego_forward_m: metres.is_finite().then_some(metres),
+            ..self
+        }
+    }
 }
+
+/// The most a hidden target's disparity may grow (or shrink) in one frame from the forward
+/// motion ([`TrackInput::ego_forward_m`]): a step into the target itself would make it infinite.
+const MAX_APPROACH: f64 = 1.5;
 
 /// The target as the tracker models it after a frame.
 #[derive(Debug, Clone, PartialEq)]
@@ -739,12 +757,19 @@ impl RegionTracker {
         }
         let scale = self.config.segment.disparity_scale;
         // Out of sight the turn moves the extent exactly (each edge by its own amount, see
-        // `turned_x`); in sight the measured motion already holds the turn's true amount.
+        // `turned_x`), after the forward motion has brought it nearer (see `approached`); in
+        // sight the measured motion already holds both.
+        let mut approach = 1.0;
         let extent = if self.state == TrackState::Visible {
             model.extent.shifted(v[0], v[1])
         } else {
-            self.turned(input, model.extent).shifted(v[0] - ego, v[1])
+            let mut from = model.extent;
+            if matches!(self.state, TrackState::Occluded(_)) {
+                (from, approach) = self.approached(input, model.extent, model.disparity_px);
+            }
+            self.turned(input, from).shifted(v[0] - ego, v[1])
         };
+        v[2] += model.disparity_px * (approach - 1.0);
         let dx = extent.centre().0 - model.extent.centre().0;
         Prediction {
             extent,
@@ -753,6 +778,33 @@ impl RegionTracker {
             velocity: v,
             motion,
         }
+    }
+
+    /// A still target's extent after this frame's forward motion, and the factor `k`: at depth
+    /// `Z = f·B / disparity` a forward step `t` makes it `Z − t·cos(tilt)` deep, so its disparity
+    /// and its offsets from the principal point grow by `k = Z / (Z − t·cos(tilt))` (at most
+    /// [`MAX_APPROACH`]). `k = 1`, the extent unchanged, without the rig, the forward motion or a
+    /// positive disparity.
+    fn approached(&self, input: &TrackInput<'_>, b: CellBox, disparity_px: f64) -> (CellBox, f64) {
+        let (Some(r), Some(t)) = (self.config.rig, input.ego_forward_m) else {
+            return (b, 1.0);
+        };
+        if !(disparity_px.is_finite() && disparity_px > 0.0) || t == 0.0 {
+            return (b, 1.0);
+        }
+        let z = r.focal_px * r.baseline_m / disparity_px;
+        let k = (z / (z - t * r.tilt_rad.cos()).max(1e-6)).clamp(1.0 / MAX_APPROACH, MAX_APPROACH);
+        let g = input.grid;
+        let bl = g.block as f64;
+        let cx = (r.centre_x_px - g.margin_x as f64) / bl;
+        let cy = (r.centre_y_px - g.margin_y as f64) / bl;
+        let out = CellBox {
+            x0: cx + (b.x0 - cx) * k,
+            y0: cy + (b.y0 - cy) * k,
+            x1: cx + (b.x1 - cx) * k,
+            y1: cy + (b.y1 - cy) * k,
+        };
+        (out, k)
     }
 
     /// Where column `x` (cells) of a point that holds still in the world lies after this
@@ -1486,6 +1538,7 @@ mod tests {
             disparity: &f.disparity,
             motion,
             ego_shift_cells: None,
+            ego_forward_m: None,
             images: None,
         }
     }
@@ -1625,6 +1678,49 @@ mod tests {
         // More than the centre's one cell: 1.06 cells for the edge 48 px right of the centre,
         // 1.3 for the one at 112 px.
         assert!(e.x0 - 11.0 > 1.05 && e.x1 - 15.0 > 1.25, "{e:?}");
+    }
+
+    #[test]
+    fn with_the_rig_known_driving_on_brings_a_hidden_target_nearer() {
+        let rig = Rig::paper();
+        let mut t = RegionTracker::new(TrackerConfig {
+            rig: Some(rig),
+            ..TrackerConfig::DEFAULT
+        })
+        .unwrap();
+        t.reset(TargetSelection::Nearest).unwrap();
+        // Seen right of the centre (columns 11..15), then hidden behind a wide occluder while
+        // the robot stands, then while it drives 0.2 m a frame.
+        t.update(&input(&frame(11.0, None), None)).unwrap();
+        let f = frame(11.0, Some((8, 16)));
+        let still = t.update(&input(&f, None).with_ego_forward(0.0)).unwrap();
+        let d0 = still.target.as_ref().unwrap().disparity_px;
+        let e0 = still.target.unwrap().extent;
+        assert!((d0 - TD as f64).abs() < 1e-9, "{d0}");
+        let out = t.update(&input(&f, None).with_ego_forward(0.2)).unwrap();
+        assert_eq!(out.state, TrackState::Occluded(2));
+        let z = rig.focal_px * rig.baseline_m / d0;
+        let k = z / (z - 0.2 * rig.tilt_rad.cos());
+        let target = out.target.unwrap();
+        assert!(
+            (target.disparity_px - d0 * k).abs() < 1e-6,
+            "{} {}",
+            target.disparity_px,
+            d0 * k
+        );
+        // Its columns move away from the image centre (column 8) by the same factor.
+        let e = target.extent;
+        assert!((e.x0 - (8.0 + (e0.x0 - 8.0) * k)).abs() < 1e-6, "{e:?}");
+        assert!((e.x1 - (8.0 + (e0.x1 - 8.0) * k)).abs() < 1e-6, "{e:?}");
+        // Without the rig the forward motion is not used.
+        let mut plain = tracker();
+        plain.reset(TargetSelection::Nearest).unwrap();
+        plain.update(&input(&frame(11.0, None), None)).unwrap();
+        plain.update(&input(&f, None)).unwrap();
+        let out = plain
+            .update(&input(&f, None).with_ego_forward(0.2))
+            .unwrap();
+        assert_eq!(out.target.unwrap().disparity_px, d0);
     }
 
     #[test]
@@ -1949,6 +2045,7 @@ mod tests {
             disparity: &f.disparity[..80],
             motion: None,
             ego_shift_cells: None,
+            ego_forward_m: None,
             images: None,
         };
         assert!(matches!(t.update(&i), Err(VisionError::BadGrid(_))));

@@ -258,12 +258,17 @@ class StereoSketchEnv(gym.Env[int, int]):
         if self._selection is None:
             self._selection = operator_selection(self._frame, self.config.camera)
             reset_pipeline(self._pipeline, self._selection)
-        # Odometry: the robot's yaw change since the last frame moves the scene sideways.
-        ego = None
+        # Odometry: the robot's yaw change since the last frame moves the scene sideways, and
+        # the rig's forward motion (along its previous heading) brings a hidden target nearer.
+        ego = forward = None
         if len(self._path) >= 2:
-            turn = math.remainder(pose.theta - self._path[-2].theta, math.tau)
+            before = self._path[-2]
+            turn = math.remainder(pose.theta - before.theta, math.tau)
             ego = self.config.camera.focal * math.tan(turn)
-        out = self._pipeline.step(self._frame.left.image, self._frame.right.image, ego)
+            moved = self.config.camera.centres(pose).mean(axis=0)
+            moved -= self.config.camera.centres(before).mean(axis=0)
+            forward = float(moved @ np.asarray(before.forward))
+        out = self._pipeline.step(self._frame.left.image, self._frame.right.image, ego, forward)
         seen = StereoState(
             status_or_lost(out.left.status_index, self._selection[0]),
             status_or_lost(out.right.status_index, self._selection[1]),
