@@ -1,6 +1,6 @@
 """How often the vision's per-image status agrees with the simulator's oracle.
 
-    .venv/bin/python benches/state_accuracy.py [--episodes 60] [--steps 40] [--seed 0]
+    .venv/bin/python benches/state_accuracy.py [--episodes 60] [--steps 40] [--seed 0 [1 2 ...]]
         [--json out.json] [--dump-disagreements DIR] [--dump-limit 20]
 
 Episodes are drawn across the scenario levels (open, paper, cluttered in turn) and driven by a
@@ -10,6 +10,9 @@ occlusion and losing the target. Every frame of both cameras is compared: agreem
 attribute (appearance, position, disparity; on frames where both sides see the target), lost-side
 agreement, and the whole per-image status, with confusion matrices. Targets (issue 4): position
 and disparity >= 95 %, appearance >= 85 %, whole status >= 80 %.
+
+Several seeds run ``--episodes`` each (episode ``ep`` of seed ``s`` resets with seed
+``s * 100000 + ep``) and the figures pool them; each seed's own figures are printed too.
 
 ``--dump-disagreements DIR`` writes a PNG with the overlays (stereo_sketch.viz) of each frame
 where vision and oracle disagree, up to ``--dump-limit``.
@@ -119,44 +122,55 @@ def _matrix(name: str, labels: list[str], m: list[list[int]]) -> str:
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
-    """Drives the episodes and returns the summary."""
-    rng = np.random.default_rng(args.seed)
+    """Drives the episodes of every seed and returns the pooled summary (with ``per_seed``)."""
     env = StereoSketchEnv(obs_mode="vision", images=True)
     tally = Tally()
+    per_seed: dict[int, Tally] = {}
     dumped = 0
     times: list[float] = []
     start = time.perf_counter()
-    for ep in range(args.episodes):
-        level = LEVELS[ep % len(LEVELS)]
-        _, info = env.reset(seed=args.seed * 100_000 + ep, options={"scenario": level})
-        held, action = 0, 0
-        for _ in range(args.steps):
-            truth, seen = info["state"], info["vision_state"]
-            times.append(info["vision"].times_ms["total"])
-            for name in ("left", "right"):
-                ok = tally.add(getattr(truth, name), getattr(seen, name))
-                if not ok and args.dump_disagreements and dumped < args.dump_limit:
-                    from stereo_sketch.viz import save_overlay_png
+    for seed in args.seed:
+        rng = np.random.default_rng(seed)
+        own = per_seed.setdefault(seed, Tally())
+        for ep in range(args.episodes):
+            level = LEVELS[ep % len(LEVELS)]
+            _, info = env.reset(seed=seed * 100_000 + ep, options={"scenario": level})
+            held, action = 0, 0
+            for _ in range(args.steps):
+                truth, seen = info["state"], info["vision_state"]
+                times.append(info["vision"].times_ms["total"])
+                for name in ("left", "right"):
+                    ok = tally.add(getattr(truth, name), getattr(seen, name))
+                    own.add(getattr(truth, name), getattr(seen, name))
+                    if not ok and args.dump_disagreements and dumped < args.dump_limit:
+                        from stereo_sketch.viz import save_overlay_png
 
-                    frame = info["frame"]
-                    path = Path(args.dump_disagreements) / f"ep{ep:03d}_t{info['steps']:03d}.png"
-                    caption = f"{name} image: oracle {getattr(truth, name).short}, vision "
-                    caption += f"{getattr(seen, name).short} ({level} layout, step {info['steps']})"
-                    save_overlay_png(
-                        path, frame.left.image, frame.right.image, info["vision"], caption
-                    )
-                    dumped += 1
-            if held <= 0:
-                if rng.random() < 0.6:
-                    action, held = steer(env, rng), 1
-                else:
-                    action, held = int(rng.integers(N_ACTIONS)), int(rng.integers(1, 6))
-            held -= 1
-            _, _, terminated, truncated, info = env.step(action)
-            if terminated or truncated:
-                break
+                        frame = info["frame"]
+                        stem = f"s{seed}_ep{ep:03d}_t{info['steps']:03d}_{name}.png"
+                        caption = f"{name} image: oracle {getattr(truth, name).short}, vision "
+                        caption += f"{getattr(seen, name).short} ({level} layout, seed {seed}, "
+                        caption += f"step {info['steps']})"
+                        save_overlay_png(
+                            Path(args.dump_disagreements) / stem,
+                            frame.left.image,
+                            frame.right.image,
+                            info["vision"],
+                            caption,
+                        )
+                        dumped += 1
+                if held <= 0:
+                    if rng.random() < 0.6:
+                        action, held = steer(env, rng), 1
+                    else:
+                        action, held = int(rng.integers(N_ACTIONS)), int(rng.integers(1, 6))
+                held -= 1
+                _, _, terminated, truncated, info = env.step(action)
+                if terminated or truncated:
+                    break
     result = tally.summary()
-    result["episodes"] = args.episodes
+    result["episodes"] = args.episodes * len(args.seed)
+    result["seeds"] = list(args.seed)
+    result["per_seed"] = {str(k): v.summary() for k, v in per_seed.items()}
     result["seconds"] = round(time.perf_counter() - start, 1)
     result["pipeline_ms_median"] = round(float(np.median(times)), 3)
     return result
@@ -167,7 +181,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--episodes", type=int, default=60)
     p.add_argument("--steps", type=int, default=40)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, nargs="+", default=[0])
     p.add_argument("--json", type=Path)
     p.add_argument("--dump-disagreements", type=Path)
     p.add_argument("--dump-limit", type=int, default=20)
@@ -187,6 +201,13 @@ def main(argv: list[str] | None = None) -> int:
         "both_seen_images",
     ):
         print(f"  {key:>28}: {r[key]}")
+    if len(r["per_seed"]) > 1:
+        for seed, own in r["per_seed"].items():
+            print(
+                f"  seed {seed}: {own['images']} images, whole {own['whole_status_pct']}, "
+                f"appearance {own['appearance_pct']}, position {own['position_pct']}, "
+                f"disparity {own['disparity_pct']}, lost side {own['lost_side_pct']}"
+            )
     print(_matrix("appearance", [a.short for a in Appearance], r["confusion_appearance"]))
     print(_matrix("position", [a.short for a in Position], r["confusion_position"]))
     print(_matrix("disparity", [a.short for a in Disparity], r["confusion_disparity"]))

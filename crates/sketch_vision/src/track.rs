@@ -11,9 +11,10 @@
 //!    stays frozen at its last value. When the robot's turn is known
 //!    ([`TrackInput::ego_shift_cells`]) the remembered centres are moved by it first, so that the
 //!    velocity is the target's own image motion, and the turn is added to it; a completely
-//!    occluded target then holds still in the world (disparity included) and only the turn
-//!    moves it. The neighbours'
-//!    means are moved by their own mean motion;
+//!    occluded target then holds still in the world and only the robot's motion moves it: the
+//!    turn, and with the rig known the forward motion ([`TrackInput::ego_forward_m`]), which
+//!    brings it nearer (its disparity grows). The neighbours' means are moved by their own
+//!    mean motion;
 //! 2. **re-clusters** the frame ([`Segmenter::segment`]: the cells with a valid stereo match
 //!    that is not mismatched in the sense of [`crate::occlusion`]) with the predicted means
 //!    (target first, then the neighbours) as initial clusters;
@@ -36,7 +37,10 @@
 //! than `max_occluded_frames` frames; the side is the half of the image that holds the predicted
 //! centre. (A target cut by the image edge stays visible, as in Python's oracle, which calls a
 //! target lost only when no pixel of it is in the image.) A lost target is looked for again, each
-//! frame, at its last extent moved into the image on the side it was lost to.
+//! frame, at its last extent moved into the image on the side it was lost to. When the robot's
+//! motion is known the lost extent is carried by it too (a step back brings it towards the
+//! image), and a region at the image's edge is taken for the target only once that extent
+//! reaches the image: before, it is an obstacle standing where the target left.
 //!
 //! Coordinates are cells (see [`CellBox`]); the target is chosen at [`RegionTracker::reset`] by a
 //! box or a point in cell coordinates ([`TargetSelection::pixel_box`] and
@@ -319,6 +323,10 @@ impl<'a> TrackInput<'a> {
         }
     }
 }
+
+/// How far (cells) outside the image the turn may have carried a lost target for a region at
+/// the image's edge to be taken for it ([`RegionTracker::reacquire`]).
+const REACQUIRE_SLACK: f64 = 0.0;
 
 /// The most a hidden target's disparity may grow (or shrink) in one frame from the forward
 /// motion ([`TrackInput::ego_forward_m`]): a step into the target itself would make it infinite.
@@ -1299,9 +1307,18 @@ impl RegionTracker {
         let mut frame = self.empty_frame(seg, seeds);
         frame.state = TrackState::Lost(side);
         let cols = input.grid.cols as f64;
-        // The lost target holds still in the world: the robot's turn carries its extent.
-        let e = self.turned(input, model.extent);
-        let model = Model { extent: e, ..model };
+        // The lost target holds still in the world: the robot's motion carries its extent (a
+        // step back brings it towards the image, a turn sweeps it along).
+        let (nearer, k) = self.approached(input, model.extent, model.disparity_px);
+        let e = self.turned(input, nearer);
+        let model = Model {
+            extent: e,
+            disparity_px: model.disparity_px * k,
+            ..model
+        };
+        // Where the turn says it is more than REACQUIRE_SLACK cells outside the image, a region
+        // at the edge is something else.
+        let far_out = e.x1 < -REACQUIRE_SLACK || e.x0 > cols + REACQUIRE_SLACK;
         let probe = match side {
             Side::Left if e.x0 < 0.0 => e.shifted(-e.x0, 0.0),
             Side::Right if e.x1 > cols => e.shifted(cols - e.x1, 0.0),
@@ -1312,7 +1329,9 @@ impl RegionTracker {
         let (clusters, cells, _) =
             self.find_target(&frame.segmentation, input, &gate, model.disparity_px);
         let count = cells.iter().filter(|c| **c).count();
-        let found = bbox(input.grid.cols, &cells).filter(|_| count >= self.config.min_target_cells);
+        let found = bbox(input.grid.cols, &cells).filter(|_| {
+            count >= self.config.min_target_cells && !(far_out && input.ego_shift_cells.is_some())
+        });
         let in_view = e.centre_in_grid(input.grid.cols, input.grid.rows);
         if found.is_none() && in_view && !self.lost_in_view {
             // Back in view but hidden: carried as completely occluded again.
@@ -1785,6 +1804,56 @@ mod tests {
         let out = t.update(&input(&f, None)).unwrap();
         assert_eq!(out.state, TrackState::Visible);
         assert_eq!(out.target.unwrap().count, 12);
+    }
+
+    #[test]
+    fn with_the_motion_known_a_lost_target_is_found_only_where_the_motion_brings_it() {
+        let rig = Rig::paper();
+        let lost_right = || {
+            let mut t = RegionTracker::new(TrackerConfig {
+                rig: Some(rig),
+                ..TrackerConfig::DEFAULT
+            })
+            .unwrap();
+            t.reset(TargetSelection::Nearest).unwrap();
+            t.update(&input(&frame(11.0, None), None)).unwrap();
+            // The robot turns left: the scene moves right, 3 then 4 cells, and the target
+            // leaves on the right.
+            t.update(&input(&frame(14.0, None), None).with_ego_shift(3.0))
+                .unwrap();
+            let out = t
+                .update(&input(&frame(30.0, None), None).with_ego_shift(4.0))
+                .unwrap();
+            assert_eq!(out.state, TrackState::Lost(Side::Right));
+            t
+        };
+        // Standing still, a region of the target's depth shows at the right edge: the target is
+        // far outside the image where the motion left it, so that is something else.
+        let mut t = lost_right();
+        let edge = frame(13.0, None);
+        let out = t.update(&input(&edge, None).with_ego_shift(0.0)).unwrap();
+        assert_eq!(out.state, TrackState::Lost(Side::Right));
+        // Backing up 0.8 m brings it towards the image's centre, into view and farther (its
+        // disparity 30 → 20 px): found there.
+        let mut t = lost_right();
+        let mut behind = frame(14.0, None);
+        for (d, &is_target) in behind.disparity.iter_mut().zip(&behind.target) {
+            if is_target {
+                *d = 20.0;
+            }
+        }
+        behind.stereo = behind.disparity.iter().map(|&d| cell(d)).collect();
+        let back = input(&behind, None)
+            .with_ego_shift(0.0)
+            .with_ego_forward(-0.8);
+        let out = t.update(&back).unwrap();
+        assert_eq!(out.state, TrackState::Visible, "{:?}", out.target);
+        // Without the motion (unknown) the edge is probed as before.
+        let mut t = lost_right();
+        assert_eq!(
+            t.update(&input(&edge, None)).unwrap().state,
+            TrackState::Visible
+        );
     }
 
     #[test]
