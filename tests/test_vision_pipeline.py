@@ -101,7 +101,7 @@ def test_a_low_obstacle_hiding_the_bottom_names_the_side_it_extends_to(
 
 def test_a_hidden_target_comes_nearer_as_the_robot_drives_on() -> None:
     # A wall hides the target 2.4 m ahead from the start; the robot drives straight at it. The
-    # env passes the forward odometry, so the carried disparity grows with the oracle's and the
+    # env passes the odometry, so the carried disparity grows with the oracle's and the
     # class turns from far to middle on the same frame.
     target = regular_prism((3.6, 2.0), 0.2, 8, 1.4, 1)
     layout = Layout(Pose(1.0, 2.0, 0.0), target, (box((2.8, 2.0), (0.2, 1.2), 0.0, 1.1, 7),))
@@ -164,8 +164,10 @@ def test_binding_rejects_bad_input_and_stays_usable() -> None:
         p.step(left[:, ::2], right[:, ::2])
     with pytest.raises(VisionError, match="ego_shift_px"):
         p.step(left, right, ego_shift_px=float("nan"))
-    with pytest.raises(VisionError, match="ego_forward_m"):
-        p.step(left, right, ego_forward_m=float("inf"))
+    with pytest.raises(VisionError, match="ego_step_m"):
+        p.step(left, right, ego_step_m=(0.0, float("inf")))
+    with pytest.raises(TypeError):
+        p.step(left, right, ego_step_m=0.3)  # type: ignore[arg-type]
     assert p.frame == 0
     out = p.step(left, right, ego_shift_px=0.0)
     assert out.frame == 1 and out.state_id is not None

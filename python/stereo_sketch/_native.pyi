@@ -253,7 +253,7 @@ class VisualPipeline:
         left: NDArray[np.uint8],
         right: NDArray[np.uint8],
         ego_shift_px: float | None = None,
-        ego_forward_m: float | None = None,
+        ego_step_m: tuple[float, float] | None = None,
     ) -> PipelineOutput: ...
 
 @final

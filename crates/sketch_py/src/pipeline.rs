@@ -163,16 +163,17 @@ impl VisualPipeline {
     /// Runs every stage on one pair of (240, 256) uint8 images, without the interpreter lock.
     /// `ego_shift_px`: how far the robot's own turn since the last frame moved the scene right
     /// in the image (about focal length × yaw change); estimated from the images when None.
-    /// `ego_forward_m`: how far the cameras moved forward since the last frame (odometry); with
-    /// the rig given it brings a hidden target nearer, else (or when None) it holds still.
-    #[pyo3(signature = (left, right, ego_shift_px = None, ego_forward_m = None))]
+    /// `ego_step_m`: how far the rig moved since the last frame (odometry), (right, forward) in
+    /// metres in the ground plane of its previous pose; with the rig given it moves a hidden or
+    /// lost target as a point that holds still (driving on brings it nearer).
+    #[pyo3(signature = (left, right, ego_shift_px = None, ego_step_m = None))]
     fn step(
         &mut self,
         py: Python<'_>,
         left: &Bound<'_, PyAny>,
         right: &Bound<'_, PyAny>,
         ego_shift_px: Option<f64>,
-        ego_forward_m: Option<f64>,
+        ego_step_m: Option<(f64, f64)>,
     ) -> PyResult<PipelineOutput> {
         let (la, ra) = (
             readonly_2d::<u8>("left", "uint8", left)?,
@@ -181,8 +182,9 @@ impl VisualPipeline {
         let l = gray(&la, "left")?;
         let r = gray(&ra, "right")?;
         let inner = &mut self.inner;
+        let step = ego_step_m.map(|(a, b)| [a, b]);
         let out = py
-            .detach(|| inner.step_with_odometry(&l, &r, ego_shift_px, ego_forward_m))
+            .detach(|| inner.step_with_odometry(&l, &r, ego_shift_px, step))
             .map_err(CoreError)?;
         Ok(PipelineOutput { inner: out })
     }

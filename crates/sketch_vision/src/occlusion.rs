@@ -191,15 +191,20 @@ impl CellBox {
         }
     }
 
-    /// Whether a carried (unseen) target with this extent counts as in view: its centre column
-    /// lies in the grid's columns and it overlaps the rows. A carried extent lags the target
-    /// when the robot moves; one that is more outside than in is taken as gone out of view
-    /// (where it is in fact still half in view, its visible half is found as target cells).
-    pub fn centre_in_grid(&self, cols: usize, rows: usize) -> bool {
-        let cx = self.centre().0;
-        (0.0..cols as f64).contains(&cx) && self.y1 > 0.0 && self.y0 < rows as f64
+    /// Whether a carried (unseen) target with this extent counts as in view: more than
+    /// [`IN_VIEW_FRACTION`] of its width lies in the grid's columns, and it overlaps the rows.
+    /// The oracle keeps a target in view to its last pixel, but a sliver at the edge shows no
+    /// target cells, and a carried extent is only as good as the odometry that moves it.
+    pub fn in_view(&self, cols: usize, rows: usize) -> bool {
+        let inside = (self.x1.min(cols as f64) - self.x0.max(0.0)).max(0.0);
+        inside > IN_VIEW_FRACTION * self.width() && self.y1 > 0.0 && self.y0 < rows as f64
     }
 }
+
+/// The share of a carried target's width that must lie in the image for it to count as in view
+/// ([`CellBox::in_view`]): 0.25, 0.35 and 0.4 measured the same on the accuracy bench (whole
+/// status), the centre (0.5) 0.3 points lower, 0.1 0.2 lower.
+pub const IN_VIEW_FRACTION: f64 = 0.25;
 
 /// Thresholds of the judgment. The default is [`OcclusionConfig::DEFAULT`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -1061,21 +1066,20 @@ mod tests {
     }
 
     #[test]
-    fn a_box_is_in_view_while_its_centre_column_is() {
+    fn a_box_is_in_view_while_more_than_a_quarter_of_it_is() {
         let b = CellBox {
-            x0: -1.5,
+            x0: -2.0,
             y0: 2.0,
-            x1: 1.0,
+            x1: 2.0,
             y1: 6.0,
         };
-        assert!(!b.centre_in_grid(16, 10), "more outside than in");
-        assert!(b.shifted(1.0, 0.0).centre_in_grid(16, 10));
-        assert!(!b.shifted(17.0, 0.0).centre_in_grid(16, 10));
-        assert!(b.shifted(15.0, 0.0).centre_in_grid(16, 10));
-        assert!(
-            !b.shifted(1.0, 8.0).centre_in_grid(16, 10),
-            "below the rows"
-        );
+        assert!(b.in_view(16, 10), "half in");
+        assert!(b.shifted(-0.9, 0.0).in_view(16, 10), "0.275 in");
+        assert!(!b.shifted(-1.0, 0.0).in_view(16, 10), "a quarter in");
+        assert!(!b.shifted(-5.0, 0.0).in_view(16, 10));
+        assert!(b.shifted(16.9, 0.0).in_view(16, 10));
+        assert!(!b.shifted(17.0, 0.0).in_view(16, 10));
+        assert!(!b.shifted(2.0, 8.0).in_view(16, 10), "below the rows");
     }
 
     #[test]

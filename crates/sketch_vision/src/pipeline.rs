@@ -231,15 +231,16 @@ impl VisualPipeline {
         self.step_with_odometry(left, right, ego_shift_px, None)
     }
 
-    /// [`Self::step`] with the forward motion too: `ego_forward_m` is how far (m) the cameras
-    /// moved forward since the previous frame (odometry). With the rig known it brings a hidden
-    /// target nearer ([`TrackInput::ego_forward_m`]); `None` holds its disparity and position.
+    /// [`Self::step`] with the cameras' step too: `ego_step_m` is how far (m) the rig moved
+    /// since the previous frame (odometry), `[right, forward]` in the ground plane of its
+    /// previous pose. With the rig known it moves a hidden or lost target as a point that holds
+    /// still ([`TrackInput::ego_step_m`]); `None` holds its disparity and position.
     pub fn step_with_odometry(
         &mut self,
         left: &GrayImage<'_>,
         right: &GrayImage<'_>,
         ego_shift_px: Option<f64>,
-        ego_forward_m: Option<f64>,
+        ego_step_m: Option<[f64; 2]>,
     ) -> Result<PipelineOutput> {
         if let Some(e) = ego_shift_px {
             if !(e.is_finite() && e.abs() <= 4096.0) {
@@ -248,10 +249,10 @@ impl VisualPipeline {
                 )));
             }
         }
-        if let Some(t) = ego_forward_m {
-            if !(t.is_finite() && t.abs() <= 10.0) {
+        if let Some(m) = ego_step_m {
+            if !m.iter().all(|v| v.is_finite() && v.abs() <= 10.0) {
                 return Err(VisionError::BadPrediction(format!(
-                    "ego_forward_m {t} is not finite or beyond ±10 m"
+                    "ego_step_m {m:?} is not finite or beyond ±10 m"
                 )));
             }
         }
@@ -321,7 +322,7 @@ impl VisualPipeline {
             };
             let input = TrackInput::new(&stereo, &disparity, motion[k].as_ref())
                 .with_ego_shift(ego)
-                .with_ego_forward(ego_forward_m.unwrap_or(f64::NAN))
+                .with_ego_step(ego_step_m.unwrap_or([f64::NAN; 2]))
                 .with_images(stereo.reference, tmpl, search);
             let track = self.trackers[k].update(&input)?;
             let status = self.status_of(&track);
@@ -602,9 +603,9 @@ mod tests {
             p.step(&li, &ri, Some(f64::NAN)),
             Err(VisionError::BadPrediction(_))
         ));
-        for forward in [f64::INFINITY, 11.0] {
+        for step in [[0.0, f64::INFINITY], [11.0, 0.0]] {
             assert!(matches!(
-                p.step_with_odometry(&li, &ri, None, Some(forward)),
+                p.step_with_odometry(&li, &ri, None, Some(step)),
                 Err(VisionError::BadPrediction(_))
             ));
         }

@@ -12,8 +12,8 @@
 //!    ([`TrackInput::ego_shift_cells`]) the remembered centres are moved by it first, so that the
 //!    velocity is the target's own image motion, and the turn is added to it; a completely
 //!    occluded target then holds still in the world and only the robot's motion moves it: the
-//!    turn, and with the rig known the forward motion ([`TrackInput::ego_forward_m`]), which
-//!    brings it nearer (its disparity grows). The neighbours' means are moved by their own
+//!    turn, and with the rig known the camera's step ([`TrackInput::ego_step_m`]): driving on
+//!    brings it nearer (its disparity grows), a step aside moves it the other way. The neighbours' means are moved by their own
 //!    mean motion;
 //! 2. **re-clusters** the frame ([`Segmenter::segment`]: the cells with a valid stereo match
 //!    that is not mismatched in the sense of [`crate::occlusion`]) with the predicted means
@@ -33,7 +33,8 @@
 //! 5. **judges** the occlusion ([`crate::occlusion::judge`]) on the updated extent.
 //!
 //! The target is **lost** into the left or the right when no target cell is found and the
-//! predicted extent lies wholly outside the grid, or when it stayed completely occluded for more
+//! predicted extent is out of view ([`CellBox::in_view`]: no more than a quarter of it in the
+//! grid), or when it stayed completely occluded for more
 //! than `max_occluded_frames` frames; the side is the half of the image that holds the predicted
 //! centre. (A target cut by the image edge stays visible, as in Python's oracle, which calls a
 //! target lost only when no pixel of it is in the image.) A lost target is looked for again, each
@@ -259,10 +260,12 @@ pub struct TrackInput<'a> {
     /// it, and it is taken out of the target's velocity, which then holds only the target's own
     /// image motion (a turn that stops does not carry the target on).
     pub ego_shift_cells: Option<f64>,
-    /// How far (m) the camera moved forward along its optical axis's ground direction in this
-    /// frame (odometry), `None` when unknown. With the rig known it brings a hidden target
-    /// nearer: its disparity and its offset from the image centre grow by `Z / (Z − forward)`.
-    pub ego_forward_m: Option<f64>,
+    /// How far (m) the camera moved in this frame (odometry), `[right, forward]` in the ground
+    /// plane of its previous pose, before the turn; `None` when unknown. With the rig known it
+    /// moves a target out of sight as a point that holds still: driving on brings it nearer
+    /// (its disparity and its offset from the image centre grow by `Z / (Z − forward)`), and a
+    /// step to the side moves it by `f · right / Z` the other way.
+    pub ego_step_m: Option<[f64; 2]>,
     /// Which image holds the stereo templates, this camera's image and the other camera's:
     /// when given, the visible target's columns are measured at pixel resolution
     /// ([`crate::columns`]) for its position and the split of its hidden part into left and
@@ -286,7 +289,7 @@ impl<'a> TrackInput<'a> {
             disparity,
             motion: motion.map(|m| m.cells.as_slice()),
             ego_shift_cells: None,
-            ego_forward_m: None,
+            ego_step_m: None,
             images: None,
         }
     }
@@ -314,11 +317,11 @@ impl<'a> TrackInput<'a> {
         }
     }
 
-    /// The same input with the camera's forward motion in this frame, in metres (unknown when
-    /// not finite).
-    pub fn with_ego_forward(self, metres: f64) -> Self {
+    /// The same input with the camera's step in this frame, `[right, forward]` in metres
+    /// (unknown when either is not finite).
+    pub fn with_ego_step(self, metres: [f64; 2]) -> Self {
         Self {
-            ego_forward_m: metres.is_finite().then_some(metres),
+            ego_step_m: metres.iter().all(|m| m.is_finite()).then_some(metres),
             ..self
         }
     }
@@ -329,7 +332,7 @@ impl<'a> TrackInput<'a> {
 const REACQUIRE_SLACK: f64 = 0.0;
 
 /// The most a hidden target's disparity may grow (or shrink) in one frame from the forward
-/// motion ([`TrackInput::ego_forward_m`]): a step into the target itself would make it infinite.
+/// motion ([`TrackInput::ego_step_m`]): a step into the target itself would make it infinite.
 const MAX_APPROACH: f64 = 1.5;
 
 /// The target as the tracker models it after a frame.
@@ -765,7 +768,7 @@ impl RegionTracker {
         }
         let scale = self.config.segment.disparity_scale;
         // Out of sight the turn moves the extent exactly (each edge by its own amount, see
-        // `turned_x`), after the forward motion has brought it nearer (see `approached`); in
+        // `turned_x`), after the camera's step has moved it (see `stepped`); in
         // sight the measured motion already holds both.
         let mut approach = 1.0;
         let extent = if self.state == TrackState::Visible {
@@ -773,7 +776,7 @@ impl RegionTracker {
         } else {
             let mut from = model.extent;
             if matches!(self.state, TrackState::Occluded(_)) {
-                (from, approach) = self.approached(input, model.extent, model.disparity_px);
+                (from, approach) = self.stepped(input, model.extent, model.disparity_px);
             }
             self.turned(input, from).shifted(v[0] - ego, v[1])
         };
@@ -788,28 +791,34 @@ impl RegionTracker {
         }
     }
 
-    /// A still target's extent after this frame's forward motion, and the factor `k`: at depth
-    /// `Z = f·B / disparity` a forward step `t` makes it `Z − t·cos(tilt)` deep, so its disparity
-    /// and its offsets from the principal point grow by `k = Z / (Z − t·cos(tilt))` (at most
-    /// [`MAX_APPROACH`]). `k = 1`, the extent unchanged, without the rig, the forward motion or a
-    /// positive disparity.
-    fn approached(&self, input: &TrackInput<'_>, b: CellBox, disparity_px: f64) -> (CellBox, f64) {
-        let (Some(r), Some(t)) = (self.config.rig, input.ego_forward_m) else {
+    /// A still target's extent after this frame's step of the camera, and the factor `k`: at
+    /// depth `Z = f·B / disparity` and image offset `u − cx` (lateral position
+    /// `X = (u − cx)·Z / f`), a step `[right, forward]` leaves it `Z' = Z − forward·cos(tilt)`
+    /// deep and `X − right` to the side, so its columns go to `cx + f·(X − right) / Z'`, its
+    /// rows' offsets from the principal point and its disparity grow by `k = Z / Z'` (at most
+    /// [`MAX_APPROACH`]). `k = 1`, the extent unchanged, without the rig, the step or a positive
+    /// disparity.
+    fn stepped(&self, input: &TrackInput<'_>, b: CellBox, disparity_px: f64) -> (CellBox, f64) {
+        let (Some(r), Some([right, forward])) = (self.config.rig, input.ego_step_m) else {
             return (b, 1.0);
         };
-        if !(disparity_px.is_finite() && disparity_px > 0.0) || t == 0.0 {
+        if !(disparity_px.is_finite() && disparity_px > 0.0) || (right == 0.0 && forward == 0.0) {
             return (b, 1.0);
         }
         let z = r.focal_px * r.baseline_m / disparity_px;
-        let k = (z / (z - t * r.tilt_rad.cos()).max(1e-6)).clamp(1.0 / MAX_APPROACH, MAX_APPROACH);
+        let k = (z / (z - forward * r.tilt_rad.cos()).max(1e-6))
+            .clamp(1.0 / MAX_APPROACH, MAX_APPROACH);
         let g = input.grid;
         let bl = g.block as f64;
         let cx = (r.centre_x_px - g.margin_x as f64) / bl;
         let cy = (r.centre_y_px - g.margin_y as f64) / bl;
+        // The sideways step in cells at the target's depth, before the approach scales it.
+        let side = r.focal_px * right / z / bl;
+        let column = |x: f64| cx + (x - cx - side) * k;
         let out = CellBox {
-            x0: cx + (b.x0 - cx) * k,
+            x0: column(b.x0),
             y0: cy + (b.y0 - cy) * k,
-            x1: cx + (b.x1 - cx) * k,
+            x1: column(b.x1),
             y1: cy + (b.y1 - cy) * k,
         };
         (out, k)
@@ -1214,7 +1223,7 @@ impl RegionTracker {
         };
         let (cx, cy) = pred.extent.centre();
         let cols = input.grid.cols as f64;
-        let out_of_view = !pred.extent.centre_in_grid(input.grid.cols, input.grid.rows);
+        let out_of_view = !pred.extent.in_view(input.grid.cols, input.grid.rows);
         self.lost_in_view = !out_of_view && frames > self.config.max_occluded_frames;
         frame.state = if out_of_view || frames > self.config.max_occluded_frames {
             TrackState::Lost(if cx < cols / 2.0 {
@@ -1309,7 +1318,7 @@ impl RegionTracker {
         let cols = input.grid.cols as f64;
         // The lost target holds still in the world: the robot's motion carries its extent (a
         // step back brings it towards the image, a turn sweeps it along).
-        let (nearer, k) = self.approached(input, model.extent, model.disparity_px);
+        let (nearer, k) = self.stepped(input, model.extent, model.disparity_px);
         let e = self.turned(input, nearer);
         let model = Model {
             extent: e,
@@ -1332,7 +1341,7 @@ impl RegionTracker {
         let found = bbox(input.grid.cols, &cells).filter(|_| {
             count >= self.config.min_target_cells && !(far_out && input.ego_shift_cells.is_some())
         });
-        let in_view = e.centre_in_grid(input.grid.cols, input.grid.rows);
+        let in_view = e.in_view(input.grid.cols, input.grid.rows);
         if found.is_none() && in_view && !self.lost_in_view {
             // Back in view but hidden: carried as completely occluded again.
             let (cx, cy) = e.centre();
@@ -1557,7 +1566,7 @@ mod tests {
             disparity: &f.disparity,
             motion,
             ego_shift_cells: None,
-            ego_forward_m: None,
+            ego_step_m: None,
             images: None,
         }
     }
@@ -1712,11 +1721,15 @@ mod tests {
         // the robot stands, then while it drives 0.2 m a frame.
         t.update(&input(&frame(11.0, None), None)).unwrap();
         let f = frame(11.0, Some((8, 16)));
-        let still = t.update(&input(&f, None).with_ego_forward(0.0)).unwrap();
+        let still = t
+            .update(&input(&f, None).with_ego_step([0.0, 0.0]))
+            .unwrap();
         let d0 = still.target.as_ref().unwrap().disparity_px;
         let e0 = still.target.unwrap().extent;
         assert!((d0 - TD as f64).abs() < 1e-9, "{d0}");
-        let out = t.update(&input(&f, None).with_ego_forward(0.2)).unwrap();
+        let out = t
+            .update(&input(&f, None).with_ego_step([0.0, 0.2]))
+            .unwrap();
         assert_eq!(out.state, TrackState::Occluded(2));
         let z = rig.focal_px * rig.baseline_m / d0;
         let k = z / (z - 0.2 * rig.tilt_rad.cos());
@@ -1731,13 +1744,30 @@ mod tests {
         let e = target.extent;
         assert!((e.x0 - (8.0 + (e0.x0 - 8.0) * k)).abs() < 1e-6, "{e:?}");
         assert!((e.x1 - (8.0 + (e0.x1 - 8.0) * k)).abs() < 1e-6, "{e:?}");
+        // A step of 0.1 m to the right moves it left by f · 0.1 / Z (then scaled as above, by 1
+        // for a sideways step).
+        let before = e;
+        let out = t
+            .update(&input(&f, None).with_ego_step([0.1, 0.0]))
+            .unwrap();
+        let e = out.target.unwrap().extent;
+        let z = rig.focal_px * rig.baseline_m / (d0 * k);
+        let shift = rig.focal_px * 0.1 / z / 16.0;
+        assert!(
+            (before.x0 - e.x0 - shift).abs() < 1e-6,
+            "{before:?} {e:?} {shift}"
+        );
+        assert!(
+            (before.x1 - e.x1 - shift).abs() < 1e-6,
+            "{before:?} {e:?} {shift}"
+        );
         // Without the rig the forward motion is not used.
         let mut plain = tracker();
         plain.reset(TargetSelection::Nearest).unwrap();
         plain.update(&input(&frame(11.0, None), None)).unwrap();
         plain.update(&input(&f, None)).unwrap();
         let out = plain
-            .update(&input(&f, None).with_ego_forward(0.2))
+            .update(&input(&f, None).with_ego_step([0.0, 0.2]))
             .unwrap();
         assert_eq!(out.target.unwrap().disparity_px, d0);
     }
@@ -1845,7 +1875,7 @@ mod tests {
         behind.stereo = behind.disparity.iter().map(|&d| cell(d)).collect();
         let back = input(&behind, None)
             .with_ego_shift(0.0)
-            .with_ego_forward(-0.8);
+            .with_ego_step([0.0, -0.8]);
         let out = t.update(&back).unwrap();
         assert_eq!(out.state, TrackState::Visible, "{:?}", out.target);
         // Without the motion (unknown) the edge is probed as before.
@@ -2114,7 +2144,7 @@ mod tests {
             disparity: &f.disparity[..80],
             motion: None,
             ego_shift_cells: None,
-            ego_forward_m: None,
+            ego_step_m: None,
             images: None,
         };
         assert!(matches!(t.update(&i), Err(VisionError::BadGrid(_))));

@@ -259,16 +259,18 @@ class StereoSketchEnv(gym.Env[int, int]):
             self._selection = operator_selection(self._frame, self.config.camera)
             reset_pipeline(self._pipeline, self._selection)
         # Odometry: the robot's yaw change since the last frame moves the scene sideways, and
-        # the rig's forward motion (along its previous heading) brings a hidden target nearer.
-        ego = forward = None
+        # the rig's step (in its previous pose's frame: the rig sits ahead of the axle, so a turn
+        # moves it too) carries a hidden target as a point that holds still.
+        ego = step = None
         if len(self._path) >= 2:
             before = self._path[-2]
             turn = math.remainder(pose.theta - before.theta, math.tau)
             ego = self.config.camera.focal * math.tan(turn)
             moved = self.config.camera.centres(pose).mean(axis=0)
             moved -= self.config.camera.centres(before).mean(axis=0)
-            forward = float(moved @ np.asarray(before.forward))
-        out = self._pipeline.step(self._frame.left.image, self._frame.right.image, ego, forward)
+            fx, fy = before.forward
+            step = (float(moved[0] * fy - moved[1] * fx), float(moved[0] * fx + moved[1] * fy))
+        out = self._pipeline.step(self._frame.left.image, self._frame.right.image, ego, step)
         seen = StereoState(
             status_or_lost(out.left.status_index, self._selection[0]),
             status_or_lost(out.right.status_index, self._selection[1]),
