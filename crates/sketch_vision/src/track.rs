@@ -1680,15 +1680,21 @@ mod tests {
         run_through_occlusion(true);
     }
 
-    #[test]
-    fn with_the_rig_known_a_hidden_target_near_the_side_moves_more_with_the_turn() {
-        let rig = Rig::paper();
+    /// A tracker that knows the paper's rig, reset to the nearest region.
+    fn rig_tracker() -> RegionTracker {
         let mut t = RegionTracker::new(TrackerConfig {
-            rig: Some(rig),
+            rig: Some(Rig::paper()),
             ..TrackerConfig::DEFAULT
         })
         .unwrap();
         t.reset(TargetSelection::Nearest).unwrap();
+        t
+    }
+
+    #[test]
+    fn with_the_rig_known_a_hidden_target_near_the_side_moves_more_with_the_turn() {
+        let rig = Rig::paper();
+        let mut t = rig_tracker();
         t.update(&input(&frame(11.0, None), None)).unwrap();
         // Hidden, the robot standing; then it turns so that the image centre moves one cell
         // right.
@@ -1711,12 +1717,7 @@ mod tests {
     #[test]
     fn with_the_rig_known_driving_on_brings_a_hidden_target_nearer() {
         let rig = Rig::paper();
-        let mut t = RegionTracker::new(TrackerConfig {
-            rig: Some(rig),
-            ..TrackerConfig::DEFAULT
-        })
-        .unwrap();
-        t.reset(TargetSelection::Nearest).unwrap();
+        let mut t = rig_tracker();
         // Seen right of the centre (columns 11..15), then hidden behind a wide occluder while
         // the robot stands, then while it drives 0.2 m a frame.
         t.update(&input(&frame(11.0, None), None)).unwrap();
@@ -1838,14 +1839,8 @@ mod tests {
 
     #[test]
     fn with_the_motion_known_a_lost_target_is_found_only_where_the_motion_brings_it() {
-        let rig = Rig::paper();
         let lost_right = || {
-            let mut t = RegionTracker::new(TrackerConfig {
-                rig: Some(rig),
-                ..TrackerConfig::DEFAULT
-            })
-            .unwrap();
-            t.reset(TargetSelection::Nearest).unwrap();
+            let mut t = rig_tracker();
             t.update(&input(&frame(11.0, None), None)).unwrap();
             // The robot turns left: the scene moves right, 3 then 4 cells, and the target
             // leaves on the right.
