@@ -39,9 +39,10 @@ class TargetMeasure:
         projected: samples of the unoccluded projection inside the image.
         visible: samples of it where the target is the nearest surface.
         hidden_left, hidden_right: hidden samples left and right of the centre column.
-        occluder_reach: how far (px) the occluder's columns reach past the projection's first
-            and last column, left and right (negative when it stops short), or None when no
-            obstacle hides the target.
+        occluder_reach: for a partly occluded target, how far (px) the occluder's columns
+            reach past the projection's first and last column, left and right (negative when
+            it stops short); None when the target is not partly occluded or no obstacle hides
+            it.
         centre_column: mean full-resolution column (continuous, px) of the projection.
         depth: f·B / disparity_px, the harmonic mean depth of the target's surface (m).
         disparity_px: the mean disparity f·B/Z over the target's surface.
@@ -85,7 +86,9 @@ def image_status(geometry: Geometry, camera: CameraConfig, config: StatusConfig)
     hidden_left = int(hidden_per_column[centres < centre].sum())
     hidden_right = int(hidden_per_column[centres > centre].sum())
     visible = projected - int(hidden_per_column.sum())
-    reach = _occluder_reach(geometry, mask, hidden, per_column)
+    # Only a partial occlusion needs a side (and the occluder's columns cost a projection).
+    partial = config.complete_max_visible < visible / projected < config.no_occlusion_min_visible
+    reach = _occluder_reach(geometry, hidden, per_column) if partial else None
     # A camera touching the target would see depth 0; 1 mm keeps the disparity finite.
     depth_m = np.maximum(geometry.target_depth[mask], 1e-3)
     inverse = float(np.mean(1.0 / depth_m, dtype=np.float64))
@@ -104,10 +107,7 @@ def image_status(geometry: Geometry, camera: CameraConfig, config: StatusConfig)
 
 
 def _occluder_reach(
-    geometry: Geometry,
-    mask: NDArray[np.bool_],
-    hidden: NDArray[np.bool_],
-    per_column: NDArray[np.int64],
+    geometry: Geometry, hidden: NDArray[np.bool_], per_column: NDArray[np.int64]
 ) -> tuple[float, float] | None:
     """(left, right) reach of the main occluder past the projection's columns, or None."""
     ids = geometry.ids[hidden]
