@@ -681,8 +681,9 @@ const BAND_SLACK_PX: f64 = 8.0;
 /// [`OcclusionResult::occluder_reach`]: the nearer cells connected (8-neighbours, through
 /// nearer cells and hidden mismatched ones) to the hidden cells of the extent, and how far their
 /// columns reach past `[t0, t1)`, the target's columns. With the images, the occluder's columns
-/// are its pixel columns at its median disparity over the rows it hides (within a cell of its
-/// cells' span), where they are found.
+/// are its pixel columns over the rows it hides (the union of the runs found at its cells'
+/// nearest, median and farthest disparity, within a cell of its cells' span), and an occluder
+/// that reaches the edge band without stereo partners is taken to run on to the image's edge.
 fn occluder_reach(
     input: &OcclusionInput<'_>,
     f: &Flags,
@@ -774,7 +775,7 @@ fn occluder_reach(
         }
         // The band along one edge whose pixels have no partner in the other image (the left
         // image's first d columns, the right image's last d) shows no disparity: an occluder
-        // that reaches it may go on to the edge, and the oracle's does as often as not.
+        // that reaches it may go on to the edge, unseen, so it is taken to.
         let near_px = d[d.len() / 2];
         let cell = |x: f64| (x - grid.margin_x as f64) / b;
         let width = input.image_width as f64;
