@@ -13,8 +13,8 @@
 //!    velocity is the target's own image motion, and the turn is added to it; a completely
 //!    occluded target then holds still in the world and only the robot's motion moves it: the
 //!    turn, and with the rig known the camera's step ([`TrackInput::ego_step_m`]): driving on
-//!    brings it nearer (its disparity grows), a step aside moves it the other way. The neighbours' means are moved by their own
-//!    mean motion;
+//!    brings it nearer (its disparity grows), a step aside moves it the other way. The
+//!    neighbours' means are moved by their own mean motion;
 //! 2. **re-clusters** the frame ([`Segmenter::segment`]: the cells with a valid stereo match
 //!    that is not mismatched in the sense of [`crate::occlusion`]) with the predicted means
 //!    (target first, then the neighbours) as initial clusters;
@@ -326,10 +326,6 @@ impl<'a> TrackInput<'a> {
         }
     }
 }
-
-/// How far (cells) outside the image the turn may have carried a lost target for a region at
-/// the image's edge to be taken for it ([`RegionTracker::reacquire`]).
-const REACQUIRE_SLACK: f64 = 0.0;
 
 /// The most a hidden target's disparity may grow (or shrink) in one frame from the forward
 /// motion ([`TrackInput::ego_step_m`]): a step into the target itself would make it infinite.
@@ -1325,9 +1321,9 @@ impl RegionTracker {
             disparity_px: model.disparity_px * k,
             ..model
         };
-        // Where the turn says it is more than REACQUIRE_SLACK cells outside the image, a region
-        // at the edge is something else.
-        let far_out = e.x1 < -REACQUIRE_SLACK || e.x0 > cols + REACQUIRE_SLACK;
+        // Where the known motion leaves it wholly outside the image, a region at the edge is
+        // something else (0.5 to 4 cells of slack measured the same or worse).
+        let far_out = e.x1 < 0.0 || e.x0 > cols;
         let probe = match side {
             Side::Left if e.x0 < 0.0 => e.shifted(-e.x0, 0.0),
             Side::Right if e.x1 > cols => e.shifted(cols - e.x1, 0.0),
