@@ -126,11 +126,13 @@ def test_works_on_a_stock_gymnasium_env() -> None:
     assert reward == 1.0
 
 
-class StallEnv(gym.Env[int, int]):
-    """State 0: action 0 moves on to 1, action 1 stalls (a capped hold); state 1 → goal."""
+class _TwoActionEnv(gym.Env[int, int]):
+    """A tiny episodic env with ``n_states`` states and two actions, reset to state 0."""
+
+    n_states = 1
 
     def __init__(self) -> None:
-        self.observation_space = spaces.Discrete(2)  # type: ignore[assignment]
+        self.observation_space = spaces.Discrete(self.n_states)  # type: ignore[assignment]
         self.action_space = spaces.Discrete(2)  # type: ignore[assignment]
         self._s = 0
 
@@ -140,6 +142,12 @@ class StallEnv(gym.Env[int, int]):
         super().reset(seed=seed)
         self._s = 0
         return 0, {}
+
+
+class StallEnv(_TwoActionEnv):
+    """State 0: action 0 moves on to 1, action 1 stalls (a capped hold); state 1 → goal."""
+
+    n_states = 2
 
     def step(self, action: int) -> tuple[int, float, bool, bool, dict[str, object]]:
         if self._s == 1:
@@ -162,22 +170,12 @@ def test_a_capped_hold_is_a_dead_end_only_when_asked(cap_is_failure: bool) -> No
         assert learner.q[0, 1] == pytest.approx(0.9 * 0.9, abs=0.05)
 
 
-class DurationEnv(gym.Env[int, int]):
+class DurationEnv(_TwoActionEnv):
     """From state 0, action 0 is one long hold (10 primitives) to state 3, one step before the
     goal; action 1 is two short ones (1 primitive each) through states 1 and 2 to the same
     place as state 3. Any action in states 2 and 3 reaches the goal."""
 
-    def __init__(self) -> None:
-        self.observation_space = spaces.Discrete(4)  # type: ignore[assignment]
-        self.action_space = spaces.Discrete(2)  # type: ignore[assignment]
-        self._s = 0
-
-    def reset(
-        self, *, seed: int | None = None, options: dict[str, object] | None = None
-    ) -> tuple[int, dict[str, object]]:
-        super().reset(seed=seed)
-        self._s = 0
-        return 0, {}
+    n_states = 4
 
     def step(self, action: int) -> tuple[int, float, bool, bool, dict[str, object]]:
         if self._s in (2, 3):
@@ -208,20 +206,10 @@ def test_the_discount_counts_actions_or_primitives(per_primitive: bool) -> None:
         assert learner.greedy(0) == 0
 
 
-class ChainEnv(gym.Env[int, int]):
+class ChainEnv(_TwoActionEnv):
     """States 0 → 1 → 2 → goal, whatever the action (two actions, alike)."""
 
-    def __init__(self) -> None:
-        self.observation_space = spaces.Discrete(3)  # type: ignore[assignment]
-        self.action_space = spaces.Discrete(2)  # type: ignore[assignment]
-        self._s = 0
-
-    def reset(
-        self, *, seed: int | None = None, options: dict[str, object] | None = None
-    ) -> tuple[int, dict[str, object]]:
-        super().reset(seed=seed)
-        self._s = 0
-        return 0, {}
+    n_states = 3
 
     def step(self, action: int) -> tuple[int, float, bool, bool, dict[str, object]]:
         if self._s == 2:
