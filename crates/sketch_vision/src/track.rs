@@ -1034,7 +1034,7 @@ impl RegionTracker {
             target_disparity_px: disparity_px,
             centre_column: None,
             visible_columns: None,
-            images: input.images,
+            images: None,
             pixels: None,
             vanishing: self.config.rig.and_then(|r| {
                 let g = input.grid;
@@ -1077,6 +1077,9 @@ impl RegionTracker {
             oi.visible_columns = self.measured_columns(input, cells, extent, disparity_px);
             oi.centre_column = oi.visible_columns.map(|(a, z)| (a + z) * 0.5);
         }
+        // The images serve only the full judgment (the occluder's pixel columns and the pixel
+        // evidence), not the cells-only checks that share this input.
+        oi.images = input.images;
         oi.pixels = Self::pixel_evidence(input, extent, disparity_px);
         judge(&self.config.occlusion, &oi)
     }
