@@ -56,8 +56,17 @@ MEMORY_FOR = ("confirmed", "candidates")
 
 
 def phase_learner(epsilon_start: float, decay_episodes: int) -> QConfig:
-    """A phase's default learner: α 0.1 and γ 0.98 per primitive (semi-Markov) in both phases,
-    which differ only in how much and how long they explore."""
+    """A phase's default learner: α 0.1 and γ 0.98 per primitive (semi-Markov), Sarsa(λ = 0.9)
+    traces, and a capped hold renewing the context, in both phases, which differ only in how
+    much and how long they explore.
+
+    Why not the paper's one-step Q-learning: it never learned the far starts (0 of 100 held-out
+    layouts, docs/learning.md); its greedy policy loops between aliased states, whose values
+    bootstrap from situations where the same action does lead on. The traces back up what the
+    episode really returned instead, and with the context renewed by a capped hold the memory
+    tells "just lost the target" from "driven on blind for a hold", which getting round an
+    obstacle needs. ``trace_lambda=0`` and ``cap_renews_context=False`` give the paper's learner.
+    """
     return QConfig(
         alpha=0.1,
         gamma=0.98,
@@ -66,6 +75,9 @@ def phase_learner(epsilon_start: float, decay_episodes: int) -> QConfig:
         epsilon_end=0.05,
         epsilon_decay_episodes=decay_episodes,
         temperature_decay_episodes=decay_episodes,
+        trace_lambda=0.9,
+        trace="sarsa",
+        cap_renews_context=True,
     )
 
 
@@ -84,7 +96,8 @@ class TrainConfig:
         max_minutes: a time box for the whole run: each phase ends at the first episode
             boundary after its share (wall clock: a time-boxed run is not reproducible; a
             budget in episodes or steps is). The budgets in episodes or steps still bound it.
-        memory_share: the memory phase's share of ``max_minutes``.
+        memory_share: the memory phase's share of ``max_minutes``: 0.4, since the far starts are
+            learned there (with the memory of the blind drive), not in the plain phase.
         curriculum: learn from easy missions first.
         q: the plain phase's learner.
         memory_q: the memory phase's learner (its schedule counts from the phase's start).
@@ -105,13 +118,13 @@ class TrainConfig:
     max_repeats: int = 50
     checkpoint_every: int = 1_000
     max_minutes: float | None = None
-    memory_share: float = 0.15
+    memory_share: float = 0.4
     curriculum: bool = True
     q: QConfig = field(default_factory=lambda: phase_learner(0.3, 15_000))
     memory_q: QConfig = field(default_factory=lambda: phase_learner(0.2, 3_000))
     curriculum_config: CurriculumConfig = field(default_factory=CurriculumConfig)
     detection: DetectionConfig = field(default_factory=DetectionConfig)
-    memory_for: str = "confirmed"
+    memory_for: str = "candidates"
 
     def __post_init__(self) -> None:
         if (self.episodes is None) == (self.steps is None):
@@ -537,14 +550,15 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument(
         "--cap-renews-context",
-        action="store_true",
+        action=argparse.BooleanOptionalAction,
+        default=defaults.cap_renews_context,
         help="a capped hold makes the state its own context (the memory is the state of the "
-        "previous decision)",
+        "previous decision); --no-cap-renews-context keeps the last different state",
     )
     p.add_argument(
         "--memory-for",
         choices=MEMORY_FOR,
-        default="confirmed",
+        default=TrainConfig().memory_for,
         help="which hidden states get one memory",
     )
     p.add_argument(
