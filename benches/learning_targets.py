@@ -13,8 +13,8 @@ seed stream; never used in training), each with a 95% interval:
 - vision mode, the same policy, on ``--vision-count`` layouts (target success >= 70%), and
   the policy fine-tuned in vision mode for ``--finetune-minutes`` (``stereo-sketch finetune``);
 - baselines on the same layouts: random, and the privileged map-and-pose controller (path
-  length comparison); and, unless ``--no-curriculum-baseline``, the same time box without
-  the curriculum.
+  length comparison); and, unless ``--no-curriculum-baseline``, the same time box and phases
+  without the curriculum (its final, memory policy).
 
 All of it twice: on the held-out layouts as they are, and on the same layouts with the start
 moved 1.2–1.5 m from the target (an easy mission, from a held-out seed stream), where the
@@ -65,11 +65,13 @@ def train_runs(args: argparse.Namespace, out: Path) -> dict[str, Any]:
     info["wall_seconds"] = time.perf_counter() - started
     info["seconds"] = result.seconds
     if not args.no_curriculum_baseline:
+        # The same box and phases without the easy missions.
         nc = TrainConfig(
             seed=args.seed,
             episodes=10**9,
-            memory_episodes=0,
-            max_minutes=args.minutes * (1.0 - args.memory_share),
+            memory_episodes=10**9,
+            max_minutes=args.minutes,
+            memory_share=args.memory_share,
             curriculum=False,
         )
         train(nc, out / "no_curriculum", progress=True)
@@ -141,10 +143,10 @@ def main() -> int:
         r["random"] = _row(f"{set_name}: random, oracle", s)
         s, _ = evaluate_privileged(lays, "paper", args.seed)
         r["privileged"] = _row(f"{set_name}: privileged map-and-pose controller", s)
-        nc = out / "no_curriculum" / "policy_plain.npz"
+        nc = out / "no_curriculum" / "policy.npz"
         if nc.exists():
             s, _, _ = evaluate_policy(nc, lays, "paper", "oracle", args.seed)
-            r["oracle_plain_no_curriculum"] = _row(f"{set_name}: no curriculum, oracle", s)
+            r["oracle_memory_no_curriculum"] = _row(f"{set_name}: no curriculum, oracle", s)
         vision = [("vision_memory_policy", policy), ("vision_plain_policy", plain)]
         tuned_path = out / "finetune_vision" / "policy.npz"
         if tuned_path.exists():
