@@ -71,9 +71,9 @@ def test_primitive_is_held_until_the_state_changes() -> None:
     class CountingPolicy(TablePolicy):
         calls: list[int]
 
-        def action(self, state: int) -> int:
+        def action(self, state: int, capped: bool = False) -> int:
             self.calls.append(state)
-            return super().action(state)
+            return super().action(state, capped)
 
     policy = CountingPolicy({10: FF, 11: FB, 12: FF})
     policy.calls = []
@@ -213,7 +213,36 @@ def test_hold_limit() -> None:
     loop = make_loop(ScriptedPerception([10]), ListSource(100, on_read=tick), max_hold_s=1.0)
     loop.clock = lambda: now[0]
     result = loop.run()
-    assert result.reason == "hold_limit" and "FF held 1.0" in result.message
+    assert result.reason == "hold_limit"
+    assert "no state change for 1.0" in result.message and "holding FF" in result.message
+
+
+def test_a_hold_reaching_the_policys_cap_asks_again_and_the_hold_limit_still_counts() -> None:
+    """As the learner chose again when a hold reached its cap: asked with ``capped`` after
+    every ``hold_cap_s`` (0.5 s) in the same state; the 1.2 s hold limit counts from the last
+    state change, not from the last decision."""
+    now = [0.0]
+    asked: list[tuple[int, bool]] = []
+
+    class CappedPolicy(TablePolicy):
+        def action(self, state: int, capped: bool = False) -> int:
+            asked.append((state, capped))
+            return FB if capped else FF
+
+    def tick(i: int) -> None:
+        now[0] += 0.05
+
+    policy = CappedPolicy({}, default=FF, hold_cap_s=0.5)
+    loop = make_loop(
+        ScriptedPerception([10]), ListSource(100, on_read=tick), policy=policy, max_hold_s=1.2
+    )
+    loop.clock = lambda: now[0]
+    result = loop.run()
+    assert asked == [(10, False), (10, True), (10, True)]
+    assert result.reason == "hold_limit" and "holding FB" in result.message
+    assert [r.new_action for r in result.records].count(True) == 3
+    with pytest.raises(ValueError, match="hold_cap_s"):
+        TablePolicy({}, hold_cap_s=0.0)
 
 
 def test_pacing_holds_the_rate() -> None:
@@ -264,9 +293,37 @@ def test_policy_file_with_a_hidden_state_memory(tmp_path: Path) -> None:
     q[memory.augment(20, 10), FB] = 1.0
     write_policy(tmp_path / "m.npz", PolicyFile(q, visits, stereo_state_space(), 9, memory))
     policy = PolicyFilePolicy.load(tmp_path / "m.npz")
+    assert policy.hold_cap_s == pytest.approx(5.0)  # 50 primitives of 0.1 s, the default
     assert [policy.action(s) for s in (10, 20)] == [FF, FB]
     policy.reset()
     assert [policy.action(s) for s in (11, 20)] == [FF, SS]
+    # Without cap_renews_context a capped hold keeps the context: still entered from 11.
+    assert policy.action(20, capped=True) == SS
+
+
+def test_policy_file_whose_memory_a_capped_hold_renews(tmp_path: Path) -> None:
+    """State 20 after a capped hold in 20 (its own context) has a row of its own: the
+    second decision of a blind drive differs from the first."""
+    import numpy as np
+
+    from stereo_sketch.learn.memory import MemoryAugmentedStates
+    from stereo_sketch.learn.policy_file import PolicyFile, stereo_state_space, write_policy
+    from stereo_sketch.states import N_STATES
+
+    memory = MemoryAugmentedStates(N_STATES, {20: [10, 20]})
+    q = np.zeros((memory.n_augmented, 9))
+    visits = np.ones_like(q, dtype=np.int64)
+    q[10, FF] = 1.0
+    q[memory.augment(20, 10), FF] = 1.0
+    q[memory.augment(20, 20), FB] = 1.0
+    config = {"max_repeats": 30, "memory_q": {"cap_renews_context": True}}
+    file = PolicyFile(q, visits, stereo_state_space(), 9, memory, config=config)
+    write_policy(tmp_path / "c.npz", file)
+    policy = PolicyFilePolicy.load(tmp_path / "c.npz")
+    assert policy.hold_cap_s == pytest.approx(3.0)
+    assert [policy.action(10), policy.action(20)] == [FF, FF]
+    assert policy.action(20, capped=True) == FB
+    assert policy.action(20, capped=True) == FB
 
 
 def test_rerun_recording_is_written(tmp_path: Path) -> None:

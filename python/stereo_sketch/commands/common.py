@@ -25,18 +25,10 @@ def policy_env(
     config: EnvConfig | None = None,
 ) -> gym.Env[int, int]:
     """The env a policy runs in: held actions (its training cap) and its memory, if any."""
-    repeats = int(policy.config.get("max_repeats", 50))
-    env: gym.Env[int, int] = make_env(scenario, obs_mode, repeats, config, render_mode)
+    env: gym.Env[int, int] = make_env(scenario, obs_mode, policy.max_repeats, config, render_mode)
     if policy.memory is not None:
-        env = policy.memory.wrap(env, cap_renews_context(policy.config))
+        env = policy.memory.wrap(env, policy.cap_renews_context)
     return env
-
-
-def cap_renews_context(config: dict[str, Any]) -> bool:
-    """Whether a policy's memory was learned with ``QConfig.cap_renews_context`` (its run
-    configuration's memory-phase learner; False for files from before the option)."""
-    learner = config.get("memory_q") or config.get("q") or {}
-    return bool(learner.get("cap_renews_context", False))
 
 
 def describe(policy: PolicyFile) -> dict[str, Any]:

@@ -126,6 +126,19 @@ class PolicyFile:
         )
 
     @property
+    def max_repeats(self) -> int:
+        """The cap (primitives) on a held action the policy was trained with (50 if unsaid)."""
+        return int(self.config.get("max_repeats", 50))
+
+    @property
+    def cap_renews_context(self) -> bool:
+        """Whether its memory was learned with ``QConfig.cap_renews_context``: after a capped
+        hold the state is its own context (the memory-phase learner's setting; False for files
+        from before the option)."""
+        learner = self.config.get("memory_q") or self.config.get("q") or {}
+        return bool(learner.get("cap_renews_context", False))
+
+    @property
     def n_states(self) -> int:
         """The plain state count."""
         return int(self.state_space["n_states"])

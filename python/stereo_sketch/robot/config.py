@@ -117,8 +117,8 @@ class LoopSettings:
     Attributes:
         rate_hz: steps per second the loop holds (it sleeps out the rest of a period).
         late_periods: a frame later than this many periods trips the watchdog.
-        max_hold_s: a primitive held this long with no state change is a fault (0: no limit);
-            training caps a hold the same way.
+        max_hold_s: this long with no state change is a fault (0: no limit), whatever the
+            policy chose meanwhile (it is asked again after its own hold cap).
         max_steps: stop after this many steps (0: no limit).
     """
 

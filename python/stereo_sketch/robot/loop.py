@@ -208,11 +208,18 @@ class ControlLoop:
         return RunResult("error", f"unexpected error, motors stopped: {detail}", 1, 0)
 
     # ------------------------------------------------------------------ steps
+    def _decide(self, state: int, capped: bool) -> int:
+        try:
+            return self.policy.action(state, capped=capped)
+        except NoPolicyEntry as exc:
+            raise UnknownState(f"unknown state, motors stopped: {exc}") from None
+
     def _steps(self, watchdog: Watchdog | None) -> RunResult:
         s = self.settings
         held_state: int | None = None
         action = STOP_ACTION
-        hold_since = 0.0
+        hold_since = decided_at = 0.0
+        cap = self.policy.hold_cap_s
         last_frame_at: float | None = None
         first_at = 0.0
         next_due = 0.0
@@ -252,16 +259,17 @@ class ControlLoop:
             if goal or state is None:
                 action, held_state = STOP_ACTION, None
             elif state != held_state:
-                try:
-                    action = self.policy.action(state)
-                except NoPolicyEntry as exc:
-                    raise UnknownState(f"unknown state, motors stopped: {exc}") from None
-                held_state, hold_since, new_action = state, t3, True
+                action = self._decide(state, capped=False)
+                held_state, hold_since, decided_at, new_action = state, t3, t3, True
             elif s.max_hold_s > 0 and t3 - hold_since > s.max_hold_s:
                 raise HoldLimit(
-                    f"{action_name(action)} held {t3 - hold_since:.1f} s with no state change "
-                    f"(limit {s.max_hold_s:g} s) in {state_name(state)}"
+                    f"no state change for {t3 - hold_since:.1f} s (limit {s.max_hold_s:g} s) "
+                    f"in {state_name(state)}, holding {action_name(action)}"
                 )
+            elif cap is not None and t3 - decided_at >= cap:
+                # The learner chose again in the same state when a hold reached its cap.
+                action = self._decide(state, capped=True)
+                decided_at, new_action = t3, True
             t4 = self.clock()
             left, right = self.speeds(action)
             if goal:

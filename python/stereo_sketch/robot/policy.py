@@ -14,6 +14,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from stereo_sketch.actions import N_ACTIONS
+from stereo_sketch.sim.world import WorldConfig
 from stereo_sketch.states import StereoState
 
 START = -1
@@ -33,29 +34,42 @@ class NoPolicyEntry(LookupError):
 
 
 class Policy(Protocol):
-    """A fixed policy over state ids."""
+    """A fixed policy over state ids.
+
+    ``hold_cap_s``: after a primitive has been held this long with no state change the loop
+    asks again (``action(state, capped=True)``), as the learner chose again when its held
+    action reached the cap; None: only a new state is asked about.
+    """
+
+    hold_cap_s: float | None
 
     def reset(self) -> None:
         """Forget the run so far (the memory of hidden states)."""
 
-    def action(self, state: int) -> int:
-        """The primitive (0..8) for a new state; raises :class:`NoPolicyEntry`."""
+    def action(self, state: int, capped: bool = False) -> int:
+        """The primitive (0..8) for a new state, or for the same one after a capped hold;
+        raises :class:`NoPolicyEntry`."""
 
 
 class TablePolicy:
     """A hand-written policy: a mapping from state id to action (for dry runs and tests)."""
 
-    def __init__(self, table: Mapping[int, int], default: int | None = None) -> None:
+    def __init__(
+        self, table: Mapping[int, int], default: int | None = None, hold_cap_s: float | None = None
+    ) -> None:
         for a in [*table.values(), *([] if default is None else [default])]:
             if not 0 <= a < N_ACTIONS:
                 raise ValueError(f"action must be in 0..{N_ACTIONS - 1}, got {a}")
+        if hold_cap_s is not None and not hold_cap_s > 0.0:
+            raise ValueError(f"hold_cap_s must be positive or None, got {hold_cap_s}")
         self.table = dict(table)
         self.default = default
+        self.hold_cap_s = hold_cap_s
 
     def reset(self) -> None:
         """Nothing to forget."""
 
-    def action(self, state: int) -> int:
+    def action(self, state: int, capped: bool = False) -> int:
         """The table's action, else the default, else :class:`NoPolicyEntry`."""
         if state in self.table:
             return self.table[state]
@@ -68,7 +82,10 @@ class PolicyFilePolicy:
     """The greedy policy of a learner's policy file (issue 5), with its hidden-state memory.
 
     A state with no visits in its Q row is "no entry": the learner never tried anything there.
-    The context of a hidden state is the last *different* state, the rule the learner uses.
+    The context of a hidden state is the last *different* state, the rule the learner uses;
+    for a policy learned with ``cap_renews_context``, a capped hold makes the state its own
+    context. The hold cap is the training's (``max_repeats`` primitives of the simulator's
+    control period): the learned blind drives are that long, at the simulator's wheel speed.
 
     Uses ``stereo_sketch.learn.policy_file``: ``read_policy(path, expected_space)`` returning a
     ``PolicyFile`` with ``q``, ``visits``, ``memory`` (``augment(state, context)``) and
@@ -83,6 +100,11 @@ class PolicyFilePolicy:
         if self.q.ndim != 2 or self.q.shape[1] != N_ACTIONS:
             raise ValueError(f"policy Q table must be (states, {N_ACTIONS}), got {self.q.shape}")
         self.memory = policy.memory
+        self.cap_renews_context = bool(getattr(policy, "cap_renews_context", False))
+        repeats = getattr(policy, "max_repeats", None)
+        self.hold_cap_s: float | None = (
+            None if repeats is None else float(repeats) * WorldConfig().control_period
+        )
         self._state = START
         self._context = START
 
@@ -97,12 +119,12 @@ class PolicyFilePolicy:
         """A new run: the first state has no context."""
         self._state = self._context = START
 
-    def action(self, state: int) -> int:
+    def action(self, state: int, capped: bool = False) -> int:
         """The greedy action of the (memory-augmented) state."""
         n_plain = self.q.shape[0] if self.memory is None else int(self.memory.n_states)
         if not 0 <= state < n_plain:
             raise NoPolicyEntry(state, "no row")
-        if state != self._state:
+        if state != self._state or (capped and self.cap_renews_context):
             self._context, self._state = self._state, state
         aug = state if self.memory is None else int(self.memory.augment(state, self._context))
         if not self.visits[aug].any():
