@@ -2,8 +2,9 @@
 
 It runs the paper's whole procedure with the other subcommands, into one output folder:
 
-1. ``train``: Q-learning on the scenario (time-boxed), hidden-state detection from the MLE
-   transition model, and Q-learning again with one memory per confirmed hidden state;
+1. ``train``: learning the Q table on the scenario (time-boxed; Sarsa(λ) by default), hidden-state
+   detection from the MLE transition model, and learning again with one memory per candidate
+   hidden state;
 2. ``evaluate`` on the held-out layouts, with oracle states and with vision states, and with
    oracle states from starts moved 1.2–1.5 m from the target (``--easy-starts``: the approach
    and the final manoeuvre apart from getting past the obstacle);
