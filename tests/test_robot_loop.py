@@ -245,6 +245,25 @@ def test_a_hold_reaching_the_policys_cap_asks_again_and_the_hold_limit_still_cou
         TablePolicy({}, hold_cap_s=0.0)
 
 
+def test_the_hold_cap_runs_on_the_frames_clock() -> None:
+    """Unpaced (a replay, the simulator) the loop's own clock hardly moves; the cap counts the
+    frames' time (0.05 s apart here), as the simulator's primitives do."""
+    asked: list[bool] = []
+
+    class CappedPolicy(TablePolicy):
+        def action(self, state: int, capped: bool = False) -> int:
+            asked.append(capped)
+            return FF
+
+    policy = CappedPolicy({}, default=FF, hold_cap_s=0.5)
+    loop = make_loop(ScriptedPerception([10]), ListSource(40), policy=policy, max_hold_s=0)
+    loop.clock = lambda: 0.0
+    result = loop.run()
+    assert result.reason == "end_of_frames"
+    assert asked == [False, True, True, True]  # frames 0, 10, 20, 30
+    assert [r.step for r in result.records if r.new_action] == [0, 10, 20, 30]
+
+
 def test_pacing_holds_the_rate() -> None:
     now = [0.0]
     sleeps: list[float] = []

@@ -57,6 +57,36 @@ def sim_loop(link: SimulatorLink, policy: object, **kwargs: object) -> ControlLo
     )
 
 
+def test_a_memory_that_a_capped_hold_renews_is_followed_in_closed_loop(tmp_path: Path) -> None:
+    """The trained policy, except that in its start state it first stands still: only the
+    memory of a capped hold there (its own context) says drive on. The runtime asks again after
+    the training's cap (5 primitives here) with the state as its own context, as the learner
+    would, and so reaches the target; a loop that waited for a state change would stand still."""
+    import numpy as np
+
+    from stereo_sketch.learn.memory import MemoryAugmentedStates
+    from stereo_sketch.learn.policy_file import read_policy
+
+    trained = read_policy(trained_policy(tmp_path / "plain.npz"))
+    start = SimulatorLink("open", layout=AHEAD).state
+    memory = MemoryAugmentedStates(N_STATES, {start: [start]})
+    q = np.vstack([trained.q, trained.q[start : start + 1]])
+    visits = np.vstack([trained.visits, trained.visits[start : start + 1]])
+    q[start] = 0.0
+    q[start, 4] = 1.0  # (start, entered from anywhere else): stand still
+    config = {"max_repeats": 5, "memory_q": {"cap_renews_context": True}}
+    path = write_policy(
+        tmp_path / "memory.npz",
+        PolicyFile(q, visits, stereo_state_space(), 9, memory, config=config),
+    )
+    policy = PolicyFilePolicy.load(path)
+    link = SimulatorLink("open", layout=AHEAD)
+    result = sim_loop(link, policy).run()
+    assert result.reason == "goal", result.message
+    assert [r.action for r in result.records[:6]] == [4] * 5 + [trained.greedy(start)]
+    assert link.goal and not link.collided
+
+
 def test_closed_loop_with_a_trained_policy_reaches_the_target(tmp_path: Path) -> None:
     policy = PolicyFilePolicy.load(trained_policy(tmp_path / "policy.npz"))
     link = SimulatorLink("open", layout=AHEAD)

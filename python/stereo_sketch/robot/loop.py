@@ -260,16 +260,18 @@ class ControlLoop:
                 action, held_state = STOP_ACTION, None
             elif state != held_state:
                 action = self._decide(state, capped=False)
-                held_state, hold_since, decided_at, new_action = state, t3, t3, True
+                held_state, hold_since, new_action = state, t3, True
+                decided_at = frame.timestamp
             elif s.max_hold_s > 0 and t3 - hold_since > s.max_hold_s:
                 raise HoldLimit(
                     f"no state change for {t3 - hold_since:.1f} s (limit {s.max_hold_s:g} s) "
                     f"in {state_name(state)}, holding {action_name(action)}"
                 )
-            elif cap is not None and t3 - decided_at >= cap:
-                # The learner chose again in the same state when a hold reached its cap.
+            elif cap is not None and frame.timestamp - decided_at >= cap:
+                # The learner chose again in the same state when a hold reached its cap. On the
+                # frames' clock: the simulator's or a replay's time, not the loop's wall clock.
                 action = self._decide(state, capped=True)
-                decided_at, new_action = t3, True
+                decided_at, new_action = frame.timestamp, True
             t4 = self.clock()
             left, right = self.speeds(action)
             if goal:
