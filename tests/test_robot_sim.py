@@ -261,3 +261,21 @@ def test_native_pipeline_replay_reproduces_the_live_log(tmp_path: Path) -> None:
     ]
     assert any(s["state"] is not None for s in live_steps)
     assert {"vision.stereo", "vision.total"} <= set(live_steps[-1]["timings_ms"])
+
+
+def test_the_runtime_bench_agrees_with_evaluate(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """benches/runtime_on_simulator.py: the runtime and the evaluation end alike."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "runtime_on_simulator", ROOT / "benches" / "runtime_on_simulator.py"
+    )
+    assert spec is not None and spec.loader is not None
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    path = trained_policy(tmp_path / "policy.npz")
+    assert bench.main(["--policy", str(path), "--count", "2", "--scenario", "open"]) == 0
+    out = capsys.readouterr().out
+    assert "open-00: runtime" in out and "agrees with evaluate on 2" in out
