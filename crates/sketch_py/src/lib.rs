@@ -74,9 +74,9 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<pipeline::VisualPipeline>()?;
     m.add_class::<pipeline::PipelineOutput>()?;
     m.add_class::<pipeline::CameraOutput>()?;
-    m.add("N_SEEN", sketch_vision::state::N_SEEN)?;
-    m.add("N_IMAGE_STATUSES", sketch_vision::state::N_IMAGE_STATUSES)?;
-    m.add("N_STATES", sketch_vision::state::N_STATES)?;
+    m.add("N_SEEN", sketch_vision::status::N_SEEN)?;
+    m.add("N_IMAGE_STATUSES", sketch_vision::status::N_IMAGE_STATUSES)?;
+    m.add("N_STATES", sketch_vision::status::N_STATES)?;
     m.add_function(wrap_pyfunction!(pipeline::status_table, m)?)?;
     m.add_function(wrap_pyfunction!(pipeline::pair_state_id, m)?)?;
     m.add_function(wrap_pyfunction!(pipeline::pair_statuses, m)?)?;

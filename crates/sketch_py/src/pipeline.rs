@@ -3,11 +3,11 @@
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use sketch_vision::occlusion::CellBox;
 use sketch_vision::pipeline::{self as core, PixelSelection};
-use sketch_vision::state::{self, TargetStatus};
-use sketch_vision::track::TrackState;
+use sketch_vision::status::{self, TargetStatus};
+use sketch_vision::CellBox;
 use sketch_vision::Grid;
+use sketch_vision::TrackState;
 
 use crate::arrays::{gray, grid_array, readonly_2d};
 use crate::config;
@@ -388,8 +388,8 @@ impl CameraOutput {
             TrackState::Unselected => "unselected",
             TrackState::Visible => "visible",
             TrackState::Occluded(_) => "occluded",
-            TrackState::Lost(sketch_vision::track::Side::Left) => "lost-left",
-            TrackState::Lost(sketch_vision::track::Side::Right) => "lost-right",
+            TrackState::Lost(sketch_vision::Side::Left) => "lost-left",
+            TrackState::Lost(sketch_vision::Side::Right) => "lost-right",
         }
     }
     /// Whether the target split or merged in this frame: `(split, merged)`.
@@ -450,7 +450,7 @@ type StatusRow = (Option<u8>, Option<u8>, Option<u8>, Option<u8>);
 /// with None for the parts a status lacks. The one definition of the encoding.
 #[pyfunction]
 pub fn status_table() -> Vec<StatusRow> {
-    (0..state::N_IMAGE_STATUSES)
+    (0..status::N_IMAGE_STATUSES)
         .filter_map(|i| TargetStatus::from_index(i).ok())
         .map(|s| match s {
             TargetStatus::Seen {
@@ -473,12 +473,12 @@ pub fn status_table() -> Vec<StatusRow> {
 pub fn pair_state_id(left: usize, right: usize) -> PyResult<usize> {
     let l = TargetStatus::from_index(left).map_err(CoreError)?;
     let r = TargetStatus::from_index(right).map_err(CoreError)?;
-    Ok(state::state_id(l, r))
+    Ok(status::state_id(l, r))
 }
 
 /// The two image status indices of a state id.
 #[pyfunction]
 pub fn pair_statuses(state_id: usize) -> PyResult<(usize, usize)> {
-    let (l, r) = state::statuses_of(state_id).map_err(CoreError)?;
+    let (l, r) = status::statuses_of(state_id).map_err(CoreError)?;
     Ok((l.index(), r.index()))
 }

@@ -1,21 +1,24 @@
 //! The whole per-frame visual behaviour of one robot in one call: stereo in both directions,
 //! motion per camera, segmentation, tracking, occlusion judgment, per-image status and the
 //! stereo-pair state (paper §3 and §4.2). Stateful: it keeps the previous frames and one region
-//! tracker per camera; [`VisualPipeline::reset`] starts an episode.
+//! tracker per camera; [`VisualPipeline::reset`] starts an episode. [`VisualPipeline::step`]
+//! calls the stages in the loop's order, one call each.
 
 use std::time::Instant;
 
-use crate::block::{GridMatch, LevelConfig};
+use crate::cell_box::CellBox;
 use crate::error::{Result, VisionError};
-use crate::image::GrayImage;
-use crate::kernel::Kernel;
-use crate::motion::{MotionConfig, MotionMatcher};
-use crate::occlusion::CellBox;
-use crate::state::{state_id, StatusThresholds, TargetStatus};
-use crate::stereo::{StereoConfig, StereoMatch, StereoMatcher};
-use crate::track::{
+use crate::matching::block::{GridMatch, LevelConfig};
+use crate::matching::image::GrayImage;
+use crate::matching::kernel::Kernel;
+use crate::matching::motion::{MotionConfig, MotionMatcher};
+use crate::matching::stereo::{StereoConfig, StereoMatch, StereoMatcher};
+use crate::occlusion;
+use crate::regions::segment::{trusted_disparity, Segmenter};
+use crate::regions::track::{
     RegionTracker, TargetSelection, TargetView, TrackFrame, TrackInput, TrackerConfig,
 };
+use crate::status::{state_id, StatusThresholds, TargetStatus};
 
 /// How the operator names the target at the start of an episode, in pixels of the fine image.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -46,7 +49,7 @@ pub struct PipelineConfig {
     pub stereo: StereoConfig,
     /// The motion matcher.
     pub motion: MotionConfig,
-    /// The region tracker (segmentation and occlusion judgment inside).
+    /// The region tracker, with the segmentation and occlusion judgment configs it carries.
     pub tracker: TrackerConfig,
     /// Position and disparity cut points, shared with the simulator's oracle.
     pub status: StatusThresholds,
@@ -165,6 +168,8 @@ pub struct VisualPipeline {
     config: PipelineConfig,
     stereo: StereoMatcher,
     motion: MotionMatcher,
+    /// The clustering of both cameras (the trackers' segmentation config).
+    segmenter: Segmenter,
     trackers: [RegionTracker; 2],
     /// Selections waiting for the first frame (which fixes the grid).
     pending: Option<[PixelSelection; 2]>,
@@ -180,6 +185,7 @@ impl VisualPipeline {
         Ok(Self {
             stereo: StereoMatcher::new(config.stereo, kernel)?,
             motion: MotionMatcher::new(config.motion, kernel)?,
+            segmenter: Segmenter::new(config.tracker.segment)?,
             trackers: [
                 RegionTracker::new(config.tracker)?,
                 RegionTracker::new(config.tracker)?,
@@ -324,7 +330,27 @@ impl VisualPipeline {
                 .with_ego_shift(ego)
                 .with_ego_step(ego_step_m.unwrap_or([f64::NAN; 2]))
                 .with_images(stereo.reference, tmpl, search);
-            let track = self.trackers[k].update(&input)?;
+            // Regions: the tracker's prediction seeds the clustering of the trusted cells, in
+            // which it then identifies the target and updates its extent (or carries it).
+            let occlusion_config = self.config.tracker.occlusion;
+            let expected = self.trackers[k].expect(&input)?;
+            let trusted = trusted_disparity(
+                &disparity,
+                &stereo.fine.cells,
+                occlusion_config.stereo_sad_ratio,
+            );
+            let grid = stereo.fine.grid;
+            let segmentation =
+                self.segmenter
+                    .segment(grid.cols, grid.rows, &trusted, &expected.seeds)?;
+            let followed = self.trackers[k].follow(&input, expected, segmentation)?;
+            // Occlusion: judged on the target's updated extent.
+            let occlusion = followed
+                .occlusion_input(&input)
+                .map(|oi| occlusion::judge(&occlusion_config, &oi))
+                .transpose()?;
+            let track = self.trackers[k].conclude(followed, occlusion);
+            // Status: the appearance with the position and disparity classes.
             let status = self.status_of(&track);
             cameras.push(CameraOutput {
                 stereo,
@@ -399,7 +425,7 @@ fn check_selection(s: &PixelSelection) -> Result<()> {
     }
 }
 
-fn to_cells(grid: &crate::block::Grid, s: PixelSelection) -> TargetSelection {
+fn to_cells(grid: &crate::matching::block::Grid, s: PixelSelection) -> TargetSelection {
     match s {
         PixelSelection::Box { rect, disparity_px } => TargetSelection::Box {
             extent: CellBox::from_pixels(grid, rect[0], rect[1], rect[2], rect[3]),
@@ -456,8 +482,8 @@ pub fn global_shift(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::occlusion::Appearance;
-    use crate::state::{DisparityClass, Position};
+    use crate::status::Appearance;
+    use crate::status::{DisparityClass, Position};
 
     const W: usize = 256;
     const H: usize = 240;
@@ -465,7 +491,7 @@ mod tests {
     /// A far textured wall (disparity 8) with a near textured box (disparity `d`) whose left
     /// edge is at `box_x` in the left image; the whole scene shifted right by `pan`.
     fn scene(box_x: i64, d: i64, pan: i64) -> (Vec<u8>, Vec<u8>) {
-        let tex = crate::stereo::tests::texture;
+        let tex = crate::test_support::texture;
         let mut l = vec![0u8; W * H];
         let mut r = vec![0u8; W * H];
         for y in 0..H as i64 {

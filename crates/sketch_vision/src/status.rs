@@ -5,8 +5,30 @@
 //! lost-into-left and lost-into-right: 38. A state is the pair, `38 · left + right`: 1444 ids.
 
 use crate::error::{Result, VisionError};
-use crate::occlusion::Appearance;
-use crate::track::Side;
+
+/// The target's appearance in one image. The codes equal Python's `stereo_sketch.states.Appearance`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[repr(u8)]
+pub enum Appearance {
+    /// Fully visible (NO).
+    NoOcclusion = 0,
+    /// Hidden on its left side (LO).
+    LeftOccluded = 1,
+    /// Hidden on its right side (RO).
+    RightOccluded = 2,
+    /// Not visible at all (CO).
+    CompletelyOccluded = 3,
+}
+
+/// The side of the image a lost target went out through. Codes equal Python's `Side`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[repr(u8)]
+pub enum Side {
+    /// Into the left.
+    Left = 0,
+    /// Into the right.
+    Right = 1,
+}
 
 /// Which third of the image holds the target's centre.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]

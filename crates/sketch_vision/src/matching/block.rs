@@ -4,9 +4,9 @@
 //! The exact definition (margins, scan order, ties, reasons) is `docs/matching.md`; the numpy
 //! reference in `tests/reference_matchers.py` implements the same text.
 
+use super::image::GrayImage;
+use super::kernel::{scan_window, Kernel, Scan};
 use crate::error::{Result, VisionError};
-use crate::image::GrayImage;
-use crate::kernel::{scan_window, Kernel, Scan};
 
 /// `second_sad` / `min_sad` when there is no such candidate.
 pub const NO_SAD: u32 = u32::MAX;

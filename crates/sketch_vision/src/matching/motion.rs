@@ -1,10 +1,10 @@
 //! Motion vectors (paper §3.2.2): the block matcher between consecutive frames of one camera, at
 //! every cell, with each window centred on an offset the tracker predicts.
 
-use crate::block::{match_grid, GridMatch, LevelConfig, LevelJob, Thresholds, Window};
+use super::block::{match_grid, GridMatch, LevelConfig, LevelJob, Thresholds, Window};
+use super::image::{same_shape, GrayImage};
+use super::kernel::Kernel;
 use crate::error::{Result, VisionError};
-use crate::image::{same_shape, GrayImage};
-use crate::kernel::Kernel;
 
 /// Motion matcher settings. [`MotionConfig::PAPER`] holds the paper's sizes.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -58,7 +58,7 @@ impl MotionMatcher {
     /// A matcher with a validated config and a kernel.
     pub fn new(config: MotionConfig, kernel: Kernel) -> Result<Self> {
         config.validate()?;
-        if kernel == Kernel::Simd && !crate::kernel::simd_available() {
+        if kernel == Kernel::Simd && !crate::matching::kernel::simd_available() {
             return Err(VisionError::SimdUnavailable);
         }
         Ok(Self { config, kernel })
@@ -126,7 +126,7 @@ impl MotionMatcher {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::block::Reason;
+    use crate::matching::block::Reason;
 
     fn frame(w: usize, h: usize, sx: i64, sy: i64) -> Vec<u8> {
         let mut v = vec![0u8; w * h];

@@ -2,10 +2,10 @@
 //! one-sided search copes with rough calibration; a fine pass centred on twice the coarse match
 //! refines it at full resolution. Both reference directions and a left–right check.
 
-use crate::block::{match_grid, GridMatch, LevelConfig, LevelJob, Reason, Thresholds, Window};
+use super::block::{match_grid, GridMatch, LevelConfig, LevelJob, Reason, Thresholds, Window};
+use super::image::{downsample_2x2, same_shape, GrayImage};
+use super::kernel::Kernel;
 use crate::error::{Result, VisionError};
-use crate::image::{downsample_2x2, same_shape, GrayImage};
-use crate::kernel::Kernel;
 
 /// Which image holds the templates.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -150,7 +150,7 @@ impl StereoMatcher {
     /// A matcher with a validated config and a kernel (see [`Kernel::auto`]).
     pub fn new(config: StereoConfig, kernel: Kernel) -> Result<Self> {
         config.validate()?;
-        if kernel == Kernel::Simd && !crate::kernel::simd_available() {
+        if kernel == Kernel::Simd && !crate::matching::kernel::simd_available() {
             return Err(VisionError::SimdUnavailable);
         }
         Ok(Self { config, kernel })
@@ -467,12 +467,9 @@ fn inconsistent(this: &GridMatch, other: &GridMatch, tolerance: u32) -> Vec<bool
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::block::NO_SAD;
+    use crate::matching::block::NO_SAD;
 
-    /// Band-limited, non-periodic texture (see [`crate::synthetic::value_noise`]).
-    pub(crate) fn texture(x: i64, y: i64) -> u8 {
-        crate::synthetic::value_noise(x, y, 0).round() as u8
-    }
+    use crate::test_support::texture;
 
     /// A pair where every right pixel at `x` shows the left pixel at `x + d`, shifted down by `vy`.
     fn shifted_pair(w: usize, h: usize, d: i64, vy: i64) -> (Vec<u8>, Vec<u8>) {
@@ -520,7 +517,7 @@ pub(crate) mod tests {
         let ri = GrayImage::new("right", &r, w, h).unwrap();
         let scalar = StereoMatcher::new(StereoConfig::PAPER, Kernel::Scalar).unwrap();
         let a = scalar.match_both(&li, &ri).unwrap();
-        if crate::kernel::simd_available() {
+        if crate::matching::kernel::simd_available() {
             let simd = StereoMatcher::new(StereoConfig::PAPER, Kernel::Simd).unwrap();
             assert_eq!(a, simd.match_both(&li, &ri).unwrap());
         }

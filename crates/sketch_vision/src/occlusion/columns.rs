@@ -8,8 +8,8 @@
 //! background at another depth matches elsewhere. The target's columns are the run of such
 //! columns that holds the most of them.
 
-use crate::image::GrayImage;
-use crate::stereo::Reference;
+use crate::matching::image::GrayImage;
+use crate::matching::stereo::Reference;
 
 /// Half-width (px) of the horizontal window over which the column costs are summed: single
 /// columns are too noisy.
@@ -20,7 +20,7 @@ const AWAY: i64 = 3;
 const BEYOND: i64 = 5;
 /// The target's own disparities span this fraction of its mean either way: a near target's
 /// sides lie deeper than its front (an octagon of radius 0.12 m half a metre away spans
-/// 60–80 px), so its columns match a few pixels off the mean. [`crate::pixels`] uses it too.
+/// 60–80 px), so its columns match a few pixels off the mean. [`crate::occlusion::pixels`] uses it too.
 pub(crate) const OWN_BAND: f64 = 0.06;
 /// Every this many rows of the band are summed (the cost grows with the band's area).
 const ROW_STEP: usize = 2;

@@ -10,10 +10,10 @@
 //! a pixel without texture is neither. [`PixelVisibility::refine`] uses the counts to correct
 //! the cells' verdict where they are too coarse.
 
-use crate::columns::OWN_BAND;
-use crate::image::GrayImage;
-use crate::occlusion::Appearance;
-use crate::stereo::Reference;
+use crate::matching::image::GrayImage;
+use crate::matching::stereo::Reference;
+use crate::occlusion::columns::OWN_BAND;
+use crate::status::Appearance;
 
 /// Half-size (px) of the square window compared at each judged pixel.
 const RADIUS: i64 = 2;
@@ -263,9 +263,7 @@ mod tests {
     const W: usize = 128;
     const H: usize = 64;
 
-    fn noise(x: i64, y: i64) -> u8 {
-        crate::synthetic::value_noise(x, y, 0).round() as u8
-    }
+    use crate::test_support::texture as noise;
 
     /// A textured pole over columns `[40, 70)` of the left image at disparity 10, in front of a
     /// plain background; columns `[a, 70)` of it are covered by a textured occluder at

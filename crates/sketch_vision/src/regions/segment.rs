@@ -38,6 +38,8 @@
 //! order, so the result is deterministic.
 
 use crate::error::{Result, VisionError};
+use crate::matching::block::CellMatch;
+use crate::occlusion::stereo_mismatched;
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 
 /// Number of parameters of one cluster: 3 mean, 6 covariance, 1 weight.
@@ -279,6 +281,28 @@ pub fn cluster_code_length(
     nk * (n / nk).log2()
         + nk * (log_volume_bits(&sigma, precision) + 0.5 * mahal / std::f64::consts::LN_2)
         + 0.5 * PARAMS_PER_CLUSTER * n.log2()
+}
+
+/// The disparities the clustering trusts, one per cell (row-major): NaN (an invalid cell, left
+/// unlabelled) where the stereo match is mismatched in the sense of [`stereo_mismatched`] with
+/// this `stereo_sad_ratio` (a valid match with a high SAD is no trustworthy depth), the given
+/// disparity elsewhere. The two slices are zipped: give them the same length.
+pub fn trusted_disparity(
+    disparity: &[f32],
+    stereo: &[CellMatch],
+    stereo_sad_ratio: f64,
+) -> Vec<f32> {
+    disparity
+        .iter()
+        .zip(stereo)
+        .map(|(&d, s)| {
+            if stereo_mismatched(s, stereo_sad_ratio) {
+                f32::NAN
+            } else {
+                d
+            }
+        })
+        .collect()
 }
 
 /// The clustering engine. Holds only its config; [`Segmenter::segment`] takes `&self`.
