@@ -39,6 +39,7 @@ __all__ = [
     "StereoResult",
     "VisionError",
     "VisualPipeline",
+    "default_status_thresholds",
     "pair_state_id",
     "pair_statuses",
     "simd_available",
@@ -48,6 +49,9 @@ __all__ = [
 def simd_available() -> bool: ...
 def status_table() -> list[tuple[int | None, int | None, int | None, int | None]]:
     """The 38 image statuses in index order: (appearance, position, disparity, lost side)."""
+
+def default_status_thresholds() -> dict[str, float]:
+    """The native pipeline's default cut points, by the names of ``StatusConfig``'s fields."""
 
 def pair_state_id(left: int, right: int) -> int: ...
 def pair_statuses(state_id: int) -> tuple[int, int]: ...

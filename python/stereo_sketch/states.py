@@ -82,7 +82,7 @@ class Side(IntEnum):
     RIGHT = 1
 
 
-# The encoding is defined once, in the native core (crates/sketch_vision/src/state.rs); this
+# The encoding is defined once, in the native core (crates/sketch_vision/src/status.rs); this
 # module reads it, so the vision pipeline's state ids and these can never disagree.
 N_SEEN: int = _native.N_SEEN
 """Seen statuses per image: 36."""

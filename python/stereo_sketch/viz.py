@@ -25,7 +25,7 @@ from stereo_sketch._native import CameraOutput, PipelineOutput
 from stereo_sketch.states import ImageStatus, StereoState
 
 CAMERAS = ("left", "right")
-# Judgement codes of CameraOutput.judgement (crates/sketch_vision/src/occlusion.rs).
+# Judgement codes of CameraOutput.judgement (crates/sketch_vision/src/occlusion/judge.rs).
 MISMATCHED, OCCLUDER = 2, 3
 
 

@@ -78,6 +78,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("N_IMAGE_STATUSES", sketch_vision::status::N_IMAGE_STATUSES)?;
     m.add("N_STATES", sketch_vision::status::N_STATES)?;
     m.add_function(wrap_pyfunction!(pipeline::status_table, m)?)?;
+    m.add_function(wrap_pyfunction!(pipeline::default_status_thresholds, m)?)?;
     m.add_function(wrap_pyfunction!(pipeline::pair_state_id, m)?)?;
     m.add_function(wrap_pyfunction!(pipeline::pair_statuses, m)?)?;
     Ok(())

@@ -1,13 +1,13 @@
 //! `VisualPipeline`, its per-frame output, and the state-space table that Python reads.
 
+use std::collections::HashMap;
+
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use sketch_vision::pipeline::{self as core, PixelSelection};
 use sketch_vision::status::{self, TargetStatus};
-use sketch_vision::CellBox;
-use sketch_vision::Grid;
-use sketch_vision::TrackState;
+use sketch_vision::{CellBox, Grid, TrackState};
 
 use crate::arrays::{gray, grid_array, readonly_2d};
 use crate::config;
@@ -441,6 +441,22 @@ impl CameraOutput {
             self.status_index()
         )
     }
+}
+
+/// The native pipeline's default cut points, named as the fields of Python's `StatusConfig`:
+/// the position and disparity classes (`PipelineConfig::DEFAULT.status`) and the appearance's
+/// visible fractions (its occlusion judgment's). `tests/test_status_thresholds.py` checks that
+/// they equal `StatusConfig()`, so that the oracle and the vision cut at the same points.
+#[pyfunction]
+pub fn default_status_thresholds() -> HashMap<&'static str, f64> {
+    HashMap::from([
+        ("no_occlusion_min_visible", D.tracker.occlusion.no_occlusion_min_visible),
+        ("complete_max_visible", D.tracker.occlusion.complete_max_visible),
+        ("left_max", D.status.left_max),
+        ("right_min", D.status.right_min),
+        ("far_max_px", D.status.far_max_px),
+        ("near_min_px", D.status.near_min_px),
+    ])
 }
 
 /// One row of the status table: `(appearance, position, disparity, lost_side)`.
