@@ -14,4 +14,3 @@ def test_the_native_defaults_are_the_python_status_config() -> None:
     assert set(native) == {f.name for f in fields(StatusConfig)}
     # Exact: both sides write the same decimal literals, so the doubles are equal.
     assert native == python
-

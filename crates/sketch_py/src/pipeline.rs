@@ -450,8 +450,14 @@ impl CameraOutput {
 #[pyfunction]
 pub fn default_status_thresholds() -> HashMap<&'static str, f64> {
     HashMap::from([
-        ("no_occlusion_min_visible", D.tracker.occlusion.no_occlusion_min_visible),
-        ("complete_max_visible", D.tracker.occlusion.complete_max_visible),
+        (
+            "no_occlusion_min_visible",
+            D.tracker.occlusion.no_occlusion_min_visible,
+        ),
+        (
+            "complete_max_visible",
+            D.tracker.occlusion.complete_max_visible,
+        ),
         ("left_max", D.status.left_max),
         ("right_min", D.status.right_min),
         ("far_max_px", D.status.far_max_px),

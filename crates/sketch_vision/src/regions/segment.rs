@@ -36,6 +36,9 @@
 //! that shortens the code most, while one does. Stop when a pass changes nothing or no longer
 //! shortens the total code; the shortest clustering seen is returned. All loops run in a fixed
 //! order, so the result is deterministic.
+//!
+//! Longer than 700 lines for a reason: it holds one algorithm end to end (about 640 lines of
+//! code, then its tests), whose code length, reassignment, splits and merges read together.
 
 use crate::error::{Result, VisionError};
 use crate::matching::block::CellMatch;

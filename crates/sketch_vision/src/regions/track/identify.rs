@@ -13,6 +13,8 @@ use crate::occlusion::judge;
 use crate::regions::segment::Segmentation;
 
 impl RegionTracker {
+    /// Chooses the target by the operator's selection (or as the nearest region) in this
+    /// frame's clustering; until a choice succeeds the frame stays unselected.
     pub(super) fn select(&self, input: &TrackInput<'_>, mut frame: TrackFrame) -> Followed {
         frame.state = TrackState::Unselected;
         let Some(selection) = self.selection else {

@@ -1,4 +1,4 @@
-//! Hidden and lost targets (step 5 of the tracker): a target with no cell found is carried by
+//! Hidden and lost targets: a target with no cell found in step 3 is carried by
 //! its prediction as completely occluded, or lost into a side; a lost target is looked for
 //! again where the robot's motion brings it back.
 
