@@ -2,7 +2,7 @@
 //! target and which are hidden by a nearer region, and from that the target's appearance in one
 //! image.
 //!
-//! - [`judge`]: the cell judgment and the appearance;
+//! - [`mod@judge`]: the cell judgment and the appearance;
 //! - `reach`: how far the occluder reaches past the target (the side of a partial occlusion);
 //! - [`pixels`]: the pixels' evidence, which corrects what the 16-px cells are too coarse for;
 //! - [`columns`]: a region's columns measured at pixel resolution.

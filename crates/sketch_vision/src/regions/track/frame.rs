@@ -50,7 +50,7 @@ pub struct TrackInput<'a> {
     pub ego_step_m: Option<[f64; 2]>,
     /// Which image holds the stereo templates, this camera's image and the other camera's:
     /// when given, the visible target's columns are measured at pixel resolution
-    /// ([`crate::columns`]) for its position and the split of its hidden part into left and
+    /// ([`crate::occlusion::columns`]) for its position and the split of its hidden part into left and
     /// right. `None` takes the extent's centre column.
     pub images: Option<(Reference, GrayImage<'a>, GrayImage<'a>)>,
 }

@@ -30,7 +30,7 @@
 //!    (height) and is anchored to the visible edge on the other side (hidden on both sides, it
 //!    is the predicted box). When no target cell is matched the extent is the prediction
 //!    (complete occlusion);
-//! 5. **judges** the occlusion ([`crate::occlusion::judge`]) on the updated extent.
+//! 5. **judges** the occlusion ([`crate::occlusion::judge()`]) on the updated extent.
 //!
 //! Steps 1, 3 and 4 are the tracker's; the pipeline runs the five in order, one call each
 //! ([`RegionTracker::expect`], the segmentation, [`RegionTracker::follow`], the judgment,
@@ -160,7 +160,7 @@ impl Followed {
         }
     }
 
-    /// The input of this frame's occlusion judgment ([`crate::occlusion::judge`] with the
+    /// The input of this frame's occlusion judgment ([`crate::occlusion::judge()`] with the
     /// tracker's [`TrackerConfig::occlusion`]), given the same `input` as the tracker; `None`
     /// when there is no target to judge.
     pub fn occlusion_input<'a>(&'a self, input: &TrackInput<'a>) -> Option<OcclusionInput<'a>> {
