@@ -72,6 +72,17 @@ pub enum VisionError {
         /// The allowed range.
         why: &'static str,
     },
+    /// An argument of a call (a target box, a disparity hint, odometry) is out of its range in
+    /// image terms; the message names the argument as the caller spelled it.
+    #[error("invalid argument: {name} = {value} ({why})")]
+    InvalidArgument {
+        /// The argument's name.
+        name: &'static str,
+        /// The offending value, printed.
+        value: String,
+        /// The allowed range.
+        why: String,
+    },
     /// The per-cell prediction has the wrong number of entries or a non-finite value.
     #[error("predicted offsets: {0}")]
     BadPrediction(String),

@@ -6,6 +6,12 @@ use crate::error::{Result, VisionError};
 use crate::image::{same_shape, GrayImage};
 use crate::kernel::Kernel;
 
+/// The largest predicted offset (px, either axis, inclusive) a motion window may be centred on:
+/// the one bound of every prediction, [`MotionMatcher::match_frames`]'s and the pipeline's
+/// `ego_shift_px`. Far beyond any image width, it only keeps the integer arithmetic of the
+/// window placement small.
+pub const MAX_OFFSET_PX: f64 = 4096.0;
+
 /// Motion matcher settings. [`MotionConfig::PAPER`] holds the paper's sizes.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MotionConfig {
@@ -92,9 +98,9 @@ impl MotionMatcher {
                     grid.cols
                 )));
             }
-            let limit = 4096.0;
+            let limit = MAX_OFFSET_PX;
             for (c, [dx, dy]) in centres.iter_mut().zip(p) {
-                if !(dx.is_finite() && dy.is_finite() && dx.abs() < limit && dy.abs() < limit) {
+                if !(dx.is_finite() && dy.is_finite() && dx.abs() <= limit && dy.abs() <= limit) {
                     return Err(VisionError::BadPrediction(format!(
                         "offset ({dx}, {dy}) is not finite or beyond ±{limit} pixels"
                     )));

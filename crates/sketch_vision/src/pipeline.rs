@@ -9,7 +9,7 @@ use crate::block::{GridMatch, LevelConfig};
 use crate::error::{Result, VisionError};
 use crate::image::GrayImage;
 use crate::kernel::Kernel;
-use crate::motion::{MotionConfig, MotionMatcher};
+use crate::motion::{MotionConfig, MotionMatcher, MAX_OFFSET_PX};
 use crate::occlusion::CellBox;
 use crate::state::{state_id, StatusThresholds, TargetStatus};
 use crate::stereo::{StereoConfig, StereoMatch, StereoMatcher};
@@ -54,7 +54,17 @@ pub struct PipelineConfig {
     /// windows, so that a turning robot (tens of pixels a frame) is still tracked. 0 turns the
     /// search off. Larger follows faster turns; at most half the image width is used.
     pub max_global_shift_px: usize,
+    /// The width (px) of every image the pipeline is given (paper: 256). The grids are placed
+    /// on it, and the target boxes and disparity hints of [`VisualPipeline::reset`] are
+    /// bounded by it; an image of another size is refused by [`VisualPipeline::step`].
+    pub image_width: usize,
+    /// The height (px) of every image (paper: 240); see [`Self::image_width`].
+    pub image_height: usize,
 }
+
+/// The largest step (m, either component, inclusive) of `ego_step_m` in one frame: ten times
+/// a robot's top speed over a whole second, so that only nonsense is refused.
+pub const MAX_EGO_STEP_M: f64 = 10.0;
 
 impl PipelineConfig {
     /// The paper's matcher sizes and the default tracker and thresholds.
@@ -69,6 +79,8 @@ impl PipelineConfig {
         },
         status: StatusThresholds::DEFAULT,
         max_global_shift_px: 64,
+        image_width: 256,
+        image_height: 240,
     };
 
     /// The paper's stereo sizes with a coarse search of 96 instead of 64 coarse px (disparities
@@ -84,8 +96,10 @@ impl PipelineConfig {
         ..StereoConfig::PAPER
     };
 
-    /// Checks every part, and that stereo and motion use the same fine grid (the tracker joins
-    /// them cell by cell).
+    /// Checks every part, that stereo and motion use the same fine grid (the tracker joins
+    /// them cell by cell), and that the image size holds every level's grid and search area
+    /// (the coarse level's at half the size), so that a config that cannot match fails here
+    /// rather than on every frame.
     pub fn validate(&self) -> Result<()> {
         self.stereo.validate()?;
         self.motion.validate()?;
@@ -106,6 +120,20 @@ impl PipelineConfig {
                 why: "must be 0..=1024",
             });
         }
+        let (w, h) = (self.image_width, self.image_height);
+        for (field, v) in [("image_width", w), ("image_height", h)] {
+            if v == 0 {
+                return Err(VisionError::InvalidConfig {
+                    field,
+                    value: v.to_string(),
+                    why: "must be > 0",
+                });
+            }
+        }
+        let what = "the configured image (image_width x image_height)";
+        self.stereo.fine.check_fits(what, "fine", w, h)?;
+        self.stereo.coarse.check_fits(what, "coarse", w / 2, h / 2)?;
+        self.motion.level.check_fits(what, "motion", w, h)?;
         Ok(())
     }
 }
@@ -168,8 +196,8 @@ pub struct VisualPipeline {
     trackers: [RegionTracker; 2],
     /// Selections waiting for the first frame (which fixes the grid).
     pending: Option<[PixelSelection; 2]>,
+    /// The previous frame's images, of the configured size.
     prev: Option<[Vec<u8>; 2]>,
-    size: Option<(usize, usize)>,
     frame: u64,
 }
 
@@ -187,7 +215,6 @@ impl VisualPipeline {
             config,
             pending: None,
             prev: None,
-            size: None,
             frame: 0,
         })
     }
@@ -203,19 +230,25 @@ impl VisualPipeline {
     }
 
     /// Starts an episode: forgets the previous frames and the targets, and chooses the target of
-    /// each camera on the next frame. A box must be finite with positive area.
+    /// each camera on the next frame. A box `[x0, y0, x1, y1]` must lie within the configured
+    /// image with `0 <= x0 < x1 <= image_width` and `0 <= y0 < y1 <= image_height` (so it is
+    /// finite, ordered and of positive area), its disparity in `0..=image_width`; a point
+    /// within `[0, image_width) × [0, image_height)`. Anything else is refused with a
+    /// [`VisionError::InvalidArgument`] naming `left`, `right`, `left_disparity_px` or
+    /// `right_disparity_px`, and nothing changes: a box far outside the image or an absurd
+    /// disparity would otherwise reach the tracker, whose work grows with the disparity.
     pub fn reset(&mut self, left: PixelSelection, right: PixelSelection) -> Result<()> {
-        for s in [left, right] {
-            check_selection(&s)?;
-        }
+        let size = (self.config.image_width, self.config.image_height);
+        check_selection(["left", "left_disparity_px"], &left, size)?;
+        check_selection(["right", "right_disparity_px"], &right, size)?;
         self.pending = Some([left, right]);
         self.prev = None;
-        self.size = None;
         self.frame = 0;
         Ok(())
     }
 
-    /// Runs every stage on one stereo pair. On an error (bad images) nothing changes.
+    /// Runs every stage on one stereo pair of the configured size. On an error (bad images or
+    /// odometry) nothing changes.
     ///
     /// `ego_shift_px` is how far the robot's own turn since the previous frame moved the static
     /// scene right in the image (about `focal · yaw change`, from odometry or the commanded
@@ -235,6 +268,10 @@ impl VisualPipeline {
     /// since the previous frame (odometry), `[right, forward]` in the ground plane of its
     /// previous pose. With the rig known it moves a hidden or lost target as a point that holds
     /// still ([`TrackInput::ego_step_m`]); `None` holds its disparity and position.
+    ///
+    /// `ego_shift_px` must be finite and within ±[`MAX_OFFSET_PX`] (inclusive), each component of
+    /// `ego_step_m` finite and within ±[`MAX_EGO_STEP_M`] (inclusive); both images must be
+    /// `image_width × image_height`.
     pub fn step_with_odometry(
         &mut self,
         left: &GrayImage<'_>,
@@ -242,35 +279,42 @@ impl VisualPipeline {
         ego_shift_px: Option<f64>,
         ego_step_m: Option<[f64; 2]>,
     ) -> Result<PipelineOutput> {
+        // The same bound as the motion matcher's, checked here once: the rounded shift becomes
+        // every cell's predicted offset, which the matcher then always accepts.
         if let Some(e) = ego_shift_px {
-            if !(e.is_finite() && e.abs() <= 4096.0) {
-                return Err(VisionError::BadPrediction(format!(
-                    "ego_shift_px {e} is not finite or beyond ±4096 pixels"
-                )));
+            if !(e.is_finite() && e.abs() <= MAX_OFFSET_PX) {
+                return Err(VisionError::InvalidArgument {
+                    name: "ego_shift_px",
+                    value: e.to_string(),
+                    why: format!("must be finite and within ±{MAX_OFFSET_PX} px"),
+                });
             }
         }
         if let Some(m) = ego_step_m {
-            if !m.iter().all(|v| v.is_finite() && v.abs() <= 10.0) {
-                return Err(VisionError::BadPrediction(format!(
-                    "ego_step_m {m:?} is not finite or beyond ±10 m"
-                )));
+            if !m.iter().all(|v| v.is_finite() && v.abs() <= MAX_EGO_STEP_M) {
+                return Err(VisionError::InvalidArgument {
+                    name: "ego_step_m",
+                    value: format!("({}, {})", m[0], m[1]),
+                    why: format!("each must be finite and within ±{MAX_EGO_STEP_M} m"),
+                });
             }
         }
         let start = Instant::now();
         let size = (left.width(), left.height());
-        if let Some(prev) = self.size {
-            if prev != size {
+        let want = (self.config.image_width, self.config.image_height);
+        for (name, img) in [("left", left), ("right", right)] {
+            if (img.width(), img.height()) != want {
                 return Err(VisionError::ShapeMismatch {
-                    first: "left",
-                    w1: size.0,
-                    h1: size.1,
-                    second: "the episode's previous frames",
-                    w2: prev.0,
-                    h2: prev.1,
+                    first: name,
+                    w1: img.width(),
+                    h1: img.height(),
+                    second: "the pipeline's image_width x image_height",
+                    w2: want.0,
+                    h2: want.1,
                 });
             }
         }
-        if self.pending.is_none() && self.size.is_none() {
+        if self.pending.is_none() && self.prev.is_none() {
             return Err(VisionError::InvalidConfig {
                 field: "target selection",
                 value: "none".into(),
@@ -344,7 +388,6 @@ impl VisualPipeline {
             _ => None,
         };
         self.prev = Some([left.data().to_vec(), right.data().to_vec()]);
-        self.size = Some(size);
         self.frame += 1;
         Ok(PipelineOutput {
             frame: self.frame,
@@ -376,27 +419,51 @@ impl VisualPipeline {
     }
 }
 
-fn check_selection(s: &PixelSelection) -> Result<()> {
-    let ok = match *s {
+/// Checks one camera's selection against the image size; `names` are the camera's box and
+/// disparity arguments, for the error.
+fn check_selection(
+    names: [&'static str; 2],
+    s: &PixelSelection,
+    (w, h): (usize, usize),
+) -> Result<()> {
+    let (wf, hf) = (w as f64, h as f64);
+    // Written so that NaN fails every comparison.
+    let ordered = |a: f64, b: f64, max: f64| 0.0 <= a && a < b && b <= max;
+    match *s {
         PixelSelection::Box { rect, disparity_px } => {
-            rect.iter().all(|v| v.is_finite())
-                && rect[2] > rect[0]
-                && rect[3] > rect[1]
-                && disparity_px.is_none_or(f64::is_finite)
+            let [x0, y0, x1, y1] = rect;
+            if !(ordered(x0, x1, wf) && ordered(y0, y1, hf)) {
+                return Err(VisionError::InvalidArgument {
+                    name: names[0],
+                    value: format!("({x0}, {y0}, {x1}, {y1})"),
+                    why: format!(
+                        "a box (x0, y0, x1, y1) needs 0 <= x0 < x1 <= {w} and 0 <= y0 < y1 <= {h}, \
+                         within the {w}x{h} image"
+                    ),
+                });
+            }
+            if let Some(d) = disparity_px {
+                if !(0.0..=wf).contains(&d) {
+                    return Err(VisionError::InvalidArgument {
+                        name: names[1],
+                        value: d.to_string(),
+                        why: format!("must be finite and within 0..={w} px, the image width"),
+                    });
+                }
+            }
         }
-        PixelSelection::Point { x, y } => x.is_finite() && y.is_finite(),
-        PixelSelection::Nearest => true,
-    };
-    if ok {
-        Ok(())
-    } else {
-        Err(VisionError::InvalidConfig {
-            field: "target selection",
-            value: format!("{s:?}"),
-            why:
-                "a box needs finite x0 < x1, y0 < y1 (and a finite disparity); a point finite x, y",
-        })
+        PixelSelection::Point { x, y } => {
+            if !((0.0..wf).contains(&x) && (0.0..hf).contains(&y)) {
+                return Err(VisionError::InvalidArgument {
+                    name: names[0],
+                    value: format!("({x}, {y})"),
+                    why: format!("a point needs 0 <= x < {w} and 0 <= y < {h}"),
+                });
+            }
+        }
+        PixelSelection::Nearest => {}
     }
+    Ok(())
 }
 
 fn to_cells(grid: &crate::block::Grid, s: PixelSelection) -> TargetSelection {
@@ -601,18 +668,182 @@ mod tests {
         ));
         assert!(matches!(
             p.step(&li, &ri, Some(f64::NAN)),
-            Err(VisionError::BadPrediction(_))
+            Err(VisionError::InvalidArgument {
+                name: "ego_shift_px",
+                ..
+            })
         ));
         for step in [[0.0, f64::INFINITY], [11.0, 0.0]] {
             assert!(matches!(
                 p.step_with_odometry(&li, &ri, None, Some(step)),
-                Err(VisionError::BadPrediction(_))
+                Err(VisionError::InvalidArgument {
+                    name: "ego_step_m",
+                    ..
+                })
             ));
         }
         assert_eq!(p.frame(), 1);
         let out = p.step(&li, &ri, None).unwrap();
         assert_eq!(out.frame, 2);
         assert!(out.cameras[1].motion.is_some());
+    }
+
+    fn boxed(rect: [f64; 4], disparity_px: Option<f64>) -> PixelSelection {
+        PixelSelection::Box { rect, disparity_px }
+    }
+
+    /// The name in an `InvalidArgument`, or a panic naming what came instead.
+    fn argument(r: Result<()>) -> &'static str {
+        match r {
+            Err(VisionError::InvalidArgument { name, .. }) => name,
+            other => panic!("expected an invalid argument, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn boxes_and_hints_outside_the_image_are_refused_by_name() {
+        let mut p = VisualPipeline::new(PipelineConfig::DEFAULT, Kernel::Scalar).unwrap();
+        let n = PixelSelection::Nearest;
+        let big = 1e20;
+        for rect in [
+            [-big, -big, big, big],
+            [-1.0, 0.0, 10.0, 10.0],
+            [0.0, 0.0, 257.0, 10.0],
+            [0.0, 0.0, 10.0, 241.0],
+            [10.0, 0.0, 10.0, 10.0],
+            [0.0, f64::NAN, 10.0, 10.0],
+            [0.0, 0.0, f64::INFINITY, 10.0],
+        ] {
+            assert_eq!(argument(p.reset(boxed(rect, None), n)), "left", "{rect:?}");
+            assert_eq!(argument(p.reset(n, boxed(rect, None))), "right", "{rect:?}");
+        }
+        let inside = [0.0, 0.0, 256.0, 240.0];
+        for d in [1e10, -1.0, 257.0, f64::NAN, f64::INFINITY] {
+            let r = p.reset(boxed(inside, Some(d)), n);
+            assert_eq!(argument(r), "left_disparity_px", "{d}");
+            let r = p.reset(n, boxed(inside, Some(d)));
+            assert_eq!(argument(r), "right_disparity_px", "{d}");
+        }
+        for (x, y) in [(256.0, 0.0), (0.0, 240.0), (-0.5, 3.0), (f64::NAN, 1.0)] {
+            let r = p.reset(PixelSelection::Point { x, y }, n);
+            assert_eq!(argument(r), "left", "{x} {y}");
+        }
+        // The edges are inside; nothing refused left a selection behind.
+        p.reset(boxed(inside, Some(0.0)), boxed(inside, Some(256.0)))
+            .unwrap();
+        p.reset(PixelSelection::Point { x: 255.9, y: 0.0 }, n)
+            .unwrap();
+    }
+
+    #[test]
+    fn the_ego_shift_bound_is_the_motion_matchers_own() {
+        // ±4096 is accepted on the first frame and on the later ones, where it centres the
+        // motion windows (before, the step took 4096 and the matcher then refused it).
+        let mut p = VisualPipeline::new(PipelineConfig::DEFAULT, Kernel::Scalar).unwrap();
+        let (l, r) = scene(96, 30, 0);
+        let li = GrayImage::new("left", &l, W, H).unwrap();
+        let ri = GrayImage::new("right", &r, W, H).unwrap();
+        p.reset(PixelSelection::Nearest, PixelSelection::Nearest)
+            .unwrap();
+        for e in [MAX_OFFSET_PX, -MAX_OFFSET_PX, MAX_OFFSET_PX] {
+            let out = p.step(&li, &ri, Some(e)).unwrap();
+            assert_eq!(out.cameras[0].global_shift_px, if out.frame == 1 { 0 } else { e as i64 });
+        }
+        let beyond = MAX_OFFSET_PX + 0.5;
+        for e in [beyond, -beyond] {
+            assert!(matches!(
+                p.step(&li, &ri, Some(e)),
+                Err(VisionError::InvalidArgument {
+                    name: "ego_shift_px",
+                    ..
+                })
+            ));
+        }
+        let edge = [MAX_EGO_STEP_M, -MAX_EGO_STEP_M];
+        p.step_with_odometry(&li, &ri, None, Some(edge)).unwrap();
+        assert_eq!(p.frame(), 4);
+    }
+
+    #[test]
+    fn images_of_another_size_than_the_configured_one_are_refused() {
+        let mut p = VisualPipeline::new(PipelineConfig::DEFAULT, Kernel::Scalar).unwrap();
+        p.reset(PixelSelection::Nearest, PixelSelection::Nearest)
+            .unwrap();
+        let (l, r) = scene(96, 30, 0);
+        let li = GrayImage::new("left", &l, W, H).unwrap();
+        let ri = GrayImage::new("right", &r, W, H).unwrap();
+        // Larger images hold the grids too; they are refused all the same, on the first frame.
+        let big = vec![0u8; 2 * W * 2 * H];
+        let bi = GrayImage::new("left", &big, 2 * W, 2 * H).unwrap();
+        let one = [7u8];
+        let oi = GrayImage::new("right", &one, 1, 1).unwrap();
+        for (a, b, name, size) in [
+            (&bi, &bi, "left", (2 * W, 2 * H)),
+            (&li, &bi, "right", (2 * W, 2 * H)),
+            (&oi, &oi, "left", (1, 1)),
+            (&li, &oi, "right", (1, 1)),
+        ] {
+            match p.step(a, b, None) {
+                Err(e @ VisionError::ShapeMismatch { .. }) => {
+                    let msg = e.to_string();
+                    assert!(msg.contains(name), "{msg}");
+                    assert!(msg.contains(&format!("{}x{}", size.0, size.1)), "{msg}");
+                    assert!(msg.contains("256x240"), "{msg}");
+                }
+                other => panic!("{other:?}"),
+            }
+        }
+        assert_eq!(p.frame(), 0);
+        p.step(&li, &ri, None).unwrap();
+        // A pipeline configured for the larger size takes it.
+        let cfg = PipelineConfig {
+            image_width: 2 * W,
+            image_height: 2 * H,
+            ..PipelineConfig::DEFAULT
+        };
+        let mut q = VisualPipeline::new(cfg, Kernel::Scalar).unwrap();
+        q.reset(PixelSelection::Nearest, PixelSelection::Nearest)
+            .unwrap();
+        q.step(&bi, &bi, None).unwrap();
+    }
+
+    #[test]
+    fn an_image_size_that_cannot_hold_the_levels_is_refused_at_construction() {
+        for (w, h, field) in [(0, 240, "image_width"), (256, 0, "image_height")] {
+            let cfg = PipelineConfig {
+                image_width: w,
+                image_height: h,
+                ..PipelineConfig::DEFAULT
+            };
+            assert!(matches!(
+                VisualPipeline::new(cfg, Kernel::Scalar),
+                Err(VisionError::InvalidConfig { field: f, .. }) if f == field
+            ));
+        }
+        // 200 px hold no 16 cells of 16 px; at half of 256 px no coarse search 200 px wide.
+        let wide = StereoConfig {
+            coarse: LevelConfig {
+                search_w: 200,
+                ..StereoConfig::PAPER.coarse
+            },
+            ..StereoConfig::PAPER
+        };
+        for (w, h, stereo, level) in [
+            (200, 240, StereoConfig::PAPER, "fine"),
+            (1, 1, StereoConfig::PAPER, "fine"),
+            (256, 240, wide, "coarse"),
+        ] {
+            let cfg = PipelineConfig {
+                image_width: w,
+                image_height: h,
+                stereo,
+                ..PipelineConfig::DEFAULT
+            };
+            match VisualPipeline::new(cfg, Kernel::Scalar) {
+                Err(VisionError::TooSmall { level: l, .. }) => assert_eq!(l, level, "{w}x{h}"),
+                other => panic!("{w}x{h}: {other:?}"),
+            }
+        }
     }
 
     #[test]
