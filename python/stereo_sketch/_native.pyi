@@ -16,7 +16,8 @@ N_IMAGE_STATUSES: Final[int]
 N_STATES: Final[int]
 
 class VisionError(ValueError):
-    """Bad input to the vision core: wrong dtype, shape or size, or an invalid config value."""
+    """Bad input to the vision core: wrong dtype, shape or size, a value of the wrong type, an
+    argument out of its range, or an invalid config value; the message names the argument."""
 
 __all__ = [
     "NO_SAD",
@@ -190,7 +191,7 @@ class StereoMatcher:
         self,
         left: NDArray[np.uint8],
         right: NDArray[np.uint8],
-        reference: Literal["left", "right"] = "left",
+        reference: Literal["left", "right"] = ...,
         coarse_left: NDArray[np.uint8] | None = None,
         coarse_right: NDArray[np.uint8] | None = None,
     ) -> StereoResult: ...
@@ -236,6 +237,8 @@ class VisualPipeline:
         max_occluded_frames: int = ...,
         depth_gate_px: float = ...,
         max_global_shift_px: int = ...,
+        image_width: int = ...,
+        image_height: int = ...,
         rig: tuple[float, float, float, float, float, float] | None = None,
     ) -> Self: ...
     def reset(

@@ -29,7 +29,8 @@ def make_pipeline(
     """A pipeline whose class cut points are those of ``status`` (the oracle's by default), for
     the rig ``camera`` (the simulator's default rig when None); ``stereo`` defaults to the
     pipeline's own (the paper's sizes with a coarse search of 96 instead of 64 coarse px, so
-    that the target is still matched 0.25–0.4 m ahead, where the goal is)."""
+    that the target is still matched 0.25–0.4 m ahead, where the goal is). The pipeline takes
+    images of the camera's size only, and bounds the target boxes by it."""
     s = status or StatusConfig()
     cam = camera or CameraConfig()
     return VisualPipeline(
@@ -41,5 +42,7 @@ def make_pipeline(
         near_min_px=s.near_min_px,
         no_occlusion_min_visible=s.no_occlusion_min_visible,
         complete_max_visible=s.complete_max_visible,
+        image_width=cam.width,
+        image_height=cam.height,
         rig=rig_of(cam),
     )

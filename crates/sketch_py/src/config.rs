@@ -5,7 +5,38 @@
 use pyo3::prelude::*;
 use sketch_vision::{Kernel, LevelConfig, Thresholds};
 
+use crate::args::named_args;
 use crate::{vision_error, CoreError};
+
+named_args! {
+    stereo_coarse_cols: i64 = "invalid config", "coarse_cols", "a 64-bit int";
+    stereo_coarse_rows: i64 = "invalid config", "coarse_rows", "a 64-bit int";
+    stereo_coarse_block: i64 = "invalid config", "coarse_block", "a 64-bit int";
+    stereo_coarse_search_w: i64 = "invalid config", "coarse_search_w", "a 64-bit int";
+    stereo_coarse_search_h: i64 = "invalid config", "coarse_search_h", "a 64-bit int";
+    stereo_fine_cols: i64 = "invalid config", "fine_cols", "a 64-bit int";
+    stereo_fine_rows: i64 = "invalid config", "fine_rows", "a 64-bit int";
+    stereo_fine_block: i64 = "invalid config", "fine_block", "a 64-bit int";
+    stereo_fine_search_w: i64 = "invalid config", "fine_search_w", "a 64-bit int";
+    stereo_fine_search_h: i64 = "invalid config", "fine_search_h", "a 64-bit int";
+    stereo_min_texture: f64 = "invalid config", "min_texture", "a float";
+    stereo_uniqueness: f64 = "invalid config", "uniqueness", "a float";
+    stereo_lr_tolerance: i64 = "invalid config", "lr_tolerance", "a 64-bit int";
+    stereo_subpixel: bool = "invalid config", "subpixel", "a bool";
+    stereo_parallel: bool = "invalid config", "parallel", "a bool";
+    stereo_kernel: String = "invalid config", "kernel", "'auto', 'scalar' or 'simd'";
+}
+named_args! {
+    motion_cols: i64 = "invalid config", "cols", "a 64-bit int";
+    motion_rows: i64 = "invalid config", "rows", "a 64-bit int";
+    motion_block: i64 = "invalid config", "block", "a 64-bit int";
+    motion_search_w: i64 = "invalid config", "search_w", "a 64-bit int";
+    motion_search_h: i64 = "invalid config", "search_h", "a 64-bit int";
+    motion_min_texture: f64 = "invalid config", "min_texture", "a float";
+    motion_uniqueness: f64 = "invalid config", "uniqueness", "a float";
+    motion_parallel: bool = "invalid config", "parallel", "a bool";
+    motion_kernel: String = "invalid config", "kernel", "'auto', 'scalar' or 'simd'";
+}
 
 const S: sketch_vision::StereoConfig = sketch_vision::StereoConfig::PAPER;
 const M: sketch_vision::MotionConfig = sketch_vision::MotionConfig::PAPER;
@@ -37,7 +68,7 @@ pub(crate) fn kernel(name: &str) -> PyResult<Kernel> {
 }
 
 /// Coarse-to-fine stereo settings; the defaults are the paper's (see docs/matching.md).
-#[pyclass(module = "stereo_sketch._native", get_all, set_all, eq, from_py_object)]
+#[pyclass(module = "stereo_sketch._native", get_all, eq, from_py_object)]
 #[derive(Clone, Debug, PartialEq)]
 pub struct StereoConfig {
     coarse_cols: i64,
@@ -82,22 +113,22 @@ impl StereoConfig {
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
-        coarse_cols: i64,
-        coarse_rows: i64,
-        coarse_block: i64,
-        coarse_search_w: i64,
-        coarse_search_h: i64,
-        fine_cols: i64,
-        fine_rows: i64,
-        fine_block: i64,
-        fine_search_w: i64,
-        fine_search_h: i64,
-        min_texture: f64,
-        uniqueness: f64,
-        lr_tolerance: i64,
-        subpixel: bool,
-        parallel: bool,
-        kernel: String,
+        #[pyo3(from_py_with = stereo_coarse_cols)] coarse_cols: i64,
+        #[pyo3(from_py_with = stereo_coarse_rows)] coarse_rows: i64,
+        #[pyo3(from_py_with = stereo_coarse_block)] coarse_block: i64,
+        #[pyo3(from_py_with = stereo_coarse_search_w)] coarse_search_w: i64,
+        #[pyo3(from_py_with = stereo_coarse_search_h)] coarse_search_h: i64,
+        #[pyo3(from_py_with = stereo_fine_cols)] fine_cols: i64,
+        #[pyo3(from_py_with = stereo_fine_rows)] fine_rows: i64,
+        #[pyo3(from_py_with = stereo_fine_block)] fine_block: i64,
+        #[pyo3(from_py_with = stereo_fine_search_w)] fine_search_w: i64,
+        #[pyo3(from_py_with = stereo_fine_search_h)] fine_search_h: i64,
+        #[pyo3(from_py_with = stereo_min_texture)] min_texture: f64,
+        #[pyo3(from_py_with = stereo_uniqueness)] uniqueness: f64,
+        #[pyo3(from_py_with = stereo_lr_tolerance)] lr_tolerance: i64,
+        #[pyo3(from_py_with = stereo_subpixel)] subpixel: bool,
+        #[pyo3(from_py_with = stereo_parallel)] parallel: bool,
+        #[pyo3(from_py_with = stereo_kernel)] kernel: String,
     ) -> PyResult<Self> {
         let c = Self {
             coarse_cols,
@@ -119,6 +150,39 @@ impl StereoConfig {
         };
         c.to_core()?;
         Ok(c)
+    }
+
+    /// Sets one field, checked as the constructor checks it: a value of the wrong type or out
+    /// of range is a `VisionError` naming the field, and the config is then unchanged.
+    fn __setattr__(&mut self, name: &str, value: &Bound<'_, PyAny>) -> PyResult<()> {
+        let mut next = self.clone();
+        match name {
+            "coarse_cols" => next.coarse_cols = stereo_coarse_cols(value)?,
+            "coarse_rows" => next.coarse_rows = stereo_coarse_rows(value)?,
+            "coarse_block" => next.coarse_block = stereo_coarse_block(value)?,
+            "coarse_search_w" => next.coarse_search_w = stereo_coarse_search_w(value)?,
+            "coarse_search_h" => next.coarse_search_h = stereo_coarse_search_h(value)?,
+            "fine_cols" => next.fine_cols = stereo_fine_cols(value)?,
+            "fine_rows" => next.fine_rows = stereo_fine_rows(value)?,
+            "fine_block" => next.fine_block = stereo_fine_block(value)?,
+            "fine_search_w" => next.fine_search_w = stereo_fine_search_w(value)?,
+            "fine_search_h" => next.fine_search_h = stereo_fine_search_h(value)?,
+            "min_texture" => next.min_texture = stereo_min_texture(value)?,
+            "uniqueness" => next.uniqueness = stereo_uniqueness(value)?,
+            "lr_tolerance" => next.lr_tolerance = stereo_lr_tolerance(value)?,
+            "subpixel" => next.subpixel = stereo_subpixel(value)?,
+            "parallel" => next.parallel = stereo_parallel(value)?,
+            "kernel" => next.kernel = stereo_kernel(value)?,
+            other => {
+                return Err(pyo3::exceptions::PyAttributeError::new_err(format!(
+                    "{} has no field {other:?}",
+                    "StereoConfig"
+                )))
+            }
+        }
+        next.to_core()?;
+        *self = next;
+        Ok(())
     }
 
     fn __repr__(&self) -> String {
@@ -188,7 +252,7 @@ impl StereoConfig {
 }
 
 /// Motion matcher settings; the defaults are the paper's.
-#[pyclass(module = "stereo_sketch._native", get_all, set_all, eq, from_py_object)]
+#[pyclass(module = "stereo_sketch._native", get_all, eq, from_py_object)]
 #[derive(Clone, Debug, PartialEq)]
 pub struct MotionConfig {
     cols: i64,
@@ -219,15 +283,15 @@ impl MotionConfig {
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
-        cols: i64,
-        rows: i64,
-        block: i64,
-        search_w: i64,
-        search_h: i64,
-        min_texture: f64,
-        uniqueness: f64,
-        parallel: bool,
-        kernel: String,
+        #[pyo3(from_py_with = motion_cols)] cols: i64,
+        #[pyo3(from_py_with = motion_rows)] rows: i64,
+        #[pyo3(from_py_with = motion_block)] block: i64,
+        #[pyo3(from_py_with = motion_search_w)] search_w: i64,
+        #[pyo3(from_py_with = motion_search_h)] search_h: i64,
+        #[pyo3(from_py_with = motion_min_texture)] min_texture: f64,
+        #[pyo3(from_py_with = motion_uniqueness)] uniqueness: f64,
+        #[pyo3(from_py_with = motion_parallel)] parallel: bool,
+        #[pyo3(from_py_with = motion_kernel)] kernel: String,
     ) -> PyResult<Self> {
         let c = Self {
             cols,
@@ -242,6 +306,32 @@ impl MotionConfig {
         };
         c.to_core()?;
         Ok(c)
+    }
+
+    /// Sets one field, checked as the constructor checks it: a value of the wrong type or out
+    /// of range is a `VisionError` naming the field, and the config is then unchanged.
+    fn __setattr__(&mut self, name: &str, value: &Bound<'_, PyAny>) -> PyResult<()> {
+        let mut next = self.clone();
+        match name {
+            "cols" => next.cols = motion_cols(value)?,
+            "rows" => next.rows = motion_rows(value)?,
+            "block" => next.block = motion_block(value)?,
+            "search_w" => next.search_w = motion_search_w(value)?,
+            "search_h" => next.search_h = motion_search_h(value)?,
+            "min_texture" => next.min_texture = motion_min_texture(value)?,
+            "uniqueness" => next.uniqueness = motion_uniqueness(value)?,
+            "parallel" => next.parallel = motion_parallel(value)?,
+            "kernel" => next.kernel = motion_kernel(value)?,
+            other => {
+                return Err(pyo3::exceptions::PyAttributeError::new_err(format!(
+                    "{} has no field {other:?}",
+                    "MotionConfig"
+                )))
+            }
+        }
+        next.to_core()?;
+        *self = next;
+        Ok(())
     }
 
     fn __repr__(&self) -> String {

@@ -2,8 +2,11 @@
 //!
 //! Inputs are checked (type, dtype, ndim, emptiness, contiguity, size) before any pointer is
 //! taken; a C-contiguous uint8 array is read in place, and the interpreter lock is released while
-//! matching. Every failure is a `VisionError` (a `ValueError`) with a message naming the problem.
+//! matching. Every failure is a `VisionError` (a `ValueError`) with a message naming the problem
+//! and the argument: a value of the wrong type too ([`args`]), so the argument is named where
+//! pyo3's own conversion error would not name it.
 
+mod args;
 mod arrays;
 mod config;
 mod matchers;
@@ -15,7 +18,8 @@ pyo3::create_exception!(
     _native,
     VisionError,
     pyo3::exceptions::PyValueError,
-    "Bad input to the vision core: wrong dtype, shape or size, or an invalid config value."
+    "Bad input to the vision core: wrong dtype, shape or size, a value of the wrong type, an \
+     argument out of its range, or an invalid config value; the message names the argument."
 );
 
 /// Wraps the core error so it can become a Python exception (the orphan rule forbids

@@ -4,9 +4,16 @@ use numpy::{PyArray2, PyArrayMethods, PyReadonlyArray3, PyUntypedArray, PyUntype
 use pyo3::prelude::*;
 use sketch_vision::{GridMatch, Reference};
 
+use crate::args::named_args;
 use crate::arrays::{gray, grid_array, readonly_2d};
 use crate::config;
 use crate::{vision_error, CoreError};
+
+named_args! {
+    stereo_config: Option<config::StereoConfig> = "invalid argument", "config", "a StereoConfig or None";
+    motion_config: Option<config::MotionConfig> = "invalid argument", "config", "a MotionConfig or None";
+    reference_arg: String = "invalid argument", "reference", "'left' or 'right'";
+}
 
 fn reference(name: &str) -> PyResult<Reference> {
     match name {
@@ -250,7 +257,9 @@ pub struct StereoMatcher {
 impl StereoMatcher {
     #[new]
     #[pyo3(signature = (config = None))]
-    fn new(config: Option<config::StereoConfig>) -> PyResult<Self> {
+    fn new(
+        #[pyo3(from_py_with = stereo_config)] config: Option<config::StereoConfig>,
+    ) -> PyResult<Self> {
         let config = match config {
             Some(c) => c,
             None => config::StereoConfig::paper()?,
@@ -277,17 +286,17 @@ impl StereoMatcher {
 
     /// Matches one direction. `coarse_left`/`coarse_right` (both or neither) replace the 2×2
     /// averaged coarse pair.
-    #[pyo3(name = "match", signature = (left, right, reference = "left", coarse_left = None, coarse_right = None))]
+    #[pyo3(name = "match", signature = (left, right, reference = "left".to_string(), coarse_left = None, coarse_right = None))]
     fn match_(
         &self,
         py: Python<'_>,
         left: &Bound<'_, PyAny>,
         right: &Bound<'_, PyAny>,
-        reference: &str,
+        #[pyo3(from_py_with = reference_arg)] reference: String,
         coarse_left: Option<&Bound<'_, PyAny>>,
         coarse_right: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<StereoResult> {
-        let reference = self::reference(reference)?;
+        let reference = self::reference(&reference)?;
         let (la, ra) = (
             readonly_2d::<u8>("left", "uint8", left)?,
             readonly_2d::<u8>("right", "uint8", right)?,
@@ -376,7 +385,9 @@ pub struct MotionMatcher {
 impl MotionMatcher {
     #[new]
     #[pyo3(signature = (config = None))]
-    fn new(config: Option<config::MotionConfig>) -> PyResult<Self> {
+    fn new(
+        #[pyo3(from_py_with = motion_config)] config: Option<config::MotionConfig>,
+    ) -> PyResult<Self> {
         let config = match config {
             Some(c) => c,
             None => config::MotionConfig::paper()?,

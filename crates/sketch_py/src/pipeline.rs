@@ -9,12 +9,39 @@ use sketch_vision::state::{self, TargetStatus};
 use sketch_vision::track::TrackState;
 use sketch_vision::Grid;
 
+use crate::args::named_args;
 use crate::arrays::{gray, grid_array, readonly_2d};
 use crate::config;
 use crate::matchers::{MotionResult, StereoResult};
 use crate::{vision_error, CoreError};
 
 const D: core::PipelineConfig = core::PipelineConfig::DEFAULT;
+
+named_args! {
+    new_stereo: Option<config::StereoConfig> = "invalid config", "stereo", "a StereoConfig or None";
+    new_motion: Option<config::MotionConfig> = "invalid config", "motion", "a MotionConfig or None";
+    new_left_max: f64 = "invalid config", "left_max", "a float";
+    new_right_min: f64 = "invalid config", "right_min", "a float";
+    new_far_max_px: f64 = "invalid config", "far_max_px", "a float";
+    new_near_min_px: f64 = "invalid config", "near_min_px", "a float";
+    new_no_occlusion_min_visible: f64 = "invalid config", "no_occlusion_min_visible", "a float";
+    new_complete_max_visible: f64 = "invalid config", "complete_max_visible", "a float";
+    new_stereo_sad_ratio: f64 = "invalid config", "stereo_sad_ratio", "a float";
+    new_motion_sad_ratio: f64 = "invalid config", "motion_sad_ratio", "a float";
+    new_max_occluded_frames: i64 = "invalid config", "max_occluded_frames", "a 64-bit int";
+    new_depth_gate_px: f64 = "invalid config", "depth_gate_px", "a float";
+    new_max_global_shift_px: i64 = "invalid config", "max_global_shift_px", "a 64-bit int";
+    new_image_width: i64 = "invalid config", "image_width", "a 64-bit int";
+    new_image_height: i64 = "invalid config", "image_height", "a 64-bit int";
+    new_rig: Option<(f64, f64, f64, f64, f64, f64)> = "invalid config", "rig", "None or a tuple of 6 floats (focal_px, baseline_m, height_m, tilt_deg, cx, cy)";
+    call_left: Option<(f64, f64, f64, f64)> = "invalid argument", "left", "None or a box (x0, y0, x1, y1) of 4 floats";
+    call_right: Option<(f64, f64, f64, f64)> = "invalid argument", "right", "None or a box (x0, y0, x1, y1) of 4 floats";
+    call_left_disparity_px: Option<f64> = "invalid argument", "left_disparity_px", "None or a float";
+    call_right_disparity_px: Option<f64> = "invalid argument", "right_disparity_px", "None or a float";
+    call_ego_shift_px: Option<f64> = "invalid argument", "ego_shift_px", "None or a float";
+    call_ego_step_m: Option<(f64, f64)> = "invalid argument", "ego_step_m", "None or a pair of floats (right, forward)";
+}
+
 
 /// The stateful visual pipeline of one robot: stereo both ways, motion per camera,
 /// segmentation, tracking, occlusion, status and state, in one call per frame.
@@ -68,24 +95,28 @@ impl VisualPipeline {
         max_occluded_frames = D.tracker.max_occluded_frames as i64,
         depth_gate_px = D.tracker.depth_gate_px,
         max_global_shift_px = D.max_global_shift_px as i64,
+        image_width = D.image_width as i64,
+        image_height = D.image_height as i64,
         rig = None,
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
-        stereo: Option<config::StereoConfig>,
-        motion: Option<config::MotionConfig>,
-        left_max: f64,
-        right_min: f64,
-        far_max_px: f64,
-        near_min_px: f64,
-        no_occlusion_min_visible: f64,
-        complete_max_visible: f64,
-        stereo_sad_ratio: f64,
-        motion_sad_ratio: f64,
-        max_occluded_frames: i64,
-        depth_gate_px: f64,
-        max_global_shift_px: i64,
-        rig: Option<(f64, f64, f64, f64, f64, f64)>,
+        #[pyo3(from_py_with = new_stereo)] stereo: Option<config::StereoConfig>,
+        #[pyo3(from_py_with = new_motion)] motion: Option<config::MotionConfig>,
+        #[pyo3(from_py_with = new_left_max)] left_max: f64,
+        #[pyo3(from_py_with = new_right_min)] right_min: f64,
+        #[pyo3(from_py_with = new_far_max_px)] far_max_px: f64,
+        #[pyo3(from_py_with = new_near_min_px)] near_min_px: f64,
+        #[pyo3(from_py_with = new_no_occlusion_min_visible)] no_occlusion_min_visible: f64,
+        #[pyo3(from_py_with = new_complete_max_visible)] complete_max_visible: f64,
+        #[pyo3(from_py_with = new_stereo_sad_ratio)] stereo_sad_ratio: f64,
+        #[pyo3(from_py_with = new_motion_sad_ratio)] motion_sad_ratio: f64,
+        #[pyo3(from_py_with = new_max_occluded_frames)] max_occluded_frames: i64,
+        #[pyo3(from_py_with = new_depth_gate_px)] depth_gate_px: f64,
+        #[pyo3(from_py_with = new_max_global_shift_px)] max_global_shift_px: i64,
+        #[pyo3(from_py_with = new_image_width)] image_width: i64,
+        #[pyo3(from_py_with = new_image_height)] image_height: i64,
+        #[pyo3(from_py_with = new_rig)] rig: Option<(f64, f64, f64, f64, f64, f64)>,
     ) -> PyResult<Self> {
         let stereo_given = stereo.is_some();
         let (mut stereo, kernel) = stereo
@@ -124,6 +155,14 @@ impl VisualPipeline {
                 "invalid config: max_global_shift_px = {max_global_shift_px} (must be >= 0)"
             ))
         })?;
+        for (field, v, out) in [
+            ("image_width", image_width, &mut cfg.image_width),
+            ("image_height", image_height, &mut cfg.image_height),
+        ] {
+            *out = usize::try_from(v).map_err(|_| {
+                vision_error(format!("invalid config: {field} = {v} (must be > 0)"))
+            })?;
+        }
         // The rig (focal px, baseline m, height m, tilt degrees, principal point px) makes the
         // tracker ground the target on the floor and let it lean (sketch_vision::rig).
         cfg.tracker.rig = rig.map(|(f, b, h, tilt_deg, cx, cy)| sketch_vision::Rig {
@@ -143,10 +182,10 @@ impl VisualPipeline {
     #[pyo3(signature = (left = None, right = None, *, left_disparity_px = None, right_disparity_px = None))]
     fn reset(
         &mut self,
-        left: Option<(f64, f64, f64, f64)>,
-        right: Option<(f64, f64, f64, f64)>,
-        left_disparity_px: Option<f64>,
-        right_disparity_px: Option<f64>,
+        #[pyo3(from_py_with = call_left)] left: Option<(f64, f64, f64, f64)>,
+        #[pyo3(from_py_with = call_right)] right: Option<(f64, f64, f64, f64)>,
+        #[pyo3(from_py_with = call_left_disparity_px)] left_disparity_px: Option<f64>,
+        #[pyo3(from_py_with = call_right_disparity_px)] right_disparity_px: Option<f64>,
     ) -> PyResult<()> {
         let l = selection("left", left, left_disparity_px)?;
         let r = selection("right", right, right_disparity_px)?;
@@ -172,8 +211,8 @@ impl VisualPipeline {
         py: Python<'_>,
         left: &Bound<'_, PyAny>,
         right: &Bound<'_, PyAny>,
-        ego_shift_px: Option<f64>,
-        ego_step_m: Option<(f64, f64)>,
+        #[pyo3(from_py_with = call_ego_shift_px)] ego_shift_px: Option<f64>,
+        #[pyo3(from_py_with = call_ego_step_m)] ego_step_m: Option<(f64, f64)>,
     ) -> PyResult<PipelineOutput> {
         let (la, ra) = (
             readonly_2d::<u8>("left", "uint8", left)?,
