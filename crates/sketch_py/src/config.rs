@@ -49,6 +49,19 @@ fn size(field: &str, v: i64) -> PyResult<usize> {
     })
 }
 
+/// A level's config error under the Python fields' names: the core names the field of a level
+/// without the level (`cols`, "level coarse"; a search area "must be block..=1024 pixels"), this
+/// config spells them `coarse_cols`, `coarse_block`.
+fn level_field(e: sketch_vision::VisionError, prefix: &str) -> PyErr {
+    match e {
+        sketch_vision::VisionError::InvalidConfig { field, value, why } => vision_error(format!(
+            "invalid config: {prefix}{field} = {value} ({})",
+            why.replace("block", &format!("{prefix}block"))
+        )),
+        other => CoreError(other).into(),
+    }
+}
+
 /// Parses `"auto" | "scalar" | "simd"`.
 pub(crate) fn kernel(name: &str) -> PyResult<Kernel> {
     match name {
@@ -246,6 +259,12 @@ impl StereoConfig {
             subpixel: self.subpixel,
             parallel: self.parallel,
         };
+        cfg.coarse
+            .validate("coarse")
+            .map_err(|e| level_field(e, "coarse_"))?;
+        cfg.fine
+            .validate("fine")
+            .map_err(|e| level_field(e, "fine_"))?;
         cfg.validate().map_err(CoreError)?;
         Ok((cfg, kernel(&self.kernel)?))
     }
