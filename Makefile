@@ -3,7 +3,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.deps-installed
 
-.PHONY: demo test build lint lint-rust lint-python test-rust test-python bench bench-compare clean
+.PHONY: demo test build lint lint-rust lint-python test-rust test-python fuzz bench bench-compare clean
 
 $(STAMP): pyproject.toml
 	python3 -m venv $(VENV)
@@ -37,6 +37,13 @@ test-python: build
 lint: lint-rust lint-python
 
 test: lint test-rust test-python
+
+# A longer run of the native core's fuzz test (tests/test_native_fuzz.py, 120 fixed cases per
+# test in `make test`): FUZZ_EXAMPLES fresh random cases per test (default 5000), each under the
+# test's watchdog. Not part of `make test` or CI.
+FUZZ_EXAMPLES ?= 5000
+fuzz: build
+	NATIVE_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) NATIVE_FUZZ_RANDOM=1 $(PY) -m pytest tests/test_native_fuzz.py -x -q
 
 # Criterion benches, then their medians as a table.
 bench: build

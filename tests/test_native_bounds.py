@@ -49,6 +49,8 @@ def test_a_disparity_hint_beyond_the_image_width_is_refused(side: str, d: float)
         (0.0, 0.0, 256.5, 100.0),
         (0.0, 0.0, 100.0, 240.5),
         (50.0, 0.0, 50.0, 100.0),
+        (50.0, 0.0, 50.5, 100.0),
+        (0.0, 0.0, 5e-324, 5e-324),  # found by the fuzz test: no area left in cells
         (60.0, 0.0, 50.0, 100.0),
         (0.0, math.nan, 100.0, 100.0),
         (0.0, 0.0, math.inf, 100.0),

@@ -136,12 +136,12 @@ def boxes(draw: st.DrawFn, w: int, h: int) -> Any:
         return None
     if pick == 1:
         return draw(st.sampled_from([*WRONG_TYPES, (1.0, 2.0, 3.0), (0, 0, 10, 10, 5), [0, 0, 10, 10]]))
-    xs = floats_near(0.0, float(w))
-    ys = floats_near(0.0, float(h))
+    xs = st.one_of(floats_near(0.0, 1.0, float(w)), st.sampled_from([5e-324, -5e-324]))
+    ys = st.one_of(floats_near(0.0, 1.0, float(h)), st.sampled_from([5e-324, -5e-324]))
     if pick <= 4:  # mostly valid boxes of every size
         x0 = draw(st.floats(0, w - 1))
         y0 = draw(st.floats(0, h - 1))
-        return (x0, y0, draw(st.floats(x0 + 0.5, w)), draw(st.floats(y0 + 0.5, h)))
+        return (x0, y0, draw(st.floats(x0 + 1.0, w)), draw(st.floats(y0 + 1.0, h)))
     return (draw(xs), draw(ys), draw(xs), draw(ys))
 
 
@@ -151,7 +151,7 @@ def box_ok(b: Any, w: int, h: int) -> bool:
     if not (isinstance(b, tuple) and len(b) == 4 and all(is_real(v) for v in b)):
         return False
     x0, y0, x1, y1 = (float(v) for v in b)
-    return 0.0 <= x0 < x1 <= w and 0.0 <= y0 < y1 <= h
+    return 0.0 <= x0 and x0 + 1.0 <= x1 <= w and 0.0 <= y0 and y0 + 1.0 <= y1 <= h
 
 
 def disparities(w: int) -> st.SearchStrategy[Any]:

@@ -231,8 +231,10 @@ impl VisualPipeline {
 
     /// Starts an episode: forgets the previous frames and the targets, and chooses the target of
     /// each camera on the next frame. A box `[x0, y0, x1, y1]` must lie within the configured
-    /// image with `0 <= x0 < x1 <= image_width` and `0 <= y0 < y1 <= image_height` (so it is
-    /// finite, ordered and of positive area), its disparity in `0..=image_width`; a point
+    /// image, at least a pixel wide and high: `0 <= x0`, `x0 + 1 <= x1 <= image_width`, and
+    /// the same for `y` with `image_height` (so it is finite, ordered and of an area that the
+    /// cells still hold: a box of 1e-300 px would be none), its disparity in
+    /// `0..=image_width`; a point
     /// within `[0, image_width) × [0, image_height)`. Anything else is refused with a
     /// [`VisionError::InvalidArgument`] naming `left`, `right`, `left_disparity_px` or
     /// `right_disparity_px`, and nothing changes: a box far outside the image or an absurd
@@ -427,8 +429,9 @@ fn check_selection(
     (w, h): (usize, usize),
 ) -> Result<()> {
     let (wf, hf) = (w as f64, h as f64);
-    // Written so that NaN fails every comparison.
-    let ordered = |a: f64, b: f64, max: f64| 0.0 <= a && a < b && b <= max;
+    // At least a pixel between the edges, so that the box in cells (a 16th of that) keeps a
+    // positive size. Written so that NaN fails every comparison.
+    let ordered = |a: f64, b: f64, max: f64| 0.0 <= a && a + 1.0 <= b && b <= max;
     match *s {
         PixelSelection::Box { rect, disparity_px } => {
             let [x0, y0, x1, y1] = rect;
@@ -437,8 +440,9 @@ fn check_selection(
                     name: names[0],
                     value: format!("({x0}, {y0}, {x1}, {y1})"),
                     why: format!(
-                        "a box (x0, y0, x1, y1) needs 0 <= x0 < x1 <= {w} and 0 <= y0 < y1 <= {h}, \
-                         within the {w}x{h} image"
+                        "a box (x0, y0, x1, y1) needs 0 <= x0, x0 + 1 <= x1 <= {w} and 0 <= y0, \
+                         y0 + 1 <= y1 <= {h}: at least a pixel wide and high, within the {w}x{h} \
+                         image"
                     ),
                 });
             }
@@ -711,6 +715,8 @@ mod tests {
             [0.0, 0.0, 257.0, 10.0],
             [0.0, 0.0, 10.0, 241.0],
             [10.0, 0.0, 10.0, 10.0],
+            [10.0, 0.0, 10.5, 10.0],
+            [0.0, 0.0, 5e-324, 5e-324],
             [0.0, f64::NAN, 10.0, 10.0],
             [0.0, 0.0, f64::INFINITY, 10.0],
         ] {
