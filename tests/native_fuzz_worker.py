@@ -72,7 +72,7 @@ def _call(fn: Any, *args: Any, **kwargs: Any) -> tuple[Outcome, Any]:
         return ("ok", None), fn(*args, **kwargs)
     except native.VisionError as e:
         return ("vision", str(e)), None
-    except Exception as e:  # noqa: BLE001 - the parent judges every other kind
+    except Exception as e:  # the parent judges every other kind
         return ("other", f"{type(e).__name__}: {e}"), None
 
 

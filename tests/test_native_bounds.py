@@ -31,7 +31,7 @@ def pair(w: int = W, h: int = H, pan: int = 0) -> tuple[np.ndarray, np.ndarray]:
 def test_a_disparity_hint_beyond_the_image_width_is_refused(side: str, d: float) -> None:
     """Before, 1e10 was accepted and every step then took time growing with it (never
     returning past ~1e12)."""
-    p = VisualPipeline()
+    p: Any = VisualPipeline()  # Any: the keyword arguments are built from `side`
     box = (100.0, 0.0, 170.0, 150.0)
     kw: dict[str, Any] = {side: box, f"{side}_disparity_px": d}
     with pytest.raises(VisionError, match=f"{side}_disparity_px = .*0..=256"):
@@ -63,7 +63,7 @@ def test_a_box_not_within_the_image_is_refused(
 ) -> None:
     """Before, (-1e20, -1e20, 1e20, 1e20) was accepted and every step from the third failed with
     an internal CellBox message."""
-    p = VisualPipeline()
+    p: Any = VisualPipeline()
     with pytest.raises(VisionError, match=rf"invalid argument: {side} = .*within the 256x240"):
         p.reset(**{side: box})
     with pytest.raises(VisionError, match="reset"):
@@ -100,10 +100,10 @@ def test_an_ego_shift_of_4096_is_taken_on_every_frame_and_beyond_it_is_refused()
     p.step(left, right, ego_step_m=(10.0, -10.0))
     assert p.frame == 4
     # The motion matcher's own bound is the same, inclusive.
-    m = native.MotionMatcher()
-    m.match(left, left, predicted=np.full((10, 16, 2), 4096.0))
+    mm = native.MotionMatcher()
+    mm.match(left, left, predicted=np.full((10, 16, 2), 4096.0))
     with pytest.raises(VisionError, match="4096"):
-        m.match(left, left, predicted=np.full((10, 16, 2), 4096.5))
+        mm.match(left, left, predicted=np.full((10, 16, 2), 4096.5))
 
 
 # --------------------------------------------------------------------------------------------
@@ -128,7 +128,9 @@ def test_images_that_are_not_the_configured_size_are_refused(
     p = VisualPipeline()
     p.reset()
     left, right = np.zeros(shape_left, np.uint8), np.zeros(shape_right, np.uint8)
-    with pytest.raises(VisionError, match=rf"{named} is {size} but .*image_width x image_height is 256x240"):
+    with pytest.raises(
+        VisionError, match=rf"{named} is {size} but .*image_width x image_height is 256x240"
+    ):
         p.step(left, right)
     assert p.frame == 0
     assert p.step(*pair()).frame == 1
@@ -138,7 +140,7 @@ def test_a_pipeline_configured_for_another_size_takes_only_that_size() -> None:
     p = VisualPipeline(image_width=512, image_height=480)
     p.reset((0.0, 0.0, 512.0, 480.0), None, left_disparity_px=512.0)
     assert p.step(*pair(512, 480)).frame == 1
-    with pytest.raises(VisionError, match="left is 256x240 but .* is 512x480"):
+    with pytest.raises(VisionError, match=r"left is 256x240 but .* is 512x480"):
         p.step(*pair())
     with pytest.raises(VisionError, match="image_width = 0"):
         VisualPipeline(image_width=0)
@@ -229,22 +231,30 @@ def test_the_level_fields_are_named_as_the_config_spells_them() -> None:
         StereoConfig(coarse_search_w=8)
     with pytest.raises(VisionError, match=r"fine_cols = 2000"):
         StereoConfig(fine_cols=2000)
-    with pytest.raises(VisionError, match=r"fine_cols = 1180591620717411303424 \(expected a 64-bit"):
+    with pytest.raises(
+        VisionError, match=r"fine_cols = 1180591620717411303424 \(expected a 64-bit"
+    ):
         StereoConfig(fine_cols=2**70)
 
 
 @pytest.mark.parametrize(
     ("call", "named"),
     [
-        (lambda p, l, r: p.reset((1.0, 2.0, 3.0)), "left"),
-        (lambda p, l, r: p.reset(None, "box"), "right"),
-        (lambda p, l, r: p.reset((0.0, 0.0, 9.0, 9.0), left_disparity_px="near"), "left_disparity_px"),
-        (lambda p, l, r: p.reset(None, (0.0, 0.0, 9.0, 9.0), right_disparity_px=[1]), "right_disparity_px"),
-        (lambda p, l, r: p.step(l, r, ego_shift_px="a"), "ego_shift_px"),
-        (lambda p, l, r: p.step(l, r, ego_step_m=(0.1,)), "ego_step_m"),
-        (lambda p, l, r: native.StereoMatcher().match(l, r, reference=3), "reference"),
-        (lambda p, l, r: native.StereoMatcher("paper"), "config"),
-        (lambda p, l, r: native.MotionMatcher(StereoConfig()), "config"),
+        (lambda p, a, b: p.reset((1.0, 2.0, 3.0)), "left"),
+        (lambda p, a, b: p.reset(None, "box"), "right"),
+        (
+            lambda p, a, b: p.reset((0.0, 0.0, 9.0, 9.0), left_disparity_px="near"),
+            "left_disparity_px",
+        ),
+        (
+            lambda p, a, b: p.reset(None, (0.0, 0.0, 9.0, 9.0), right_disparity_px=[1]),
+            "right_disparity_px",
+        ),
+        (lambda p, a, b: p.step(a, b, ego_shift_px="a"), "ego_shift_px"),
+        (lambda p, a, b: p.step(a, b, ego_step_m=(0.1,)), "ego_step_m"),
+        (lambda p, a, b: native.StereoMatcher().match(a, b, reference=3), "reference"),  # type: ignore[arg-type]
+        (lambda p, a, b: native.StereoMatcher("paper"), "config"),  # type: ignore[arg-type]
+        (lambda p, a, b: native.MotionMatcher(StereoConfig()), "config"),  # type: ignore[arg-type]
     ],
 )
 def test_call_arguments_of_the_wrong_type_are_named(call: Any, named: str) -> None:

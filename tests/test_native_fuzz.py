@@ -22,7 +22,6 @@ import multiprocessing as mp
 import os
 import re
 from collections.abc import Iterator
-from multiprocessing.connection import Connection
 from multiprocessing.process import BaseProcess
 from typing import Any
 
@@ -113,9 +112,15 @@ WRONG_TYPES: list[Any] = [None, "1", b"1", [1.0], {}, 1j, object()]
 
 def floats_near(*edges: float) -> st.SearchStrategy[float]:
     """Finite floats around the given edges (on, just inside, just outside) and in between."""
-    around = [v for e in edges for v in (e, math.nextafter(e, -math.inf), math.nextafter(e, math.inf), e - 0.5, e + 0.5)]
+    around = [
+        v
+        for e in edges
+        for v in (e, math.nextafter(e, -math.inf), math.nextafter(e, math.inf), e - 0.5, e + 0.5)
+    ]
     return st.one_of(
-        st.sampled_from(around), st.floats(min(edges) - 10, max(edges) + 10), st.sampled_from(NASTY_FLOATS)
+        st.sampled_from(around),
+        st.floats(min(edges) - 10, max(edges) + 10),
+        st.sampled_from(NASTY_FLOATS),
     )
 
 
@@ -135,7 +140,9 @@ def boxes(draw: st.DrawFn, w: int, h: int) -> Any:
     if pick == 0:
         return None
     if pick == 1:
-        return draw(st.sampled_from([*WRONG_TYPES, (1.0, 2.0, 3.0), (0, 0, 10, 10, 5), [0, 0, 10, 10]]))
+        return draw(
+            st.sampled_from([*WRONG_TYPES, (1.0, 2.0, 3.0), (0, 0, 10, 10, 5), [0, 0, 10, 10]])
+        )
     xs = st.one_of(floats_near(0.0, 1.0, float(w)), st.sampled_from([5e-324, -5e-324]))
     ys = st.one_of(floats_near(0.0, 1.0, float(h)), st.sampled_from([5e-324, -5e-324]))
     if pick <= 4:  # mostly valid boxes of every size
@@ -180,7 +187,11 @@ def images(draw: st.DrawFn, w: int, h: int, frame: int) -> tuple[Any, bool]:
     if pick == 8:
         return ("zeros", draw(st.sampled_from(shapes)), "uint8"), False
     if pick == 9:
-        return ("zeros", (h, w), draw(st.sampled_from(["float32", "int16", "bool", "uint16"]))), False
+        return (
+            "zeros",
+            (h, w),
+            draw(st.sampled_from(["float32", "int16", "bool", "uint16"])),
+        ), False
     if pick == 10:
         return ("strided", h, w), False
     return ("value", draw(st.sampled_from([None, "img", [[0]], 3.0]))), False
@@ -227,7 +238,16 @@ def step_ok(s: Any) -> bool:
 
 
 SIZES: list[Any] = [(W, H), (W, H), (W, H), (2 * W, 2 * H), (W + 16, H)]
-BAD_SIZES: list[Any] = [(0, H), (W, -1), (200, H), (W, 100), (1, 1), ("256", H), (None, H), (2**64, H)]
+BAD_SIZES: list[Any] = [
+    (0, H),
+    (W, -1),
+    (200, H),
+    (W, 100),
+    (1, 1),
+    ("256", H),
+    (None, H),
+    (2**64, H),
+]
 
 
 @st.composite
@@ -269,7 +289,9 @@ def pipeline_cases(draw: st.DrawFn) -> tuple[dict[str, Any], list[set[str]]]:
                 reset_done, frame = True, 0
             continue
         left, left_ok = draw(images(w, h, frame))
-        right, right_ok = (right_of(left), left_ok) if draw(st.integers(0, 3)) else draw(images(w, h, frame))
+        right, right_ok = (
+            (right_of(left), left_ok) if draw(st.integers(0, 3)) else draw(images(w, h, frame))
+        )
         kw = {}
         bad = set()
         if not left_ok:
@@ -308,10 +330,41 @@ def test_pipeline_reset_and_step_return_or_name_the_bad_argument(
 # The matchers' configs
 # --------------------------------------------------------------------------------------------
 
-NASTY_INTS: list[Any] = [-(2**70), -(2**63), -1, 0, 1, 2, 3, 15, 16, 17, 24, 32, 64, 96, 121, 129, 257, 10_000, 2**31, 2**63, 2**70]
+NASTY_INTS: list[Any] = [
+    -(2**70),
+    -(2**63),
+    -1,
+    0,
+    1,
+    2,
+    3,
+    15,
+    16,
+    17,
+    24,
+    32,
+    64,
+    96,
+    121,
+    129,
+    257,
+    10_000,
+    2**31,
+    2**63,
+    2**70,
+]
 STEREO_INT = [
-    "coarse_cols", "coarse_rows", "coarse_block", "coarse_search_w", "coarse_search_h",
-    "fine_cols", "fine_rows", "fine_block", "fine_search_w", "fine_search_h", "lr_tolerance",
+    "coarse_cols",
+    "coarse_rows",
+    "coarse_block",
+    "coarse_search_w",
+    "coarse_search_h",
+    "fine_cols",
+    "fine_rows",
+    "fine_block",
+    "fine_search_w",
+    "fine_search_h",
+    "lr_tolerance",
 ]
 MOTION_INT = ["cols", "rows", "block", "search_w", "search_h"]
 FLOAT_FIELDS = ["min_texture", "uniqueness"]
@@ -338,7 +391,9 @@ def config_cases(draw: st.DrawFn) -> dict[str, Any]:
     )
     chosen = draw(st.lists(st.sampled_from(fields), max_size=3, unique=True))
     kwargs = {f: draw(field_values(f)) for f in chosen}
-    assign = [(f, draw(field_values(f))) for f in draw(st.lists(st.sampled_from(fields), max_size=2))]
+    assign = [
+        (f, draw(field_values(f))) for f in draw(st.lists(st.sampled_from(fields), max_size=2))
+    ]
     seed = draw(st.integers(0, 3))
     a = ("scene", H, W, seed, 100, 21, 0)
     b = right_of(a) if kind == "stereo" else ("scene", H, W, seed, 100, 21, 5)
@@ -361,4 +416,6 @@ def test_configs_return_or_name_the_bad_field(worker: Worker, case: dict[str, An
                 wanted = {case["assign"][i - 1][0]}
             else:  # the matcher or its match: a field, or the image it does not fit
                 wanted = given_fields | {f for f, _ in case["assign"]} | {"left", "prev"}
-            assert names(message, wanted), f"outcome {i}: {message!r} names none of {sorted(wanted)}"
+            assert names(message, wanted), (
+                f"outcome {i}: {message!r} names none of {sorted(wanted)}"
+            )

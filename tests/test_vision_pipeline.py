@@ -166,12 +166,12 @@ def test_binding_rejects_bad_input_and_stays_usable() -> None:
         p.step(left, right, ego_shift_px=float("nan"))
     with pytest.raises(VisionError, match="ego_step_m"):
         p.step(left, right, ego_step_m=(0.0, float("inf")))
-    with pytest.raises(VisionError, match="ego_step_m = 0.3"):
+    with pytest.raises(VisionError, match=r"ego_step_m = 0\.3"):
         p.step(left, right, ego_step_m=0.3)  # type: ignore[arg-type]
     assert p.frame == 0
     out = p.step(left, right, ego_shift_px=0.0)
     assert out.frame == 1 and out.state_id is not None
-    with pytest.raises(VisionError, match="left is 256x200 .* is 256x240"):
+    with pytest.raises(VisionError, match=r"left is 256x200 .* is 256x240"):
         p.step(left[:200].copy(), right[:200].copy())
     assert p.step(left, right).frame == 2
     with pytest.raises(VisionError, match="left_max"):

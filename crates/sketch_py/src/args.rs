@@ -25,12 +25,7 @@ fn shown(obj: &Bound<'_, PyAny>) -> String {
 }
 
 /// The error of a value that did not convert: `{kind}: {name} = {repr} (expected {expected})`.
-pub(crate) fn wrong_type(
-    obj: &Bound<'_, PyAny>,
-    kind: &str,
-    name: &str,
-    expected: &str,
-) -> PyErr {
+pub(crate) fn wrong_type(obj: &Bound<'_, PyAny>, kind: &str, name: &str, expected: &str) -> PyErr {
     vision_error(format!(
         "{kind}: {name} = {} (expected {expected}, got {})",
         shown(obj),

@@ -42,7 +42,6 @@ named_args! {
     call_ego_step_m: Option<(f64, f64)> = "invalid argument", "ego_step_m", "None or a pair of floats (right, forward)";
 }
 
-
 /// The stateful visual pipeline of one robot: stereo both ways, motion per camera,
 /// segmentation, tracking, occlusion, status and state, in one call per frame.
 #[pyclass(module = "stereo_sketch._native")]

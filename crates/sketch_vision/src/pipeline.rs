@@ -132,7 +132,9 @@ impl PipelineConfig {
         }
         let what = "the configured image (image_width x image_height)";
         self.stereo.fine.check_fits(what, "fine", w, h)?;
-        self.stereo.coarse.check_fits(what, "coarse", w / 2, h / 2)?;
+        self.stereo
+            .coarse
+            .check_fits(what, "coarse", w / 2, h / 2)?;
         self.motion.level.check_fits(what, "motion", w, h)?;
         Ok(())
     }
@@ -753,7 +755,10 @@ mod tests {
             .unwrap();
         for e in [MAX_OFFSET_PX, -MAX_OFFSET_PX, MAX_OFFSET_PX] {
             let out = p.step(&li, &ri, Some(e)).unwrap();
-            assert_eq!(out.cameras[0].global_shift_px, if out.frame == 1 { 0 } else { e as i64 });
+            assert_eq!(
+                out.cameras[0].global_shift_px,
+                if out.frame == 1 { 0 } else { e as i64 }
+            );
         }
         let beyond = MAX_OFFSET_PX + 0.5;
         for e in [beyond, -beyond] {
