@@ -47,34 +47,47 @@ RIG = (221.7, 0.17, 0.6, 10.0, 128.0, 120.0)
 
 
 class Worker:
-    """One worker process and its pipe; :meth:`run` kills it when a case outlives the limit."""
+    """One worker process and its pipe; :meth:`run` kills it when a case outlives the limit, and
+    starts a fresh one for the next case."""
 
     def __init__(self) -> None:
+        self.proc: BaseProcess | None = None
+        self.conn: Any = None
+
+    def _start(self) -> None:
         ctx = mp.get_context("spawn")
-        self.conn, child = ctx.Pipe()
-        self.proc: BaseProcess = ctx.Process(
-            target=native_fuzz_worker.serve, args=(child,), daemon=True
-        )
-        self.proc.start()
+        conn, child = ctx.Pipe()
+        proc = ctx.Process(target=native_fuzz_worker.serve, args=(child,), daemon=True)
+        proc.start()
         child.close()
+        self.proc, self.conn = proc, conn
 
     def run(self, case: dict[str, Any]) -> list[tuple[str, str | None]]:
-        self.conn.send(case)
-        if not self.conn.poll(CASE_TIMEOUT_S):
+        if self.proc is None:
+            self._start()
+        try:
+            self.conn.send(case)
+            answered = self.conn.poll(CASE_TIMEOUT_S)
+        except OSError:  # the worker is gone: the recv below says so
+            answered = True
+        if not answered:
             self.close()
             pytest.fail(f"no answer in {CASE_TIMEOUT_S} s (a hang) for the case {case!r}")
         try:
             answer: list[tuple[str, str | None]] = self.conn.recv()
-        except EOFError:
+        except (EOFError, OSError):
+            code = self.proc.exitcode if self.proc else None
             self.close()
-            pytest.fail(f"the worker died (exit {self.proc.exitcode}) on the case {case!r}")
+            pytest.fail(f"the worker died (exit {code}) on the case {case!r}")
         return answer
 
     def close(self) -> None:
-        if self.proc.is_alive():
-            self.proc.kill()
-        self.proc.join(10)
-        self.conn.close()
+        if self.proc is not None:
+            if self.proc.is_alive():
+                self.proc.kill()
+            self.proc.join(10)
+            self.conn.close()
+        self.proc = None
 
 
 @pytest.fixture(scope="module")
