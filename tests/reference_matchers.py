@@ -25,6 +25,7 @@ REASON_LR_INCONSISTENT = 4
 
 Image = NDArray[np.uint8]
 Placement = Literal["centred", "epipolar_left", "epipolar_right"]
+SubpixelFit = Literal["equiangular", "parabola"]
 Reference = Literal["left", "right"]
 
 
@@ -46,6 +47,7 @@ class RefStereoConfig:
     uniqueness: float = 0.95
     lr_tolerance: int = 1
     subpixel: bool = True
+    subpixel_fit: SubpixelFit = "equiangular"
 
 
 @dataclass(frozen=True)
@@ -111,6 +113,18 @@ def texture_of(template: NDArray[np.int32]) -> np.float32:
     return np.float32(np.float32(tex) / np.float32(2 * block * (block - 1)))
 
 
+def subpixel_delta(fit: SubpixelFit, sm: int, s0: int, sp: int) -> float:
+    """The sub-pixel offset through ``SAD(dx-1), SAD(dx), SAD(dx+1)``, in float64, clamped to
+    [-0.5, 0.5]; 0 where the denominator is not positive."""
+    if fit == "equiangular":
+        den = 2.0 * (float(max(sm, sp)) - float(s0))
+    else:
+        den = 2.0 * float(sm - 2 * s0 + sp)
+    if den <= 0.0:
+        return 0.0
+    return min(0.5, max(-0.5, (float(sm) - float(sp)) / den))
+
+
 def round_half_away(values: NDArray[np.floating]) -> NDArray[np.int64]:
     """Round half away from zero, exactly (no ``floor(x + 0.5)`` double rounding)."""
     v = np.asarray(values, dtype=np.float64)
@@ -133,6 +147,7 @@ def match_grid(
     min_texture: float,
     uniqueness: float,
     subpixel: bool,
+    subpixel_fit: SubpixelFit = "equiangular",
 ) -> RefLevel:
     """Match every cell of one level. ``centres`` is ``(rows, cols, 2)`` of ``(cx, cy)``."""
     height, width = template_image.shape
@@ -197,10 +212,7 @@ def match_grid(
             delta = 0.0
             if subpixel and ex_lo <= bdx - 1 and bdx + 1 <= ex_hi:
                 sm, sp = int(sads[by, bx - 1]), int(sads[by, bx + 1])
-                den = 2 * (sm - 2 * best + sp)
-                if den > 0:
-                    delta = (float(sm) - float(sp)) / float(den)
-                    delta = min(0.5, max(-0.5, delta))
+                delta = subpixel_delta(subpixel_fit, sm, best, sp)
 
             dx_out[r, c] = bdx
             dy_out[r, c] = bdy
@@ -278,6 +290,7 @@ def stereo_match(
         min_texture=cfg.min_texture,
         uniqueness=cfg.uniqueness,
         subpixel=cfg.subpixel,
+        subpixel_fit=cfg.subpixel_fit,
     )
     centres = _coarse_centres(
         (tmpl.shape[0], tmpl.shape[1]), (ctmpl.shape[0], ctmpl.shape[1]), cfg, coarse
@@ -295,6 +308,7 @@ def stereo_match(
         min_texture=cfg.min_texture,
         uniqueness=cfg.uniqueness,
         subpixel=cfg.subpixel,
+        subpixel_fit=cfg.subpixel_fit,
     )
     coarse_result = RefStereoResult(coarse, _disparity(coarse, reference), None)
     return RefStereoResult(fine, _disparity(fine, reference), coarse_result)

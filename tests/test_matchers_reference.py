@@ -35,6 +35,7 @@ SETTINGS = settings(
 # Thresholds are drawn from values that float32 and float64 represent alike.
 MIN_TEXTURES = [0.0, 1.0, 2.5, 3.0, 8.0]
 UNIQUENESS = [0.5, 0.75, 0.95, 1.0]
+SUBPIXEL_FITS: list[ref.SubpixelFit] = ["equiangular", "parabola"]
 
 
 # --------------------------------------------------------------------------------------------
@@ -174,6 +175,7 @@ def stereo_cases(draw: st.DrawFn, blocks: st.SearchStrategy[int] | None = None) 
         uniqueness=draw(st.sampled_from(UNIQUENESS)),
         lr_tolerance=draw(st.integers(0, 2)),
         subpixel=draw(st.booleans()),
+        subpixel_fit=draw(st.sampled_from(SUBPIXEL_FITS)),
     )
     return StereoCase(
         cfg=cfg,
@@ -263,6 +265,7 @@ def native_stereo_config(
         uniqueness=cfg.uniqueness,
         lr_tolerance=cfg.lr_tolerance,
         subpixel=cfg.subpixel,
+        subpixel_fit=cfg.subpixel_fit,
         parallel=parallel,
         kernel=kernel,
     )
@@ -452,8 +455,17 @@ def test_reference_ties_take_the_first_candidate_and_second_skips_neighbours() -
     assert int(lvl.reason[0, 0]) == ref.REASON_VALID
 
 
-def test_reference_subpixel_parabola_and_out_of_image() -> None:
-    """One bright column: the SADs along dx are a V whose parabola vertex is hand-computed."""
+@pytest.mark.parametrize(
+    ("fit", "want"),
+    [
+        # (1120 - 1440) / (2 * (1120 - 2 * 480 + 1440)) = -0.1
+        ("parabola", 0.9),
+        # (1120 - 1440) / (2 * (max(1120, 1440) - 480)) = -1/6
+        ("equiangular", 1.0 - 1.0 / 6.0),
+    ],
+)
+def test_reference_subpixel_fits_and_out_of_image(fit: ref.SubpixelFit, want: float) -> None:
+    """One bright column: the SADs along dx are a V whose fitted vertices are hand-computed."""
     tpl = np.zeros((6, 9), np.uint8)
     tpl[1:5, 4] = 200  # template block 4x4 at (x0, y0) = (2, 1) holds the column at i = 2
     srch = np.zeros((6, 9), np.uint8)
@@ -472,14 +484,14 @@ def test_reference_subpixel_parabola_and_out_of_image() -> None:
         min_texture=0.0,
         uniqueness=1.0,
         subpixel=True,
+        subpixel_fit=fit,
     )
     # Per row, the template's 200 at i = 2 and the search columns 40 (x = 4) and 120 (x = 5):
     # dx = -2: 200; -1: 200 + 40; 0: 160 + 120; 1: 40 + 80; 2: 40 + 120 + 200. Times 4 rows:
-    # 800, 960, 1120, 480, 1440. Best dx = 1; second best outside dx 0..2 is 800 (dx = -2);
-    # delta = (1120 - 1440) / (2 * (1120 - 2 * 480 + 1440)) = -0.1.
+    # 800, 960, 1120, 480, 1440. Best dx = 1; second best outside dx 0..2 is 800 (dx = -2).
     assert int(lvl.dx[0, 0]) == 1 and int(lvl.dy[0, 0]) == 0
     assert int(lvl.min_sad[0, 0]) == 480 and int(lvl.second_sad[0, 0]) == 800
-    assert lvl.dx_subpixel[0, 0] == np.float32(0.9)
+    assert lvl.dx_subpixel[0, 0] == np.float32(want)
     far = ref.match_grid(
         tpl,
         srch,

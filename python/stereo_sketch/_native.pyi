@@ -70,6 +70,7 @@ class StereoConfig:
     uniqueness: float
     lr_tolerance: int
     subpixel: bool
+    subpixel_fit: str
     parallel: bool
     kernel: str
     def __new__(
@@ -89,6 +90,7 @@ class StereoConfig:
         uniqueness: float = ...,
         lr_tolerance: int = ...,
         subpixel: bool = ...,
+        subpixel_fit: str = ...,
         parallel: bool = ...,
         kernel: str = ...,
     ) -> Self: ...

@@ -3,7 +3,7 @@
 //! value gets a `VisionError` naming the field rather than an overflow.
 
 use pyo3::prelude::*;
-use sketch_vision::{Kernel, LevelConfig, Thresholds};
+use sketch_vision::{Kernel, LevelConfig, SubpixelFit, Thresholds};
 
 use crate::{vision_error, CoreError};
 
@@ -36,6 +36,26 @@ pub(crate) fn kernel(name: &str) -> PyResult<Kernel> {
     }
 }
 
+/// Parses `"equiangular" | "parabola"`.
+fn subpixel_fit(name: &str) -> PyResult<SubpixelFit> {
+    match name {
+        "equiangular" => Ok(SubpixelFit::Equiangular),
+        "parabola" => Ok(SubpixelFit::Parabola),
+        other => Err(vision_error(format!(
+            "invalid config: subpixel_fit = {other:?} (must be 'equiangular' or 'parabola')"
+        ))),
+    }
+}
+
+/// The Python name of a fit.
+fn subpixel_fit_name(fit: SubpixelFit) -> String {
+    match fit {
+        SubpixelFit::Equiangular => "equiangular",
+        SubpixelFit::Parabola => "parabola",
+    }
+    .to_string()
+}
+
 /// Coarse-to-fine stereo settings; the defaults are the paper's (see docs/matching.md).
 #[pyclass(module = "stereo_sketch._native", get_all, set_all, eq, from_py_object)]
 #[derive(Clone, Debug, PartialEq)]
@@ -54,6 +74,7 @@ pub struct StereoConfig {
     uniqueness: f64,
     lr_tolerance: i64,
     subpixel: bool,
+    subpixel_fit: String,
     parallel: bool,
     kernel: String,
 }
@@ -77,6 +98,7 @@ impl StereoConfig {
         uniqueness = S.thresholds.uniqueness,
         lr_tolerance = S.lr_tolerance as i64,
         subpixel = S.subpixel,
+        subpixel_fit = subpixel_fit_name(S.subpixel_fit),
         parallel = S.parallel,
         kernel = "auto".to_string(),
     ))]
@@ -96,6 +118,7 @@ impl StereoConfig {
         uniqueness: f64,
         lr_tolerance: i64,
         subpixel: bool,
+        subpixel_fit: String,
         parallel: bool,
         kernel: String,
     ) -> PyResult<Self> {
@@ -114,6 +137,7 @@ impl StereoConfig {
             uniqueness,
             lr_tolerance,
             subpixel,
+            subpixel_fit,
             parallel,
             kernel,
         };
@@ -147,6 +171,7 @@ impl StereoConfig {
             S.thresholds.uniqueness,
             S.lr_tolerance as i64,
             S.subpixel,
+            subpixel_fit_name(S.subpixel_fit),
             S.parallel,
             "auto".to_string(),
         )
@@ -180,6 +205,7 @@ impl StereoConfig {
                 ))
             })?,
             subpixel: self.subpixel,
+            subpixel_fit: subpixel_fit(&self.subpixel_fit)?,
             parallel: self.parallel,
         };
         cfg.validate().map_err(CoreError)?;

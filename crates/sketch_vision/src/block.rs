@@ -27,6 +27,37 @@ pub enum Reason {
     LrInconsistent = 4,
 }
 
+/// How the sub-pixel offset `δ` is fitted through `s₋ = SAD(dx−1)`, `s₀ = SAD(dx)` and
+/// `s₊ = SAD(dx+1)` (`docs/matching.md`). The SAD of a textured block grows about linearly with
+/// the distance from the true shift, a "V", not a parabola; the parabola is the classic choice
+/// for squared differences and is kept for comparison.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SubpixelFit {
+    /// Two lines of opposite slope through the three SADs, the steeper through the larger
+    /// neighbour: `δ = (s₋ − s₊) / (2·(max(s₋, s₊) − s₀))`. Exact on a V-shaped SAD.
+    Equiangular,
+    /// The parabola `δ = (s₋ − s₊) / (2·(s₋ − 2·s₀ + s₊))`; on a V it is pulled towards the
+    /// integer match (a true offset `t` comes out as `t / (2·(1 − t))`).
+    Parabola,
+}
+
+impl SubpixelFit {
+    /// The offset in `[−0.5, 0.5]`, 0 where the fit is undefined (a denominator that is not
+    /// positive). Computed in f64, as the numpy reference does.
+    pub fn delta(self, sm: u32, s0: u32, sp: u32) -> f64 {
+        let (sm, s0, sp) = (f64::from(sm), f64::from(s0), f64::from(sp));
+        let denom = match self {
+            SubpixelFit::Equiangular => sm.max(sp) - s0,
+            SubpixelFit::Parabola => sm - 2.0 * s0 + sp,
+        };
+        if denom > 0.0 {
+            ((sm - sp) / (2.0 * denom)).clamp(-0.5, 0.5)
+        } else {
+            0.0
+        }
+    }
+}
+
 /// Size of one level: its grid of cells and its search area, all in pixels of that level.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct LevelConfig {
@@ -227,7 +258,7 @@ pub struct CellMatch {
     pub dx: i32,
     /// Integer vertical displacement of the best match.
     pub dy: i32,
-    /// `dx` refined by the SAD parabola (equal to `dx` when refinement is off or impossible).
+    /// `dx` refined by the sub-pixel fit (equal to `dx` when refinement is off or impossible).
     pub dx_subpixel: f32,
     /// The minimum SAD (`NO_SAD` when out of image).
     pub min_sad: u32,
@@ -296,7 +327,7 @@ fn match_cell(
     block: usize,
     win: Window,
     th: Thresholds,
-    subpixel: bool,
+    subpixel: Option<SubpixelFit>,
     table: &mut Vec<u32>,
 ) -> CellMatch {
     let tex = texture_sum(tmpl, x0, y0, block);
@@ -360,13 +391,11 @@ fn match_cell(
     let dx = win.dx_lo + bi as i64;
     let dy = win.dy_lo + bj as i64;
     let mut delta = 0.0f64;
-    if subpixel && bi > 0 && bi + 1 < win.nx {
-        let (sm, sp) = (table[best - 1], table[best + 1]);
-        if sm != NO_SAD && sp != NO_SAD {
-            let (sm, s0, sp) = (f64::from(sm), f64::from(min_sad), f64::from(sp));
-            let denom = sm - 2.0 * s0 + sp;
-            if denom > 0.0 {
-                delta = ((sm - sp) / (2.0 * denom)).clamp(-0.5, 0.5);
+    if let Some(fit) = subpixel {
+        if bi > 0 && bi + 1 < win.nx {
+            let (sm, sp) = (table[best - 1], table[best + 1]);
+            if sm != NO_SAD && sp != NO_SAD {
+                delta = fit.delta(sm, min_sad, sp);
             }
         }
     }
@@ -399,8 +428,8 @@ pub(crate) struct LevelJob<'a, W: Fn(usize, usize) -> Window + Sync> {
     pub window: &'a W,
     /// Validity thresholds.
     pub thresholds: Thresholds,
-    /// Whether to refine dx by the SAD parabola.
-    pub subpixel: bool,
+    /// How to refine dx to sub-pixel precision; None leaves it an integer.
+    pub subpixel: Option<SubpixelFit>,
     /// Whether to spread cells over threads.
     pub parallel: bool,
 }
@@ -519,7 +548,7 @@ mod tests {
             2,
             win,
             th(),
-            false,
+            None,
             &mut table,
         );
         // SADs: dx0: |0-0|+|100-0|+.. = 200, dx1: 0, dx2: 400, dx3: 0.
@@ -540,7 +569,7 @@ mod tests {
                 min_texture: 0.0,
                 uniqueness: 0.9,
             },
-            false,
+            None,
             &mut table,
         );
         // 0 > 0.9 * 0 is false: a perfect tie at SAD 0 is still accepted by the ratio test.
@@ -565,7 +594,7 @@ mod tests {
             2,
             win,
             th(),
-            true,
+            Some(SubpixelFit::Parabola),
             &mut Vec::new(),
         );
         assert_eq!(m.reason, Reason::OutOfImage);
@@ -595,7 +624,7 @@ mod tests {
             2,
             win,
             th(),
-            true,
+            Some(SubpixelFit::Parabola),
             &mut table,
         );
         assert_eq!(table, vec![40, 10, 10, 20, 20]);
@@ -605,5 +634,35 @@ mod tests {
         assert_eq!(m.dx_subpixel, 1.5);
         // Second best outside dx 0..=2: min(20, 20).
         assert_eq!(m.second_sad, 20);
+    }
+
+    #[test]
+    fn equiangular_fit_is_exact_on_a_v_and_the_parabola_is_biased() {
+        // SAD(x) = 800·|x − t| + 7 sampled at −1, 0, +1, for true offsets t of either sign.
+        for t in [-0.5, -0.375, -0.25, -0.125, 0.0, 0.125, 0.25, 0.375, 0.5] {
+            let s = |x: f64| (800.0 * (x - t as f64).abs() + 7.0) as u32;
+            let (sm, s0, sp) = (s(-1.0), s(0.0), s(1.0));
+            assert_eq!(SubpixelFit::Equiangular.delta(sm, s0, sp), t, "t = {t}");
+            let want = t / (2.0 * (1.0 - f64::abs(t)));
+            let got = SubpixelFit::Parabola.delta(sm, s0, sp);
+            assert!(
+                (got - want).abs() < 1e-12,
+                "parabola at t = {t}: {got} vs {want}"
+            );
+        }
+    }
+
+    #[test]
+    fn both_fits_are_exact_on_symmetric_and_parabolic_cases() {
+        // An exact integer shift: equal neighbours give δ = 0 for both.
+        for fit in [SubpixelFit::Equiangular, SubpixelFit::Parabola] {
+            assert_eq!(fit.delta(50, 10, 50), 0.0);
+            // A flat curve (no minimum to fit) gives 0, never NaN.
+            assert_eq!(fit.delta(10, 10, 10), 0.0);
+        }
+        // SAD = 16·(x − 0.25)²: 25, 1, 9.
+        assert_eq!(SubpixelFit::Parabola.delta(25, 1, 9), 0.25);
+        // The V through the same points: (25 − 9) / (2·(25 − 1)) = 1/3.
+        assert_eq!(SubpixelFit::Equiangular.delta(25, 1, 9), 16.0 / 48.0);
     }
 }

@@ -22,7 +22,9 @@ pub mod stereo;
 pub mod synthetic;
 pub mod track;
 
-pub use block::{CellMatch, Grid, GridMatch, LevelConfig, Reason, Thresholds, Window, NO_SAD};
+pub use block::{
+    CellMatch, Grid, GridMatch, LevelConfig, Reason, SubpixelFit, Thresholds, Window, NO_SAD,
+};
 pub use error::{Result, VisionError};
 pub use image::{downsample_2x2, GrayImage};
 pub use kernel::{simd_available, Kernel};

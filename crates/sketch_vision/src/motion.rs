@@ -114,7 +114,7 @@ impl MotionMatcher {
                 grid,
                 window: &window,
                 thresholds: self.config.thresholds,
-                subpixel: false,
+                subpixel: None,
                 parallel: self.config.parallel,
             },
             prev,

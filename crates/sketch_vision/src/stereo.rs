@@ -2,7 +2,9 @@
 //! one-sided search copes with rough calibration; a fine pass centred on twice the coarse match
 //! refines it at full resolution. Both reference directions and a left–right check.
 
-use crate::block::{match_grid, GridMatch, LevelConfig, LevelJob, Reason, Thresholds, Window};
+use crate::block::{
+    match_grid, GridMatch, LevelConfig, LevelJob, Reason, SubpixelFit, Thresholds, Window,
+};
 use crate::error::{Result, VisionError};
 use crate::image::{downsample_2x2, same_shape, GrayImage};
 use crate::kernel::Kernel;
@@ -38,8 +40,10 @@ pub struct StereoConfig {
     /// Largest disagreement, in integer fine pixels, that the left–right check accepts. Larger
     /// accepts more cells near depth edges.
     pub lr_tolerance: u32,
-    /// Refine the fine-level dx by a parabola through the neighbouring SADs.
+    /// Refine dx to sub-pixel precision from the neighbouring SADs.
     pub subpixel: bool,
+    /// How the sub-pixel offset is fitted (see [`SubpixelFit`]); ignored without `subpixel`.
+    pub subpixel_fit: SubpixelFit,
     /// Spread the cells of each level over all cores.
     pub parallel: bool,
 }
@@ -67,6 +71,7 @@ impl StereoConfig {
         },
         lr_tolerance: 1,
         subpixel: true,
+        subpixel_fit: SubpixelFit::Equiangular,
         parallel: false,
     };
 
@@ -352,7 +357,7 @@ impl StereoMatcher {
                 grid: cfg.coarse.grid(ctmpl.width(), ctmpl.height()),
                 window: &window,
                 thresholds: cfg.thresholds,
-                subpixel: cfg.subpixel,
+                subpixel: cfg.subpixel.then_some(cfg.subpixel_fit),
                 parallel: cfg.parallel,
             },
             ctmpl,
@@ -405,7 +410,7 @@ impl StereoMatcher {
                 grid: fine_grid,
                 window: &window,
                 thresholds: cfg.thresholds,
-                subpixel: cfg.subpixel,
+                subpixel: cfg.subpixel.then_some(cfg.subpixel_fit),
                 parallel: cfg.parallel,
             },
             tmpl,
