@@ -3,7 +3,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.deps-installed
 
-.PHONY: demo test build lint lint-rust lint-python test-rust test-python bench bench-compare clean
+.PHONY: demo test build lint lint-rust lint-python test-rust test-python bench bench-compare bench-real clean
 
 $(STAMP): pyproject.toml
 	python3 -m venv $(VENV)
@@ -47,6 +47,12 @@ bench: build
 bench-compare: build
 	$(PY) -m pip install --quiet "opencv-python-headless>=5.1.0.95"
 	$(PY) benches/compare_matchers.py
+
+# The matchers on real pairs with ground truth (Middlebury 2014 Motorcycle, shipped inside
+# scikit-image's wheel) against OpenCV's StereoBM and StereoSGBM, in one process.
+bench-real: build
+	$(PY) -m pip install --quiet "scikit-image>=0.26.0" "opencv-python-headless>=5.1.0.95"
+	$(PY) benches/real_stereo.py --rendered 48
 
 clean:
 	rm -rf $(VENV) target

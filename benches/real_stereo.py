@@ -35,7 +35,9 @@ truth, both images) for the sub-pixel fits. OpenCV is the optional ``bench`` ext
 from __future__ import annotations
 
 import argparse
+import functools
 import importlib
+import io
 import sys
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -196,6 +198,26 @@ def real_pairs(cache: Path) -> list[Pair]:
     return [load_pair(p) for p in paths]
 
 
+def write_sequence(folder: Path, frames: int, step_px: int = 8) -> int:
+    """A real stereo sequence in the robot runtime's replay format (``FrameRecorder``): the
+    Motorcycle pair seen by a rig that slides sideways, ``step_px`` source px per frame (a 0.6
+    crop, so 4.8 px of the 256×240 frame), at 10 frames per second. Returns the frame count."""
+    from stereo_sketch.robot.frames import Frame, FrameRecorder
+
+    left, right, truth = load_source()
+    scale = 0.6
+    cw = round(W / scale)
+    frames = min(frames, (truth.shape[1] - cw) // step_px + 1)
+    recorder = FrameRecorder(folder)
+    try:
+        for i in range(frames):
+            pair = make_view(left, right, truth, View(f"pan {i}", scale, i * step_px, 60))
+            recorder.write(Frame(pair.left, pair.right, i / 10.0, i))
+    finally:
+        recorder.close()
+    return frames
+
+
 def rendered_pairs(count: int, seed: int = 0) -> Iterator[tuple[Pair, Disp]]:
     """``count`` simulator pairs over the scenario levels, with both images' exact truth."""
     from stereo_sketch.sim.env import StereoSketchEnv
@@ -218,7 +240,10 @@ def rendered_pairs(count: int, seed: int = 0) -> Iterator[tuple[Pair, Disp]]:
                         np.float32
                     )
                 )
-            yield Pair(f"rendered {made}", frame.left.image, frame.right.image, truths[0]), truths[1]
+            yield (
+                Pair(f"rendered {made}", frame.left.image, frame.right.image, truths[0]),
+                truths[1],
+            )
             made += 1
             if made >= count:
                 return
@@ -235,7 +260,9 @@ def cell_truth(truth: Disp) -> tuple[Disp, NDArray[np.bool_]]:
     scored = np.zeros((ROWS, COLS), np.bool_)
     for r in range(ROWS):
         for c in range(COLS):
-            block = truth[MARGIN_Y + BLOCK * r : MARGIN_Y + BLOCK * (r + 1), BLOCK * c : BLOCK * (c + 1)]
+            block = truth[
+                MARGIN_Y + BLOCK * r : MARGIN_Y + BLOCK * (r + 1), BLOCK * c : BLOCK * (c + 1)
+            ]
             known = block[np.isfinite(block)]
             if known.size < MIN_KNOWN * block.size:
                 continue
@@ -251,7 +278,10 @@ def dense_cells(dense: NDArray[np.float32], valid: NDArray[np.bool_]) -> Disp:
     out = np.full((ROWS, COLS), np.nan, np.float32)
     for r in range(ROWS):
         for c in range(COLS):
-            win = (slice(MARGIN_Y + BLOCK * r, MARGIN_Y + BLOCK * (r + 1)), slice(BLOCK * c, BLOCK * (c + 1)))
+            win = (
+                slice(MARGIN_Y + BLOCK * r, MARGIN_Y + BLOCK * (r + 1)),
+                slice(BLOCK * c, BLOCK * (c + 1)),
+            )
             ok = valid[win]
             if 2 * int(ok.sum()) >= ok.size:
                 out[r, c] = np.median(dense[win][ok])
@@ -310,7 +340,8 @@ def shift_down(image: Grey, k: int) -> Grey:
 
 def gain_offset(image: Grey, gain: float = GAIN, offset: float = OFFSET) -> Grey:
     """``gain·I + offset``, rounded and clipped: a camera with another exposure and black level."""
-    return np.clip(np.rint(image * gain + offset), 0, 255).astype(np.uint8)
+    out: Grey = np.clip(np.rint(image * gain + offset), 0, 255).astype(np.uint8)
+    return out
 
 
 Condition = tuple[str, Callable[[Grey], Grey]]
@@ -320,7 +351,7 @@ def conditions() -> list[Condition]:
     """The right-image perturbations of the table, the unperturbed pair first."""
     out: list[Condition] = [("as is", lambda im: im)]
     for k in SHIFTS:
-        out.append((f"right {k} px lower", lambda im, k=k: shift_down(im, k)))
+        out.append((f"right {k} px lower", functools.partial(shift_down, k=k)))
     out.append((f"right {GAIN}·I + {OFFSET:g}", gain_offset))
     return out
 
@@ -406,6 +437,50 @@ def truths_of(pair: Pair, truth_right: Disp | None = None) -> Truths:
     return Truths(cell_truth(pair.truth_left), cell_truth(tr))
 
 
+def _png(image: Grey) -> NDArray[np.uint8]:
+    buf = io.BytesIO()
+    PilImage.fromarray(image).save(buf, format="PNG", optimize=True)
+    return np.frombuffer(buf.getvalue(), np.uint8)
+
+
+def _unpng(data: NDArray[np.uint8]) -> Grey:
+    with PilImage.open(io.BytesIO(data.tobytes())) as im:
+        return np.ascontiguousarray(np.asarray(im.convert("L")))
+
+
+def save_fixture(pair: Pair, path: Path) -> None:
+    """The tests' offline fixture: both images as PNG bytes and the per-cell truths (the
+    full-resolution truth is left out to keep the file small)."""
+    t = truths_of(pair)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp.npz")
+    np.savez_compressed(
+        tmp,
+        name=np.array(pair.name),
+        left_png=_png(pair.left),
+        right_png=_png(pair.right),
+        truth_left=t.left[0],
+        scored_left=t.left[1],
+        truth_right=t.right[0],
+        scored_right=t.right[1],
+    )
+    tmp.replace(path)
+
+
+def load_fixture(path: Path) -> tuple[str, Grey, Grey, Truths]:
+    """``(name, left, right, per-cell truths)`` of a fixture written by :func:`save_fixture`."""
+    with np.load(path) as z:
+        return (
+            str(z["name"]),
+            _unpng(z["left_png"]),
+            _unpng(z["right_png"]),
+            Truths(
+                (z["truth_left"], z["scored_left"]),
+                (z["truth_right"], z["scored_right"]),
+            ),
+        )
+
+
 def evaluate(
     method: Method,
     pairs: list[tuple[Pair, Truths]],
@@ -434,7 +509,10 @@ def methods(cv2: Any | None) -> list[tuple[str, Method]]:
         ),
     ]
     if cv2 is not None:
-        rows += [("cv2.StereoBM (block 15)", opencv_bm(cv2)), ("cv2.StereoSGBM (block 5)", opencv_sgbm(cv2))]
+        rows += [
+            ("cv2.StereoBM (block 15)", opencv_bm(cv2)),
+            ("cv2.StereoSGBM (block 5)", opencv_sgbm(cv2)),
+        ]
     return rows
 
 
@@ -486,11 +564,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--cache", type=Path, default=DEFAULT_CACHE, help="where views are cached")
     parser.add_argument("--rendered", type=int, default=0, help="also N rendered pairs")
     parser.add_argument("--write-fixture", type=Path, help="write the whole view as a fixture")
+    parser.add_argument("--write-sequence", type=Path, help="write a real pan as a recording")
+    parser.add_argument("--frames", type=int, default=40, help="frames of --write-sequence")
     args = parser.parse_args(argv)
+    if args.write_sequence is not None:
+        n = write_sequence(args.write_sequence, args.frames)
+        print(f"wrote {n} frames to {args.write_sequence}")
+        return 0
 
     pairs_real = real_pairs(args.cache)
     if args.write_fixture is not None:
-        save_pair(pairs_real[0], args.write_fixture)
+        save_fixture(pairs_real[0], args.write_fixture)
         print(f"wrote {args.write_fixture} ({args.write_fixture.stat().st_size} bytes)")
         return 0
     real = [(p, truths_of(p)) for p in pairs_real]

@@ -43,8 +43,8 @@ class RefStereoConfig:
     fine_block: int = 16
     fine_search_w: int = 32
     fine_search_h: int = 24
-    min_texture: float = 3.0
-    uniqueness: float = 0.95
+    min_texture: float = 1.5
+    uniqueness: float = 0.9
     lr_tolerance: int = 1
     subpixel: bool = True
     subpixel_fit: SubpixelFit = "equiangular"

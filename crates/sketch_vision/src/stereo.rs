@@ -66,8 +66,8 @@ impl StereoConfig {
             search_h: 24,
         },
         thresholds: Thresholds {
-            min_texture: 3.0,
-            uniqueness: 0.95,
+            min_texture: 1.5,
+            uniqueness: 0.9,
         },
         lr_tolerance: 1,
         subpixel: true,

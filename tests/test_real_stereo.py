@@ -1,0 +1,223 @@
+"""The matchers and the pipeline on a real pair, offline: the bench's scoring and perturbations,
+and the real-image path through the whole pipeline into a rerun recording.
+
+The fixture ``tests/data/motorcycle_256x240.npz`` is the bench's first view of Middlebury 2014
+Motorcycle (the whole scene at 0.48; ``benches/real_stereo.py --write-fixture`` rewrites it):
+both images as PNG and the per-cell ground truth of both references.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+import pytest
+from numpy.typing import NDArray
+
+import stereo_sketch as ss
+from stereo_sketch.replay_vision import main as replay_main
+from stereo_sketch.replay_vision import parse_box, replay_vision
+from stereo_sketch.robot.frames import Frame, FrameError, FrameRecorder
+
+ROOT = Path(__file__).resolve().parent.parent
+FIXTURE = ROOT / "tests" / "data" / "motorcycle_256x240.npz"
+Grey = NDArray[np.uint8]
+
+
+def _bench() -> ModuleType:
+    spec = importlib.util.spec_from_file_location(
+        "real_stereo", ROOT / "benches" / "real_stereo.py"
+    )
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # its dataclasses look their module up there
+    spec.loader.exec_module(module)
+    return module
+
+
+rs = _bench()
+
+
+def _fixture() -> tuple[str, Grey, Grey, Any]:
+    name, left, right, truths = rs.load_fixture(FIXTURE)
+    return str(name), left, right, truths
+
+
+def _score_both(cfg: ss.StereoConfig, left: Grey, right: Grey, truths: Any) -> Any:
+    both = ss.StereoMatcher(cfg).match_both(left, right)
+    score = rs.Score()
+    score.add(np.asarray(both.left.disparity), *truths.left)
+    score.add(np.asarray(both.right.disparity), *truths.right)
+    return score
+
+
+# ----------------------------------------------------------------------- the bench's parts
+def test_cell_truth_scores_one_surface_and_not_an_edge_or_unknown() -> None:
+    truth = np.full((240, 256), 12.0, np.float32)
+    truth[:, 16:32] += np.linspace(0.0, 1.5, 16, dtype=np.float32)  # a slant: still scored
+    truth[:, 40:56] = 30.0  # cell columns 2 and 3 hold depth edges (x = 40 and 56)
+    truth[40:56, 64:80] = np.nan  # cell (0, 4) unknown
+    med, scored = rs.cell_truth(truth)
+    assert med.shape == scored.shape == (10, 16)
+    assert bool(scored[0, 0]) and float(med[0, 0]) == 12.0
+    assert bool(scored[3, 1])
+    assert not scored[:, 2:4].any()  # 8 px at 12 and 8 at 30: no single surface
+    assert not bool(scored[0, 4]) and bool(scored[1, 4])
+    assert int(scored.sum()) == 160 - 20 - 1
+
+
+def test_score_counts_density_bad_pixels_and_mean_error() -> None:
+    truth = np.full((10, 16), 20.0, np.float32)
+    scored = np.zeros((10, 16), np.bool_)
+    scored[0, :10] = True
+    disparity = np.full((10, 16), np.nan, np.float32)
+    disparity[0, :8] = [20.0, 20.5, 21.5, 17.0, 20.0, 20.0, 20.0, 20.0]
+    disparity[5, 5] = 99.0  # not scored: ignored
+    s = rs.Score()
+    s.add(disparity, truth, scored)
+    assert (s.scored, s.matched, s.bad1, s.bad2) == (10, 8, 2, 1)
+    assert s.density == 80.0 and s.bad1_pct == 25.0 and s.bad2_pct == 12.5
+    assert s.mean_err == pytest.approx((0.5 + 1.5 + 3.0) / 8)
+
+
+def test_right_truth_is_the_left_warped_with_the_nearer_surface_winning() -> None:
+    left = np.full((4, 40), 5.0, np.float32)
+    left[:, 20:24] = 9.0  # a nearer strip: at right x 11..14, over background from x 15..18
+    right = rs.warp_truth_to_right(left)
+    assert np.all(right[:, 0:11] == 5.0)
+    assert np.all(right[:, 11:15] == 9.0)
+    assert np.all(np.isnan(right[:, 35:]))  # nothing in the left image lands there
+    # Background that the strip hides in the left image: no truth for the right image there.
+    assert np.all(np.isnan(right[:, 15:19]))
+
+
+def test_perturbations() -> None:
+    img = np.arange(240 * 256, dtype=np.int64).reshape(240, 256).astype(np.uint8)
+    down = rs.shift_down(img, 2)
+    assert np.array_equal(down[2:], img[:-2]) and np.array_equal(down[0], img[0])
+    assert down.flags.c_contiguous and rs.shift_down(img, 0) is img
+    g = rs.gain_offset(np.array([[0, 100, 255]], np.uint8), 0.8, 30.0)
+    assert g.tolist() == [[30, 110, 234]]
+    assert [name for name, _ in rs.conditions()][:2] == ["as is", "right 1 px lower"]
+
+
+def test_fixture_round_trip(tmp_path: Path) -> None:
+    name, left, right, _ = _fixture()
+    pair = rs.Pair(name, left, right, np.full(left.shape, 10.0, np.float32))
+    path = tmp_path / "fx.npz"
+    rs.save_fixture(pair, path)
+    n2, l2, r2, t2 = rs.load_fixture(path)
+    assert n2 == name and np.array_equal(l2, left) and np.array_equal(r2, right)
+    assert bool(t2.left[1].all()) and float(t2.left[0][0, 0]) == 10.0
+
+
+# -------------------------------------------------------------------- the real pair itself
+def test_fixture_is_a_real_pair_with_ground_truth() -> None:
+    name, left, right, truths = _fixture()
+    assert name == "whole x0.48"
+    assert left.shape == right.shape == (240, 256) and left.dtype == np.uint8
+    assert int(truths.left[1].sum()) == 30 and int(truths.right[1].sum()) == 27
+    scored = truths.left[0][truths.left[1]]
+    assert 3.0 < float(scored.min()) and float(scored.max()) < 30.0
+
+
+def test_native_matcher_on_the_real_pair() -> None:
+    """The defaults' figures on the fixture (both references pooled; measured 79 % of the 57
+    scored cells matched, 3 of 45 more than 1 px off, mean error 0.23 px), with some margin."""
+    _, left, right, truths = _fixture()
+    s = _score_both(ss.StereoConfig(), left, right, truths)
+    assert s.scored == 57
+    assert s.density >= 75.0
+    assert s.bad1 <= 3
+    assert s.mean_err <= 0.25
+
+
+def test_vertical_search_absorbs_a_2_px_calibration_error_on_the_real_pair() -> None:
+    _, left, right, truths = _fixture()
+    lower = rs.shift_down(right, 2)
+    with_search = _score_both(ss.StereoConfig(), left, lower, truths)
+    without = _score_both(
+        ss.StereoConfig(coarse_search_h=16, fine_search_h=16), left, lower, truths
+    )
+    assert with_search.density >= 70.0 and with_search.bad1 <= 2
+    assert without.bad1 > 3 * max(with_search.bad1, 1)
+
+
+def test_subpixel_fit_option() -> None:
+    assert ss.StereoConfig().subpixel_fit == "equiangular"
+    _, left, right, _ = _fixture()
+    for fit in ("equiangular", "parabola"):
+        m = ss.StereoMatcher(ss.StereoConfig(subpixel_fit=fit)).match(left, right)
+        frac = np.asarray(m.dx_subpixel) - np.asarray(m.dx)
+        assert np.all(np.abs(frac) <= 0.5) and np.any(frac != 0.0)
+    a = ss.StereoMatcher(ss.StereoConfig(subpixel_fit="equiangular")).match(left, right)
+    b = ss.StereoMatcher(ss.StereoConfig(subpixel_fit="parabola")).match(left, right)
+    assert np.array_equal(np.asarray(a.dx), np.asarray(b.dx))
+    assert not np.array_equal(np.asarray(a.dx_subpixel), np.asarray(b.dx_subpixel))
+    with pytest.raises(ss.VisionError, match="subpixel_fit"):
+        ss.StereoConfig(subpixel_fit="cubic")
+
+
+# ----------------------------------------------------- the real-image path through the pipeline
+def _record_pan(folder: Path, shifts: list[int]) -> None:
+    """Frames of the real pair panned sideways by ``shifts`` px, in the replay format."""
+    _, left, right, _ = _fixture()
+    rec = FrameRecorder(folder)
+    for i, k in enumerate(shifts):
+        pair = [
+            np.ascontiguousarray(np.pad(im, ((0, 0), (0, k)), mode="edge")[:, k:])
+            for im in (left, right)
+        ]
+        rec.write(Frame(pair[0], pair[1], 0.1 * i, i))
+    rec.close()
+
+
+def test_real_frames_through_the_whole_pipeline_into_rerun(tmp_path: Path) -> None:
+    folder = tmp_path / "pan"
+    _record_pan(folder, [0, 8, 16, 24])
+    rrd = tmp_path / "real.rrd"
+    steps = replay_vision(folder, rrd)
+    assert [s.index for s in steps] == [0, 1, 2, 3]
+    assert rrd.stat().st_size > 10_000
+    _, _, _, truths = _fixture()
+    med, scored = truths.left
+    first = np.asarray(steps[0].output.left.disparity)
+    ok = scored & np.isfinite(first)
+    assert int(ok.sum()) >= 20  # of 30 scored cells (measured 24, one more than 1 px off)
+    assert float(np.abs(first[ok] - med[ok]).mean()) <= 0.3
+    # The nearest region is the target and is tracked through the pan, with a state.
+    for s in steps:
+        assert s.output.left.target_box is not None
+        assert s.output.state_id is not None
+    # The scene moved left by 24 px over the pan: so did the target's box in both images
+    # (the nearest region, the motorcycle, fills most of the view; boxes move by whole cells).
+    for cam in ("left", "right"):
+        first_box = getattr(steps[0].output, cam).target_box
+        last_box = getattr(steps[-1].output, cam).target_box
+        assert last_box[2] < first_box[2], cam
+
+
+def test_replay_vision_limit_box_and_errors(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    folder = tmp_path / "pan"
+    _record_pan(folder, [0, 2, 4])
+    steps = replay_vision(folder, None, box=(96.0, 60.0, 160.0, 200.0), limit=2)
+    assert len(steps) == 2
+    assert replay_main([str(folder), str(tmp_path / "o.rrd"), "--limit", "1"]) == 0
+    assert "wrote" in capsys.readouterr().out
+    assert parse_box("1,2,3,4") == (1.0, 2.0, 3.0, 4.0)
+    with pytest.raises(ValueError, match="box"):
+        parse_box("1,2,3")
+    with pytest.raises(ValueError, match="box"):
+        parse_box("5,2,3,4")
+    with pytest.raises(ValueError, match="limit"):
+        replay_vision(folder, None, limit=0)
+    with pytest.raises(FrameError, match="no such recording folder"):
+        replay_vision(tmp_path / "missing", None)
+    assert replay_main([str(tmp_path / "missing"), str(tmp_path / "x.rrd")]) == 2
+    assert "error:" in capsys.readouterr().err
