@@ -512,7 +512,8 @@ pub(crate) mod tests {
             }
         }
         assert_eq!(checked, 140);
-        // The parabola through a V-shaped SAD is biased, but stays well inside half a pixel.
+        // On an exact integer shift the sub-pixel fit (equiangular by default) stays well inside
+        // half a pixel of it.
         let d = res.disparity();
         assert!((d[2 * 16 + 5] - 20.0).abs() < 0.35, "{}", d[2 * 16 + 5]);
     }
