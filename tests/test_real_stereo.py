@@ -126,8 +126,8 @@ def test_fixture_is_a_real_pair_with_ground_truth() -> None:
 
 
 def test_native_matcher_on_the_real_pair() -> None:
-    """The defaults' figures on the fixture (both references pooled; measured 79 % of the 57
-    scored cells matched, 3 of 45 more than 1 px off, mean error 0.23 px), with some margin."""
+    """The defaults' figures on the fixture (both references pooled; measured 77 % of the 57
+    scored cells matched, 3 of 44 more than 1 px off, mean error 0.22 px), with some margin."""
     _, left, right, truths = _fixture()
     s = _score_both(ss.StereoConfig(), left, right, truths)
     assert s.scored == 57
