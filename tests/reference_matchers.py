@@ -43,7 +43,7 @@ class RefStereoConfig:
     fine_block: int = 16
     fine_search_w: int = 32
     fine_search_h: int = 24
-    min_texture: float = 2.5
+    min_texture: float = 3.0
     uniqueness: float = 0.9
     lr_tolerance: int = 1
     subpixel: bool = True

@@ -66,7 +66,7 @@ impl StereoConfig {
             search_h: 24,
         },
         thresholds: Thresholds {
-            min_texture: 2.5,
+            min_texture: 3.0,
             uniqueness: 0.9,
         },
         lr_tolerance: 1,
