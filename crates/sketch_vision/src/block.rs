@@ -640,7 +640,7 @@ mod tests {
     fn equiangular_fit_is_exact_on_a_v_and_the_parabola_is_biased() {
         // SAD(x) = 800·|x − t| + 7 sampled at −1, 0, +1, for true offsets t of either sign.
         for t in [-0.5, -0.375, -0.25, -0.125, 0.0, 0.125, 0.25, 0.375, 0.5] {
-            let s = |x: f64| (800.0 * (x - t as f64).abs() + 7.0) as u32;
+            let s = |x: f64| (800.0 * (x - t).abs() + 7.0) as u32;
             let (sm, s0, sp) = (s(-1.0), s(0.0), s(1.0));
             assert_eq!(SubpixelFit::Equiangular.delta(sm, s0, sp), t, "t = {t}");
             let want = t / (2.0 * (1.0 - f64::abs(t)));
