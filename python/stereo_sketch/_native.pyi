@@ -75,6 +75,7 @@ class StereoConfig:
     uniqueness: float
     lr_tolerance: int
     subpixel: bool
+    subpixel_fit: str
     parallel: bool
     kernel: str
     def __new__(
@@ -94,6 +95,7 @@ class StereoConfig:
         uniqueness: float = ...,
         lr_tolerance: int = ...,
         subpixel: bool = ...,
+        subpixel_fit: str = ...,
         parallel: bool = ...,
         kernel: str = ...,
     ) -> Self: ...

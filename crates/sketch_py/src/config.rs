@@ -3,7 +3,7 @@
 //! value gets a `VisionError` naming the field rather than an overflow.
 
 use pyo3::prelude::*;
-use sketch_vision::{Kernel, LevelConfig, Thresholds};
+use sketch_vision::{Kernel, LevelConfig, SubpixelFit, Thresholds};
 
 use crate::args::named_args;
 use crate::{vision_error, CoreError};
@@ -23,6 +23,7 @@ named_args! {
     stereo_uniqueness: f64 = "invalid config", "uniqueness", "a float";
     stereo_lr_tolerance: i64 = "invalid config", "lr_tolerance", "a 64-bit int";
     stereo_subpixel: bool = "invalid config", "subpixel", "a bool";
+    stereo_subpixel_fit: String = "invalid config", "subpixel_fit", "'equiangular' or 'parabola'";
     stereo_parallel: bool = "invalid config", "parallel", "a bool";
     stereo_kernel: String = "invalid config", "kernel", "'auto', 'scalar' or 'simd'";
 }
@@ -80,6 +81,26 @@ pub(crate) fn kernel(name: &str) -> PyResult<Kernel> {
     }
 }
 
+/// Parses `"equiangular" | "parabola"`.
+fn subpixel_fit(name: &str) -> PyResult<SubpixelFit> {
+    match name {
+        "equiangular" => Ok(SubpixelFit::Equiangular),
+        "parabola" => Ok(SubpixelFit::Parabola),
+        other => Err(vision_error(format!(
+            "invalid config: subpixel_fit = {other:?} (must be 'equiangular' or 'parabola')"
+        ))),
+    }
+}
+
+/// The Python name of a fit.
+fn subpixel_fit_name(fit: SubpixelFit) -> String {
+    match fit {
+        SubpixelFit::Equiangular => "equiangular",
+        SubpixelFit::Parabola => "parabola",
+    }
+    .to_string()
+}
+
 /// Coarse-to-fine stereo settings; the defaults are the paper's (see docs/matching.md).
 #[pyclass(module = "stereo_sketch._native", get_all, eq, from_py_object)]
 #[derive(Clone, Debug, PartialEq)]
@@ -98,6 +119,7 @@ pub struct StereoConfig {
     uniqueness: f64,
     lr_tolerance: i64,
     subpixel: bool,
+    subpixel_fit: String,
     parallel: bool,
     kernel: String,
 }
@@ -121,6 +143,7 @@ impl StereoConfig {
         uniqueness = S.thresholds.uniqueness,
         lr_tolerance = S.lr_tolerance as i64,
         subpixel = S.subpixel,
+        subpixel_fit = subpixel_fit_name(S.subpixel_fit),
         parallel = S.parallel,
         kernel = "auto".to_string(),
     ))]
@@ -140,6 +163,7 @@ impl StereoConfig {
         #[pyo3(from_py_with = stereo_uniqueness)] uniqueness: f64,
         #[pyo3(from_py_with = stereo_lr_tolerance)] lr_tolerance: i64,
         #[pyo3(from_py_with = stereo_subpixel)] subpixel: bool,
+        #[pyo3(from_py_with = stereo_subpixel_fit)] subpixel_fit: String,
         #[pyo3(from_py_with = stereo_parallel)] parallel: bool,
         #[pyo3(from_py_with = stereo_kernel)] kernel: String,
     ) -> PyResult<Self> {
@@ -158,6 +182,7 @@ impl StereoConfig {
             uniqueness,
             lr_tolerance,
             subpixel,
+            subpixel_fit,
             parallel,
             kernel,
         };
@@ -184,6 +209,7 @@ impl StereoConfig {
             "uniqueness" => next.uniqueness = stereo_uniqueness(value)?,
             "lr_tolerance" => next.lr_tolerance = stereo_lr_tolerance(value)?,
             "subpixel" => next.subpixel = stereo_subpixel(value)?,
+            "subpixel_fit" => next.subpixel_fit = stereo_subpixel_fit(value)?,
             "parallel" => next.parallel = stereo_parallel(value)?,
             "kernel" => next.kernel = stereo_kernel(value)?,
             other => {
@@ -224,6 +250,7 @@ impl StereoConfig {
             S.thresholds.uniqueness,
             S.lr_tolerance as i64,
             S.subpixel,
+            subpixel_fit_name(S.subpixel_fit),
             S.parallel,
             "auto".to_string(),
         )
@@ -257,6 +284,7 @@ impl StereoConfig {
                 ))
             })?,
             subpixel: self.subpixel,
+            subpixel_fit: subpixel_fit(&self.subpixel_fit)?,
             parallel: self.parallel,
         };
         cfg.coarse

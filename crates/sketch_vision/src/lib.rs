@@ -47,7 +47,7 @@ mod test_support;
 pub use cell_box::CellBox;
 pub use error::{Result, VisionError};
 pub use matching::block::{
-    CellMatch, Grid, GridMatch, LevelConfig, Reason, Thresholds, Window, NO_SAD,
+    CellMatch, Grid, GridMatch, LevelConfig, Reason, SubpixelFit, Thresholds, Window, NO_SAD,
 };
 pub use matching::image::{downsample_2x2, GrayImage};
 pub use matching::kernel::{simd_available, Kernel};

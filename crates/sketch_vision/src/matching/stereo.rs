@@ -2,7 +2,9 @@
 //! one-sided search copes with rough calibration; a fine pass centred on twice the coarse match
 //! refines it at full resolution. Both reference directions and a left–right check.
 
-use super::block::{match_grid, GridMatch, LevelConfig, LevelJob, Reason, Thresholds, Window};
+use super::block::{
+    match_grid, GridMatch, LevelConfig, LevelJob, Reason, SubpixelFit, Thresholds, Window,
+};
 use super::image::{downsample_2x2, same_shape, GrayImage};
 use super::kernel::Kernel;
 use crate::error::{Result, VisionError};
@@ -38,8 +40,10 @@ pub struct StereoConfig {
     /// Largest disagreement, in integer fine pixels, that the left–right check accepts. Larger
     /// accepts more cells near depth edges.
     pub lr_tolerance: u32,
-    /// Refine the fine-level dx by a parabola through the neighbouring SADs.
+    /// Refine dx to sub-pixel precision from the neighbouring SADs.
     pub subpixel: bool,
+    /// How the sub-pixel offset is fitted (see [`SubpixelFit`]); ignored without `subpixel`.
+    pub subpixel_fit: SubpixelFit,
     /// Spread the cells of each level over all cores.
     pub parallel: bool,
 }
@@ -63,10 +67,11 @@ impl StereoConfig {
         },
         thresholds: Thresholds {
             min_texture: 3.0,
-            uniqueness: 0.95,
+            uniqueness: 0.9,
         },
         lr_tolerance: 1,
         subpixel: true,
+        subpixel_fit: SubpixelFit::Equiangular,
         parallel: false,
     };
 
@@ -352,7 +357,7 @@ impl StereoMatcher {
                 grid: cfg.coarse.grid(ctmpl.width(), ctmpl.height()),
                 window: &window,
                 thresholds: cfg.thresholds,
-                subpixel: cfg.subpixel,
+                subpixel: cfg.subpixel.then_some(cfg.subpixel_fit),
                 parallel: cfg.parallel,
             },
             ctmpl,
@@ -405,7 +410,7 @@ impl StereoMatcher {
                 grid: fine_grid,
                 window: &window,
                 thresholds: cfg.thresholds,
-                subpixel: cfg.subpixel,
+                subpixel: cfg.subpixel.then_some(cfg.subpixel_fit),
                 parallel: cfg.parallel,
             },
             tmpl,
@@ -504,7 +509,8 @@ pub(crate) mod tests {
             }
         }
         assert_eq!(checked, 140);
-        // The parabola through a V-shaped SAD is biased, but stays well inside half a pixel.
+        // On an exact integer shift the sub-pixel fit (equiangular by default) stays well inside
+        // half a pixel of it.
         let d = res.disparity();
         assert!((d[2 * 16 + 5] - 20.0).abs() < 0.35, "{}", d[2 * 16 + 5]);
     }
