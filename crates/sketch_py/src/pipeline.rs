@@ -177,7 +177,8 @@ impl VisualPipeline {
     }
 
     /// Starts an episode. Each camera's target is a pixel box `(x0, y0, x1, y1)` (with its
-    /// disparity in fine pixels when known), or the nearest region when no box is given.
+    /// disparity in fine pixels when known), or the nearest region when no box is given. A box
+    /// lies within the image, at least a pixel a side; a disparity within `0..=image_width`.
     #[pyo3(signature = (left = None, right = None, *, left_disparity_px = None, right_disparity_px = None))]
     fn reset(
         &mut self,
@@ -198,12 +199,14 @@ impl VisualPipeline {
         self.inner.frame()
     }
 
-    /// Runs every stage on one pair of (240, 256) uint8 images, without the interpreter lock.
+    /// Runs every stage on one pair of `(image_height, image_width)` uint8 images ((240, 256) by
+    /// default), without the interpreter lock.
     /// `ego_shift_px`: how far the robot's own turn since the last frame moved the scene right
     /// in the image (about focal length × yaw change); estimated from the images when None.
     /// `ego_step_m`: how far the rig moved since the last frame (odometry), (right, forward) in
     /// metres in the ground plane of its previous pose; with the rig given it moves a hidden or
-    /// lost target as a point that holds still (driving on brings it nearer).
+    /// lost target as a point that holds still (driving on brings it nearer). `|ego_shift_px|`
+    /// is at most 4096 px, each part of `ego_step_m` at most 10 m.
     #[pyo3(signature = (left, right, ego_shift_px = None, ego_step_m = None))]
     fn step(
         &mut self,
