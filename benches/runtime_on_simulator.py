@@ -39,7 +39,7 @@ def main(argv: list[str] | None = None) -> int:
     for i, layout in enumerate(layouts):
         link = SimulatorLink(args.scenario, layout=layout)
         settings = LoopSettings(
-            rate_hz=1.0 / link.period, late_periods=20, max_hold_s=0, max_steps=500
+            rate_hz=1.0 / link.period, late_periods=10, max_hold_s=0, max_steps=500
         )
         loop = ControlLoop(
             link.source,

@@ -1,8 +1,12 @@
 """Fake hardware and doubles for the robot runtime tests: no device, camera or vision needed.
 
 - :class:`FakeCreate2`: an iRobot Create 2 on a pty; a thread decodes every byte against the
-  Open Interface and answers sensor queries.
+  Open Interface and answers sensor queries (or stops answering: ``silent_after``).
 - :class:`FakeArduino`: the ``m <left> <right>\\r`` → ``OK`` firmware on a pty.
+- :class:`HangingPort`: a pyserial port that ignores its own timeout (a read with no reply
+  blocks until the port is closed).
+- Both fakes stamp every decoded command with ``time.monotonic()`` in ``times``, so a test can
+  measure from a fault's onset to the stop the device received.
 - :class:`FakeCv2`: enough of OpenCV's ``VideoCapture`` to test the camera sources.
 - :class:`ScriptedPerception`, :class:`ImagePerception`, :class:`ListSource`: loop doubles.
 - :func:`write_table_policy`: a real policy file (issue 5's format) from a state → action rule.
@@ -14,6 +18,7 @@ import os
 import select
 import struct
 import threading
+import time
 import tty
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
@@ -40,7 +45,9 @@ class PtyDevice:
         self.path = os.ttyname(self.slave)
         self.raw = bytearray()
         self.errors: list[str] = []
+        self.now = 0.0
         self.vanished = False
+        self.vanished_at: float | None = None
         self._vanish = False
         self._lock = threading.Lock()
         self._stop = threading.Event()
@@ -57,10 +64,12 @@ class PtyDevice:
             except OSError:
                 return
             with self._lock:
+                self.now = time.monotonic()
                 self.raw.extend(data)
                 self.feed(data)
             if self._vanish:
                 os.close(self.master)
+                self.vanished_at = time.monotonic()
                 self.vanished = True
                 return
 
@@ -98,11 +107,23 @@ class FakeCreate2(PtyDevice):
     ``commands`` holds every decoded command as a tuple, e.g. ``("drive_direct", right, left)``
     (the wire order); ``errors`` every protocol violation (an unknown opcode, a drive before
     Safe mode, a speed beyond ±500, an unknown sensor packet). ``bump_after`` sets the bump bits
-    after that many drives; ``vanish_after`` unplugs after that many.
+    after that many drives; ``vanish_after`` unplugs after that many; ``silent_after`` stops
+    answering sensor queries after that many (the first unanswered one's time is
+    ``unanswered_at``, the answered bump's ``bumped_at``). ``times[i]`` is when ``commands[i]``
+    was decoded.
     """
 
-    def __init__(self, bump_after: int | None = None, vanish_after: int | None = None) -> None:
+    def __init__(
+        self,
+        bump_after: int | None = None,
+        vanish_after: int | None = None,
+        silent_after: int | None = None,
+    ) -> None:
         self.commands: list[tuple[Any, ...]] = []
+        self.times: list[float] = []
+        self.silent_after = silent_after
+        self.unanswered_at: float | None = None
+        self.bumped_at: float | None = None
         self.mode = "off"
         self.bumps = 0
         self.bump_after = bump_after
@@ -127,6 +148,7 @@ class FakeCreate2(PtyDevice):
             self._execute(op, args)
 
     def _execute(self, op: int, args: bytes) -> None:
+        self.times.append(self.now)
         name = OI_NAMES[op]
         if op == 128:
             self.mode = "passive"
@@ -153,7 +175,12 @@ class FakeCreate2(PtyDevice):
             self.commands.append((name, packet))
             if packet != 7:
                 self.errors.append(f"unexpected sensor packet {packet}")
+            elif self.silent_after is not None and self.drives >= self.silent_after:
+                if self.unanswered_at is None:
+                    self.unanswered_at = self.now
             else:
+                if self.bumps and self.bumped_at is None:
+                    self.bumped_at = self.now
                 self.reply(bytes([self.bumps]))
         else:
             self.commands.append((name,))
@@ -168,15 +195,38 @@ class FakeCreate2(PtyDevice):
         drives = self.drive_commands()
         return drives[-1] if drives else None
 
+    def first_stop_after(self, t: float) -> float | None:
+        """When the first Drive Direct 0 0 decoded at or after ``t`` came (None: none)."""
+        with self._lock:
+            for command, at in zip(self.commands, self.times, strict=True):
+                if at >= t and command == ("drive_direct", 0, 0):
+                    return at
+        return None
+
 
 class FakeArduino(PtyDevice):
-    """``m <left> <right>\\r`` → ``OK\\r\\n``; ``reply_with`` replaces OK (None: stay silent)."""
+    """``m <left> <right>\\r`` → ``OK\\r\\n``; ``reply_with`` replaces OK (None: stay silent).
 
-    def __init__(self, reply_with: bytes | None = b"OK") -> None:
+    ``silent_after``: no reply after that many commands (the first unanswered one's time is
+    ``unanswered_at``). ``times[i]`` is when ``commands[i]`` was decoded.
+    """
+
+    def __init__(self, reply_with: bytes | None = b"OK", silent_after: int | None = None) -> None:
         self.commands: list[tuple[str, str]] = []
+        self.times: list[float] = []
         self.reply_with = reply_with
+        self.silent_after = silent_after
+        self.unanswered_at: float | None = None
         self._line = bytearray()
         super().__init__()
+
+    def first_stop_after(self, t: float) -> float | None:
+        """When the first ``m 0 0`` (any units) decoded at or after ``t`` came (None: none)."""
+        with self._lock:
+            for (left, right), at in zip(self.commands, self.times, strict=True):
+                if at >= t and float(left) == 0.0 and float(right) == 0.0:
+                    return at
+        return None
 
     def feed(self, data: bytes) -> None:
         for b in data:
@@ -191,8 +241,45 @@ class FakeArduino(PtyDevice):
                 self.reply(b"ERR\r\n")
                 continue
             self.commands.append((parts[1], parts[2]))
-            if self.reply_with is not None:
+            self.times.append(self.now)
+            if self.silent_after is not None and len(self.commands) > self.silent_after:
+                if self.unanswered_at is None:
+                    self.unanswered_at = self.now
+            elif self.reply_with is not None:
                 self.reply(self.reply_with + b"\r\n")
+
+
+class HangingPort:
+    """A pyserial port that ignores its own timeout: a read that would time out blocks instead
+    for ``hang_s`` more seconds, or until :meth:`close` (a driver or bridge that hangs; bounded,
+    so that a runtime that waits behind it fails a test rather than hanging it). Everything
+    else is the real port's."""
+
+    def __init__(self, port: Any, hang_s: float = 2.0) -> None:
+        self._port = port
+        self.hang_s = hang_s
+        self._closed = threading.Event()
+        self.hung_at: float | None = None
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._port, name)
+
+    def _hang(self) -> bytes:
+        self.hung_at = time.monotonic()
+        self._closed.wait(self.hang_s)
+        return b""
+
+    def read(self, n: int = 1) -> bytes:
+        data: bytes = self._port.read(n)
+        return data if len(data) == n else data + self._hang()
+
+    def read_until(self, expected: bytes = b"\n") -> bytes:
+        data: bytes = self._port.read_until(expected)
+        return data if data.endswith(expected) else data + self._hang()
+
+    def close(self) -> None:
+        self._closed.set()
+        self._port.close()
 
 
 # ---------------------------------------------------------------------- OpenCV
@@ -262,11 +349,24 @@ class FakeCv2:
 
 # ---------------------------------------------------------------------- loop doubles
 class ScriptedPerception:
-    """Returns the given states in order (the last one repeats)."""
+    """Returns the given states in order (the last one repeats).
 
-    def __init__(self, states: Sequence[int | None], fail_at: int | None = None) -> None:
+    ``fail_at``: raises at that step; ``hang_at``: blocks at that step for ``hang_s`` (a vision
+    stage that hangs; its start is ``hung_at``).
+    """
+
+    def __init__(
+        self,
+        states: Sequence[int | None],
+        fail_at: int | None = None,
+        hang_at: int | None = None,
+        hang_s: float = 5.0,
+    ) -> None:
         self.states = list(states)
         self.fail_at = fail_at
+        self.hang_at = hang_at
+        self.hang_s = hang_s
+        self.hung_at: float | None = None
         self.steps = 0
         self.selection: TargetSelection | None = None
 
@@ -276,6 +376,9 @@ class ScriptedPerception:
     def step(self, left: Grey, right: Grey) -> Perceived:
         if self.fail_at is not None and self.steps == self.fail_at:
             raise ZeroDivisionError("perception blew up")
+        if self.hang_at is not None and self.steps == self.hang_at:
+            self.hung_at = time.monotonic()
+            threading.Event().wait(self.hang_s)
         state = self.states[min(self.steps, len(self.states) - 1)]
         self.steps += 1
         return Perceived(state=state, status="scripted", timings_ms={"fake": 0.01})

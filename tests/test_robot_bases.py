@@ -152,15 +152,48 @@ def test_ascii_base_units_and_ok_replies(units: str, expected: tuple[str, str]) 
 
 
 def test_ascii_base_rejects_a_wrong_or_missing_reply() -> None:
+    """The drive only writes; the step's read (``bumped``) checks its OK."""
     for reply, message in ((b"ERR busy", "got 'ERR busy'"), (None, "got nothing")):
         fake = FakeArduino(reply_with=reply)
         try:
-            base = AsciiBase(open_port(fake.path, 115200, 0.2), cap=0.5)
-            with pytest.raises(BaseError, match=message):
-                base.drive(0.1, 0.1)
+            base = AsciiBase(open_port(fake.path, 115200, 0.1), cap=0.5)
+            base.drive(0.1, 0.1)
+            with pytest.raises(BaseError, match=message + r" \(timeout 0.1 s\)"):
+                base.bumped()
+            assert base.bumped() is False  # nothing more owed
             base.close()
         finally:
             fake.close()
+
+
+def test_ascii_drive_and_stop_never_wait_for_a_reply() -> None:
+    """A firmware that never answers: writes return at once (a stop from the watchdog thread
+    must not wait for an OK), only the step's read waits its timeout."""
+    import time
+
+    fake = FakeArduino(reply_with=None)
+    try:
+        base = AsciiBase(open_port(fake.path, 115200, 0.1), cap=0.5)
+        t0 = time.monotonic()
+        base.drive(0.3, 0.3)
+        base.stop()
+        t1 = time.monotonic()
+        wait_for(lambda: len(fake.commands) == 2)
+        base.close()
+    finally:
+        fake.close()
+    assert fake.commands == [("300", "300"), ("0", "0")]
+    # No read happened, so no 0.1 s timeout was waited out (a generous bound on a loaded CPU).
+    assert t1 - t0 < 0.08
+
+
+def test_create2_that_echoes_its_request_is_a_fault_not_a_bump() -> None:
+    """``loop://`` sends the sensor query (142, 7) back: 142 = 0x8e would read as a bump and
+    both wheel drops. Its reserved bits (4-7) say it is not packet 7."""
+    port = open_port("loop://", 115200, 0.05)
+    base = Create2Base(port, cap=0.5, bump_check=True)
+    with pytest.raises(BaseError, match=r"0x8e, is not packet 7 .*echoes what is sent"):
+        base.bumped()
 
 
 def test_unknown_port_and_url_give_clear_errors() -> None:

@@ -55,8 +55,25 @@ def test_empty_config_is_all_defaults_and_paths_are_relative_to_the_file(tmp_pat
         ("[base]\nkind = 'ascii'\nport = 'loop://'\nunits = 'rpm'", "units: must be one of"),
         ("[speeds]\nwheel_speed = 0.7\nmax_speed = 0.5", "exceeds the hard cap"),
         ("[speeds]\nwheel_speed = -0.1", r"wheel_speed: must be > 0"),
-        ("[loop]\nrate_hz = 0", r"\[loop\] rate_hz: must be > 0"),
+        ("[loop]\nrate_hz = 0", r"\[loop\] rate_hz: must be >= 5, got 0"),
+        ("[loop]\nrate_hz = 0.5", r"\[loop\] rate_hz: must be >= 5, got 0.5"),
+        ("[loop]\nrate_hz = 1e6", r"\[loop\] rate_hz: must be <= 1000"),
         ("[loop]\nrate_hz = nan", r"rate_hz: expected a number"),
+        # A watchdog that never trips is no watchdog: 1e308 periods used to turn it off.
+        ("[loop]\nlate_periods = 1e308", r"\[loop\] late_periods: must be <= 20, got 1e\+308"),
+        ("[loop]\nlate_periods = inf", r"\[loop\] late_periods: expected a number"),
+        ("[loop]\nlate_periods = 1", r"\[loop\] late_periods: must be >= 1.5"),
+        (
+            "[loop]\nrate_hz = 5\nlate_periods = 10",
+            r"\[loop\] late_periods: 10 periods at 5 Hz is 2 s",
+        ),
+        ("[base]\ntimeout = 0.5", r"\[base\] timeout: must be <= 0.15, got 0.5"),
+        (
+            "[base]\nkind = 'create2'\nport = 'loop://'",
+            r"\[base\] port: 'loop://' echoes every byte back, so the Create 2 would read its own "
+            r"bump query \(142\) as a bump",
+        ),
+        ("[base]\nkind = 'ascii'\nport = 'LOOP://'", r"\[base\] port: .* the firmware's OK never"),
         ("[target]\nbox = [0, 0, 300, 10]", r"\[target\] box: expected \[x0, y0, x1, y1\]"),
         ("[target]\nbox = [10, 10, 5, 20]", r"\[target\] box"),
         ("[target]\nbox = [0, 0, 10, 10]\nnearest = true", "either box or nearest"),
@@ -68,6 +85,35 @@ def test_empty_config_is_all_defaults_and_paths_are_relative_to_the_file(tmp_pat
 def test_malformed_configs_name_the_key(text: str, message: str) -> None:
     with pytest.raises(ConfigError, match=message):
         parse_config(text, "robot.toml")
+
+
+def test_loop_url_is_a_sink_for_a_create2_without_bump_checks() -> None:
+    cfg = parse_config("[base]\nkind = 'create2'\nport = 'loop://'\nbump_check = false")
+    assert cfg.base.port == "loop://" and not cfg.base.bump_check
+    assert cfg.base.timeout == pytest.approx(0.1)  # the default reply timeout
+
+
+@pytest.mark.parametrize(
+    ("fields", "message"),
+    [
+        ({"late_periods": 1e308}, "late_periods: must be between 1.5 and 20"),
+        ({"late_periods": float("nan")}, "late_periods: must be finite"),
+        ({"rate_hz": 1.0}, "rate_hz: must be between 5 and 1000 Hz, got 1"),
+        ({"rate_hz": True}, "rate_hz: expected a number"),
+        ({"rate_hz": 10.0, "late_periods": 15.0}, "1.5 s without a frame"),
+        ({"max_hold_s": -1.0}, "max_hold_s: must be >= 0"),
+        ({"max_steps": -1}, "max_steps: must be >= 0"),
+    ],
+)
+def test_loop_settings_are_bounded_however_they_are_made(
+    fields: dict[str, float], message: str
+) -> None:
+    """The dataclass checks itself, so no path (a config, a test, a script) can turn the
+    watchdog off."""
+    from stereo_sketch.robot.config import LoopSettings
+
+    with pytest.raises(ValueError, match=message):
+        LoopSettings(**fields)  # type: ignore[arg-type]
 
 
 def test_missing_config_file(tmp_path: Path) -> None:

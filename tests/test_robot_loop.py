@@ -181,7 +181,7 @@ def test_serial_device_vanishing_mid_run() -> None:
     finally:
         fake.close()
     assert fake.vanished and fake.errors == []
-    assert result.reason == "serial" and result.exit_code == 1
+    assert result.reason == "serial" and result.exit_code == 1, result.message
     assert "serial write failed" in result.message
     assert not result.stop_sent and "the final stop could not be sent" in result.message
     assert loop.base.sent[-1] == (0.0, 0.0)  # the stop was the last thing tried
@@ -201,7 +201,7 @@ def test_exception_anywhere_stops() -> None:
     result = make_loop(ScriptedPerception([10], fail_at=2), ListSource(5), base).run()
     assert result.reason == "error" and result.exit_code == 1
     assert "ZeroDivisionError: perception blew up" in result.message
-    assert base.commands == [(0.3, 0.3), (0.3, 0.3), (0.0, 0.0)]
+    assert list(base.commands) == [(0.3, 0.3), (0.3, 0.3), (0.0, 0.0)]
 
 
 def test_hold_limit() -> None:

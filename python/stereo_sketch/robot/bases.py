@@ -5,12 +5,20 @@ back), ``socket://host:port`` (a TCP bridge) and ``spy://`` (a hex dump of the t
 tests and debugging. Every base has ``drive(left, right)`` in m/s, ``stop()``, ``close()`` and
 ``bumped()``; speeds are clamped to the config's hard cap here as well as in :class:`SpeedMap`,
 so no path can command more.
+
+``drive`` and ``stop`` only write: they never wait for a reply, so a stop sent by the watchdog
+thread never waits behind a read that the base does not answer. ``bumped`` is the one read of
+a step (the Create 2's sensor packet, the ASCII firmware's ``OK``), bounded by the port's
+timeout. Writes go through one lock per port, so a stop from another thread is never spliced
+into half a packet.
 """
 
 from __future__ import annotations
 
 import struct
+import threading
 import time
+from collections import deque
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -26,13 +34,16 @@ class MotorBase(Protocol):
     """A two-wheel base. Speeds are wheel surface speeds in m/s, positive forward."""
 
     def drive(self, left: float, right: float) -> None:
-        """Command both wheels; raises :class:`BaseError` when the command cannot be sent."""
+        """Send a command to both wheels without waiting for a reply; raises
+        :class:`BaseError` when it cannot be sent."""
 
     def stop(self) -> None:
-        """Command both wheels to zero."""
+        """Send zero to both wheels without waiting for a reply; safe from any thread."""
 
     def bumped(self) -> bool:
-        """True when a bumper (or a wheel drop) is pressed; False for a base without one."""
+        """The step's read: the base's answer to what was sent (a missing or wrong one raises
+        :class:`BaseError`) and its bumpers. True when a bumper (or a wheel drop) is pressed;
+        False for a base without one. Only the loop's thread calls it."""
 
     def close(self) -> None:
         """Release the port (the caller stops the motors first)."""
@@ -69,35 +80,67 @@ def open_port(url: str, baud: int, timeout: float) -> Any:
         raise BaseError(f"cannot open serial port {url!r} at {baud} baud: {exc}") from None
 
 
+def _port_errors() -> tuple[type[Exception], ...]:
+    errors: list[type[Exception]] = [OSError, ValueError, TypeError]
+    try:
+        import termios  # POSIX: pyserial's flush() is tcdrain, which raises termios.error
+
+        errors.append(termios.error)
+    except ImportError:  # pragma: no cover - not POSIX
+        pass
+    return tuple(errors)
+
+
+PORT_ERRORS = _port_errors()
+"""What a pyserial port raises on a failure (``SerialException`` and its timeout are OSErrors,
+``flush()`` on a vanished pty a ``termios.error``). Anything else (a signal's exception waking
+a blocked read) passes through unchanged."""
+
+
 class _SerialBase:
-    """Write and read with every pyserial or OS error turned into :class:`BaseError`."""
+    """Writes under one lock and reads, with every port error turned into :class:`BaseError`."""
 
     name = "serial"
 
     def __init__(self, port: Any, cap: float) -> None:
         self.port = port
         self.cap = cap
+        self._write_lock = threading.Lock()
+
+    @property
+    def timeout(self) -> float | None:
+        """The port's read timeout (s), as the messages quote it."""
+        value = getattr(self.port, "timeout", None)
+        return None if value is None else float(value)
 
     def _write(self, data: bytes) -> None:
-        try:
-            written = self.port.write(data)
-            self.port.flush()
-        except Exception as exc:  # SerialException, OSError, portNotOpenError ...
-            raise BaseError(f"{self.name}: serial write failed: {exc}") from None
+        with self._write_lock:
+            try:
+                written = self.port.write(data)
+                self.port.flush()
+            except PORT_ERRORS as exc:  # SerialException, OSError, portNotOpenError ...
+                raise BaseError(f"{self.name}: serial write failed: {exc}") from None
         if written is not None and written != len(data):
             raise BaseError(f"{self.name}: serial write sent {written} of {len(data)} bytes")
 
     def _read(self, n: int) -> bytes:
         try:
             data: bytes = self.port.read(n)
-        except Exception as exc:
+        except PORT_ERRORS as exc:
             raise BaseError(f"{self.name}: serial read failed: {exc}") from None
         return data
+
+    def _drain(self) -> None:
+        """Drop unread input (a late reply to an earlier request)."""
+        try:
+            self.port.reset_input_buffer()
+        except PORT_ERRORS as exc:
+            raise BaseError(f"{self.name}: serial port failed: {exc}") from None
 
     def close(self) -> None:
         try:
             self.port.close()
-        except Exception as exc:
+        except PORT_ERRORS as exc:
             raise BaseError(f"{self.name}: closing the port failed: {exc}") from None
 
 
@@ -108,6 +151,9 @@ OI_DRIVE_DIRECT = 145
 OI_SENSORS = 142
 OI_PACKET_BUMPS = 7
 OI_MAX_MM_S = 500
+OI_BUMP_BITS = 0x0F
+"""Packet 7: bits 0-1 bumps right/left, bits 2-3 wheel drops right/left; bits 4-7 are
+reserved and always 0, so a reply with any of them set is not packet 7."""
 
 
 def drive_direct(left_mm_s: int, right_mm_s: int) -> bytes:
@@ -151,18 +197,28 @@ class Create2Base(_SerialBase):
         self._write(CREATE2_STOP)
 
     def bumped(self) -> bool:
-        """Sensor packet 7, bits 0-1 bumps and 2-3 wheel drops; no reply is a fault."""
+        """Sensor packet 7, bits 0-1 bumps and 2-3 wheel drops; no reply is a fault.
+
+        A reply with a reserved bit set is a fault too: it is not packet 7. The request itself,
+        142 (0x8e), read back would look like a bump and both wheel drops: that is what a port
+        that echoes (``loop://``, a miswired adapter) returns.
+        """
         if not self.bump_check:
             return False
-        try:
-            self.port.reset_input_buffer()
-        except Exception as exc:
-            raise BaseError(f"{self.name}: serial port failed: {exc}") from None
+        self._drain()
         self._write(bytes([OI_SENSORS, OI_PACKET_BUMPS]))
         reply = self._read(1)
         if len(reply) != 1:
-            raise BaseError(f"{self.name}: no reply to the bump sensor query (packet 7)")
-        return bool(reply[0] & 0x0F)
+            raise BaseError(
+                f"{self.name}: no reply to the bump sensor query (packet 7) within {self.timeout} s"
+            )
+        if reply[0] & ~OI_BUMP_BITS:
+            echo = " (the port echoes what is sent: loop:// or a miswired adapter?)"
+            raise BaseError(
+                f"{self.name}: the reply to the bump sensor query, 0x{reply[0]:02x}, is not "
+                f"packet 7 (bits 4-7 must be 0)" + (echo if reply[0] == OI_SENSORS else "")
+            )
+        return bool(reply[0] & OI_BUMP_BITS)
 
 
 # ---------------------------------------------------------------------- ASCII firmwares
@@ -172,6 +228,11 @@ class AsciiBase(_SerialBase):
     ``units`` says what the numbers are: ``mm/s`` and ``pwm`` are integers, ``m/s`` has three
     decimals. With ``pwm`` a speed of ``pwm_full_speed`` m/s is ``pwm_full_scale``. Any reply
     other than ``OK`` within the timeout is a fault: the firmware did not take the command.
+
+    ``drive`` writes the line and :meth:`bumped` (the step's read) waits for its ``OK``, so no
+    write ever waits for a reply: the watchdog's stop goes out while the loop waits. A stop
+    is written without waiting for its ``OK`` (it may come from any thread, and a firmware that
+    stopped answering would not confirm it anyway).
     """
 
     name = "ascii"
@@ -190,6 +251,7 @@ class AsciiBase(_SerialBase):
         self.units = units
         self.pwm_full_scale = pwm_full_scale
         self.pwm_full_speed = pwm_full_speed
+        self._awaiting: bytes | None = None
 
     def encode(self, left: float, right: float) -> bytes:
         """The command line for two speeds in m/s (clamped to the cap)."""
@@ -205,41 +267,44 @@ class AsciiBase(_SerialBase):
             text = f"m {lp} {rp}\r"
         return text.replace("-0.000", "0.000").encode("ascii")
 
-    def _command(self, data: bytes) -> None:
-        try:
-            self.port.reset_input_buffer()
-        except Exception as exc:
-            raise BaseError(f"{self.name}: serial port failed: {exc}") from None
+    def drive(self, left: float, right: float) -> None:
+        """Send the speeds; their ``OK`` is read by :meth:`bumped`."""
+        data = self.encode(left, right)
+        self._drain()
+        self._awaiting = data
         self._write(data)
+
+    def stop(self) -> None:
+        """``m 0 0``, written without waiting for its ``OK``."""
+        self._write(self.encode(0.0, 0.0))
+
+    def bumped(self) -> bool:
+        """Wait for the ``OK`` of the last drive; the ASCII protocol has no bumpers."""
+        data, self._awaiting = self._awaiting, None
+        if data is None:
+            return False
         try:
             reply: bytes = self.port.read_until(b"\n")
-        except Exception as exc:
+        except PORT_ERRORS as exc:
             raise BaseError(f"{self.name}: serial read failed: {exc}") from None
         if reply.strip() != b"OK":
             got = repr(reply.strip().decode("ascii", "replace")) if reply else "nothing"
             raise BaseError(
                 f"{self.name}: expected OK after {data.decode().strip()!r}, got {got} "
-                f"(timeout {self.port.timeout} s)"
+                f"(timeout {self.timeout} s)"
             )
-
-    def drive(self, left: float, right: float) -> None:
-        """Send the speeds and wait for ``OK``."""
-        self._command(self.encode(left, right))
-
-    def stop(self) -> None:
-        """``m 0 0``."""
-        self._command(self.encode(0.0, 0.0))
-
-    def bumped(self) -> bool:
-        """The ASCII protocol has no bumpers."""
         return False
 
 
+KEPT_COMMANDS = 1000
+"""How many of the last commands a :class:`DryRunBase` keeps (a long dry run stays flat)."""
+
+
 class DryRunBase:
-    """No hardware: every command is kept (and logged by the loop), nothing is sent."""
+    """No hardware: the last :data:`KEPT_COMMANDS` commands are kept, nothing is sent."""
 
     def __init__(self) -> None:
-        self.commands: list[tuple[float, float]] = []
+        self.commands: deque[tuple[float, float]] = deque(maxlen=KEPT_COMMANDS)
 
     def drive(self, left: float, right: float) -> None:
         """Remember the command."""
@@ -279,8 +344,10 @@ class TeeBase:
             self.second.stop()
 
     def bumped(self) -> bool:
-        """Either."""
-        return self.first.bumped() or self.second.bumped()
+        """Either; both are read every step (the real one's read checks its reply)."""
+        first = self.first.bumped()
+        second = self.second.bumped()
+        return first or second
 
     def close(self) -> None:
         """Both."""

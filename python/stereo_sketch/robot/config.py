@@ -25,6 +25,25 @@ PIPELINE_WIDTH = 256
 PIPELINE_HEIGHT = 240
 """Height of the images the vision pipeline takes (px)."""
 
+MIN_RATE_HZ = 5.0
+"""The slowest loop: at 5 Hz the robot moves up to 10 cm at 0.5 m/s between two decisions
+(the paper's robot ran at about 6 Hz)."""
+MAX_RATE_HZ = 1000.0
+"""The fastest loop asked for (the runtime measures about 350 Hz unpaced)."""
+MIN_LATE_PERIODS = 1.5
+"""A frame may come half a period late before it is a fault (fewer trips on jitter alone)."""
+MAX_LATE_PERIODS = 20.0
+"""The most periods without a frame before the watchdog stops the motors."""
+MAX_FRAME_LIMIT_S = 1.0
+"""The most seconds without a frame (``late_periods / rate_hz``): the watchdog cannot be
+configured away."""
+MAX_REPLY_TIMEOUT_S = 0.15
+"""The longest ``[base] timeout``: a base that stops answering must have its motors stopped
+within 0.2 s, and the stop follows the timeout (the watchdog's backstop at 0.17 s covers a port
+that ignores it)."""
+ECHO_PORTS = ("loop://",)
+"""pyserial URLs that send every byte back: no base answers on them."""
+
 T = TypeVar("T")
 
 
@@ -77,7 +96,9 @@ class BaseSettings:
         port: a device path or any pyserial URL (``loop://``, ``socket://host:port``,
             ``spy:///dev/ttyUSB0``).
         baud: serial speed (the Create 2 defaults to 115200).
-        timeout: seconds to wait for a reply (bump packet, ``OK``) before it is a fault.
+        timeout: seconds to wait for a reply (bump packet, ``OK``) before it is a fault; at
+            most :data:`MAX_REPLY_TIMEOUT_S`, so the motors stop within 0.2 s of the base going
+            silent.
         units: ``ascii``: what the numbers mean, ``mm/s``, ``m/s`` or ``pwm``.
         pwm_full_scale: ``ascii`` with ``pwm``: the command value at ``pwm_full_speed``.
         pwm_full_speed: ``ascii`` with ``pwm``: the wheel speed (m/s) at full scale.
@@ -87,7 +108,7 @@ class BaseSettings:
     kind: str = "none"
     port: str = ""
     baud: int = 115200
-    timeout: float = 0.5
+    timeout: float = 0.1
     units: str = "mm/s"
     pwm_full_scale: int = 255
     pwm_full_speed: float = 0.6
@@ -115,17 +136,53 @@ class LoopSettings:
     """The control loop.
 
     Attributes:
-        rate_hz: steps per second the loop holds (it sleeps out the rest of a period).
-        late_periods: a frame later than this many periods trips the watchdog.
+        rate_hz: steps per second the loop holds (it sleeps out the rest of a period),
+            :data:`MIN_RATE_HZ` to :data:`MAX_RATE_HZ`.
+        late_periods: a frame later than this many periods trips the watchdog,
+            :data:`MIN_LATE_PERIODS` to :data:`MAX_LATE_PERIODS`, and at most
+            :data:`MAX_FRAME_LIMIT_S` seconds.
         max_hold_s: this long with no state change is a fault (0: no limit), whatever the
             policy chose meanwhile (it is asked again after its own hold cap).
         max_steps: stop after this many steps (0: no limit).
+
+    Raises:
+        ValueError: a value out of its range, naming the field; a watchdog that never trips
+            (``late_periods = 1e308``) is one.
     """
 
     rate_hz: float = 20.0
     late_periods: float = 3.0
     max_hold_s: float = 10.0
     max_steps: int = 0
+
+    def __post_init__(self) -> None:
+        for name, value in (("rate_hz", self.rate_hz), ("late_periods", self.late_periods)):
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise ValueError(f"{name}: expected a number, got {value!r}")
+            if not math.isfinite(value):
+                raise ValueError(f"{name}: must be finite, got {value}")
+        if not MIN_RATE_HZ <= self.rate_hz <= MAX_RATE_HZ:
+            raise ValueError(
+                f"rate_hz: must be between {MIN_RATE_HZ:g} and {MAX_RATE_HZ:g} Hz, "
+                f"got {self.rate_hz:g}"
+            )
+        if not MIN_LATE_PERIODS <= self.late_periods <= MAX_LATE_PERIODS:
+            raise ValueError(
+                f"late_periods: must be between {MIN_LATE_PERIODS:g} and "
+                f"{MAX_LATE_PERIODS:g} periods, got {self.late_periods:g}"
+            )
+        if self.late_periods / self.rate_hz > MAX_FRAME_LIMIT_S:
+            raise ValueError(
+                f"late_periods: {self.late_periods:g} periods at {self.rate_hz:g} Hz is "
+                f"{self.late_periods / self.rate_hz:g} s without a frame; the watchdog allows at "
+                f"most {MAX_FRAME_LIMIT_S:g} s"
+            )
+        if not (math.isfinite(self.max_hold_s) and self.max_hold_s >= 0):
+            raise ValueError(f"max_hold_s: must be >= 0 and finite, got {self.max_hold_s}")
+        if isinstance(self.max_steps, bool) or not isinstance(self.max_steps, int):
+            raise ValueError(f"max_steps: expected an integer, got {self.max_steps!r}")
+        if self.max_steps < 0:
+            raise ValueError(f"max_steps: must be >= 0 (0: no limit), got {self.max_steps}")
 
     @property
     def period(self) -> float:
@@ -201,12 +258,21 @@ class _Table:
             raise self.error(key, f"must be >= {lo}, got {value}")
         return value
 
-    def number(self, key: str, default: float, positive: bool = False, lo: float = 0.0) -> float:
+    def number(
+        self,
+        key: str,
+        default: float,
+        positive: bool = False,
+        lo: float = 0.0,
+        hi: float = math.inf,
+    ) -> float:
         value = self.get(key, default, _number, "a number")
         if positive and not value > 0.0:
             raise self.error(key, f"must be > 0, got {value}")
         if value < lo:
-            raise self.error(key, f"must be >= {lo}, got {value}")
+            raise self.error(key, f"must be >= {lo:g}, got {value:g}")
+        if value > hi:
+            raise self.error(key, f"must be <= {hi:g}, got {value:g}")
         return value
 
     def text(self, key: str, default: str, choices: tuple[str, ...] | None = None) -> str:
@@ -325,7 +391,7 @@ def parse_config(text: str, source: str = "<config>", root: Path | None = None) 
         kind=t.text("kind", "none", BASE_KINDS),
         port=t.text("port", ""),
         baud=t.integer("baud", 115200, lo=1),
-        timeout=t.number("timeout", 0.5, positive=True),
+        timeout=t.number("timeout", 0.1, positive=True, hi=MAX_REPLY_TIMEOUT_S),
         units=t.text("units", "mm/s", ASCII_UNITS),
         pwm_full_scale=t.integer("pwm_full_scale", 255, lo=1),
         pwm_full_speed=t.number("pwm_full_speed", 0.6, positive=True),
@@ -334,6 +400,17 @@ def parse_config(text: str, source: str = "<config>", root: Path | None = None) 
     t.finish()
     if base.kind in ("create2", "ascii") and not base.port:
         raise ConfigError(f"{source}: [base] port: a {base.kind} base needs a serial port")
+    echo = base.port.strip().lower().startswith(ECHO_PORTS)
+    if echo and (base.kind == "ascii" or (base.kind == "create2" and base.bump_check)):
+        what = (
+            "the Create 2 would read its own bump query (142) as a bump and both wheel drops"
+            if base.kind == "create2"
+            else "the firmware's OK never comes"
+        )
+        raise ConfigError(
+            f"{source}: [base] port: {base.port!r} echoes every byte back, so {what}; "
+            "give the robot's port" + (" (or bump_check = false)" if base.kind == "create2" else "")
+        )
 
     t = table("speeds")
     speeds = SpeedSettings(
@@ -350,13 +427,15 @@ def parse_config(text: str, source: str = "<config>", root: Path | None = None) 
         )
 
     t = table("loop")
-    loop = LoopSettings(
-        rate_hz=t.number("rate_hz", 20.0, positive=True),
-        late_periods=t.number("late_periods", 3.0, positive=True),
-        max_hold_s=t.number("max_hold_s", 10.0),
-        max_steps=t.integer("max_steps", 0, lo=0),
-    )
+    rate_hz = t.number("rate_hz", 20.0, lo=MIN_RATE_HZ, hi=MAX_RATE_HZ)
+    late_periods = t.number("late_periods", 3.0, lo=MIN_LATE_PERIODS, hi=MAX_LATE_PERIODS)
+    max_hold_s = t.number("max_hold_s", 10.0)
+    max_steps = t.integer("max_steps", 0, lo=0)
     t.finish()
+    try:
+        loop = LoopSettings(rate_hz, late_periods, max_hold_s, max_steps)
+    except ValueError as exc:
+        raise ConfigError(f"{source}: [loop] {exc}") from None
 
     t = table("target")
     box = t.get("box", None, _box, "[x0, y0, x1, y1] integers inside the 256x240 image")

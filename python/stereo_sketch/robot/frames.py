@@ -17,6 +17,8 @@ from __future__ import annotations
 import json
 import os
 import time
+import zipfile
+import zlib
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,6 +33,26 @@ from stereo_sketch.robot.config import PIPELINE_HEIGHT, PIPELINE_WIDTH, CameraSe
 Grey = NDArray[np.uint8]
 IMAGE_SUFFIXES = (".png", ".pgm", ".bmp", ".jpg", ".jpeg", ".tif", ".tiff")
 RECORDING_INDEX = "frames.jsonl"
+MIN_IMAGE_WIDTH = 128
+"""The narrowest camera image taken (px): the pipeline's coarse stage works at 128×120, and a
+smaller image resized up to 256×240 carries less than that stage needs."""
+MIN_IMAGE_HEIGHT = 120
+"""The lowest camera image taken (px); see :data:`MIN_IMAGE_WIDTH`."""
+MIN_INSIDE_FRACTION = 0.5
+"""A calibration map must sample at least this share of its pixels inside the image; fewer is
+a map made for another size or in other units (the rest would be black)."""
+NPZ_ERRORS = (
+    OSError,
+    ValueError,
+    EOFError,
+    KeyError,
+    NotImplementedError,
+    zipfile.BadZipFile,
+    zipfile.LargeZipFile,
+    zlib.error,
+)
+"""What ``numpy.load`` of a damaged ``.npz`` raises (a bad zip directory, a bad CRC, an unknown
+compression method, a truncated member, a bad ``.npy`` header)."""
 
 
 class FrameError(RuntimeError):
@@ -85,11 +107,16 @@ class Rectification:
         """Read and check a calibration file."""
         try:
             with np.load(path, allow_pickle=False) as data:
+                if not hasattr(data, "files"):
+                    raise ValueError("a single .npy array, not an .npz of four maps")
                 maps = {k: np.asarray(data[k], dtype=np.float32) for k in data.files}
         except FileNotFoundError:
             raise FrameError(f"{path}: no such calibration file") from None
-        except (OSError, ValueError) as exc:
-            raise FrameError(f"{path}: not a calibration file ({exc})") from None
+        except NPZ_ERRORS as exc:
+            kind = type(exc).__name__
+            raise FrameError(
+                f"{path}: not a calibration file, or damaged ({kind}: {exc})"
+            ) from None
         need = ("left_x", "left_y", "right_x", "right_y")
         missing = [k for k in need if k not in maps]
         if missing:
@@ -99,6 +126,25 @@ class Rectification:
                 raise FrameError(
                     f"{path}: {k} has shape {maps[k].shape}, expected "
                     f"({PIPELINE_HEIGHT}, {PIPELINE_WIDTH})"
+                )
+            bad = int(np.count_nonzero(~np.isfinite(maps[k])))
+            if bad:
+                raise FrameError(
+                    f"{path}: {k} has {bad} of {maps[k].size} values NaN or infinite; a "
+                    "calibration map must be finite everywhere"
+                )
+        for side in ("left", "right"):
+            mx, my = maps[side + "_x"], maps[side + "_y"]
+            inside = float(
+                np.mean(
+                    (mx >= 0) & (mx <= PIPELINE_WIDTH - 1) & (my >= 0) & (my <= PIPELINE_HEIGHT - 1)
+                )
+            )
+            if inside < MIN_INSIDE_FRACTION:
+                raise FrameError(
+                    f"{path}: {side}_x/{side}_y sample only {100 * inside:.0f}% of the image "
+                    f"inside it (at least {100 * MIN_INSIDE_FRACTION:.0f}% needed): maps made "
+                    f"for another size than {PIPELINE_WIDTH}x{PIPELINE_HEIGHT}?"
                 )
         return cls(maps["left_x"], maps["left_y"], maps["right_x"], maps["right_y"])
 
@@ -148,14 +194,35 @@ def resize(image: Grey) -> Grey:
     return np.ascontiguousarray(np.asarray(pil, dtype=np.uint8))
 
 
+def check_pair(left: NDArray[Any], right: NDArray[Any]) -> None:
+    """A :class:`FrameError` unless both images have the same size, of at least
+    :data:`MIN_IMAGE_WIDTH` × :data:`MIN_IMAGE_HEIGHT`."""
+    for what, image in (("left", left), ("right", right)):
+        if image.ndim not in (2, 3) or image.size == 0:
+            raise FrameError(f"{what} image: expected a grey or BGR image, got shape {image.shape}")
+    (hl, wl), (hr, wr) = left.shape[:2], right.shape[:2]
+    if (hl, wl) != (hr, wr):
+        raise FrameError(
+            f"left image is {wl}x{hl} and right image {wr}x{hr}: a stereo pair must have one "
+            "size (two different cameras, or a wrong side-by-side split?)"
+        )
+    if wl < MIN_IMAGE_WIDTH or hl < MIN_IMAGE_HEIGHT:
+        raise FrameError(
+            f"images of {wl}x{hl} are too small: at least {MIN_IMAGE_WIDTH}x{MIN_IMAGE_HEIGHT} "
+            f"(the pipeline's coarse stage) before the resize to {PIPELINE_WIDTH}x{PIPELINE_HEIGHT}"
+        )
+
+
 @dataclass(frozen=True, slots=True)
 class Preprocess:
-    """Grey, resize to 256×240, then the optional rectification."""
+    """Check the pair (:func:`check_pair`), grey, resize to 256×240, then the optional
+    rectification."""
 
     rectification: Rectification | None = None
 
     def __call__(self, left: NDArray[Any], right: NDArray[Any]) -> tuple[Grey, Grey]:
         """The pipeline-ready pair."""
+        check_pair(left, right)
         gl, gr = resize(to_grey(left)), resize(to_grey(right))
         if self.rectification is not None:
             gl, gr = self.rectification.apply(gl, gr)
@@ -372,6 +439,8 @@ class RecordedFrames:
         sleep: Callable[[float], None] = time.sleep,
     ) -> None:
         self.pairs = list_recording(folder, fps)
+        if not self.pairs:
+            raise FrameError(f"{folder}: the recording holds no frames")
         self.realtime = realtime
         self.preprocess = preprocess or Preprocess()
         self.clock, self.sleep = clock, sleep

@@ -14,6 +14,7 @@ import statistics
 import threading
 import time
 import traceback
+from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
@@ -25,13 +26,16 @@ from stereo_sketch.robot.logs import StepRecord, StepSink, state_name
 from stereo_sketch.robot.perception import Perceived, Perception, TargetSelection
 from stereo_sketch.robot.policy import NoPolicyEntry, Policy
 from stereo_sketch.robot.safety import (
+    SERIAL_LIMIT_S,
     Bump,
     CameraFault,
     Fault,
     HoldLimit,
+    Latched,
     LateFrame,
     SafeBase,
     SignalGuard,
+    SignalStop,
     UnknownState,
     Watchdog,
 )
@@ -40,6 +44,9 @@ from stereo_sketch.states import GOAL_ID
 STOP_ACTION = action_of(Wheel.STOP, Wheel.STOP)
 FIRST_FRAME_S = 5.0
 """How long the first frame may take (cameras start slowly); the motors are idle until then."""
+KEPT_RECORDS = 1000
+"""How many of the last step records a run keeps in memory (about 1.4 KB each with the native
+pipeline's timings); every step goes to the sinks (the JSONL log on disk) as it happens."""
 
 
 @dataclass(slots=True)
@@ -48,12 +55,12 @@ class RunResult:
 
     Attributes:
         reason: ``goal``, ``end_of_frames``, ``max_steps``, or a fault's code (``camera``,
-            ``late_frame``, ``serial``, ``unknown_state``, ``bump``, ``hold_limit``, ``signal``,
-            ``error``).
+            ``late_frame``, ``serial``, ``stalled``, ``unknown_state``, ``bump``,
+            ``hold_limit``, ``signal``, ``error``).
         message: what to tell the user.
         exit_code: 0 for the normal ends, non-zero for a fault (128 + n for signal n).
         steps: loop steps completed.
-        records: every step's record.
+        records: the last ``keep_records`` steps' records (the whole run is in the JSONL log).
         stop_sent: the final stop reached the base.
         elapsed_s: wall time from the first frame to the end.
     """
@@ -79,7 +86,7 @@ class RunResult:
         return (self.steps - 1) / self.elapsed_s
 
     def stage_medians_ms(self) -> dict[str, float]:
-        """The median time of every stage over the run (ms)."""
+        """The median time of every stage over the kept records (ms)."""
         stages: dict[str, list[float]] = {}
         for r in self.records:
             for k, v in r.timings_ms.items():
@@ -102,6 +109,9 @@ class ControlLoop:
         recorder: writes the frames used, for a later replay.
         pace: hold ``rate_hz``; False runs as fast as frames come (replays, benchmarks).
         watchdog: run the watchdog thread (tests of the loop alone may turn it off).
+        serial_limit: the longest a base command or reply may take before the watchdog stops
+            the motors as a serial fault (whatever the port's own timeout does).
+        keep_records: how many of the last step records stay in memory.
     """
 
     def __init__(
@@ -119,6 +129,8 @@ class ControlLoop:
         watchdog: bool = True,
         clock: Callable[[], float] = time.monotonic,
         sleep: Callable[[float], None] = time.sleep,
+        serial_limit: float = SERIAL_LIMIT_S,
+        keep_records: int = KEPT_RECORDS,
     ) -> None:
         self.source = source
         self.perception = perception
@@ -134,8 +146,11 @@ class ControlLoop:
         self.use_watchdog = watchdog
         self.clock, self.sleep = clock, sleep
         self.limit = settings.late_periods * settings.period
-        self.records: list[StepRecord] = []
+        self.serial_limit = serial_limit
+        self.records: deque[StepRecord] = deque(maxlen=keep_records)
+        self.steps_done = 0
         self._elapsed = 0.0
+        self._watchdog: Watchdog | None = None
 
     # ------------------------------------------------------------------ run
     def run(self) -> RunResult:
@@ -149,7 +164,9 @@ class ControlLoop:
                 self.base.stop,
                 interrupt=self._interrupt if installed else None,
                 clock=self.clock,
+                serial_limit=self.serial_limit,
             )
+        self._watchdog = watchdog
         try:
             self._event("start", f"target: {self.selection.describe()}")
             if watchdog is not None:
@@ -166,15 +183,14 @@ class ControlLoop:
             stopped = self.base.stop()
             if installed:
                 self.guard.restore()
-        first = self.records[0] if self.records else None
-        result.records = self.records
-        result.steps = len(self.records)
+        result.records = list(self.records)
+        result.steps = self.steps_done
         result.stop_sent = stopped
         if not stopped:
             result.message += f" (the final stop could not be sent: {self.base.stop_error})"
             if result.exit_code == 0:
                 result.exit_code = 1
-        result.elapsed_s = (self.clock() - start) if first is None else self._elapsed
+        result.elapsed_s = (self.clock() - start) if not self.steps_done else self._elapsed
         self._event(result.reason, result.message)
         for sink in self.sinks:
             sink.close()
@@ -196,10 +212,19 @@ class ControlLoop:
             except Exception:
                 pass  # a failing log must not keep the motors running or hide the fault
 
+    def _stage(self, name: str) -> None:
+        """Tell the watchdog where the loop is, so that a trip names the real cause."""
+        if self._watchdog is not None:
+            self._watchdog.enter(name)
+
     def _fault(self, exc: BaseException, watchdog: Watchdog | None) -> RunResult:
         tripped = watchdog.tripped if watchdog is not None else None
-        if tripped is not None and not isinstance(exc, LateFrame):
-            exc = LateFrame(f"frame late: {tripped}")
+        # What the watchdog's trip made the loop raise (its wake-up SIGINT, the latch, the
+        # loop's own late-frame check) is the trip's fault; a fault the loop found itself
+        # (the port's timeout, a bump) keeps its own, more precise, message.
+        woken = (SignalStop, KeyboardInterrupt, Latched, LateFrame)
+        if tripped is not None and (exc is tripped or isinstance(exc, woken)):
+            exc = tripped
         if isinstance(exc, Fault):
             return RunResult(exc.reason, str(exc), exc.exit_code, 0)
         if isinstance(exc, KeyboardInterrupt):
@@ -226,6 +251,7 @@ class ControlLoop:
         self._elapsed = 0.0
         step = 0
         while True:
+            self._stage("read")
             t0 = self.clock()
             try:
                 frame = self.source.read()
@@ -235,7 +261,7 @@ class ControlLoop:
                 raise CameraFault(f"camera failed: {exc}") from None
             t1 = self.clock()
             if watchdog is not None and watchdog.tripped is not None:
-                raise LateFrame(f"frame late: {watchdog.tripped}")
+                raise watchdog.tripped
             if last_frame_at is not None and t1 - last_frame_at > self.limit:
                 raise LateFrame(
                     f"frame late: {t1 - last_frame_at:.3f} s since the last one "
@@ -249,10 +275,13 @@ class ControlLoop:
             if watchdog is not None:
                 watchdog.kick()
             if self.recorder is not None:
+                self._stage("record")
                 self.recorder.write(frame)
             t2 = self.clock()
+            self._stage("perceive")
             perceived = self.perception.step(frame.left, frame.right)
             t3 = self.clock()
+            self._stage("policy")
             state = perceived.state
             new_action = False
             goal = state == GOAL_ID
@@ -275,11 +304,15 @@ class ControlLoop:
             t4 = self.clock()
             left, right = self.speeds(action)
             if goal:
+                self._stage("stop")
                 self.base.stop()
             else:
+                self._stage("drive")
                 self.base.drive(left, right)
+            self._stage("sense")
             bumped = not goal and self.base.bumped()
             t5 = self.clock()
+            self._stage("log")
             timings = {
                 "read": 1e3 * (t1 - t0),
                 "record": 1e3 * (t2 - t1),
@@ -305,6 +338,7 @@ class ControlLoop:
             self._log(record, frame, perceived)
             self._elapsed = self.clock() - first_at
             step += 1
+            self.steps_done = step
             if bumped:
                 raise Bump("bump sensed: collision, motors stopped")
             if goal:
@@ -312,6 +346,7 @@ class ControlLoop:
             if s.max_steps and step >= s.max_steps:
                 return RunResult("max_steps", f"step limit {s.max_steps} reached", 0, step)
             if self.pace:
+                self._stage("pace")
                 next_due += s.period
                 wait = next_due - self.clock()
                 if wait > 0:

@@ -96,7 +96,10 @@ def apply_arguments(config: RobotConfig, args: argparse.Namespace) -> RobotConfi
         log = dataclasses.replace(log, rerun=args.rerun)
     loop = config.loop
     if args.max_steps is not None:
-        loop = dataclasses.replace(loop, max_steps=args.max_steps)
+        try:
+            loop = dataclasses.replace(loop, max_steps=args.max_steps)
+        except ValueError as exc:
+            raise ConfigError(f"--max-steps: {exc}") from None
     if config.perception == "oracle" and camera.kind != "simulator":
         raise ConfigError("[perception] kind = 'oracle' needs [camera] kind = 'simulator'")
     return dataclasses.replace(config, target=target, camera=camera, log=log, loop=loop)

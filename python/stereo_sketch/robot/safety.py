@@ -2,9 +2,13 @@
 
 - :class:`SafeBase` serialises every command through one lock (the watchdog thread and the loop
   both send), latches after a stop so nothing can drive again, and remembers what it sent.
-- :class:`Watchdog` is a thread that stops the motors when the loop has not finished a step
-  for ``limit`` seconds: a stalled camera blocks ``read()``, and only another thread can still
-  act. It then interrupts the main thread so the run ends with the fault.
+  The step's read (:meth:`SafeBase.bumped`) holds no lock: a stop never waits behind a reply
+  that does not come.
+- :class:`Watchdog` is a thread that stops the motors when the loop is stuck: no new frame for
+  ``limit`` seconds (a stalled camera blocks ``read()``, and only another thread can still
+  act), or a base command or reply taking more than ``serial_limit`` (a port that ignores its
+  own timeout). The loop tells it which stage it is in, so the fault names the real cause. It
+  then interrupts the main thread so the run ends with the fault.
 - :class:`SignalGuard` turns SIGINT/SIGTERM into :class:`SignalStop`, deferred while a command
   is being written so the stop is never spliced into half a packet.
 """
@@ -14,12 +18,21 @@ from __future__ import annotations
 import signal
 import threading
 import time
+from collections import deque
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from types import FrameType
 from typing import Any
 
-from stereo_sketch.robot.bases import BaseError, MotorBase
+from stereo_sketch.robot.bases import KEPT_COMMANDS, BaseError, MotorBase
+
+SERIAL_LIMIT_S = 0.17
+"""The longest a base command or the step's reply may take before the watchdog stops the
+motors, whatever the port does: the longest allowed ``[base] timeout`` (0.15 s) and 20 ms.
+With the watchdog's 10 ms poll the stop goes out within 0.2 s of the request."""
+
+POLL_S = 0.01
+"""The watchdog's poll period (s): the most a trip can lag its deadline."""
 
 
 class Fault(RuntimeError):
@@ -42,9 +55,20 @@ class LateFrame(Fault):
 
 
 class SerialFault(Fault):
-    """The base could not be written or read."""
+    """The base could not be written or read, or did not answer in time."""
 
     reason = "serial"
+
+
+class Stalled(Fault):
+    """The loop was stuck in a stage other than the frame read or the base (the vision, the
+    policy, a log) for longer than the frame limit."""
+
+    reason = "stalled"
+
+
+class Latched(Fault):
+    """A drive after the motors were stopped (by the watchdog): the run is ending."""
 
 
 class UnknownState(Fault):
@@ -113,7 +137,11 @@ class SignalGuard:
 
     @contextmanager
     def critical(self) -> Iterator[None]:
-        """Defer signals to the end of the block."""
+        """Defer signals to the end of the block (signals reach only the main thread, so the
+        block counts there only; other threads are serialised by the base's lock)."""
+        if threading.current_thread() is not threading.main_thread():
+            yield
+            return
         self._critical += 1
         try:
             yield
@@ -129,7 +157,7 @@ class SafeBase:
 
     After :meth:`stop` (by the loop at the end or by the watchdog) the base is latched and
     :meth:`drive` refuses, so a drive racing the watchdog's stop cannot follow it.
-    ``sent`` keeps the commands attempted, in order, as (left, right) speeds.
+    ``sent`` keeps the last commands attempted, in order, as (left, right) speeds.
     """
 
     def __init__(self, base: MotorBase, guard: SignalGuard | None = None) -> None:
@@ -137,14 +165,14 @@ class SafeBase:
         self.guard = guard or SignalGuard()
         self._lock = threading.RLock()
         self.latched = False
-        self.sent: list[tuple[float, float]] = []
+        self.sent: deque[tuple[float, float]] = deque(maxlen=KEPT_COMMANDS)
         self.stop_error: str | None = None
 
     def drive(self, left: float, right: float) -> None:
         """Send a drive command unless latched; :class:`SerialFault` when it fails."""
         with self.guard.critical(), self._lock:
             if self.latched:
-                raise Fault("motors were stopped by the watchdog")
+                raise Latched("motors were stopped by the watchdog")
             self.sent.append((left, right))
             try:
                 self.base.drive(left, right)
@@ -152,12 +180,16 @@ class SafeBase:
                 raise SerialFault(str(exc)) from None
 
     def bumped(self) -> bool:
-        """The base's bump sensors; :class:`SerialFault` when the query fails."""
-        with self.guard.critical(), self._lock:
-            try:
-                return self.base.bumped()
-            except BaseError as exc:
-                raise SerialFault(str(exc)) from None
+        """The step's read; :class:`SerialFault` when it fails.
+
+        Neither locked nor deferring signals: the read may wait up to the port's timeout (or
+        longer, on a port that ignores it), and the watchdog's stop and its wake-up signal must
+        get through meanwhile. The bases write under their own lock.
+        """
+        try:
+            return self.base.bumped()
+        except BaseError as exc:
+            raise SerialFault(str(exc)) from None
 
     def stop(self) -> bool:
         """Send the stop and latch; never raises. False when the stop could not be sent."""
@@ -181,13 +213,26 @@ class SafeBase:
                 self.stop_error = self.stop_error or str(exc)
 
 
-class Watchdog(threading.Thread):
-    """Stops the motors when :meth:`kick` has not been called for ``limit`` seconds.
+FRAME_STAGES = {"start": "starting", "read": "reading a frame", "pace": "waiting for the period"}
+"""Stages in which the loop waits for the camera: a trip there is a late frame."""
+BASE_STAGES = {
+    "drive": "sending a drive command",
+    "stop": "sending the stop",
+    "sense": "waiting for the base's reply",
+}
+"""Stages in which the loop waits for the base: a trip there is a serial fault."""
 
-    On a trip it calls ``on_trip`` (the base stop) from its own thread, records why in
-    ``tripped``, then calls ``interrupt`` (the loop sends its main thread a real SIGINT, which
-    wakes a blocking wait); the loop reads ``tripped`` to report the late frame rather than a
-    signal. ``limit`` may be changed while it runs (the first frame gets longer).
+
+class Watchdog(threading.Thread):
+    """Stops the motors when the loop is stuck, and says where.
+
+    Two deadlines: :meth:`kick` (a new frame) must come every ``limit`` seconds, and a base
+    stage (:data:`BASE_STAGES`, entered with :meth:`enter`) must end within ``serial_limit``.
+    On a trip it records the fault in ``tripped`` (a :class:`LateFrame`, :class:`SerialFault`
+    or :class:`Stalled`, by the stage the loop is in), calls ``on_trip`` (the base stop) from
+    its own thread, then ``interrupt`` (the loop sends its main thread a real SIGINT, which
+    wakes a blocking wait); the loop reports ``tripped`` rather than the signal. ``limit`` may
+    be changed while it runs (the first frame gets longer).
     """
 
     def __init__(
@@ -196,27 +241,60 @@ class Watchdog(threading.Thread):
         on_trip: Callable[[], object],
         interrupt: Callable[[], None] | None = None,
         clock: Callable[[], float] = time.monotonic,
+        serial_limit: float = SERIAL_LIMIT_S,
     ) -> None:
         super().__init__(name="stereo-sketch-watchdog", daemon=True)
         self.limit = limit
+        self.serial_limit = serial_limit
         self.on_trip = on_trip
         self.interrupt = interrupt
         self.clock = clock
         self._last = clock()
+        self._stage = ("start", self._last)
         self._done = threading.Event()
-        self.tripped: str | None = None
+        self.tripped: Fault | None = None
+        self.tripped_at: float | None = None
 
     def kick(self) -> None:
-        """The loop is alive."""
+        """A new frame came: the loop is alive."""
         self._last = self.clock()
 
-    def run(self) -> None:
-        while not self._done.wait(max(min(self.limit / 10.0, 0.05), 0.001)):
-            silent = self.clock() - self._last
-            if silent > self.limit:
-                self.tripped = (
-                    f"no frame for {silent:.3f} s (limit {self.limit:.3f} s); motors stopped"
+    def enter(self, stage: str) -> None:
+        """The loop begins ``stage`` (one assignment: the thread reads it whole)."""
+        self._stage = (stage, self.clock())
+
+    def overdue(self, now: float) -> Fault | None:
+        """The fault at ``now``, if a deadline has passed."""
+        stage, since = self._stage
+        silent = now - self._last
+        if stage in BASE_STAGES:
+            busy = now - since
+            if busy > self.serial_limit or silent > self.limit:
+                return SerialFault(
+                    f"the base has not answered for {busy:.3f} s ({BASE_STAGES[stage]}; "
+                    f"limit {min(self.serial_limit, self.limit):.3f} s); motors stopped"
                 )
+            return None
+        if silent <= self.limit:
+            return None
+        if stage in FRAME_STAGES:
+            return LateFrame(
+                f"frame late: no frame for {silent:.3f} s (limit {self.limit:.3f} s); "
+                "motors stopped"
+            )
+        return Stalled(
+            f"the loop has been stuck in {stage!r} for {now - since:.3f} s, no frame for "
+            f"{silent:.3f} s (limit {self.limit:.3f} s); motors stopped"
+        )
+
+    def run(self) -> None:
+        while not self._done.wait(
+            max(min(self.limit / 10.0, self.serial_limit / 10.0, POLL_S), 0.001)
+        ):
+            now = self.clock()
+            fault = self.overdue(now)
+            if fault is not None:
+                self.tripped, self.tripped_at = fault, now
                 self.on_trip()
                 if self.interrupt is not None and not self._done.is_set():
                     self.interrupt()
