@@ -79,9 +79,7 @@ def test_create2_on_loop_url_sends_start_safe_then_drive_direct() -> None:
 
 
 def test_create2_fake_robot_decodes_every_byte(create2: FakeCreate2) -> None:
-    base = open_base(
-        BaseSettings(kind="create2", port=create2.path, timeout=1.0), SpeedSettings(max_speed=0.4)
-    )
+    base = open_base(BaseSettings(kind="create2", port=create2.path), SpeedSettings(max_speed=0.4))
     for a in range(N_ACTIONS):
         base.drive(*SpeedMap(SpeedSettings(wheel_speed=0.3, max_speed=0.4))(a))
         assert base.bumped() is False
@@ -137,11 +135,14 @@ def test_create2_without_a_sensor_reply_is_an_error() -> None:
 def test_ascii_base_units_and_ok_replies(units: str, expected: tuple[str, str]) -> None:
     fake = FakeArduino()
     try:
-        settings = BaseSettings(kind="ascii", port=fake.path, units=units, timeout=1.0)
+        settings = BaseSettings(kind="ascii", port=fake.path, units=units)
         base = open_base(settings, SpeedSettings())
         base.drive(0.3, -0.3)
+        assert base.bumped() is False  # the step's read: the OK came
         base.drive(5.0, 5.0)  # clamped to the cap, 0.5 m/s
-        base.stop()
+        assert base.bumped() is False
+        base.stop()  # written without waiting for its OK
+        wait_for(lambda: len(fake.commands) == 3)
         base.close()
     finally:
         fake.close()
@@ -194,6 +195,12 @@ def test_create2_that_echoes_its_request_is_a_fault_not_a_bump() -> None:
     base = Create2Base(port, cap=0.5, bump_check=True)
     with pytest.raises(BaseError, match=r"0x8e, is not packet 7 .*echoes what is sent"):
         base.bumped()
+
+
+def test_the_reply_timeout_is_bounded_however_the_settings_are_made() -> None:
+    for timeout in (0.0, 0.5, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match=r"timeout: must be > 0 and <= 0\.15 s"):
+            BaseSettings(timeout=timeout)
 
 
 def test_unknown_port_and_url_give_clear_errors() -> None:

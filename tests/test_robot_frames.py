@@ -163,3 +163,110 @@ def test_folder_of_left_and_right_image_pairs(tmp_path: Path) -> None:
         RecordedFrames(tmp_path)
     with pytest.raises(FrameError, match="no such recording folder"):
         RecordedFrames(tmp_path / "missing")
+
+
+def identity_maps() -> dict[str, NDArray[np.float32]]:
+    ys, xs = np.mgrid[0:240, 0:256].astype(np.float32)
+    return {"left_x": xs, "left_y": ys, "right_x": xs.copy(), "right_y": ys.copy()}
+
+
+def save_maps(path: Path, maps: dict[str, NDArray[np.float32]], compressed: bool = False) -> None:
+    save = np.savez_compressed if compressed else np.savez
+    save(
+        path,
+        left_x=maps["left_x"],
+        left_y=maps["left_y"],
+        right_x=maps["right_x"],
+        right_y=maps["right_y"],
+    )
+
+
+@pytest.mark.parametrize("compressed", [False, True])
+def test_a_damaged_calibration_file_is_a_clear_error(tmp_path: Path, compressed: bool) -> None:
+    """Truncations and flipped bytes in the zip headers, the directory and the data: each load
+    either gives valid maps or a FrameError naming the file (a BadZipFile, zlib.error or
+    NotImplementedError traceback before)."""
+    good = tmp_path / "calib.npz"
+    save_maps(good, identity_maps(), compressed)
+    data = good.read_bytes()
+    n = len(data)
+    positions = sorted(
+        set(range(0, 160, 3)) | set(range(n - 400, n, 3)) | set(range(160, n - 400, n // 40))
+    )
+    bad = tmp_path / "bad.npz"
+    kinds: set[str] = set()
+    for cut in (10, n // 2, n - 30):
+        bad.write_bytes(data[:cut])
+        with pytest.raises(FrameError, match=r"bad.npz: not a calibration file, or damaged") as e:
+            Rectification.load(bad)
+        kinds.add(str(e.value).split("(")[1].split(":")[0])
+    for i in positions:
+        damaged = bytearray(data)
+        damaged[i] ^= 0xFF
+        bad.write_bytes(bytes(damaged))
+        try:
+            Rectification.load(bad)
+        except FrameError as exc:
+            assert "bad.npz" in str(exc)
+            kinds.add(str(exc).split("(")[1].split(":")[0] if "(" in str(exc) else "check")
+    assert "BadZipFile" in kinds  # the traceback of the issue is now this message
+    bad.write_bytes(b"PK\x03\x04" + b"\x00" * 100)
+    with pytest.raises(FrameError, match="BadZipFile"):
+        Rectification.load(bad)
+    np.save(tmp_path / "one.npy", identity_maps()["left_x"])
+    with pytest.raises(FrameError, match=r"a single \.npy array"):
+        Rectification.load(tmp_path / "one.npy")
+
+
+def test_calibration_maps_of_nan_or_mostly_outside_the_image_are_rejected(tmp_path: Path) -> None:
+    maps = identity_maps()
+    maps["right_y"] = np.full((240, 256), np.nan, dtype=np.float32)
+    save_maps(tmp_path / "nan.npz", maps)
+    with pytest.raises(FrameError, match="right_y has 61440 of 61440 values NaN or infinite"):
+        Rectification.load(tmp_path / "nan.npz")
+    maps = identity_maps()
+    maps["left_x"][0, 0] = np.inf
+    save_maps(tmp_path / "inf.npz", maps)
+    with pytest.raises(FrameError, match="left_x has 1 of 61440"):
+        Rectification.load(tmp_path / "inf.npz")
+    maps = identity_maps()
+    maps["left_x"] = maps["left_x"] * 4.0  # made for 1024 px wide images
+    save_maps(tmp_path / "scale.npz", maps)
+    with pytest.raises(FrameError, match=r"left_x/left_y sample only 25% of the image inside"):
+        Rectification.load(tmp_path / "scale.npz")
+
+
+def test_a_pair_of_different_sizes_or_a_tiny_image_is_rejected_by_every_source(
+    tmp_path: Path,
+) -> None:
+    pre = Preprocess()
+    with pytest.raises(FrameError, match="left image is 640x480 and right image 320x240"):
+        pre(bgr((1, 2, 3)), bgr((1, 2, 3), 240, 320))
+    with pytest.raises(FrameError, match="images of 1x1 are too small: at least 128x120"):
+        pre(np.zeros((1, 1), np.uint8), np.zeros((1, 1), np.uint8))
+    with pytest.raises(FrameError, match="left image: expected a grey or BGR image"):
+        pre(np.zeros((0, 5), np.uint8), np.zeros((0, 5), np.uint8))
+    assert pre(bgr((1, 2, 3), 120, 128), bgr((1, 2, 3), 120, 128))[0].shape == (240, 256)
+    cv2 = FakeCv2({0: [bgr((255, 0, 0))], 1: [bgr((0, 0, 255), 240, 320)]})
+    cams = UsbStereoCameras(CameraSettings(left=0, right=1), cv2=cv2)
+    with pytest.raises(FrameError, match="left image is 640x480 and right image 320x240"):
+        cams.read()
+    side = SideBySideCamera(CameraSettings(device=0), cv2=FakeCv2({0: [bgr((9, 9, 9), 1, 2)]}))
+    with pytest.raises(FrameError, match="images of 1x1 are too small"):
+        side.read()
+    for name in ("left", "right"):
+        (tmp_path / "pairs" / name).mkdir(parents=True)
+    Image.fromarray(np.zeros((240, 256), np.uint8)).save(tmp_path / "pairs" / "left" / "a.png")
+    Image.fromarray(np.zeros((120, 128), np.uint8)).save(tmp_path / "pairs" / "right" / "a.png")
+    with pytest.raises(FrameError, match="left image is 256x240 and right image 128x120"):
+        RecordedFrames(tmp_path / "pairs").read()
+
+
+def test_an_empty_recording_is_an_error(tmp_path: Path) -> None:
+    FrameRecorder(tmp_path / "rec").close()  # a run that ended before its first frame
+    with pytest.raises(FrameError, match="rec: the recording holds no frames"):
+        RecordedFrames(tmp_path / "rec")
+    for name in ("left", "right"):
+        (tmp_path / "pairs" / name).mkdir(parents=True)
+    with pytest.raises(FrameError, match="pairs: the recording holds no frames"):
+        RecordedFrames(tmp_path / "pairs")

@@ -361,3 +361,53 @@ def test_rerun_recording_is_written(tmp_path: Path) -> None:
     log.event("goal", "done")
     log.close()
     assert (tmp_path / "run.rrd").stat().st_size > 1000
+
+
+def test_a_long_run_keeps_its_memory_flat_and_streams_every_step_to_disk(tmp_path: Path) -> None:
+    """4,000 steps: the run keeps its last 1,000 records (each step used to stay in memory,
+    about 1.4 KB with the native pipeline's timings, 100 MB an hour at 20 Hz) and the JSONL
+    log on disk has all 4,000. Traced memory from step 1,500 to the end stays flat."""
+    import tracemalloc
+
+    import numpy as np
+
+    from stereo_sketch.robot.frames import EndOfFrames, Frame
+    from stereo_sketch.robot.loop import KEPT_RECORDS
+
+    n = 4000
+    blank = np.zeros((240, 256), dtype=np.uint8)
+    memory: dict[int, int] = {}
+
+    class Generated:
+        """Frames made on demand, so the source itself holds nothing."""
+
+        def __init__(self) -> None:
+            self.i = 0
+
+        def read(self) -> Frame:
+            if self.i in (1500, n - 1):
+                memory[self.i] = tracemalloc.get_traced_memory()[0]
+            if self.i >= n:
+                raise EndOfFrames
+            self.i += 1
+            return Frame(blank, blank, 0.05 * self.i, self.i - 1)
+
+        def close(self) -> None:
+            pass
+
+    loop = make_loop(ScriptedPerception([10, 11]), ListSource(0), DryRunBase())
+    loop.source = Generated()
+    loop.sinks.append(JsonlLog(tmp_path / "run.jsonl"))
+    tracemalloc.start()
+    try:
+        result = loop.run()
+    finally:
+        tracemalloc.stop()
+    assert result.reason == "end_of_frames" and result.steps == n
+    assert len(result.records) == len(loop.records) == KEPT_RECORDS
+    assert result.records[-1].step == n - 1
+    assert len(loop.base.sent) <= 1000 and len(loop.base.base.commands) <= 1000  # type: ignore[attr-defined]
+    steps, events = read_jsonl(tmp_path / "run.jsonl")
+    assert [s["step"] for s in steps] == list(range(n)) and events[-1]["event"] == "end_of_frames"
+    growth = memory[n - 1] - memory[1500]
+    assert growth < 100_000, f"{growth} bytes over {n - 1 - 1500} steps"

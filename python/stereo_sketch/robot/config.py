@@ -114,6 +114,18 @@ class BaseSettings:
     pwm_full_speed: float = 0.6
     bump_check: bool = True
 
+    def __post_init__(self) -> None:
+        t = self.timeout
+        if (
+            isinstance(t, bool)
+            or not isinstance(t, int | float)
+            or not 0 < t <= MAX_REPLY_TIMEOUT_S
+        ):
+            raise ValueError(
+                f"timeout: must be > 0 and <= {MAX_REPLY_TIMEOUT_S:g} s (the motors stop within "
+                f"0.2 s of a base that stops answering), got {t!r}"
+            )
+
 
 @dataclass(frozen=True, slots=True)
 class SpeedSettings:

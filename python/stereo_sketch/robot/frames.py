@@ -17,8 +17,6 @@ from __future__ import annotations
 import json
 import os
 import time
-import zipfile
-import zlib
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -41,18 +39,6 @@ MIN_IMAGE_HEIGHT = 120
 MIN_INSIDE_FRACTION = 0.5
 """A calibration map must sample at least this share of its pixels inside the image; fewer is
 a map made for another size or in other units (the rest would be black)."""
-NPZ_ERRORS = (
-    OSError,
-    ValueError,
-    EOFError,
-    KeyError,
-    NotImplementedError,
-    zipfile.BadZipFile,
-    zipfile.LargeZipFile,
-    zlib.error,
-)
-"""What ``numpy.load`` of a damaged ``.npz`` raises (a bad zip directory, a bad CRC, an unknown
-compression method, a truncated member, a bad ``.npy`` header)."""
 
 
 class FrameError(RuntimeError):
@@ -106,13 +92,18 @@ class Rectification:
     def load(cls, path: Path) -> Rectification:
         """Read and check a calibration file."""
         try:
-            with np.load(path, allow_pickle=False) as data:
-                if not hasattr(data, "files"):
-                    raise ValueError("a single .npy array, not an .npz of four maps")
+            loaded = np.load(path, allow_pickle=False)
+            if not isinstance(loaded, np.lib.npyio.NpzFile):
+                raise ValueError("a single .npy array, not an .npz of four maps")
+            with loaded as data:
                 maps = {k: np.asarray(data[k], dtype=np.float32) for k in data.files}
         except FileNotFoundError:
             raise FrameError(f"{path}: no such calibration file") from None
-        except NPZ_ERRORS as exc:
+        except Exception as exc:
+            # A damaged file fails in many places: the zip directory (BadZipFile), a CRC, the
+            # compression method (NotImplementedError), inflating (zlib.error), a truncated
+            # member (EOFError), the .npy header's literal (SyntaxError, TokenError), its
+            # shape (ValueError, MemoryError). Whatever the parser raises, the file is bad.
             kind = type(exc).__name__
             raise FrameError(
                 f"{path}: not a calibration file, or damaged ({kind}: {exc})"
