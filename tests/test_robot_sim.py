@@ -279,3 +279,30 @@ def test_the_runtime_bench_agrees_with_evaluate(
     assert bench.main(["--policy", str(path), "--count", "2", "--scenario", "open"]) == 0
     out = capsys.readouterr().out
     assert "open-00: runtime" in out and "agrees with evaluate on 2" in out
+
+
+def test_an_empty_recording_exits_non_zero(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """It used to replay nothing and exit 0."""
+    policy = write_table_policy(tmp_path / "p.npz", lambda s: 2)
+    FrameRecorder(tmp_path / "rec").close()
+    config = tmp_path / "robot.toml"
+    config.write_text('[camera]\nkind = "recording"\npath = "rec"\n')
+    status = cli_main(["run", "--policy", str(policy), "--config", str(config)])
+    err = capsys.readouterr().err
+    assert status == 1, err
+    assert "cannot start" in err and "the recording holds no frames" in err
+    assert "Traceback" not in err
+
+
+def test_a_create2_on_an_echoing_port_is_refused_before_anything_moves(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``loop://`` sends the bump query back, which read as a bump (and both wheel drops)."""
+    policy = write_table_policy(tmp_path / "p.npz", lambda s: 2)
+    config = write_config(tmp_path / "robot.toml", '[base]\nkind = "create2"\nport = "loop://"')
+    status = cli_main(["run", "--policy", str(policy), "--config", str(config)])
+    err = capsys.readouterr().err
+    assert status == 2
+    assert "bad config" in err and "'loop://' echoes every byte back" in err
