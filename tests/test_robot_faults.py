@@ -63,11 +63,15 @@ def test_create2_whose_port_ignores_its_timeout_is_stopped_by_the_watchdog() -> 
 
 
 def test_a_hung_base_is_named_as_the_cause_even_when_the_frame_limit_passes_first() -> None:
-    """Default settings: the 0.15 s frame limit passes while the loop waits for the base,
-    which is still the cause (it used to be reported as ``late_frame``)."""
-    run = scenarios.create2_silent(hang=True)
+    """The frame limit (0.3 s here, 0.15 s by default) passes before the serial limit (1 s
+    here) while the loop waits for the base, which is still the cause (it used to be
+    reported as ``late_frame``)."""
+    run = scenarios.create2_silent(
+        LoopSettings(rate_hz=20, late_periods=6), hang=True, serial_limit=1.0
+    )
     assert run.reason == "serial", run.message
-    assert "waiting for the base's reply" in run.message
+    assert "the base has not answered for" in run.message
+    assert "waiting for the base's reply; limit 0.300 s" in run.message
     assert run.stopped_at is not None
 
 

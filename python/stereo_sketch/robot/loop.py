@@ -171,6 +171,7 @@ class ControlLoop:
             self._event("start", f"target: {self.selection.describe()}")
             if watchdog is not None:
                 watchdog.start()
+            self._stage("reset")
             self.perception.reset(self.selection)
             self.policy.reset()
             result = self._steps(watchdog)
