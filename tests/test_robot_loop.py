@@ -411,3 +411,63 @@ def test_a_long_run_keeps_its_memory_flat_and_streams_every_step_to_disk(tmp_pat
     assert [s["step"] for s in steps] == list(range(n)) and events[-1]["event"] == "end_of_frames"
     growth = memory[n - 1] - memory[1500]
     assert growth < 100_000, f"{growth} bytes over {n - 1 - 1500} steps"
+
+
+def test_the_watchdog_names_the_stage_the_loop_is_stuck_in() -> None:
+    """On a fake clock: the frame limit in a camera stage is a late frame, in a base stage a
+    serial fault, elsewhere a stall; a base stage also has its own, shorter, limit."""
+    from stereo_sketch.robot.safety import LateFrame, SerialFault, Stalled, Watchdog
+
+    now = [0.0]
+    dog = Watchdog(0.15, lambda: None, clock=lambda: now[0], serial_limit=0.1)
+    dog.kick()
+    for stage, kind in (("read", LateFrame), ("pace", LateFrame), ("perceive", Stalled)):
+        dog.enter(stage)
+        assert dog.overdue(0.149) is None
+        assert isinstance(dog.overdue(0.151), kind), stage
+    assert "stuck in 'perceive' for 0.151 s" in str(dog.overdue(0.151))
+    now[0] = 0.05
+    dog.enter("sense")  # the base's reply, entered 50 ms after the frame
+    assert dog.overdue(0.149) is None
+    fault = dog.overdue(0.151)  # 0.101 s in the stage: its own limit first
+    assert isinstance(fault, SerialFault)
+    assert "has not answered for 0.101 s (waiting for the base's reply; limit 0.100 s)" in str(
+        fault
+    )
+    dog.serial_limit = 1.0  # now the frame limit comes first, and it is still the base
+    assert isinstance(dog.overdue(0.151), SerialFault)
+
+
+def test_a_signal_is_never_deferred_to_another_threads_critical_block() -> None:
+    """The watchdog's stop runs in its own thread; a SIGINT meanwhile must still reach the
+    main thread at once (it used to be deferred, then raised in the watchdog's thread)."""
+    import os
+    import signal
+
+    from stereo_sketch.robot.safety import SignalGuard, SignalStop
+
+    guard = SignalGuard()
+    assert guard.install()
+    inside, release = threading.Event(), threading.Event()
+    errors: list[BaseException] = []
+
+    def worker() -> None:
+        try:
+            with guard.critical():
+                inside.set()
+                release.wait(2.0)
+        except BaseException as exc:
+            errors.append(exc)
+
+    t = threading.Thread(target=worker)
+    t.start()
+    try:
+        assert inside.wait(2.0)
+        with pytest.raises(SignalStop):
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(2.0)
+    finally:
+        release.set()
+        t.join()
+        guard.restore()
+    assert errors == []
