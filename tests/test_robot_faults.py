@@ -71,7 +71,8 @@ def test_a_hung_base_is_named_as_the_cause_even_when_the_frame_limit_passes_firs
     )
     assert run.reason == "serial", run.message
     assert "the base has not answered for" in run.message
-    assert "waiting for the base's reply; limit 0.300 s" in run.message
+    assert "(waiting for the base's reply), no frame for" in run.message
+    assert "(limit 0.300 s)" in run.message
     assert run.stopped_at is not None
 
 

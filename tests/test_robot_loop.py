@@ -395,7 +395,8 @@ def test_a_long_run_keeps_its_memory_flat_and_streams_every_step_to_disk(tmp_pat
         def close(self) -> None:
             pass
 
-    loop = make_loop(ScriptedPerception([10, 11]), ListSource(0), DryRunBase())
+    # No hold limit: the steps take real time (slower under tracemalloc on a loaded machine).
+    loop = make_loop(ScriptedPerception([10, 11]), ListSource(0), DryRunBase(), max_hold_s=0)
     loop.source = Generated()
     loop.sinks.append(JsonlLog(tmp_path / "run.jsonl"))
     tracemalloc.start()

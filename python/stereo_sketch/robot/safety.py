@@ -269,10 +269,13 @@ class Watchdog(threading.Thread):
         silent = now - self._last
         if stage in BASE_STAGES:
             busy = now - since
-            if busy > self.serial_limit or silent > self.limit:
+            what = f"the base has not answered for {busy:.3f} s ({BASE_STAGES[stage]}"
+            if busy > self.serial_limit:
+                return SerialFault(f"{what}; limit {self.serial_limit:.3f} s); motors stopped")
+            if silent > self.limit:
                 return SerialFault(
-                    f"the base has not answered for {busy:.3f} s ({BASE_STAGES[stage]}; "
-                    f"limit {min(self.serial_limit, self.limit):.3f} s); motors stopped"
+                    f"{what}), no frame for {silent:.3f} s (limit {self.limit:.3f} s); "
+                    "motors stopped"
                 )
             return None
         if silent <= self.limit:
