@@ -181,7 +181,7 @@ def test_serial_device_vanishing_mid_run() -> None:
     finally:
         fake.close()
     assert fake.vanished and fake.errors == []
-    assert result.reason == "serial" and result.exit_code == 1
+    assert result.reason == "serial" and result.exit_code == 1, result.message
     assert "serial write failed" in result.message
     assert not result.stop_sent and "the final stop could not be sent" in result.message
     assert loop.base.sent[-1] == (0.0, 0.0)  # the stop was the last thing tried
@@ -201,7 +201,7 @@ def test_exception_anywhere_stops() -> None:
     result = make_loop(ScriptedPerception([10], fail_at=2), ListSource(5), base).run()
     assert result.reason == "error" and result.exit_code == 1
     assert "ZeroDivisionError: perception blew up" in result.message
-    assert base.commands == [(0.3, 0.3), (0.3, 0.3), (0.0, 0.0)]
+    assert list(base.commands) == [(0.3, 0.3), (0.3, 0.3), (0.0, 0.0)]
 
 
 def test_hold_limit() -> None:
@@ -361,3 +361,114 @@ def test_rerun_recording_is_written(tmp_path: Path) -> None:
     log.event("goal", "done")
     log.close()
     assert (tmp_path / "run.rrd").stat().st_size > 1000
+
+
+def test_a_long_run_keeps_its_memory_flat_and_streams_every_step_to_disk(tmp_path: Path) -> None:
+    """4,000 steps: the run keeps its last 1,000 records (each step used to stay in memory,
+    about 1.4 KB with the native pipeline's timings, 100 MB an hour at 20 Hz) and the JSONL
+    log on disk has all 4,000. Traced memory from step 1,500 to the end stays flat."""
+    import tracemalloc
+
+    import numpy as np
+
+    from stereo_sketch.robot.frames import EndOfFrames, Frame
+    from stereo_sketch.robot.loop import KEPT_RECORDS
+
+    n = 4000
+    blank = np.zeros((240, 256), dtype=np.uint8)
+    memory: dict[int, int] = {}
+
+    class Generated:
+        """Frames made on demand, so the source itself holds nothing."""
+
+        def __init__(self) -> None:
+            self.i = 0
+
+        def read(self) -> Frame:
+            if self.i in (1500, n - 1):
+                memory[self.i] = tracemalloc.get_traced_memory()[0]
+            if self.i >= n:
+                raise EndOfFrames
+            self.i += 1
+            return Frame(blank, blank, 0.05 * self.i, self.i - 1)
+
+        def close(self) -> None:
+            pass
+
+    # No hold limit: the steps take real time (slower under tracemalloc on a loaded machine).
+    loop = make_loop(ScriptedPerception([10, 11]), ListSource(0), DryRunBase(), max_hold_s=0)
+    loop.source = Generated()
+    loop.sinks.append(JsonlLog(tmp_path / "run.jsonl"))
+    tracemalloc.start()
+    try:
+        result = loop.run()
+    finally:
+        tracemalloc.stop()
+    assert result.reason == "end_of_frames" and result.steps == n
+    assert len(result.records) == len(loop.records) == KEPT_RECORDS
+    assert result.records[-1].step == n - 1
+    assert len(loop.base.sent) <= 1000 and len(loop.base.base.commands) <= 1000  # type: ignore[attr-defined]
+    steps, events = read_jsonl(tmp_path / "run.jsonl")
+    assert [s["step"] for s in steps] == list(range(n)) and events[-1]["event"] == "end_of_frames"
+    growth = memory[n - 1] - memory[1500]
+    assert growth < 100_000, f"{growth} bytes over {n - 1 - 1500} steps"
+
+
+def test_the_watchdog_names_the_stage_the_loop_is_stuck_in() -> None:
+    """On a fake clock: the frame limit in a camera stage is a late frame, in a base stage a
+    serial fault, elsewhere a stall; a base stage also has its own, shorter, limit."""
+    from stereo_sketch.robot.safety import LateFrame, SerialFault, Stalled, Watchdog
+
+    now = [0.0]
+    dog = Watchdog(0.15, lambda: None, clock=lambda: now[0], serial_limit=0.1)
+    dog.kick()
+    for stage, kind in (("read", LateFrame), ("pace", LateFrame), ("perceive", Stalled)):
+        dog.enter(stage)
+        assert dog.overdue(0.149) is None
+        assert isinstance(dog.overdue(0.151), kind), stage
+    assert "stuck in 'perceive' for 0.151 s" in str(dog.overdue(0.151))
+    now[0] = 0.05
+    dog.enter("sense")  # the base's reply, entered 50 ms after the frame
+    assert dog.overdue(0.149) is None
+    fault = dog.overdue(0.151)  # 0.101 s in the stage: its own limit first
+    assert isinstance(fault, SerialFault)
+    assert "has not answered for 0.101 s (waiting for the base's reply; limit 0.100 s)" in str(
+        fault
+    )
+    dog.serial_limit = 1.0  # now the frame limit comes first, and it is still the base
+    assert isinstance(dog.overdue(0.151), SerialFault)
+
+
+def test_a_signal_is_never_deferred_to_another_threads_critical_block() -> None:
+    """The watchdog's stop runs in its own thread; a SIGINT meanwhile must still reach the
+    main thread at once (it used to be deferred, then raised in the watchdog's thread)."""
+    import os
+    import signal
+
+    from stereo_sketch.robot.safety import SignalGuard, SignalStop
+
+    guard = SignalGuard()
+    assert guard.install()
+    inside, release = threading.Event(), threading.Event()
+    errors: list[BaseException] = []
+
+    def worker() -> None:
+        try:
+            with guard.critical():
+                inside.set()
+                release.wait(2.0)
+        except BaseException as exc:
+            errors.append(exc)
+
+    t = threading.Thread(target=worker)
+    t.start()
+    try:
+        assert inside.wait(2.0)
+        with pytest.raises(SignalStop):
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(2.0)
+    finally:
+        release.set()
+        t.join()
+        guard.restore()
+    assert errors == []
