@@ -26,18 +26,21 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from stereo_sketch.commands.args import non_negative_int, positive_float, positive_int
+from stereo_sketch.paths import output_folder
+
 
 def _subcommand(argv: list[str], capture: bool = False) -> tuple[int, str]:
-    """Runs another subcommand in this process; its exit status and (when asked) its stdout."""
-    from stereo_sketch.cli import build_parser
+    """Runs another subcommand in this process; its exit status and (when asked) its stdout.
+    Its errors are printed as they are for the command run alone (one line on stderr)."""
+    from stereo_sketch.cli import build_parser, run_guarded
 
     args = build_parser().parse_args(argv)
     if not capture:
-        status: int = args.run(args)
-        return status, ""
+        return run_guarded(args), ""
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
-        status = args.run(args)
+        status = run_guarded(args)
     return status, buf.getvalue()
 
 
@@ -76,7 +79,8 @@ def _summary_line(path: Path) -> str:
 def run(args: argparse.Namespace) -> int:
     """The main job; 0 when every step ran (whatever the policy's success), else the failing
     step's status."""
-    out = Path(args.out)
+    out = output_folder(args.out, "--out")
+    assert out is not None
     out.mkdir(parents=True, exist_ok=True)
     train_dir = out / "train"
     policy = train_dir / "policy.npz"
@@ -97,6 +101,8 @@ def run(args: argparse.Namespace) -> int:
             str(args.seed),
             "--out",
             str(train_dir),
+            # The demo's folder is its own output: a second `make demo` replaces the first.
+            "--force",
         ]
     )
     if status != 0:
@@ -156,10 +162,14 @@ def register(subparsers: Any) -> None:
         "demo", help="the main job: train, find hidden states, retrain, evaluate, record"
     )
     p.add_argument("--scenario", default="paper", choices=("open", "paper", "cluttered"))
-    p.add_argument("--minutes", type=float, default=3.0, help="time box of the training")
-    p.add_argument("--episodes", type=int, default=1_000_000, help="plain-phase episode cap")
-    p.add_argument("--memory-episodes", type=int, default=3_000, help="episodes with memory")
-    p.add_argument("--count", type=int, default=10, help="held-out layouts per evaluation")
+    p.add_argument("--minutes", type=positive_float, default=3.0, help="time box of the training")
+    p.add_argument(
+        "--episodes", type=positive_int, default=1_000_000, help="plain-phase episode cap"
+    )
+    p.add_argument(
+        "--memory-episodes", type=non_negative_int, default=3_000, help="episodes with memory"
+    )
+    p.add_argument("--count", type=positive_int, default=10, help="held-out layouts per evaluation")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="runs/demo", help="output folder")
     p.set_defaults(run=run)

@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import io
 import json
-import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -25,7 +24,7 @@ from PIL import Image
 from stereo_sketch.actions import wheels_of
 from stereo_sketch.commands.common import describe, load_policy, policy_env
 from stereo_sketch.learn.evaluation import easy_starts, heldout_layouts, run_episode
-from stereo_sketch.learn.policy_file import PolicyFileError
+from stereo_sketch.paths import output_file, output_folder, write_text_atomic
 from stereo_sketch.sim.layout import Layout
 from stereo_sketch.sim.scenarios import SCENARIOS, generate, load_heldout
 from stereo_sketch.states import StereoState
@@ -209,26 +208,28 @@ def layout_from_args(args: argparse.Namespace) -> Layout:
 
 def run(args: argparse.Namespace) -> int:
     """The ``episode`` subcommand."""
-    try:
-        layout = layout_from_args(args)
-        recorder: Recorder | None = None
-        if args.snapshots:
-            recorder = SnapshotRecorder(Path(args.snapshots))
-        elif args.rerun:
-            recorder = RerunRecorder(Path(args.rerun))
-        steps, result = play(args.policy, layout, args.obs_mode, recorder)
-    except (PolicyFileError, ValueError) as exc:
-        print(f"stereo-sketch episode: {exc}", file=sys.stderr)
-        return 2
+    # Every output is checked before the episode runs, not when it is written.
+    snapshots = output_folder(args.snapshots, "--snapshots")
+    rerun = output_file(args.rerun, "--rerun")
+    json_path = output_file(args.json, "--json")
+    load_policy(args.policy)  # a bad file stops here, before a recorder makes its output
+    layout = layout_from_args(args)
+    recorder: Recorder | None = None
+    if snapshots is not None:
+        recorder = SnapshotRecorder(snapshots)
+    elif rerun is not None:
+        recorder = RerunRecorder(rerun)
+    steps, result = play(args.policy, layout, args.obs_mode, recorder)
     outcome = outcome_name(result)
     print(
         f"layout {layout.name or '(drawn)'}: {outcome} after {result['actions']} state steps, "
         f"{result['primitives']} primitive steps, {result['metres']:.2f} m"
     )
     print(table2(steps))
-    if args.json:
-        Path(args.json).write_text(
-            json.dumps({"result": result, "steps": [asdict(s) for s in steps]}, indent=1) + "\n"
+    if json_path is not None:
+        write_text_atomic(
+            json_path,
+            json.dumps({"result": result, "steps": [asdict(s) for s in steps]}, indent=1) + "\n",
         )
     return 0
 

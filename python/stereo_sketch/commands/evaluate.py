@@ -12,11 +12,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+from stereo_sketch.commands.args import positive_int
 from stereo_sketch.commands.common import describe, load_policy, policy_env
 from stereo_sketch.learn.baselines import PrivilegedController, RandomPolicy
 from stereo_sketch.learn.evaluation import (
@@ -29,7 +29,7 @@ from stereo_sketch.learn.evaluation import (
     run_episode,
     summarise,
 )
-from stereo_sketch.learn.policy_file import PolicyFileError
+from stereo_sketch.paths import output_file, write_text_atomic
 from stereo_sketch.sim.env import StereoSketchEnv
 from stereo_sketch.sim.layout import Layout
 from stereo_sketch.sim.scenarios import SCENARIOS
@@ -73,6 +73,11 @@ def evaluate_privileged(
 
 def run(args: argparse.Namespace) -> int:
     """The ``evaluate`` subcommand."""
+    json_path = output_file(args.json, "--json")  # before the work, not after it
+    if not args.policy and not args.baseline:
+        raise ValueError("give --policy and/or --baseline")
+    if args.policy:
+        load_policy(args.policy)  # a bad file stops here, before any layout is built
     layouts = heldout_layouts(args.scenario, args.count)
     if args.easy_starts:
         layouts = easy_starts(layouts)
@@ -84,25 +89,16 @@ def run(args: argparse.Namespace) -> int:
         "results": {},
     }
     tables = []
-    try:
-        runs: list[tuple[str, Summary, list[EpisodeResult], dict[str, Any]]] = []
-        if args.policy:
-            s, r, meta = evaluate_policy(
-                args.policy, layouts, args.scenario, args.obs_mode, args.seed
-            )
-            runs.append((f"policy {args.policy}", s, r, meta))
-        for name in args.baseline or []:
-            if name == "random":
-                s, r = evaluate_random(layouts, args.scenario, args.obs_mode, args.seed)
-            else:
-                s, r = evaluate_privileged(layouts, args.scenario, args.seed)
-            runs.append((name, s, r, {}))
-    except PolicyFileError as exc:
-        print(f"stereo-sketch evaluate: {exc}", file=sys.stderr)
-        return 2
-    if not runs:
-        print("stereo-sketch evaluate: give --policy and/or --baseline", file=sys.stderr)
-        return 2
+    runs: list[tuple[str, Summary, list[EpisodeResult], dict[str, Any]]] = []
+    if args.policy:
+        s, r, meta = evaluate_policy(args.policy, layouts, args.scenario, args.obs_mode, args.seed)
+        runs.append((f"policy {args.policy}", s, r, meta))
+    for name in args.baseline or []:
+        if name == "random":
+            s, r = evaluate_random(layouts, args.scenario, args.obs_mode, args.seed)
+        else:
+            s, r = evaluate_privileged(layouts, args.scenario, args.seed)
+        runs.append((name, s, r, {}))
     for name, summary, results, meta in runs:
         where = f"{args.scenario}{', easy starts' if args.easy_starts else ''}"
         tables.append(summary.table(f"{name}, {where}, {args.obs_mode}"))
@@ -113,8 +109,8 @@ def run(args: argparse.Namespace) -> int:
         }
     print("\n\n".join(tables))
     text = json.dumps(out, indent=1)
-    if args.json:
-        Path(args.json).write_text(text + "\n")
+    if json_path is not None:
+        write_text_atomic(json_path, text + "\n")
     else:
         print(text)
     return 0
@@ -123,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
 def register(subparsers: Any) -> None:
     """Adds the ``evaluate`` subcommand."""
     p: argparse.ArgumentParser = subparsers.add_parser(
-        "evaluate", help="a policy (or a baseline) on the held-out layouts, with 95% intervals"
+        "evaluate", help="a policy (or a baseline) on the held-out layouts, with 95%% intervals"
     )
     p.add_argument("--policy", help="policy file (policy.npz)")
     p.add_argument(
@@ -131,7 +127,9 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--scenario", choices=SCENARIOS, default="paper")
     p.add_argument("--obs-mode", choices=("oracle", "vision"), default="oracle")
-    p.add_argument("--count", type=int, default=10, help="held-out layouts (10 are packaged)")
+    p.add_argument(
+        "--count", type=positive_int, default=10, help="held-out layouts (10 are packaged)"
+    )
     p.add_argument("--seed", type=int, default=0, help="seeds the resets and the bootstrap")
     p.add_argument(
         "--easy-starts",

@@ -22,11 +22,13 @@ import time
 from pathlib import Path
 from typing import Any
 
+from stereo_sketch.commands.args import finite_float, positive_float, positive_int
 from stereo_sketch.commands.common import load_policy, policy_env
 from stereo_sketch.learn.curriculum import EasyStarts
-from stereo_sketch.learn.policy_file import PolicyFile, PolicyFileError, write_policy
+from stereo_sketch.learn.policy_file import PolicyFile, write_policy
 from stereo_sketch.learn.progress import ProgressLine, learning_curve_png
 from stereo_sketch.learn.qlearner import EpisodeStats, QConfig, QLearner, success_rate
+from stereo_sketch.paths import output_folder, write_text_atomic
 from stereo_sketch.sim.env import OBS_MODES
 from stereo_sketch.sim.scenarios import SCENARIOS
 
@@ -121,30 +123,28 @@ def finetune(
             checkpoint=False,
         ),
     )
-    (out / "finetune.json").write_text(json.dumps(meta, indent=1) + "\n")
+    write_text_atomic(out / "finetune.json", json.dumps(meta, indent=1) + "\n")
     (out / "curve.png").write_bytes(learning_curve_png(history))
     return FinetuneResult(policy=path, history=history, seconds=seconds)
 
 
 def run(args: argparse.Namespace) -> int:
     """The ``finetune`` subcommand."""
-    try:
-        result = finetune(
-            args.policy,
-            Path(args.out),
-            obs_mode=args.obs_mode,
-            scenario=args.scenario,
-            episodes=args.episodes,
-            epsilon=args.epsilon,
-            alpha=args.alpha,
-            seed=args.seed,
-            max_minutes=args.max_minutes,
-            progress=not args.quiet,
-            easy_starts=args.easy_starts,
-        )
-    except (PolicyFileError, ValueError) as exc:
-        print(f"stereo-sketch finetune: {exc}", file=sys.stderr)
-        return 2
+    out = output_folder(args.out, "--out")
+    assert out is not None
+    result = finetune(
+        args.policy,
+        out,
+        obs_mode=args.obs_mode,
+        scenario=args.scenario,
+        episodes=args.episodes,
+        epsilon=args.epsilon,
+        alpha=args.alpha,
+        seed=args.seed,
+        max_minutes=args.max_minutes,
+        progress=not args.quiet,
+        easy_starts=args.easy_starts,
+    )
     rate = success_rate(result.history, len(result.history))
     print(
         f"fine-tuned {len(result.history)} episodes in {result.seconds:.1f} s "
@@ -165,11 +165,11 @@ def register(subparsers: Any) -> None:
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--obs-mode", choices=OBS_MODES, default="vision")
     p.add_argument("--scenario", choices=SCENARIOS, default="paper")
-    p.add_argument("--episodes", type=int, default=200)
-    p.add_argument("--epsilon", type=float, default=0.1, help="constant exploration")
-    p.add_argument("--alpha", type=float, default=None, help="default: the policy's own")
+    p.add_argument("--episodes", type=positive_int, default=200)
+    p.add_argument("--epsilon", type=finite_float, default=0.1, help="constant exploration")
+    p.add_argument("--alpha", type=finite_float, default=None, help="default: the policy's own")
     p.add_argument("--seed", type=int, default=1, help="layouts and exploration")
-    p.add_argument("--max-minutes", type=float, default=None, help="time box")
+    p.add_argument("--max-minutes", type=positive_float, default=None, help="time box")
     p.add_argument("--easy-starts", action="store_true", help="start every episode near the target")
     p.add_argument("--quiet", action="store_true", help="no progress line")
     p.set_defaults(run=run)

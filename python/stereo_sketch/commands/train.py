@@ -13,6 +13,10 @@ the learner's Generator state, so ``--resume`` continues exactly), ``policy_plai
 ``policy.npz`` (the final policy, with memory when any was found), ``hidden_states.json`` and
 ``report.md``, ``fig4_*.png`` (successor distribution per context of the strongest hidden
 states), ``curve.png`` (the learning curve) and ``train.json`` (summary).
+
+An ``--out`` that already holds a run (a checkpoint or a policy) is refused before any work,
+unless ``--resume`` continues that run or ``--force`` replaces it: a second ``train`` with the
+default ``--out`` would otherwise overwrite the first one's policy.
 """
 
 from __future__ import annotations
@@ -30,6 +34,12 @@ from typing import Any
 
 import numpy as np
 
+from stereo_sketch.commands.args import (
+    finite_float,
+    non_negative_int,
+    positive_float,
+    positive_int,
+)
 from stereo_sketch.learn.curriculum import Curriculum, CurriculumConfig
 from stereo_sketch.learn.evaluation import make_env
 from stereo_sketch.learn.memory import MemoryAugmentedStates
@@ -48,10 +58,16 @@ from stereo_sketch.learn.transitions import (
     TransitionModel,
     terminal_label,
 )
+from stereo_sketch.paths import output_folder
 from stereo_sketch.sim.scenarios import SCENARIOS
 from stereo_sketch.states import N_STATES, StereoState
 
 CHECKPOINT = "checkpoint.npz"
+#: The files whose presence means that a folder holds a run.
+RUN_MARKERS = (CHECKPOINT, "policy.npz", "policy_plain.npz")
+#: Every file a run writes (``--force`` removes them first, so no file of the old run is left
+#: beside the new one's, and a later ``--resume`` cannot pick up the old checkpoint).
+RUN_FILES = (*RUN_MARKERS, "hidden_states.json", "report.md", "curve.png", "train.json")
 MEMORY_FOR = ("confirmed", "candidates")
 
 
@@ -133,8 +149,18 @@ class TrainConfig:
             raise ValueError(f"memory_share must be in [0, 1), got {self.memory_share}")
         if self.memory_for not in MEMORY_FOR:
             raise ValueError(f"memory_for must be one of {MEMORY_FOR}, got {self.memory_for!r}")
+        if self.episodes is not None and self.episodes < 1:
+            raise ValueError(f"episodes must be >= 1, got {self.episodes}")
+        if self.steps is not None and self.steps < 1:
+            raise ValueError(f"steps must be >= 1, got {self.steps}")
+        if self.memory_episodes < 0:
+            raise ValueError(f"memory_episodes must be >= 0, got {self.memory_episodes}")
+        if self.max_repeats < 1:
+            raise ValueError(f"max_repeats must be >= 1, got {self.max_repeats}")
+        if self.max_minutes is not None and not 0.0 < self.max_minutes < float("inf"):
+            raise ValueError(f"max_minutes must be a finite number > 0, got {self.max_minutes}")
         if self.checkpoint_every < 1:
-            raise ValueError("checkpoint_every must be >= 1")
+            raise ValueError(f"checkpoint_every must be >= 1, got {self.checkpoint_every}")
         if self.scenario not in SCENARIOS:
             raise ValueError(f"scenario must be one of {SCENARIOS}")
 
@@ -185,14 +211,41 @@ def _write_bytes(path: Path, data: bytes) -> None:
     os.replace(tmp, path)
 
 
+def prepare_out(out: Path, resume: bool = False, force: bool = False) -> None:
+    """Check ``out`` before any work: a folder that can be written, and not one that holds a run
+    unless ``resume`` (continue it) or ``force`` (replace it: its run files are removed now)."""
+    if resume and force:
+        raise ValueError("give --resume (continue the run in --out) or --force (replace it)")
+    output_folder(out, "--out")
+    if resume:
+        if not (out / CHECKPOINT).exists():
+            raise PolicyFileError(f"{out / CHECKPOINT}: no checkpoint to resume from")
+        return
+    found = [name for name in RUN_MARKERS if (out / name).exists()]
+    if found and not force:
+        raise ValueError(
+            f"--out {out}: already holds a run ({', '.join(found)}); give --resume to continue "
+            "it, --force to replace it, or another --out"
+        )
+    if force and out.is_dir():
+        for old in [*(out / name for name in RUN_FILES), *out.glob("fig4_*.png")]:
+            if old.is_file():
+                old.unlink()
+
+
 def train(
     cfg: TrainConfig,
     out: Path,
     resume: bool = False,
     progress: bool = True,
     interrupt_after: int | None = None,
+    force: bool = False,
 ) -> TrainResult:
-    """Run (or resume) the three phases; see the module text for the files written."""
+    """Run (or resume) the three phases; see the module text for the files written.
+
+    ``out`` must not hold a run already unless ``resume`` or ``force`` is set
+    (:func:`prepare_out`)."""
+    prepare_out(out, resume, force)
     out.mkdir(parents=True, exist_ok=True)
     space = stereo_state_space()
     env = make_env(cfg.scenario, cfg.obs_mode, cfg.max_repeats)
@@ -205,8 +258,6 @@ def train(
     plain_history: list[EpisodeStats] = []
     learner = QLearner(N_STATES, int(env.action_space.n), cfg.q, cfg.seed)  # type: ignore[attr-defined]
     if resume:
-        if not ckpt_path.exists():
-            raise PolicyFileError(f"{ckpt_path}: no checkpoint to resume from")
         ck = read_policy(ckpt_path, expected_space=space)
         if ck.config != cfg.to_json():
             raise PolicyFileError(
@@ -465,18 +516,14 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
 
 def run(args: argparse.Namespace) -> int:
     """The ``train`` subcommand."""
-    try:
-        cfg = config_from_args(args)
-        result = train(
-            cfg,
-            Path(args.out),
-            resume=args.resume,
-            progress=not args.quiet,
-            interrupt_after=args.interrupt_after,
-        )
-    except (PolicyFileError, ValueError) as exc:
-        print(f"stereo-sketch train: {exc}", file=sys.stderr)
-        return 2
+    result = train(
+        config_from_args(args),
+        Path(args.out),
+        resume=args.resume,
+        progress=not args.quiet,
+        interrupt_after=args.interrupt_after,
+        force=args.force,
+    )
     if result.interrupted:
         print(f"interrupted; continue with --resume (checkpoint in {args.out})", file=sys.stderr)
         return 130
@@ -493,20 +540,35 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--scenario", choices=SCENARIOS, default="paper")
     budget = p.add_mutually_exclusive_group()
-    budget.add_argument("--episodes", type=int, default=20_000, help="plain-phase episodes")
-    budget.add_argument("--steps", type=int, help="plain-phase learner steps instead of episodes")
-    p.add_argument("--memory-episodes", type=int, default=5_000, help="episodes with memory")
+    budget.add_argument(
+        "--episodes", type=positive_int, default=20_000, help="plain-phase episodes"
+    )
+    budget.add_argument(
+        "--steps", type=positive_int, help="plain-phase learner steps instead of episodes"
+    )
     p.add_argument(
-        "--memory-epsilon-decay", type=int, default=3_000, help="ε decay of the memory phase"
+        "--memory-episodes", type=non_negative_int, default=5_000, help="episodes with memory"
+    )
+    p.add_argument(
+        "--memory-epsilon-decay",
+        type=non_negative_int,
+        default=3_000,
+        help="ε decay of the memory phase",
     )
     p.add_argument("--obs-mode", choices=("oracle", "vision"), default="oracle")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="runs/train", help="output directory")
-    p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.npz")
-    p.add_argument("--checkpoint-every", type=int, default=1_000, help="episodes per checkpoint")
+    again = p.add_mutually_exclusive_group()
+    again.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.npz")
+    again.add_argument(
+        "--force", action="store_true", help="replace the run OUT holds (its files are removed)"
+    )
+    p.add_argument(
+        "--checkpoint-every", type=positive_int, default=1_000, help="episodes per checkpoint"
+    )
     defaults = TrainConfig().q
-    p.add_argument("--alpha", type=float, default=defaults.alpha)
-    p.add_argument("--gamma", type=float, default=defaults.gamma)
+    p.add_argument("--alpha", type=finite_float, default=defaults.alpha)
+    p.add_argument("--gamma", type=finite_float, default=defaults.gamma)
     p.add_argument(
         "--discount-per-primitive",
         action=argparse.BooleanOptionalAction,
@@ -515,22 +577,31 @@ def register(subparsers: Any) -> None:
         "--no-discount-per-primitive discounts once per action",
     )
     p.add_argument("--exploration", choices=("epsilon", "boltzmann"), default="epsilon")
-    p.add_argument("--epsilon-start", type=float, default=0.3)
-    p.add_argument("--epsilon-end", type=float, default=0.05)
-    p.add_argument("--epsilon-decay", type=int, default=15_000, help="episodes of linear decay")
-    p.add_argument("--no-curriculum", action="store_true", help="no learning from easy missions")
-    p.add_argument("--curriculum-episodes", type=int, default=20_000, help="its longest span")
+    p.add_argument("--epsilon-start", type=finite_float, default=0.3)
+    p.add_argument("--epsilon-end", type=finite_float, default=0.05)
     p.add_argument(
-        "--curriculum-advance", type=float, default=0.4, help="success rate that moves a level on"
+        "--epsilon-decay", type=non_negative_int, default=15_000, help="episodes of linear decay"
     )
-    p.add_argument("--start-distance", type=float, default=0.7, help="nearest easy start (m)")
+    p.add_argument("--no-curriculum", action="store_true", help="no learning from easy missions")
+    p.add_argument(
+        "--curriculum-episodes", type=non_negative_int, default=20_000, help="its longest span"
+    )
+    p.add_argument(
+        "--curriculum-advance",
+        type=finite_float,
+        default=0.4,
+        help="success rate that moves a level on",
+    )
+    p.add_argument(
+        "--start-distance", type=positive_float, default=0.7, help="nearest easy start (m)"
+    )
     p.add_argument(
         "--curriculum-bearing-jitter",
-        type=float,
+        type=finite_float,
         default=40.0,
         help="how far (degrees, seen from the target) an easy start may lie off the original",
     )
-    p.add_argument("--q-init", type=float, default=0.0, help="initial Q (> 0 is optimistic)")
+    p.add_argument("--q-init", type=finite_float, default=0.0, help="initial Q (> 0 is optimistic)")
     p.add_argument(
         "--cap-is-failure",
         action="store_true",
@@ -538,7 +609,7 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument(
         "--trace-lambda",
-        type=float,
+        type=finite_float,
         default=defaults.trace_lambda,
         help="eligibility-trace lambda in [0, 1); 0 is one-step learning",
     )
@@ -563,14 +634,16 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument(
         "--memory-share",
-        type=float,
+        type=finite_float,
         default=TrainConfig().memory_share,
         help="the memory phase's share of --max-minutes",
     )
-    p.add_argument("--detect-min-samples", type=int, default=40, help="per (state, action)")
-    p.add_argument("--detect-min-context", type=int, default=8, help="per context row")
-    p.add_argument("--max-minutes", type=float, help="time box of the plain phase")
-    p.add_argument("--max-repeats", type=int, default=50, help="cap of a held action")
+    p.add_argument(
+        "--detect-min-samples", type=positive_int, default=40, help="per (state, action)"
+    )
+    p.add_argument("--detect-min-context", type=positive_int, default=8, help="per context row")
+    p.add_argument("--max-minutes", type=positive_float, help="time box of the whole run")
+    p.add_argument("--max-repeats", type=positive_int, default=50, help="cap of a held action")
     p.add_argument("--quiet", action="store_true", help="no progress line")
-    p.add_argument("--interrupt-after", type=int, help=argparse.SUPPRESS)
+    p.add_argument("--interrupt-after", type=positive_int, help=argparse.SUPPRESS)
     p.set_defaults(run=run)

@@ -17,6 +17,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from stereo_sketch.commands.args import positive_int
+from stereo_sketch.paths import output_file, output_folder
 from stereo_sketch.robot.bases import (
     BaseError,
     DryRunBase,
@@ -102,6 +104,16 @@ def apply_arguments(config: RobotConfig, args: argparse.Namespace) -> RobotConfi
     return dataclasses.replace(config, target=target, camera=camera, log=log, loop=loop)
 
 
+def check_outputs(config: RobotConfig, args: argparse.Namespace) -> None:
+    """Every file and folder the run will write, checked before the policy, the cameras or the
+    port are opened (:mod:`stereo_sketch.paths`); names the flag, or the config key it came from."""
+    log = config.log
+    output_file(log.jsonl, "--log" if args.log is not None else "[log] jsonl")
+    output_folder(log.record, "--record" if args.record is not None else "[log] record")
+    if log.rerun != "live":
+        output_file(log.rerun, "--rerun" if args.rerun is not None else "[log] rerun")
+
+
 def open_source(config: RobotConfig, link: SimulatorLink | None) -> FrameSource:
     """The frame source the config names."""
     cam = config.camera
@@ -179,6 +191,7 @@ def run(args: argparse.Namespace) -> int:
     except ConfigError as exc:
         print(f"stereo-sketch run: bad config: {exc}", file=sys.stderr)
         return 2
+    check_outputs(config, args)  # an OutputPathError: one line, status 2 (cli.run_guarded)
     try:
         result = execute(config, Path(args.policy), args.dry_run, pace=not args.fast)
     except ConfigError as exc:
@@ -228,5 +241,5 @@ def register(subparsers: Any) -> None:
     p.add_argument("--replay", help="replay a recording folder instead of the cameras")
     p.add_argument("--fast", action="store_true", help="replay as fast as possible, no pacing")
     p.add_argument("--rerun", metavar="FILE.rrd|live", help="log to rerun (a file or a viewer)")
-    p.add_argument("--max-steps", type=int, help="stop after this many steps")
+    p.add_argument("--max-steps", type=positive_int, help="stop after this many steps")
     p.set_defaults(run=run)
