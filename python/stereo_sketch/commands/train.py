@@ -263,12 +263,17 @@ def train(
             raise PolicyFileError(
                 f"{ckpt_path}: made with another configuration; resume with the same arguments"
             )
-        phase = str(ck.extra["phase"])
-        seconds_before = float(ck.training.get("seconds", 0.0))
+        try:
+            phase = str(ck.extra["phase"])
+            if phase not in ("plain", "memory"):
+                raise ValueError(f"phase {phase!r}")
+            seconds_before = float(ck.training.get("seconds", 0.0))
+            report_json = ck.extra.get("report")
+            plain_history = [EpisodeStats(**h) for h in ck.extra.get("plain_history", [])]
+        except (KeyError, TypeError, ValueError) as exc:
+            raise PolicyFileError(f"{ckpt_path}: not a usable checkpoint ({exc!r})") from exc
         learner = ck.to_learner()
         memory = ck.memory
-        report_json = ck.extra.get("report")
-        plain_history = [EpisodeStats(**h) for h in ck.extra.get("plain_history", [])]
         if ck.transitions is not None:
             transitions = ck.transitions
     # One curriculum across both phases; its adaptive level is a function of the episode

@@ -16,6 +16,8 @@ from typing import Any
 from PIL import Image
 
 from stereo_sketch.actions import N_ACTIONS, action_name
+from stereo_sketch.commands.args import non_negative_int
+from stereo_sketch.paths import output_file
 from stereo_sketch.sim.env import StereoSketchEnv
 from stereo_sketch.sim.scenarios import SCENARIOS, load_heldout
 
@@ -36,8 +38,12 @@ def register(subparsers: Any) -> None:
         metavar="0..8",
         help="primitive to drive before the picture (4 = stop)",
     )
-    p.add_argument("--steps", type=int, default=0, help="how many control periods to drive it")
-    p.add_argument("--light-patches", type=int, default=0, help="bright patches on the floor")
+    p.add_argument(
+        "--steps", type=non_negative_int, default=0, help="how many control periods to drive it"
+    )
+    p.add_argument(
+        "--light-patches", type=non_negative_int, default=0, help="bright patches on the floor"
+    )
     p.add_argument("--out", type=Path, default=Path("snap.png"), help="PNG file to write")
     p.set_defaults(run=run)
 
@@ -48,6 +54,8 @@ def run(args: argparse.Namespace) -> int:
 
     from stereo_sketch.sim.env import EnvConfig
 
+    out = output_file(args.out, "--out")
+    assert out is not None
     base = EnvConfig()
     config = replace(base, render=replace(base.render, light_patches=args.light_patches))
     env = StereoSketchEnv(render_mode="rgb_array", scenario=args.scenario, config=config)
@@ -55,8 +63,7 @@ def run(args: argparse.Namespace) -> int:
     if args.heldout:
         named = {lay.name: lay for lay in load_heldout()}
         if args.heldout not in named:
-            print(f"no held-out layout {args.heldout!r}; there are {sorted(named)}")
-            return 2
+            raise ValueError(f"--heldout: no held-out layout {args.heldout!r} (e.g. paper-03)")
         options["layout"] = named[args.heldout]
     _, info = env.reset(seed=args.seed, options=options)
     for _ in range(args.steps):
@@ -65,7 +72,6 @@ def run(args: argparse.Namespace) -> int:
             break
     picture = env.render()
     assert picture is not None
-    out: Path = args.out
     out.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=out.name, suffix=".tmp.png")
     os.close(fd)
