@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from stereo_sketch.config_types import check_types
 from stereo_sketch.states import Appearance, Disparity, Position
 
 
@@ -49,6 +50,7 @@ class StatusConfig:
     near_min_px: float = 60.0
 
     def __post_init__(self) -> None:
+        check_types(self)
         if not 0.0 <= self.complete_max_visible < self.no_occlusion_min_visible <= 1.0:
             raise ValueError(
                 "need 0 <= complete_max_visible < no_occlusion_min_visible <= 1, got "

@@ -40,6 +40,7 @@ from stereo_sketch.commands.args import (
     positive_float,
     positive_int,
 )
+from stereo_sketch.config_types import check_types
 from stereo_sketch.learn.curriculum import Curriculum, CurriculumConfig
 from stereo_sketch.learn.evaluation import make_env
 from stereo_sketch.learn.memory import MemoryAugmentedStates
@@ -143,6 +144,7 @@ class TrainConfig:
     memory_for: str = "candidates"
 
     def __post_init__(self) -> None:
+        check_types(self)
         if (self.episodes is None) == (self.steps is None):
             raise ValueError("give exactly one of episodes and steps")
         if not 0.0 <= self.memory_share < 1.0:

@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from stereo_sketch.actions import Wheel, action_of
+from stereo_sketch.config_types import check_types
 from stereo_sketch.learn.transitions import TransitionModel
 from stereo_sketch.sim.layout import Layout, Pose
 from stereo_sketch.sim.planner import free_cells
@@ -97,6 +98,9 @@ class PrivilegedConfig:
     lookahead: float = 0.3
     spin_above: float = 0.3
     straight_below: float = 0.04
+
+    def __post_init__(self) -> None:
+        check_types(self)
 
 
 class PrivilegedController:

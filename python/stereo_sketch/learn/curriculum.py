@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from stereo_sketch.config_types import check_types
 from stereo_sketch.sim.env import EnvConfig
 from stereo_sketch.sim.layout import Layout, Pose
 from stereo_sketch.sim.scenarios import ScenarioConfig, generate, is_valid
@@ -56,8 +57,17 @@ class CurriculumConfig:
     tries: int = 20
 
     def __post_init__(self) -> None:
-        if self.episodes < 0 or not 0.0 <= self.easy_share <= 1.0 or self.start_distance <= 0:
-            raise ValueError("need episodes >= 0, easy_share in [0, 1], start_distance > 0")
+        check_types(self)
+        if self.episodes < 0:
+            raise ValueError(f"CurriculumConfig.episodes must be >= 0, got {self.episodes}")
+        if not 0.0 <= self.easy_share <= 1.0:
+            raise ValueError(
+                f"CurriculumConfig.easy_share must be in [0, 1], got {self.easy_share}"
+            )
+        if self.start_distance <= 0:
+            raise ValueError(
+                f"CurriculumConfig.start_distance must be > 0, got {self.start_distance}"
+            )
 
 
 class Curriculum:

@@ -24,6 +24,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
+from stereo_sketch.config_types import check_types
 from stereo_sketch.learn.transitions import START, TransitionModel
 
 Exploration = Literal["epsilon", "boltzmann"]
@@ -90,6 +91,7 @@ class QConfig:
     cap_renews_context: bool = False
 
     def __post_init__(self) -> None:
+        check_types(self)
         if not 0.0 < self.alpha <= 1.0:
             raise ValueError(f"alpha must be in (0, 1], got {self.alpha}")
         if not 0.0 <= self.gamma < 1.0:
@@ -101,9 +103,15 @@ class QConfig:
         if not (0.0 <= self.epsilon_end <= 1.0 and 0.0 <= self.epsilon_start <= 1.0):
             raise ValueError("epsilon_start and epsilon_end must be in [0, 1]")
         if self.temperature_end <= 0.0 or self.temperature_start <= 0.0:
-            raise ValueError("temperatures must be positive")
+            raise ValueError(
+                "temperature_start and temperature_end must be > 0, got "
+                f"{self.temperature_start} and {self.temperature_end}"
+            )
         if self.epsilon_decay_episodes < 0 or self.temperature_decay_episodes < 0:
-            raise ValueError("decay lengths must be >= 0")
+            raise ValueError(
+                "epsilon_decay_episodes and temperature_decay_episodes must be >= 0, got "
+                f"{self.epsilon_decay_episodes} and {self.temperature_decay_episodes}"
+            )
         if not 0.0 <= self.trace_lambda < 1.0:
             raise ValueError(f"trace_lambda must be in [0, 1), got {self.trace_lambda}")
         if self.trace not in ("watkins", "sarsa"):

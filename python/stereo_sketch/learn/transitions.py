@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 from PIL import Image, ImageDraw
 
+from stereo_sketch.config_types import check_types
 from stereo_sketch.learn.stats import GTest, combine, g_test
 
 START = -1
@@ -57,6 +58,7 @@ class DetectionConfig:
     alpha: float = 0.01
 
     def __post_init__(self) -> None:
+        check_types(self)
         if self.criterion not in ("mdl", "bonferroni", "both"):
             raise ValueError(f"criterion must be mdl, bonferroni or both, got {self.criterion}")
         if self.min_samples < 2 or self.min_context < 1:

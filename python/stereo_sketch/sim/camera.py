@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from stereo_sketch.config_types import check_types
 from stereo_sketch.sim.layout import Layout, Pose, Prism
 from stereo_sketch.sim.texture import TextureConfig, surface_texture
 
@@ -73,12 +74,17 @@ class CameraConfig:
     right_vertical_offset_px: float = 0.0
 
     def __post_init__(self) -> None:
+        check_types(self)
         if self.width < 16 or self.height < 16:
-            raise ValueError("image must be at least 16 x 16")
+            raise ValueError(
+                f"CameraConfig.width and height must be >= 16, got {self.width} x {self.height}"
+            )
         if not 0.0 < self.hfov_deg < 170.0:
             raise ValueError(f"hfov_deg must be in (0, 170), got {self.hfov_deg}")
-        if self.baseline <= 0.0 or self.mount_height <= 0.0:
-            raise ValueError("baseline and mount_height must be positive")
+        if self.baseline <= 0.0:
+            raise ValueError(f"CameraConfig.baseline must be > 0, got {self.baseline}")
+        if self.mount_height <= 0.0:
+            raise ValueError(f"CameraConfig.mount_height must be > 0, got {self.mount_height}")
 
     @property
     def focal(self) -> float:
@@ -160,6 +166,7 @@ class RenderConfig:
     texture: TextureConfig = field(default_factory=TextureConfig)
 
     def __post_init__(self) -> None:
+        check_types(self)
         if self.noise_sigma < 0.0:
             raise ValueError("noise_sigma must be >= 0")
         if self.oversample < 1:

@@ -42,6 +42,7 @@ from numpy.typing import NDArray
 
 from stereo_sketch._native import PipelineOutput
 from stereo_sketch.actions import N_ACTIONS
+from stereo_sketch.config_types import check_types
 from stereo_sketch.sim.camera import CameraConfig, RenderConfig, SceneRenderer, StereoFrame
 from stereo_sketch.sim.layout import Layout, Pose
 from stereo_sketch.sim.operator import Selection, operator_selection, reset_pipeline, status_or_lost
@@ -79,8 +80,11 @@ class EnvConfig:
     oracle_stride: int = 4
 
     def __post_init__(self) -> None:
+        check_types(self)
         if self.max_steps < 1:
-            raise ValueError("max_steps must be >= 1")
+            raise ValueError(f"EnvConfig.max_steps must be >= 1, got {self.max_steps}")
+        if self.oracle_stride < 1:
+            raise ValueError(f"EnvConfig.oracle_stride must be >= 1, got {self.oracle_stride}")
 
 
 def episode_end(obs: int, true_id: int, hit: CollisionType | None) -> tuple[bool, bool, bool]:

@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from stereo_sketch.config_types import check_types
 from stereo_sketch.sim.camera import CameraConfig, SceneRenderer
 from stereo_sketch.sim.layout import Layout, Pose, Prism, box, regular_prism, separation
 from stereo_sketch.sim.oracle import stereo_status
@@ -79,8 +80,12 @@ class ScenarioConfig:
     status: StatusConfig = field(default_factory=StatusConfig)
 
     def __post_init__(self) -> None:
+        check_types(self)
         if self.obstacle_height[1] >= self.target_height:
-            raise ValueError("the target must be taller than every obstacle")
+            raise ValueError(
+                "ScenarioConfig.obstacle_height must stay below target_height (the target is "
+                f"taller than every obstacle), got {self.obstacle_height} and {self.target_height}"
+            )
 
 
 def generate(

@@ -16,6 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from stereo_sketch.config_types import check_types
+
 
 @dataclass(frozen=True, slots=True)
 class TextureConfig:
@@ -39,10 +41,11 @@ class TextureConfig:
     levels: int = 4
 
     def __post_init__(self) -> None:
+        check_types(self)
         if self.texel <= 0.0 or self.max_wavelength <= 2.0 * self.texel:
             raise ValueError("need texel > 0 and max_wavelength > 2 * texel")
         if self.levels < 1:
-            raise ValueError("need at least one texture level")
+            raise ValueError(f"TextureConfig.levels must be >= 1, got {self.levels}")
 
 
 def surface_texture(seed: int, rows: int, cols: int, config: TextureConfig) -> NDArray[np.float32]:

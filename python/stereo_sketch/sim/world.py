@@ -18,6 +18,7 @@ from typing import Any
 import pymunk
 
 from stereo_sketch.actions import wheel_speeds
+from stereo_sketch.config_types import check_types
 from stereo_sketch.sim.layout import Layout, Pose, Prism
 
 
@@ -53,12 +54,15 @@ class RobotConfig:
     max_force: float = 2000.0
 
     def __post_init__(self) -> None:
+        check_types(self)
         if not 0.0 < self.wheel_speed <= self.max_speed:
             raise ValueError(
                 f"wheel_speed must be in (0, max_speed={self.max_speed}], got {self.wheel_speed}"
             )
-        if self.track <= 0.0 or self.footprint <= 0.0:
-            raise ValueError("track and footprint must be positive")
+        if self.track <= 0.0:
+            raise ValueError(f"RobotConfig.track must be > 0, got {self.track}")
+        if self.footprint <= 0.0:
+            raise ValueError(f"RobotConfig.footprint must be > 0, got {self.footprint}")
 
     @property
     def circumradius(self) -> float:
@@ -81,8 +85,12 @@ class WorldConfig:
     robot: RobotConfig = field(default_factory=RobotConfig)
 
     def __post_init__(self) -> None:
+        check_types(self)
         if self.dt <= 0.0 or self.control_period < self.dt:
-            raise ValueError("need 0 < dt <= control_period")
+            raise ValueError(
+                f"WorldConfig needs 0 < dt <= control_period, got dt={self.dt}, "
+                f"control_period={self.control_period}"
+            )
 
     @property
     def substeps(self) -> int:
