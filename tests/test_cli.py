@@ -22,6 +22,11 @@ from stereo_sketch.states import N_STATES
 ROOT = Path(__file__).resolve().parent.parent
 
 
+def python_path() -> str:
+    """The caller's PYTHONPATH and the repository root (for ``tests``)."""
+    return os.pathsep.join(p for p in (os.environ.get("PYTHONPATH"), str(ROOT)) if p)
+
+
 def subcommands() -> list[str]:
     """The subcommand names, read from the parser (a new subcommand is tested unasked)."""
     parser = build_parser()
@@ -39,7 +44,7 @@ def fresh(code: str) -> subprocess.CompletedProcess[str]:
         text=True,
         timeout=120,
         cwd=ROOT / "tests",
-        env={**os.environ, "PYTHONPATH": str(ROOT)},
+        env={**os.environ, "PYTHONPATH": python_path()},
     )
 
 

@@ -75,8 +75,10 @@ def test_finetune_command_and_its_errors(
     broken.write_bytes(policy_path.read_bytes()[:200])
     assert main(["finetune", "--policy", str(broken), "--out", str(out), "--quiet"]) == 2
     assert "truncated or corrupt" in capsys.readouterr().err
-    assert main([*args, "--episodes", "0"]) == 2
-    assert "episodes must be >= 1" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as stop:  # the parser refuses it, before any work
+        main([*args, "--episodes", "0"])
+    assert stop.value.code == 2
+    assert "argument --episodes: must be a positive integer" in capsys.readouterr().err
     assert main([*args, "--epsilon", "1.5"]) == 2
     assert "epsilon" in capsys.readouterr().err
 

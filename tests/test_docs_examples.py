@@ -35,6 +35,13 @@ import pytest
 from stereo_sketch.cli import build_parser
 
 ROOT = Path(__file__).resolve().parent.parent
+
+
+def python_path() -> str:
+    """The caller's PYTHONPATH and the repository root (for ``tests``)."""
+    return os.pathsep.join(p for p in (os.environ.get("PYTHONPATH"), str(ROOT)) if p)
+
+
 DOCUMENTS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 
 IMAGES = """
@@ -137,7 +144,7 @@ def run_fresh(script: str, cwd: Path) -> subprocess.CompletedProcess[str]:
         text=True,
         timeout=300,
         cwd=cwd,
-        env={**os.environ, "PYTHONPATH": str(ROOT)},
+        env={**os.environ, "PYTHONPATH": python_path()},
     )
 
 
@@ -211,7 +218,7 @@ def check_command(line: str, where: str) -> None:
                 capture_output=True,
                 text=True,
                 timeout=120,
-                env={**os.environ, "PYTHONPATH": str(ROOT)},
+                env={**os.environ, "PYTHONPATH": python_path()},
             )
             assert done.returncode == 0, f"{where}: {script} --help failed: {done.stderr}"
             _bench_help[script] = done.stdout
