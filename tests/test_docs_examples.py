@@ -188,7 +188,11 @@ def command_lines(text: str) -> list[str]:
 STEREO_SKETCH = re.compile(r"^(\.venv/bin/)?stereo-sketch\s")
 MAKE = re.compile(r"^make\s")
 BENCH = re.compile(r"^(\.venv/bin/)?python3?\s+(benches/\S+\.py)")
-COMMAND = re.compile(f"{STEREO_SKETCH.pattern}|{MAKE.pattern}|{BENCH.pattern}")
+MODULE = re.compile(r"^(\.venv/bin/)?python3?\s+-m\s+(stereo_sketch\.\S+)")
+VIEWER = re.compile(r"^(\.venv/bin/)?rerun\s")
+COMMAND = re.compile(
+    f"{STEREO_SKETCH.pattern}|{MAKE.pattern}|{BENCH.pattern}|{MODULE.pattern}|{VIEWER.pattern}"
+)
 
 _bench_help: dict[str, str] = {}
 
@@ -207,13 +211,19 @@ def check_command(line: str, where: str) -> None:
             done = subprocess.run(["make", "-n", target], cwd=ROOT, capture_output=True, text=True)
             assert done.returncode == 0, f"{where}: no make target {target!r}: {done.stderr}"
         return
-    bench = BENCH.match(line)
+    if VIEWER.match(line):
+        viewer = Path(sys.executable).parent / "rerun"
+        assert viewer.is_file(), f"{where}: no rerun viewer beside {sys.executable}"
+        return
+    bench = BENCH.match(line) or MODULE.match(line)
     if bench:
         script = bench.group(2)
-        assert (ROOT / script).is_file(), f"{where}: no script {script}"
+        is_module = bench.re is MODULE
+        if not is_module:
+            assert (ROOT / script).is_file(), f"{where}: no script {script}"
         if script not in _bench_help:
             done = subprocess.run(
-                [sys.executable, script, "--help"],
+                [sys.executable, *(["-m"] if is_module else []), script, "--help"],
                 cwd=ROOT,
                 capture_output=True,
                 text=True,
@@ -255,3 +265,5 @@ def test_the_block_reader_and_the_command_checks_catch_mistakes(tmp_path: Path) 
         check_command("make no-such-target", "x")
     with pytest.raises(AssertionError, match="no rule checks"):
         check_command("rm -rf runs", "x")
+    with pytest.raises(AssertionError, match="--help failed"):
+        check_command("python -m stereo_sketch.no_such_module", "x")

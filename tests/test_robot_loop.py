@@ -367,6 +367,7 @@ def test_a_long_run_keeps_its_memory_flat_and_streams_every_step_to_disk(tmp_pat
     """4,000 steps: the run keeps its last 1,000 records (each step used to stay in memory,
     about 1.4 KB with the native pipeline's timings, 100 MB an hour at 20 Hz) and the JSONL
     log on disk has all 4,000. Traced memory from step 1,500 to the end stays flat."""
+    import gc
     import tracemalloc
 
     import numpy as np
@@ -386,6 +387,7 @@ def test_a_long_run_keeps_its_memory_flat_and_streams_every_step_to_disk(tmp_pat
 
         def read(self) -> Frame:
             if self.i in (1500, n - 1):
+                gc.collect()  # live memory only: garbage awaiting a collection is not growth
                 memory[self.i] = tracemalloc.get_traced_memory()[0]
             if self.i >= n:
                 raise EndOfFrames
