@@ -1,12 +1,14 @@
 """What a policy over the paper's states can reach: hand-written policies on the held-out layouts.
 
-    .venv/bin/python benches/state_policies.py [--count 100] [--easy-starts] [--json F]
+    .venv/bin/python benches/state_policies.py [--count 100] [--easy-starts] [--cap N ...]
+        [--policy NAME ...] [--json F]
 
 The learner sees only the stereo state (and, for its hidden states, one memory) and holds each
 action until the state changes. Before asking how well it learns, this asks how well *any*
-simple policy with that view does: three hand-written policies over the oracle's states, run
-with the same held actions (cap 50 primitives) on the first ``--count`` held-out paper layouts,
-success and collision rates with Wilson 95 % intervals, and what the collisions hit.
+simple policy with that view does: hand-written policies over the oracle's states, run with
+the same held actions (the hold cap: ``HOLD_CAP``, or each ``--cap`` given) on the first
+``--count`` held-out paper layouts, success and collision rates with Wilson 95 % intervals, and
+the failures by cause (wall, obstacle, target, truncation).
 
 - ``reactive`` (no memory): pursue a clear target (turn it towards the goal's bands, else drive
   on), spin away from a partial occluder's reach (``LO``: right, ``RO``: left; ``CO``: left),
@@ -18,8 +20,12 @@ success and collision rates with Wilson 95 % intervals, and what the collisions 
   occluder's reach and spin that way until the target is lost in both images (whatever the
   states in between say), drive on blind for one hold, spin back until the target is seen,
   then pursue it (and go round again if it is occluded).
+- ``back-up`` (the paper's "action for vision", Table 2): as ``phases``, but first, while the
+  target is occluded at a middle distance in the images that see it, back up (``BB``): farther
+  back the occluder hides less of the target, its side shows, and the detour starts with more
+  room to turn. Then ``phases`` from there.
 
-The learner's far-start success is measured against these (docs/learning.md).
+The learner's success is measured against the best of these (docs/learning.md).
 """
 
 from __future__ import annotations
@@ -32,13 +38,20 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from stereo_sketch.actions import Wheel, action_of
-from stereo_sketch.learn.evaluation import easy_starts, heldout_layouts, make_env, run_episode
+from stereo_sketch.actions import HOLD_CAP, Wheel, action_of
+from stereo_sketch.learn.evaluation import (
+    FAILURES,
+    easy_starts,
+    heldout_layouts,
+    make_env,
+    run_episode,
+)
 from stereo_sketch.learn.stats import wilson
-from stereo_sketch.states import Appearance, ImageStatus, Position, Side, StereoState
+from stereo_sketch.states import Appearance, Disparity, ImageStatus, Position, Side, StereoState
 
 F, S, B = Wheel.FORWARD, Wheel.STOP, Wheel.BACKWARD
 AHEAD = action_of(F, F)
+BACK = action_of(B, B)
 SPIN_LEFT = action_of(B, F)
 SPIN_RIGHT = action_of(F, B)
 TURN_LEFT = action_of(S, F)
@@ -128,40 +141,64 @@ class Phases:
         return pursue(st.left, st.right)
 
 
+class BackUp(Phases):
+    """``phases`` after backing up while the target is occluded at a middle distance.
+
+    Only before anything else: once a state is not "occluded at a middle distance" (farther
+    off, clear, or lost), the policy is ``phases`` for the rest of the episode.
+    """
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.backing = True
+
+    def __call__(self, state_id: int) -> int:
+        if self.backing:
+            st = StereoState.from_id(state_id)
+            seen = [s for s in (st.left, st.right) if s.lost is None]
+            if (
+                seen
+                and any(s.appearance != Appearance.NO_OCCLUSION for s in seen)
+                and all(s.disparity == Disparity.MIDDLE for s in seen)
+            ):
+                return BACK
+            self.backing = False
+        return super().__call__(state_id)
+
+
 POLICIES: dict[str, Callable[[], Callable[[int], int]]] = {
     "reactive": Reactive,
     "blind-drive": lambda: Reactive(blind_drive=True),
     "phases": Phases,
+    "back-up": BackUp,
 }
 
 
-def run(count: int, easy: bool, names: list[str]) -> dict[str, Any]:
-    """Every named policy once per layout; rates with intervals and the collisions' causes."""
-    env = make_env("paper")
+def run(count: int, easy: bool, names: list[str], cap: int = HOLD_CAP) -> dict[str, Any]:
+    """Every named policy once per layout; rates with intervals, the failures by cause, and
+    how many successes backed up first."""
+    env = make_env("paper", max_repeats=cap)
     layouts = heldout_layouts("paper", count)
     if easy:
         layouts = easy_starts(layouts)
     out: dict[str, Any] = {}
     for name in names:
-        hits: Counter[str] = Counter()
-        goals = collisions = 0
+        failures: Counter[str] = Counter()
+        goals = collisions = backed = 0
         for i, layout in enumerate(layouts):
-            last: dict[str, Any] = {}
-
-            def note(_before: int, _action: int, info: dict[str, Any], last: Any = last) -> None:
-                last["hit"] = info.get("hit")
-
-            r = run_episode(env, POLICIES[name](), layout, seed=i, on_step=note)
+            r = run_episode(env, POLICIES[name](), layout, seed=i)
             goals += r.success
             collisions += r.collision
-            if r.collision:
-                hits[str(last["hit"])] += 1
+            backed += r.success and r.backed_up
+            if r.failure is not None:
+                failures[r.failure] += 1
         out[name] = {
             "success_rate": wilson(goals, len(layouts)).to_json(),
             "collision_rate": wilson(collisions, len(layouts)).to_json(),
-            "collisions_with": dict(hits),
+            "failures": {k: failures[k] for k in FAILURES},
+            "successes_backed_up_first": backed,
         }
-    return {"layouts": len(layouts), "easy_starts": easy, "policies": out}
+    return {"layouts": len(layouts), "easy_starts": easy, "hold_cap": cap, "policies": out}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -170,20 +207,31 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--count", type=int, default=100, help="held-out paper layouts")
     p.add_argument("--easy-starts", action="store_true", help="starts 1.2-1.5 m from the target")
     p.add_argument("--policy", nargs="+", choices=sorted(POLICIES), default=list(POLICIES))
+    p.add_argument(
+        "--cap", type=int, nargs="+", default=[HOLD_CAP], help="hold caps to compare (primitives)"
+    )
     p.add_argument("--json", type=Path)
     args = p.parse_args(argv)
-    r = run(args.count, args.easy_starts, args.policy)
+    if args.count < 1 or any(c < 1 for c in args.cap):
+        p.error("--count and --cap must be >= 1")
+    runs = [run(args.count, args.easy_starts, args.policy, cap) for cap in args.cap]
     starts = "easy starts" if args.easy_starts else "own starts"
-    print(f"{r['layouts']} held-out paper layouts, {starts}, oracle states, held actions")
-    for name, v in r["policies"].items():
-        s, c = v["success_rate"], v["collision_rate"]
+    for r in runs:
         print(
-            f"  {name:<12} success {s['value']:.2f} [{s['low']:.2f}, {s['high']:.2f}]"
-            f"  collisions {c['value']:.2f} [{c['low']:.2f}, {c['high']:.2f}]"
-            f"  ({', '.join(f'{k} {n}' for k, n in sorted(v['collisions_with'].items()))})"
+            f"{r['layouts']} held-out paper layouts, {starts}, oracle states, held actions "
+            f"(cap {r['hold_cap']})"
         )
+        for name, v in r["policies"].items():
+            s, c = v["success_rate"], v["collision_rate"]
+            print(
+                f"  {name:<12} success {s['value']:.2f} [{s['low']:.2f}, {s['high']:.2f}]"
+                f"  collisions {c['value']:.2f} [{c['low']:.2f}, {c['high']:.2f}]"
+                f"  failures: {', '.join(f'{k} {n}' for k, n in v['failures'].items())}"
+                f"; successes that backed up first {v['successes_backed_up_first']}"
+            )
     if args.json:
-        args.json.write_text(json.dumps(r, indent=1) + "\n")
+        data = runs[0] if len(runs) == 1 else {"runs": runs}
+        args.json.write_text(json.dumps(data, indent=1) + "\n")
     return 0
 
 

@@ -10,17 +10,27 @@ import pytest
 
 from stereo_sketch.sim.layout import Layout, Pose, box, regular_prism, separation
 from stereo_sketch.sim.planner import _run_at, _run_components, free_cells, has_path
+from stereo_sketch.sim import scenarios
+from stereo_sketch.sim.env import EnvConfig
+from stereo_sketch.sim.world import RobotConfig, WorldConfig
 from stereo_sketch.sim.scenarios import (
     SCENARIOS,
+    HeldoutConfigError,
     ScenarioConfig,
+    check_heldout_config,
     generate,
+    heldout_config,
     heldout_rng,
     hides_target,
     is_valid,
     load_heldout,
+    robot_footprint,
 )
 
 TARGET = regular_prism((3.5, 2.0), 0.12, 8, 1.2, 1)
+ROOM = (4.0, 4.0)
+"""The hand-built layouts below sit in a 4 x 4 m room with 0.1 m margins (``SMALL``)."""
+SMALL = ScenarioConfig(arena=ROOM, wall_margin=0.1)
 
 
 @pytest.mark.parametrize("scenario", SCENARIOS)
@@ -54,18 +64,21 @@ def test_generated_layouts_are_valid(scenario: str) -> None:
 def test_planner_finds_a_way_round_and_none_through_a_wall() -> None:
     robot = Pose(0.6, 2.0, 0.0)
     post = box((2.0, 2.0), (0.3, 0.8), 0.0, 0.5, 2)
-    assert has_path(Layout(robot, TARGET, (post,)), 0.283)
+    assert has_path(Layout(robot, TARGET, (post,), ROOM), 0.283)
     wall = box((2.0, 2.0), (0.2, 3.9), 0.0, 0.5, 2)  # leaves 5 cm at each end
-    assert not has_path(Layout(robot, TARGET, (wall,)), 0.283)
-    assert not is_valid(Layout(robot, TARGET, (wall,)))
+    assert not has_path(Layout(robot, TARGET, (wall,), ROOM), 0.283)
+    assert not is_valid(Layout(robot, TARGET, (wall,), ROOM), SMALL)
+    # In the 8 m room the same wall has 4 m of floor beyond its upper end: a way round.
+    assert has_path(Layout(robot, TARGET, (wall,)), 0.283)
     gap = (box((2.0, 0.6), (0.2, 1.0), 0.0, 0.5, 2), box((2.0, 3.4), (0.2, 1.0), 0.0, 0.5, 3))
     # The gap between y = 1.1 and 2.9 takes the 0.57 m disc easily; a 1.9 m disc does not fit.
-    assert has_path(Layout(robot, TARGET, gap), 0.283)
-    assert not has_path(Layout(robot, TARGET, gap), 0.95)
+    assert has_path(Layout(robot, TARGET, gap, ROOM), 0.283)
+    assert not has_path(Layout(robot, TARGET, gap, ROOM), 0.95)
 
 
 def test_free_cells_block_the_inflated_shapes_and_walls() -> None:
-    layout = Layout(Pose(0.6, 2.0, 0.0), TARGET, (box((2.0, 2.0), (0.4, 0.4), 0.0, 0.5, 2),))
+    obstacle = (box((2.0, 2.0), (0.4, 0.4), 0.0, 0.5, 2),)
+    layout = Layout(Pose(0.6, 2.0, 0.0), TARGET, obstacle, ROOM)
     free = free_cells(layout, 0.3, 0.05)
     assert free.shape == (80, 80)
     assert not free[40, 40]  # the obstacle's centre, (2.025, 2.025)
@@ -76,10 +89,16 @@ def test_free_cells_block_the_inflated_shapes_and_walls() -> None:
 
 def test_overlapping_or_outside_layouts_are_invalid() -> None:
     robot = Pose(0.6, 2.0, 0.0)
-    assert not is_valid(Layout(robot, TARGET, (box((0.7, 2.0), (0.3, 0.3), 0.0, 0.5, 2),)))
-    assert not is_valid(Layout(robot, TARGET, (box((3.45, 2.0), (0.3, 0.3), 0.0, 0.5, 2),)))
-    assert not is_valid(Layout(Pose(0.1, 2.0, 0.0), TARGET, ()))
-    assert is_valid(Layout(robot, TARGET, ()))
+    on_robot = (box((0.7, 2.0), (0.3, 0.3), 0.0, 0.5, 2),)
+    assert not is_valid(Layout(robot, TARGET, on_robot, ROOM), SMALL)
+    on_target = (box((3.45, 2.0), (0.3, 0.3), 0.0, 0.5, 2),)
+    assert not is_valid(Layout(robot, TARGET, on_target, ROOM), SMALL)
+    assert not is_valid(Layout(Pose(0.1, 2.0, 0.0), TARGET, (), ROOM), SMALL)
+    assert is_valid(Layout(robot, TARGET, (), ROOM), SMALL)
+    # The default room wants 2 m to every wall: the robot 0.6 m from one is out.
+    assert not is_valid(Layout(robot, TARGET, ()))
+    shifted = Layout(Pose(2.6, 4.0, 0.0), regular_prism((5.5, 4.0), 0.12, 8, 1.2, 1))
+    assert is_valid(shifted)
 
 
 def test_paper_layouts_start_with_the_robot_facing_the_target_behind_an_obstacle() -> None:
@@ -108,6 +127,51 @@ def test_heldout_set_is_packaged_and_valid() -> None:
         assert is_valid(layout)
         if layout.scenario == "paper":
             assert hides_target(layout)
+
+
+def _least_wall_gap(layout: Layout) -> float:
+    w, h = layout.arena
+    shapes = [robot_footprint(layout.robot, ScenarioConfig().robot), layout.target]
+    a = np.vstack([p.array for p in (*shapes, *layout.obstacles)])
+    return float(min(a[:, 0].min(), a[:, 1].min(), w - a[:, 0].max(), h - a[:, 1].max()))
+
+
+@pytest.mark.parametrize("scenario", SCENARIOS)
+def test_no_shape_and_no_start_lies_within_2_m_of_a_wall(scenario: str) -> None:
+    rng = np.random.default_rng(5)
+    layouts = [generate(scenario, rng) for _ in range(25)] + load_heldout(scenario)
+    for layout in layouts:
+        assert layout.arena == (8.0, 8.0)
+        assert _least_wall_gap(layout) >= 2.0
+    # The margin is the config's: a 1 m margin lets shapes come nearer.
+    loose = ScenarioConfig(wall_margin=1.0)
+    gaps = [_least_wall_gap(generate(scenario, rng, loose)) for _ in range(25)]
+    assert min(gaps) >= 1.0 and min(gaps) < 2.0
+
+
+def test_a_room_too_small_for_the_margin_is_refused() -> None:
+    with pytest.raises(ValueError, match="wall_margin"):
+        ScenarioConfig(arena=(5.0, 5.0))
+
+
+def test_the_heldout_file_records_its_config_and_refuses_another() -> None:
+    assert heldout_config() == ScenarioConfig().to_json()
+    check_heldout_config(EnvConfig().layouts, heldout_config())
+    with pytest.raises(HeldoutConfigError, match=r"arena: \[8.0, 8.0\] in the file, \[4.0, 4.0\]"):
+        load_heldout("paper", ScenarioConfig(arena=(4.0, 4.0), wall_margin=0.1))
+    # A nested field (the env's robot, which checks the paths) counts too, named by its path.
+    other = EnvConfig(world=WorldConfig(robot=RobotConfig(footprint=0.3)))
+    with pytest.raises(HeldoutConfigError, match="robot.footprint: 0.4 in the file, 0.3 here"):
+        load_heldout("paper", other.layouts)
+    with pytest.raises(HeldoutConfigError, match="records no scenario config"):
+        check_heldout_config(ScenarioConfig(), None)
+
+
+def test_a_version_1_heldout_file_is_refused(monkeypatch: pytest.MonkeyPatch) -> None:
+    old = {"version": 1, "seed": scenarios.HELDOUT_SEED, "layouts": []}
+    monkeypatch.setattr(scenarios, "_packaged", lambda: old)
+    with pytest.raises(HeldoutConfigError, match="regenerate"):
+        load_heldout()
 
 
 def test_heldout_stream_is_not_a_training_seed() -> None:

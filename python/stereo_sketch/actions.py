@@ -12,6 +12,13 @@ from enum import IntEnum
 
 N_ACTIONS = 9
 
+HOLD_CAP = 75
+"""The default cap of a held action (primitives). Training, evaluation, the random baseline,
+``HoldUntilChange`` and the policy file (so the robot runtime too) all take it from here. 75
+primitives (7.5 s; a blind drive of 2.25 m at the simulator's wheel speed) was the best of the
+caps measured with the hand-written reference policies in the 8 x 8 m room (docs/learning.md,
+"The hold cap")."""
+
 
 class Wheel(IntEnum):
     """One wheel's command; the value is its index in the action number."""

@@ -32,7 +32,8 @@ from stereo_sketch.learn.evaluation import (
 from stereo_sketch.learn.policy_file import PolicyFileError
 from stereo_sketch.sim.env import StereoSketchEnv
 from stereo_sketch.sim.layout import Layout
-from stereo_sketch.sim.scenarios import SCENARIOS
+from stereo_sketch.sim.scenarios import SCENARIOS, HeldoutConfigError
+from stereo_sketch.actions import HOLD_CAP
 
 
 def evaluate_policy(
@@ -46,7 +47,11 @@ def evaluate_policy(
 
 
 def evaluate_random(
-    layouts: list[Layout], scenario: str, obs_mode: str, seed: int = 0, max_repeats: int = 50
+    layouts: list[Layout],
+    scenario: str,
+    obs_mode: str,
+    seed: int = 0,
+    max_repeats: int = HOLD_CAP,
 ) -> tuple[Summary, list[EpisodeResult]]:
     """Uniform random held actions on ``layouts``."""
     env = make_env(scenario, obs_mode, max_repeats)
@@ -73,7 +78,11 @@ def evaluate_privileged(
 
 def run(args: argparse.Namespace) -> int:
     """The ``evaluate`` subcommand."""
-    layouts = heldout_layouts(args.scenario, args.count)
+    try:
+        layouts = heldout_layouts(args.scenario, args.count)
+    except HeldoutConfigError as exc:
+        print(f"stereo-sketch evaluate: {exc}", file=sys.stderr)
+        return 2
     if args.easy_starts:
         layouts = easy_starts(layouts)
     out: dict[str, Any] = {

@@ -49,6 +49,7 @@ from stereo_sketch.learn.transitions import (
     terminal_label,
 )
 from stereo_sketch.sim.scenarios import SCENARIOS
+from stereo_sketch.actions import HOLD_CAP
 from stereo_sketch.states import N_STATES, StereoState
 
 CHECKPOINT = "checkpoint.npz"
@@ -115,7 +116,7 @@ class TrainConfig:
     episodes: int | None = 20_000
     steps: int | None = None
     memory_episodes: int = 5_000
-    max_repeats: int = 50
+    max_repeats: int = HOLD_CAP
     checkpoint_every: int = 1_000
     max_minutes: float | None = None
     memory_share: float = 0.4
@@ -570,7 +571,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--detect-min-samples", type=int, default=40, help="per (state, action)")
     p.add_argument("--detect-min-context", type=int, default=8, help="per context row")
     p.add_argument("--max-minutes", type=float, help="time box of the plain phase")
-    p.add_argument("--max-repeats", type=int, default=50, help="cap of a held action")
+    p.add_argument(
+        "--max-repeats", type=int, default=TrainConfig().max_repeats, help="cap of a held action"
+    )
     p.add_argument("--quiet", action="store_true", help="no progress line")
     p.add_argument("--interrupt-after", type=int, help=argparse.SUPPRESS)
     p.set_defaults(run=run)

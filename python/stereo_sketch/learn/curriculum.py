@@ -78,9 +78,7 @@ class Curriculum:
         self.scenario = scenario
         self.config = config or CurriculumConfig()
         cfg = env_config or EnvConfig()
-        self.scenario_config: ScenarioConfig = dataclasses.replace(
-            cfg.scenario, robot=cfg.world.robot, camera=cfg.camera, status=cfg.status
-        )
+        self.scenario_config: ScenarioConfig = cfg.layouts
 
         self.level = 0
         self._at_level: list[bool] = []

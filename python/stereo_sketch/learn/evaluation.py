@@ -13,36 +13,36 @@ import dataclasses
 import json
 import math
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
+from stereo_sketch.actions import HOLD_CAP, Wheel, action_of
 from stereo_sketch.learn.curriculum import EasyStarts
 from stereo_sketch.learn.stats import Interval, mean_interval, wilson
 from stereo_sketch.sim.env import EnvConfig, StereoSketchEnv
 from stereo_sketch.sim.layout import Layout
 from stereo_sketch.sim.scenarios import HELDOUT_SEED, generate, heldout_rng, load_heldout
 from stereo_sketch.sim.wrappers import HoldUntilChange
+from stereo_sketch.states import Appearance, StereoState
 
 PACKAGED_PER_LEVEL = 10
+BACK = action_of(Wheel.BACKWARD, Wheel.BACKWARD)
 
 
 def heldout_layouts(scenario: str, count: int, env_config: EnvConfig | None = None) -> list[Layout]:
     """The first ``count`` held-out layouts of a level: the packaged ones, then the stream's next.
 
-    The extension re-draws the packaged layouts from the stream to reach its continuation; if
-    the generator has changed since the file was written, the extension still comes from the
-    held-out stream (never seen in training) but no longer continues the file exactly.
+    The extension re-draws the packaged layouts from the stream to reach its continuation.
+    Raises :class:`~stereo_sketch.sim.scenarios.HeldoutConfigError` when the packaged file was
+    drawn with another scenario config than the env's (``env_config``, the default when None).
     """
-    packaged = load_heldout(scenario)
+    scen = (env_config or EnvConfig()).layouts
+    packaged = load_heldout(scenario, scen)
     if count <= len(packaged):
         return packaged[:count]
-    cfg = env_config or EnvConfig()
-    scen = dataclasses.replace(
-        cfg.scenario, robot=cfg.world.robot, camera=cfg.camera, status=cfg.status
-    )
     rng = heldout_rng(scenario)
     for _ in packaged:
         generate(scenario, rng, scen)
@@ -83,6 +83,11 @@ class EpisodeResult:
         actions: learner actions (held primitives).
         primitives: control periods.
         metres: path length driven (m).
+        hit: what a collision touched (``wall``, ``obstacle``, ``target``; None without one).
+        backed_up: a straight-back hold (``BB``) was taken while the target was occluded in
+            an image that saw it, before the target was first lost from both images: the
+            paper's "action for vision" (back up to see the target, then go round). Read off
+            the true state of ``info["state"]`` (False in envs without one).
     """
 
     layout: str
@@ -92,6 +97,25 @@ class EpisodeResult:
     actions: int
     primitives: int
     metres: float
+    hit: str | None = None
+    backed_up: bool = False
+
+    @property
+    def failure(self) -> str | None:
+        """Why the episode failed: ``wall``, ``obstacle``, ``target``, ``truncation``, or
+        ``other`` (an episode that ended otherwise, e.g. where the vision wrongly said goal);
+        None for a success."""
+        if self.success:
+            return None
+        if self.collision:
+            return self.hit or "other"
+        return "truncation" if self.truncated else "other"
+
+
+FAILURES = ("wall", "obstacle", "target", "truncation", "other")
+"""The causes of a failed episode, in the order the tables print them."""
+
+_HIT_NAMES = {"boundary": "wall", "obstacle": "obstacle", "target": "target"}
 
 
 @dataclass(frozen=True, slots=True)
@@ -104,6 +128,8 @@ class Summary:
     collision: Interval
     actions_to_goal: Interval
     metres_to_goal: Interval
+    failures: dict[str, int] = field(default_factory=dict)
+    backed_up: int = 0
 
     def to_json(self) -> dict[str, Any]:
         """A JSON-ready dict."""
@@ -113,6 +139,8 @@ class Summary:
             "collision_rate": self.collision.to_json(),
             "mean_actions_to_goal": self.actions_to_goal.to_json(),
             "mean_metres_to_goal": self.metres_to_goal.to_json(),
+            "failures": dict(self.failures),
+            "successes_backed_up_first": self.backed_up,
         }
 
     def table(self, title: str = "") -> str:
@@ -127,6 +155,10 @@ class Summary:
         lines = [head, f"  {'measure':<22} {'value':>8}   95% interval"]
         for name, iv in rows:
             lines.append(f"  {name:<22} {_fmt(iv.value):>8}   [{_fmt(iv.low)}, {_fmt(iv.high)}]")
+        causes = ", ".join(f"{k} {self.failures.get(k, 0)}" for k in FAILURES)
+        lines.append(f"  failures by cause      {causes}")
+        wins = round(self.success.value * self.episodes)
+        lines.append(f"  backed up first        {self.backed_up} of {wins} successes")
         return "\n".join(lines)
 
 
@@ -145,6 +177,8 @@ def summarise(results: list[EpisodeResult], seed: int = 0) -> Summary:
         collision=wilson(sum(r.collision for r in results), n),
         actions_to_goal=mean_interval([float(r.actions) for r in wins], rng),
         metres_to_goal=mean_interval([r.metres for r in wins], rng),
+        failures={k: sum(r.failure == k for r in results) for k in FAILURES},
+        backed_up=sum(r.backed_up for r in wins),
     )
 
 
@@ -167,10 +201,17 @@ def run_episode(
     metres = 0.0
     actions = primitives = 0
     terminated = truncated = False
+    state, lost_both, backed_up = info.get("state"), False, False
     while not (terminated or truncated):
         action = policy(int(obs))
         before = int(obs)
+        if isinstance(state, StereoState):
+            seen = [s for s in (state.left, state.right) if s.lost is None]
+            lost_both = lost_both or not seen
+            occluded = any(s.appearance != Appearance.NO_OCCLUSION for s in seen)
+            backed_up = backed_up or (action == BACK and occluded and not lost_both)
         obs, _, terminated, truncated, info = env.step(action)
+        state = info.get("state")
         actions += 1
         primitives += int(info.get("primitives", 1))
         new_pose = info.get("pose")
@@ -188,13 +229,15 @@ def run_episode(
         actions=actions,
         primitives=primitives,
         metres=metres,
+        hit=_HIT_NAMES.get(str(info.get("hit"))) if info.get("collision") else None,
+        backed_up=backed_up,
     )
 
 
 def make_env(
     scenario: str,
     obs_mode: str = "oracle",
-    max_repeats: int = 50,
+    max_repeats: int = HOLD_CAP,
     config: EnvConfig | None = None,
     render_mode: str | None = None,
 ) -> HoldUntilChange:

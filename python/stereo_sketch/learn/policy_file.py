@@ -29,6 +29,7 @@ from numpy.typing import NDArray
 from stereo_sketch.learn.memory import MemoryAugmentedStates
 from stereo_sketch.learn.qlearner import QLearner
 from stereo_sketch.learn.transitions import TransitionModel
+from stereo_sketch.actions import HOLD_CAP
 
 FORMAT = "stereo-sketch-policy"
 VERSION = 1
@@ -127,8 +128,9 @@ class PolicyFile:
 
     @property
     def max_repeats(self) -> int:
-        """The cap (primitives) on a held action the policy was trained with (50 if unsaid)."""
-        return int(self.config.get("max_repeats", 50))
+        """The cap (primitives) on a held action the policy was trained with (``HOLD_CAP`` if
+        unsaid)."""
+        return int(self.config.get("max_repeats", HOLD_CAP))
 
     @property
     def cap_renews_context(self) -> bool:

@@ -82,6 +82,15 @@ class EnvConfig:
         if self.max_steps < 1:
             raise ValueError("max_steps must be >= 1")
 
+    @property
+    def layouts(self) -> ScenarioConfig:
+        """The scenario config the env draws layouts with: ``scenario`` with the env's own
+        robot, rig and thresholds, which check paths and hiding (and which a held-out set
+        must have been drawn with)."""
+        return dataclasses.replace(
+            self.scenario, robot=self.world.robot, camera=self.camera, status=self.status
+        )
+
 
 def episode_end(obs: int, true_id: int, hit: CollisionType | None) -> tuple[bool, bool, bool]:
     """``(goal, oracle_goal, collision)`` of a primitive that ended observing ``obs`` (the true
@@ -131,9 +140,7 @@ class StereoSketchEnv(gym.Env[int, int]):
         self.images = images
         self.config = cfg = config or EnvConfig()
         # The generator checks paths and hiding with the env's own robot, rig and thresholds.
-        self._scenario = dataclasses.replace(
-            cfg.scenario, robot=cfg.world.robot, camera=cfg.camera, status=cfg.status
-        )
+        self._scenario = cfg.layouts
         # Discrete is typed over np.int64 but takes and holds Python ints just as well.
         self.action_space = spaces.Discrete(N_ACTIONS)  # type: ignore[assignment]
         self.observation_space = spaces.Discrete(N_STATES)  # type: ignore[assignment]

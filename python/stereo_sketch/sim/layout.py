@@ -15,6 +15,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+DEFAULT_ARENA = (8.0, 8.0)
+"""The walled arena's width and height (m) unless a layout or a scenario config says otherwise:
+room enough that, with every shape 2 m from the walls, no wall lies near the robot's way."""
+
 
 @dataclass(frozen=True, slots=True)
 class Pose:
@@ -75,7 +79,7 @@ class Layout:
     robot: Pose
     target: Prism
     obstacles: tuple[Prism, ...] = ()
-    arena: tuple[float, float] = (4.0, 4.0)
+    arena: tuple[float, float] = DEFAULT_ARENA
     scenario: str = "custom"
     name: str = ""
     meta: Mapping[str, Any] = field(default_factory=dict, compare=False)
@@ -95,7 +99,7 @@ class Layout:
     def from_json(cls, data: Mapping[str, Any]) -> Layout:
         """Parse the dict written by :meth:`to_json`."""
         x, y, theta = (float(v) for v in data["robot"])
-        arena = tuple(float(v) for v in data.get("arena", (4.0, 4.0)))
+        arena = tuple(float(v) for v in data.get("arena", DEFAULT_ARENA))
         if len(arena) != 2:
             raise ValueError("arena must be [width, height]")
         return cls(

@@ -30,12 +30,17 @@ def polygon_distance(
     return out
 
 
-def free_cells(layout: Layout, radius: float, resolution: float) -> NDArray[np.bool_]:
-    """(ny, nx) grid over the arena: True where a disc of ``radius`` at the cell centre is clear."""
+def free_cells(
+    layout: Layout, radius: float, resolution: float, window: tuple[int, int, int, int] | None = None
+) -> NDArray[np.bool_]:
+    """(ny, nx) grid over the arena: True where a disc of ``radius`` at the cell centre is clear.
+
+    ``window`` (first column, first row, columns, rows) computes only that part of the grid.
+    """
     w, h = layout.arena
-    nx, ny = int(np.ceil(w / resolution)), int(np.ceil(h / resolution))
-    xs = (np.arange(nx) + 0.5) * resolution
-    ys = (np.arange(ny) + 0.5) * resolution
+    i0, j0, nx, ny = window or (0, 0, int(np.ceil(w / resolution)), int(np.ceil(h / resolution)))
+    xs = (np.arange(i0, i0 + nx) + 0.5) * resolution
+    ys = (np.arange(j0, j0 + ny) + 0.5) * resolution
     x, y = np.meshgrid(xs, ys)
     free: NDArray[np.bool_] = (x >= radius) & (x <= w - radius) & (y >= radius) & (y <= h - radius)
     for prism in (layout.target, *layout.obstacles):
@@ -43,22 +48,39 @@ def free_cells(layout: Layout, radius: float, resolution: float) -> NDArray[np.b
     return free
 
 
+def _window(layout: Layout, radius: float, resolution: float) -> tuple[int, int, int, int]:
+    """The grid cells around every shape and the start, with a free ring of a disc's diameter
+    and a cell beyond them, clipped to the arena: a detour outside it can always be redrawn
+    along the ring, so a path exists in the window exactly when it does in the whole arena."""
+    pts = np.vstack([p.array for p in (layout.target, *layout.obstacles)])
+    pts = np.vstack([pts, [[layout.robot.x, layout.robot.y]]])
+    pad = 2.0 * radius + 2.0 * resolution
+    w, h = layout.arena
+    x0 = max(int(np.floor((pts[:, 0].min() - pad) / resolution)), 0)
+    y0 = max(int(np.floor((pts[:, 1].min() - pad) / resolution)), 0)
+    x1 = min(int(np.ceil((pts[:, 0].max() + pad) / resolution)), int(np.ceil(w / resolution)))
+    y1 = min(int(np.ceil((pts[:, 1].max() + pad) / resolution)), int(np.ceil(h / resolution)))
+    return x0, y0, x1 - x0, y1 - y0
+
+
 def has_path(layout: Layout, radius: float, reach: float = 0.35, resolution: float = 0.05) -> bool:
     """True when the robot disc can get from its start to within ``reach`` of the target.
 
-    Eight-connected moves between free cells: the start's component must hold a goal cell.
+    Eight-connected moves between free cells: the start's component must hold a goal cell. Only
+the cells around the shapes are searched (:func:`_window`), which gives the same answer.
 
     ``reach`` is measured from the target's surface to the disc's edge; a smaller value asks for
     a path that gets closer.
     """
-    free = free_cells(layout, radius, resolution)
+    window = _window(layout, radius, resolution)
+    free = free_cells(layout, radius, resolution, window)
     ny, nx = free.shape
-    sx = int(layout.robot.x / resolution)
-    sy = int(layout.robot.y / resolution)
+    sx = int(layout.robot.x / resolution) - window[0]
+    sy = int(layout.robot.y / resolution) - window[1]
     if not (0 <= sx < nx and 0 <= sy < ny) or not free[sy, sx]:
         return False
-    xs = (np.arange(nx) + 0.5) * resolution
-    ys = (np.arange(ny) + 0.5) * resolution
+    xs = (np.arange(window[0], window[0] + nx) + 0.5) * resolution
+    ys = (np.arange(window[1], window[1] + ny) + 0.5) * resolution
     x, y = np.meshgrid(xs, ys)
     goal = free & (polygon_distance(layout.target, x, y) <= radius + reach)
     if not goal.any():

@@ -5,29 +5,47 @@
   least one camera at the start, as in the paper's Fig. 5.
 - ``cluttered``: three obstacles, some near the line of sight.
 
-Every layout is checked: everything inside the arena, nothing overlapping (with a clearance),
+The room: an 8 × 8 m arena with every shape, the robot's start footprint included, at least
+2 m from its walls (``wall_margin``), so the layouts fill its central 4 × 4 m. The walls are a
+physics boundary the cameras never see; with less room a detour round the obstacle (which
+drives blind for a while) meets them, and no state can warn of that. The paper gives the
+cameras, obstacles and distances, not the room.
+
+Every layout is checked: everything inside the margin, nothing overlapping (with a clearance),
 and a collision-free path for the robot to the target (:mod:`.planner`). A layout that fails is
 drawn again from the same generator, so a seed still fixes the result.
 
 The held-out set (``data/heldout_layouts.json``) was drawn once from a seed stream of its own
 (:data:`HELDOUT_SEED`) that training never uses: training draws layouts from the environment's
-``np_random``. Evaluate on it by passing its layouts to ``reset(options={"layout": ...})``.
+``np_random``. Evaluate on it by passing its layouts to ``reset(options={"layout": ...})``. The
+file records the scenario config it was drawn with (:meth:`ScenarioConfig.to_json`);
+:func:`check_heldout_config` refuses to evaluate an env whose config differs.
 """
 
 from __future__ import annotations
 
 import json
 import math
+from collections.abc import Mapping
 import os
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from stereo_sketch.sim.camera import CameraConfig, SceneRenderer
-from stereo_sketch.sim.layout import Layout, Pose, Prism, box, regular_prism, separation
+from stereo_sketch.sim.layout import (
+    DEFAULT_ARENA,
+    Layout,
+    Pose,
+    Prism,
+    box,
+    regular_prism,
+    separation,
+)
 from stereo_sketch.sim.oracle import stereo_status
 from stereo_sketch.sim.planner import has_path
 from stereo_sketch.sim.world import RobotConfig
@@ -41,6 +59,8 @@ HELDOUT_SEED = 20_251_995
 """Root of the held-out set's seed stream; training seeds never reach it."""
 
 HELDOUT_FILE = "heldout_layouts.json"
+HELDOUT_VERSION = 2
+"""Version 2 records the scenario config; version 1 (the 4 × 4 m room) did not."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -48,7 +68,7 @@ class ScenarioConfig:
     """Ranges the generator draws from (metres, radians).
 
     Attributes:
-        arena: width and height of the walled arena.
+        arena: width and height of the walled arena (m).
         target_radius, target_height, target_sides: the target prism (a regular polygon); it
             is taller than every obstacle, as the paper assumes.
         distance: range of the start distance between robot and target centres.
@@ -56,14 +76,15 @@ class ScenarioConfig:
             can hide the whole target.
         obstacle_width, obstacle_depth: side ranges of the rectangular obstacles.
         clearance: the least gap between any two shapes, the start footprint included.
-        wall_margin: the least gap between a shape and the arena wall.
+        wall_margin: the least gap between a shape (the start footprint included) and the
+            arena wall: 2 m keeps the walls out of every detour's way (module text).
         max_tries: draws before giving up (an error, since the ranges must then be wrong).
         robot: the robot, whose size decides what counts as a path.
         camera: the rig, for the paper level's "hidden at the start" check.
         status: the class thresholds, for the same check.
     """
 
-    arena: tuple[float, float] = (4.0, 4.0)
+    arena: tuple[float, float] = DEFAULT_ARENA
     target_radius: float = 0.12
     target_height: float = 1.2
     target_sides: int = 8
@@ -72,7 +93,7 @@ class ScenarioConfig:
     obstacle_width: tuple[float, float] = (0.35, 0.8)
     obstacle_depth: tuple[float, float] = (0.2, 0.4)
     clearance: float = 0.1
-    wall_margin: float = 0.1
+    wall_margin: float = 2.0
     max_tries: int = 500
     robot: RobotConfig = field(default_factory=RobotConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
@@ -81,6 +102,18 @@ class ScenarioConfig:
     def __post_init__(self) -> None:
         if self.obstacle_height[1] >= self.target_height:
             raise ValueError("the target must be taller than every obstacle")
+        inner = min(self.arena) - 2.0 * (self.wall_margin + self.robot.circumradius)
+        if inner <= self.distance[0]:
+            raise ValueError(
+                f"arena {self.arena} with wall_margin {self.wall_margin} leaves no room for a "
+                f"start {self.distance[0]} m from the target"
+            )
+
+    def to_json(self) -> dict[str, Any]:
+        """Every field as JSON (tuples as lists, the nested robot, rig and thresholds as
+        dicts): what the held-out file records and :func:`check_heldout_config` compares."""
+        out: dict[str, Any] = json.loads(json.dumps(asdict(self)))
+        return out
 
 
 def generate(
@@ -128,7 +161,11 @@ def _draw(scenario: str, rng: np.random.Generator, cfg: ScenarioConfig) -> Layou
                     )
                 )
             else:
-                centre = rng.uniform((0.0, 0.0), (w, h))
+                # Inside the margin (a box's half diagonal from it), not over the whole arena.
+                reach = cfg.wall_margin + 0.5 * math.hypot(
+                    cfg.obstacle_width[1], cfg.obstacle_depth[1]
+                )
+                centre = rng.uniform((reach, reach), (w - reach, h - reach))
                 obstacles.append(
                     _obstacle_at(
                         rng,
@@ -185,7 +222,8 @@ def robot_footprint(pose: Pose, config: RobotConfig) -> Prism:
 
 
 def is_valid(layout: Layout, config: ScenarioConfig | None = None) -> bool:
-    """Inside the arena, no overlap within the clearance, and a path to the target."""
+    """Every shape inside the wall margin, no overlap within the clearance, and a path to the
+    target."""
     cfg = config or ScenarioConfig()
     w, h = layout.arena
     shapes = [robot_footprint(layout.robot, cfg.robot), layout.target, *layout.obstacles]
@@ -240,9 +278,19 @@ def make_heldout(per_level: int = 10, config: ScenarioConfig | None = None) -> l
     return out
 
 
-def write_heldout(path: Path, layouts: list[Layout]) -> None:
-    """Write layouts as the held-out JSON file, atomically."""
-    data = {"version": 1, "seed": HELDOUT_SEED, "layouts": [lay.to_json() for lay in layouts]}
+class HeldoutConfigError(ValueError):
+    """The held-out layouts were drawn with another scenario config than the one asked for."""
+
+
+def write_heldout(path: Path, layouts: list[Layout], config: ScenarioConfig) -> None:
+    """Write layouts, and the scenario config they were drawn with, as the held-out JSON file,
+    atomically."""
+    data = {
+        "version": HELDOUT_VERSION,
+        "seed": HELDOUT_SEED,
+        "scenario_config": config.to_json(),
+        "layouts": [lay.to_json() for lay in layouts],
+    }
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
     with os.fdopen(fd, "w") as fh:
@@ -252,10 +300,61 @@ def write_heldout(path: Path, layouts: list[Layout]) -> None:
     os.replace(tmp, path)
 
 
-def load_heldout(scenario: str | None = None) -> list[Layout]:
-    """The packaged held-out layouts, all or of one level; never use them for training."""
+def _packaged() -> dict[str, Any]:
     text = resources.files("stereo_sketch.sim").joinpath("data", HELDOUT_FILE).read_text()
-    layouts = [Layout.from_json(d) for d in json.loads(text)["layouts"]]
+    data: dict[str, Any] = json.loads(text)
+    return data
+
+
+def _flat(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        if isinstance(v, Mapping):
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def check_heldout_config(config: ScenarioConfig, recorded: Mapping[str, Any] | None) -> None:
+    """Raise :class:`HeldoutConfigError` unless ``recorded`` (a held-out file's
+    ``scenario_config``) is ``config``: layouts drawn for another room, other shapes or another
+    robot measure another task, so figures on them do not compare with the env's."""
+    if recorded is None:
+        raise HeldoutConfigError(
+            "the held-out file records no scenario config (a version-1 file, drawn for the old "
+            "4 x 4 m room); regenerate it with stereo_sketch.sim.scenarios.regenerate_heldout()"
+        )
+    ours, theirs = _flat(config.to_json()), _flat(recorded)
+    differ = sorted(k for k in ours.keys() | theirs.keys() if ours.get(k) != theirs.get(k))
+    if differ:
+        detail = "; ".join(
+            f"{k}: {theirs.get(k, '(absent)')!r} in the file, {ours.get(k, '(absent)')!r} here"
+            for k in differ
+        )
+        raise HeldoutConfigError(
+            f"the held-out layouts were drawn with another scenario config ({detail}); evaluate "
+            "with the config they were drawn with, or regenerate them "
+            "(stereo_sketch.sim.scenarios.regenerate_heldout) and note that results on the two "
+            "sets do not compare"
+        )
+
+
+def heldout_config() -> dict[str, Any] | None:
+    """The scenario config the packaged held-out set was drawn with (None in a version-1 file)."""
+    recorded: dict[str, Any] | None = _packaged().get("scenario_config")
+    return recorded
+
+
+def load_heldout(scenario: str | None = None, config: ScenarioConfig | None = None) -> list[Layout]:
+    """The packaged held-out layouts, all or of one level; never use them for training.
+
+    Raises :class:`HeldoutConfigError` when the file was drawn with another scenario config
+    than ``config`` (the default one when None): the env that plays them must match it.
+    """
+    data = _packaged()
+    check_heldout_config(config or ScenarioConfig(), data.get("scenario_config"))
+    layouts = [Layout.from_json(d) for d in data["layouts"]]
     if scenario is None:
         return layouts
     if scenario not in SCENARIOS:
@@ -264,12 +363,14 @@ def load_heldout(scenario: str | None = None) -> list[Layout]:
 
 
 def regenerate_heldout() -> Path:
-    """Rewrite the packaged held-out file from its seed stream; returns its path.
+    """Rewrite the packaged held-out file from its seed stream with the default config; returns
+    its path.
 
     Run ``python -c "from stereo_sketch.sim.scenarios import regenerate_heldout as r; r()"``
-    only when the generator itself changes, and say so in the change: results on the old
-    held-out set do not compare with results on the new one.
+    only when the generator or its default config changes, and say so in the changelog: results
+    on the old held-out set do not compare with results on the new one.
     """
     target = Path(str(resources.files("stereo_sketch.sim").joinpath("data", HELDOUT_FILE)))
-    write_heldout(target, make_heldout())
+    config = ScenarioConfig()
+    write_heldout(target, make_heldout(config=config), config)
     return target

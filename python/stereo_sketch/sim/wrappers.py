@@ -18,6 +18,8 @@ from typing import Any, SupportsFloat
 import gymnasium as gym
 from gymnasium import spaces
 
+from stereo_sketch.actions import HOLD_CAP
+
 
 class HoldUntilChange(gym.Wrapper[int, int, int, int]):
     """Repeat each action until the discrete observation changes, or the episode ends.
@@ -28,10 +30,10 @@ class HoldUntilChange(gym.Wrapper[int, int, int, int]):
 
     Args:
         env: the wrapped environment.
-        max_repeats: the cap on primitives per action.
+        max_repeats: the cap on primitives per action (:data:`HOLD_CAP` by default).
     """
 
-    def __init__(self, env: gym.Env[int, int], max_repeats: int = 50) -> None:
+    def __init__(self, env: gym.Env[int, int], max_repeats: int = HOLD_CAP) -> None:
         if not isinstance(env.observation_space, spaces.Discrete):
             raise TypeError("HoldUntilChange needs a Discrete observation space")
         if not isinstance(env.action_space, spaces.Discrete):
