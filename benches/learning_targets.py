@@ -1,28 +1,31 @@
-"""The learning targets of the behaviour-learning issue, measured on the held-out layouts.
+"""The learning targets of the room-to-go-round issue, measured on the held-out layouts.
 
-    .venv/bin/python benches/learning_targets.py [--minutes 10] [--count 100] [--out runs/targets]
-        [--vision-count 20] [--finetune-minutes 5] [--no-curriculum-baseline] [--evaluate-only]
+    .venv/bin/python benches/learning_targets.py [--seeds 0 1 2] [--count 100]
+        [--episodes P --memory-episodes M | --minutes 10] [--vision-count 20]
+        [--finetune-minutes 0] [--curriculum-baseline] [--evaluate-only] [--out runs/targets]
 
-It trains the default ``stereo-sketch train`` configuration time-boxed to ``--minutes`` of
-wall clock on this machine (plain phase; the memory phase runs inside the same box), then
-evaluates on the first ``--count`` held-out paper layouts (the 10 packaged, then the held-out
-seed stream; never used in training), each with a 95% interval:
+For every seed it trains the default ``stereo-sketch train`` configuration (its budget in
+episodes by default: what a 10-minute box buys on one idle core of this machine; ``--minutes``
+time-boxes instead, in CPU minutes of the training process) into ``OUT/seedS/train``, then
+evaluates the final policy on the first ``--count`` held-out paper layouts (the 10 packaged,
+then the held-out seed stream; never used in training), from the layouts' own starts and
+from easy starts (the same layouts with the start moved 1.2-1.5 m from the target), each with
+a 95 % interval, the failures by cause (wall, obstacle, target, truncation) and how many
+successes backed up first (the paper's "action for vision").
 
-- oracle mode: success rate (target >= 85%) and collision rate (target <= 10%);
-- the hidden-state memory: the plain policy against the memory policy, success and actions;
-- vision mode, the same policy, on ``--vision-count`` layouts (target success >= 70%), and
-  the policy fine-tuned in vision mode for ``--finetune-minutes`` (``stereo-sketch finetune``);
-- baselines on the same layouts: random, and the privileged map-and-pose controller (path
-  length comparison); and, unless ``--no-curriculum-baseline``, the same time box and phases
-  without the curriculum (its final, memory policy).
+Beside the learner, on the same layouts: the best hand-written policies over the same states
+and held actions (``benches/state_policies.py``: ``phases`` and ``back-up``, the ceiling the
+learner is measured against), the random policy, the privileged map-and-pose controller; for
+the first seed also the plain (memoryless) policy, vision mode on ``--vision-count`` layouts,
+optionally the policy fine-tuned in vision mode (``--finetune-minutes``) and the same budget
+without the curriculum (``--curriculum-baseline``).
 
-All of it twice: on the held-out layouts as they are, and on the same layouts with the start
-moved 1.2–1.5 m from the target (an easy mission, from a held-out seed stream), where the
-effect of memory and curriculum shows even when the far starts are not learned.
+Targets (printed with the measured figures): oracle mode, own starts, success >= 92 % with
+<= 5 % collisions; easy starts >= 95 %; every seed within 5 points of the first.
 
-Everything is printed and written to ``OUT/targets.json``. Timings are wall clock; on a
-machine shared with other work the time box buys fewer episodes, so the figures are lower
-bounds of what the configuration reaches on an idle machine.
+Everything is printed and written to ``OUT/targets.json``, with each run's episodes, CPU and
+wall seconds. ``--evaluate-only`` reuses the trained policies (train seeds in parallel with
+``stereo-sketch train --seed S --out OUT/seedS/train``, then evaluate them here together).
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from state_policies import run as hand_written  # benches/ is on the path when run as a script
 from stereo_sketch.commands.evaluate import (
     evaluate_policy,
     evaluate_privileged,
@@ -44,62 +48,106 @@ from stereo_sketch.commands.finetune import finetune
 from stereo_sketch.commands.train import TrainConfig, train
 from stereo_sketch.learn.evaluation import easy_starts, heldout_layouts
 
+TARGET_SUCCESS, TARGET_COLLISIONS, TARGET_EASY, SEED_SPREAD = 0.92, 0.05, 0.95, 0.05
+
 
 def _row(name: str, summary: Any) -> dict[str, Any]:
     print(summary.table(name), flush=True)
     return dict(summary.to_json())
 
 
-def train_runs(args: argparse.Namespace, out: Path) -> dict[str, Any]:
-    """The time-boxed training runs (with and, unless told otherwise, without curriculum)."""
-    info: dict[str, Any] = {}
+def train_seed(args: argparse.Namespace, seed: int, out: Path, curriculum: bool = True) -> None:
+    """One training run with the bench's budget."""
+    defaults = TrainConfig()
     cfg = TrainConfig(
-        seed=args.seed,
-        episodes=10**9,
-        memory_episodes=10**9,
+        seed=seed,
+        episodes=args.episodes if args.minutes is None else 10**9,
+        memory_episodes=args.memory_episodes if args.minutes is None else 10**9,
         max_minutes=args.minutes,
-        memory_share=args.memory_share,
+        memory_share=defaults.memory_share,
+        curriculum=curriculum,
     )
-    started = time.perf_counter()
-    result = train(cfg, out / "train", progress=True)
-    info["wall_seconds"] = time.perf_counter() - started
-    info["seconds"] = result.seconds
-    if not args.no_curriculum_baseline:
-        # The same box and phases without the easy missions.
-        nc = TrainConfig(
-            seed=args.seed,
-            episodes=10**9,
-            memory_episodes=10**9,
-            max_minutes=args.minutes,
-            memory_share=args.memory_share,
-            curriculum=False,
+    train(cfg, out, progress=True)
+
+
+def training_facts(train_dir: Path) -> dict[str, Any]:
+    """Episodes, CPU and wall seconds of a finished run (from its train.json)."""
+    s = json.loads((train_dir / "train.json").read_text())
+    return {
+        "plain_episodes": s["plain_episodes"],
+        "memory_episodes": s["episodes"] - s["plain_episodes"],
+        "cpu_seconds": s["seconds"],
+        "wall_seconds": s.get("wall_seconds_this_process"),
+        "hidden_states": len(s["hidden_states"]),
+        "augmented_states": s["augmented_states"],
+    }
+
+
+def hand_rows(layouts_easy: bool, count: int) -> dict[str, Any]:
+    """The hand-written ceiling on the same layouts."""
+    r = hand_written(count, layouts_easy, ["phases", "back-up"])
+    for name, v in r["policies"].items():
+        s, c = v["success_rate"], v["collision_rate"]
+        print(
+            f"hand-written {name} ({'easy' if layouts_easy else 'own'} starts): success "
+            f"{s['value']:.2f} [{s['low']:.2f}, {s['high']:.2f}], collisions {c['value']:.2f}; "
+            f"failures {v['failures']}; backed up first {v['successes_backed_up_first']}",
+            flush=True,
         )
-        train(nc, out / "no_curriculum", progress=True)
-    return info
+    return dict(r["policies"])
+
+
+def verdict(report: dict[str, Any]) -> list[str]:
+    """The targets against the figures, one line each."""
+    seeds = report["seeds"]
+    first = next(iter(seeds.values()))
+    lines = []
+    for seed, r in seeds.items():
+        own = r["own"]
+        s, c = own["success_rate"]["value"], own["collision_rate"]["value"]
+        lines.append(
+            f"seed {seed}: own starts success {s:.2f} (target >= {TARGET_SUCCESS:.2f}: "
+            f"{'met' if s >= TARGET_SUCCESS else f'{TARGET_SUCCESS - s:.2f} short'}), "
+            f"collisions {c:.2f} (target <= {TARGET_COLLISIONS:.2f}: "
+            f"{'met' if c <= TARGET_COLLISIONS else f'{c - TARGET_COLLISIONS:.2f} over'}), "
+            f"successes that backed up first {own['successes_backed_up_first']}"
+        )
+        if "easy" in r:
+            e = r["easy"]["success_rate"]["value"]
+            lines.append(
+                f"seed {seed}: easy starts success {e:.2f} (target >= {TARGET_EASY:.2f}: "
+                f"{'met' if e >= TARGET_EASY else f'{TARGET_EASY - e:.2f} short'})"
+            )
+        gap = abs(s - first["own"]["success_rate"]["value"])
+        lines.append(
+            f"seed {seed}: {gap:.2f} from the first seed (target <= {SEED_SPREAD:.2f}: "
+            f"{'met' if gap <= SEED_SPREAD + 1e-9 else 'not met'})"
+        )
+    for name, v in report.get("hand_written", {}).get("own", {}).items():
+        lines.append(
+            f"hand-written ceiling {name}: own starts {v['success_rate']['value']:.2f}, "
+            f"collisions {v['collision_rate']['value']:.2f}"
+        )
+    return lines
 
 
 def main() -> int:
     """Train (unless ``--evaluate-only``), evaluate, print and write the figures."""
+    defaults = TrainConfig()
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    p.add_argument("--minutes", type=float, default=10.0, help="training time box")
-    p.add_argument(
-        "--memory-share",
-        type=float,
-        default=TrainConfig().memory_share,
-        help="of the box for memory",
-    )
+    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    p.add_argument("--episodes", type=int, default=defaults.episodes, help="plain-phase budget")
+    p.add_argument("--memory-episodes", type=int, default=defaults.memory_episodes)
+    p.add_argument("--minutes", type=float, help="a CPU-time box instead of the episode budgets")
     p.add_argument("--count", type=int, default=100, help="held-out layouts (oracle)")
     p.add_argument("--vision-count", type=int, default=20, help="held-out layouts (vision)")
-    p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="runs/targets")
-    p.add_argument("--no-curriculum-baseline", action="store_true")
-    p.add_argument(
-        "--finetune-minutes", type=float, default=5.0, help="vision fine-tuning (0: none)"
-    )
-    p.add_argument(
-        "--evaluate-only", action="store_true", help="reuse OUT/train, OUT/no_curriculum"
-    )
+    p.add_argument("--curriculum-baseline", action="store_true", help="also train without one")
+    p.add_argument("--finetune-minutes", type=float, default=0.0, help="vision fine-tuning")
+    p.add_argument("--evaluate-only", action="store_true", help="reuse OUT/seedS/train")
     args = p.parse_args()
+    if args.count < 1 or args.vision_count < 0:
+        p.error("--count must be >= 1 and --vision-count >= 0")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     layouts = heldout_layouts("paper", args.count)
@@ -107,55 +155,67 @@ def main() -> int:
     report: dict[str, Any] = {
         "command": " ".join([sys.executable, *sys.argv]),
         "cpus": os.cpu_count(),
-        "minutes": args.minutes,
         "layouts": len(layouts),
+        "budget": {"minutes": args.minutes}
+        if args.minutes is not None
+        else {"episodes": args.episodes, "memory_episodes": args.memory_episodes},
+        "seeds": {},
     }
-    if not args.evaluate_only:
-        report["timing"] = train_runs(args, out)
-        if args.finetune_minutes > 0:
-            tuned = finetune(
-                out / "train" / "policy.npz",
-                out / "finetune_vision",
-                obs_mode="vision",
-                episodes=10**9,
-                max_minutes=args.finetune_minutes,
-                seed=args.seed + 1,
-            )
-            report["finetune"] = {"episodes": len(tuned.history), "seconds": tuned.seconds}
-    summary = json.loads((out / "train" / "train.json").read_text())
-    report["training"] = {
-        "plain_episodes": summary["plain_episodes"],
-        "memory_episodes": summary["episodes"] - summary["plain_episodes"],
-        "seconds": summary["seconds"],
-        "hidden_states": len(summary["hidden_states"]),
-        "augmented_states": summary["augmented_states"],
+    report["hand_written"] = {
+        "own": hand_rows(False, args.count),
+        "easy": hand_rows(True, args.count),
     }
-    print(json.dumps(report["training"]), flush=True)
-    policy, plain = out / "train" / "policy.npz", out / "train" / "policy_plain.npz"
-    res: dict[str, Any] = {}
-    for set_name, lays in (("heldout", layouts), ("heldout_easy_start", easy)):
-        r: dict[str, Any] = {}
-        s, _, _ = evaluate_policy(policy, lays, "paper", "oracle", args.seed)
-        r["oracle_memory_policy"] = _row(f"{set_name}: memory policy, oracle", s)
-        s, _, _ = evaluate_policy(plain, lays, "paper", "oracle", args.seed)
-        r["oracle_plain_policy"] = _row(f"{set_name}: plain policy, oracle", s)
-        s, _ = evaluate_random(lays, "paper", "oracle", args.seed)
-        r["random"] = _row(f"{set_name}: random, oracle", s)
-        s, _ = evaluate_privileged(lays, "paper", args.seed)
-        r["privileged"] = _row(f"{set_name}: privileged map-and-pose controller", s)
-        nc = out / "no_curriculum" / "policy.npz"
-        if nc.exists():
-            s, _, _ = evaluate_policy(nc, lays, "paper", "oracle", args.seed)
-            r["oracle_memory_no_curriculum"] = _row(f"{set_name}: no curriculum, oracle", s)
-        vision = [("vision_memory_policy", policy), ("vision_plain_policy", plain)]
-        tuned_path = out / "finetune_vision" / "policy.npz"
-        if tuned_path.exists():
-            vision.append(("vision_finetuned_memory_policy", tuned_path))
-        for name, path in vision:
-            s, _, _ = evaluate_policy(path, lays[: args.vision_count], "paper", "vision", args.seed)
-            r[name] = _row(f"{set_name}: {name}", s)
-        res[set_name] = r
-    report["results"] = res
+    for k, seed in enumerate(args.seeds):
+        seed_dir = out / f"seed{seed}"
+        train_dir = seed_dir / "train"
+        if not args.evaluate_only:
+            started = time.perf_counter()
+            train_seed(args, seed, train_dir)
+            print(f"seed {seed}: trained in {time.perf_counter() - started:.0f} s", flush=True)
+            if k == 0 and args.curriculum_baseline:
+                train_seed(args, seed, seed_dir / "no_curriculum", curriculum=False)
+        r: dict[str, Any] = {"training": training_facts(train_dir)}
+        print(json.dumps({f"seed {seed}": r["training"]}), flush=True)
+        policy, plain = train_dir / "policy.npz", train_dir / "policy_plain.npz"
+        for set_name, lays in (("own", layouts), ("easy", easy)):
+            s, _, _ = evaluate_policy(policy, lays, "paper", "oracle", seed)
+            r[set_name] = _row(f"seed {seed}, {set_name} starts: final policy, oracle", s)
+        if k == 0:
+            if not args.evaluate_only and args.finetune_minutes > 0:
+                finetune(
+                    policy,
+                    seed_dir / "finetune_vision",
+                    obs_mode="vision",
+                    episodes=10**9,
+                    max_minutes=args.finetune_minutes,
+                    seed=seed + 1,
+                )
+            extra: dict[str, Any] = {}
+            for set_name, lays in (("own", layouts), ("easy", easy)):
+                e: dict[str, Any] = {}
+                s, _, _ = evaluate_policy(plain, lays, "paper", "oracle", seed)
+                e["plain_policy"] = _row(f"{set_name} starts: plain policy, oracle", s)
+                s, _ = evaluate_random(lays, "paper", "oracle", seed)
+                e["random"] = _row(f"{set_name} starts: random, oracle", s)
+                s, _ = evaluate_privileged(lays, "paper", seed)
+                e["privileged"] = _row(f"{set_name} starts: privileged map-and-pose", s)
+                nc = seed_dir / "no_curriculum" / "policy.npz"
+                if nc.exists():
+                    s, _, _ = evaluate_policy(nc, lays, "paper", "oracle", seed)
+                    e["no_curriculum"] = _row(f"{set_name} starts: no curriculum, oracle", s)
+                vision = [("vision_final_policy", policy)]
+                tuned = seed_dir / "finetune_vision" / "policy.npz"
+                if tuned.exists():
+                    vision.append(("vision_finetuned_policy", tuned))
+                for name, path in vision if args.vision_count > 0 else []:
+                    sub = lays[: args.vision_count]
+                    s, _, _ = evaluate_policy(path, sub, "paper", "vision", seed)
+                    e[name] = _row(f"{set_name} starts: {name}", s)
+                extra[set_name] = e
+            r["baselines"] = extra
+        report["seeds"][str(seed)] = r
+    report["verdict"] = verdict(report)
+    print("\n".join(report["verdict"]))
     (out / "targets.json").write_text(json.dumps(report, indent=1) + "\n")
     print(f"wrote {out / 'targets.json'}")
     return 0

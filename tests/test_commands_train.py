@@ -58,7 +58,8 @@ def test_interrupted_and_resumed_equals_uninterrupted(whole_run: Path, tmp_path:
     np.testing.assert_array_equal(a.visits, b.visits)
     ja = json.loads((whole / "train.json").read_text())
     jb = json.loads((split / "train.json").read_text())
-    ja.pop("seconds"), jb.pop("seconds")
+    for key in ("seconds", "wall_seconds_this_process"):
+        ja.pop(key), jb.pop(key)
     assert ja == jb
     # A resume with other arguments is refused, not silently mixed.
     assert main(["train", *SHORT, "--out", str(split), "--resume", "--seed", "1"]) == 2

@@ -15,9 +15,8 @@ def test_demo_trains_evaluates_both_modes_and_records(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out = tmp_path / "demo"
-    status = main(
-        ["demo", "--minutes", "0.05", "--memory-episodes", "20", "--count", "2", "--out", str(out)]
-    )
+    argv = ["demo", "--episodes", "30", "--memory-episodes", "20", "--count", "2"]
+    status = main([*argv, "--out", str(out)])
     assert status == 0
     for name in (
         "train/policy.npz",
@@ -39,6 +38,9 @@ def test_demo_trains_evaluates_both_modes_and_records(
         assert data["obs_mode"] == mode and data["layouts"] == 2 and data["easy_starts"] is easy
     report = (out / "report.md").read_text()
     assert "Table 2" in report and "vision mode" in report and "starts moved" in report
+    assert "Trained 30 + 20 episodes" in report
+    assert "failures by cause: wall " in report and "truncation" in report
+    assert "successful episodes backed up (BB)" in report
     printed = capsys.readouterr().out
     assert "[5/5]" in printed and "done:" in printed
 

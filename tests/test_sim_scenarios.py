@@ -8,11 +8,10 @@ import math
 import numpy as np
 import pytest
 
-from stereo_sketch.sim.layout import Layout, Pose, box, regular_prism, separation
-from stereo_sketch.sim.planner import _run_at, _run_components, free_cells, has_path
 from stereo_sketch.sim import scenarios
 from stereo_sketch.sim.env import EnvConfig
-from stereo_sketch.sim.world import RobotConfig, WorldConfig
+from stereo_sketch.sim.layout import Layout, Pose, box, regular_prism, separation
+from stereo_sketch.sim.planner import _run_at, _run_components, free_cells, has_path
 from stereo_sketch.sim.scenarios import (
     SCENARIOS,
     HeldoutConfigError,
@@ -26,6 +25,7 @@ from stereo_sketch.sim.scenarios import (
     load_heldout,
     robot_footprint,
 )
+from stereo_sketch.sim.world import RobotConfig, WorldConfig
 
 TARGET = regular_prism((3.5, 2.0), 0.12, 8, 1.2, 1)
 ROOM = (4.0, 4.0)
@@ -161,7 +161,7 @@ def test_the_heldout_file_records_its_config_and_refuses_another() -> None:
         load_heldout("paper", ScenarioConfig(arena=(4.0, 4.0), wall_margin=0.1))
     # A nested field (the env's robot, which checks the paths) counts too, named by its path.
     other = EnvConfig(world=WorldConfig(robot=RobotConfig(footprint=0.3)))
-    with pytest.raises(HeldoutConfigError, match="robot.footprint: 0.4 in the file, 0.3 here"):
+    with pytest.raises(HeldoutConfigError, match=r"robot\.footprint: 0\.4 in the file, 0\.3 here"):
         load_heldout("paper", other.layouts)
     with pytest.raises(HeldoutConfigError, match="records no scenario config"):
         check_heldout_config(ScenarioConfig(), None)

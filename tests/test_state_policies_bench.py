@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 from types import ModuleType
 
+from stereo_sketch.actions import HOLD_CAP
 from stereo_sketch.states import Appearance, Disparity, ImageStatus, Position, Side, StereoState
 
 BENCH = Path(__file__).resolve().parent.parent / "benches" / "state_policies.py"
@@ -22,8 +23,10 @@ def _bench() -> ModuleType:
     return module
 
 
-def _seen(appearance: Appearance, position: Position) -> ImageStatus:
-    return ImageStatus.seen(appearance, position, Disparity.MIDDLE)
+def _seen(
+    appearance: Appearance, position: Position, disparity: Disparity = Disparity.MIDDLE
+) -> ImageStatus:
+    return ImageStatus.seen(appearance, position, disparity)
 
 
 LOST_RIGHT = StereoState(ImageStatus.lost_into(Side.RIGHT), ImageStatus.lost_into(Side.RIGHT)).id
@@ -67,12 +70,50 @@ def test_the_phases_policy_keeps_its_detour_through_a_clear_view() -> None:
     assert policy(CLEAR_AT_RIGHT) == b.TURN_RIGHT
 
 
-def test_a_tiny_run_reports_every_policy(tmp_path: Path) -> None:
+COMPLETELY_MIDDLE = StereoState(
+    _seen(Appearance.COMPLETELY_OCCLUDED, Position.RIGHT),
+    _seen(Appearance.COMPLETELY_OCCLUDED, Position.CENTRE),
+).id
+OCCLUDED_FAR = StereoState(
+    _seen(Appearance.RIGHT_OCCLUDED, Position.CENTRE, Disparity.FAR),
+    _seen(Appearance.RIGHT_OCCLUDED, Position.CENTRE, Disparity.FAR),
+).id
+
+
+def test_the_back_up_policy_backs_up_while_occluded_at_a_middle_distance_then_goes_round() -> None:
+    b = _bench()
+    policy = b.BackUp()
+    assert [policy(COMPLETELY_MIDDLE) for _ in range(2)] == [b.BACK, b.BACK]
+    assert policy(OCCLUDED) == b.BACK
+    # Far now: the detour of ``phases`` (pass on the left of a right-reaching occluder) ...
+    assert policy(OCCLUDED_FAR) == b.SPIN_LEFT
+    # ... and no more backing up in this episode, even at a middle distance again.
+    assert policy(OCCLUDED) == b.SPIN_LEFT
+    assert [policy(LOST_RIGHT) for _ in range(2)] == [b.AHEAD, b.SPIN_RIGHT]
+
+
+def test_the_back_up_policy_does_not_back_up_from_a_clear_or_near_view() -> None:
+    b = _bench()
+    assert b.BackUp()(CLEAR_AT_RIGHT) == b.TURN_RIGHT
+    near = StereoState(
+        _seen(Appearance.RIGHT_OCCLUDED, Position.CENTRE, Disparity.NEAR),
+        _seen(Appearance.RIGHT_OCCLUDED, Position.CENTRE, Disparity.NEAR),
+    ).id
+    assert b.BackUp()(near) == b.SPIN_LEFT
+
+
+def test_a_tiny_run_reports_every_policy_and_its_failures_by_cause(tmp_path: Path) -> None:
     out = tmp_path / "policies.json"
     assert _bench().main(["--count", "2", "--json", str(out)]) == 0
     r = json.loads(out.read_text())
-    assert r["layouts"] == 2 and set(r["policies"]) == {"reactive", "blind-drive", "phases"}
+    assert r["layouts"] == 2 and r["hold_cap"] == HOLD_CAP
+    assert set(r["policies"]) == {"reactive", "blind-drive", "phases", "back-up"}
     for v in r["policies"].values():
         s, c = v["success_rate"]["value"], v["collision_rate"]["value"]
         assert 0.0 <= s + c <= 1.0
-        assert sum(v["collisions_with"].values()) == round(2 * c)
+        assert set(v["failures"]) == {"wall", "obstacle", "target", "truncation", "other"}
+        assert sum(v["failures"].values()) == round(2 * (1 - s))
+        assert v["failures"]["wall"] + v["failures"]["obstacle"] + v["failures"]["target"] == round(
+            2 * c
+        )
+        assert 0 <= v["successes_backed_up_first"] <= round(2 * s)

@@ -2,16 +2,20 @@
 
 It runs the paper's whole procedure with the other subcommands, into one output folder:
 
-1. ``train``: learning the Q table on the scenario (time-boxed; Sarsa(λ) by default), hidden-state
+1. ``train``: learning the Q table on the scenario (Sarsa(λ) by default), hidden-state
    detection from the MLE transition model, and learning again with one memory per candidate
-   hidden state;
-2. ``evaluate`` on the held-out layouts, with oracle states and with vision states, and with
-   oracle states from starts moved 1.2–1.5 m from the target (``--easy-starts``: the approach
-   and the final manoeuvre apart from getting past the obstacle);
+   hidden state. The budget is in episodes (:data:`DEMO_EPISODES`, :data:`DEMO_MEMORY_EPISODES`),
+   so every run learns the same thing; ``--minutes`` time-boxes it instead (CPU minutes);
+2. ``evaluate`` on 30 held-out layouts (enough for an interval that means something), with
+   oracle states and with vision states, and with oracle states from starts moved 1.2–1.5 m
+   from the target (``--easy-starts``: the approach and the final manoeuvre apart from getting
+   past the obstacle);
 3. ``episode``: a held-out episode in vision mode from the layout's own start and one from
    a start near the target, printed as the paper's Table 2 and recorded for rerun
    (``episode.rrd``, ``episode_easy.rrd``: what the robot sees at every state step);
-4. ``report.md``: the evaluation tables and where every file is.
+4. ``report.md``: the headline figures (success, collisions, failures by cause, and how many
+   successful episodes backed up first: the paper's "action for vision"), the evaluation
+   tables and where every file is.
 """
 
 from __future__ import annotations
@@ -25,6 +29,14 @@ import sys
 import tempfile
 from pathlib import Path
 from typing import Any
+
+DEMO_EPISODES = 3_000
+"""The demo's plain-phase episodes: sized so that ``make demo`` on a fresh clone, build included,
+takes at most 10 minutes on this project's 2-core machine when idle (docs/learning.md)."""
+DEMO_MEMORY_EPISODES = 3_000
+"""The demo's memory-phase episodes (see :data:`DEMO_EPISODES`)."""
+DEMO_COUNT = 30
+"""Held-out layouts per evaluation."""
 
 
 def _subcommand(argv: list[str], capture: bool = False) -> tuple[int, str]:
@@ -73,6 +85,25 @@ def _summary_line(path: Path) -> str:
     return "\n".join(parts)
 
 
+def headline(path: Path) -> list[str]:
+    """The report's first lines, from an oracle evaluation's JSON: success and collisions with
+    intervals, the failures by cause, and the successes that backed up first."""
+    data: dict[str, Any] = json.loads(path.read_text())
+    s = next(iter(data["results"].values()))["summary"]
+    ok, coll = s["success_rate"], s["collision_rate"]
+    n = data["layouts"]
+    wins = round(ok["value"] * n)
+    causes = ", ".join(f"{k} {v}" for k, v in s["failures"].items())
+    return [
+        f"- oracle mode, {n} held-out layouts from their own starts: success "
+        f"{ok['value']:.2f} [{ok['low']:.2f}, {ok['high']:.2f}], collisions "
+        f"{coll['value']:.2f} [{coll['low']:.2f}, {coll['high']:.2f}]",
+        f"- failures by cause: {causes}",
+        f"- action for vision: {s['successes_backed_up_first']} of the {wins} successful "
+        "episodes backed up (BB) while the target was occluded, before going round",
+    ]
+
+
 def run(args: argparse.Namespace) -> int:
     """The main job; 0 when every step ran (whatever the policy's success), else the failing
     step's status."""
@@ -81,24 +112,16 @@ def run(args: argparse.Namespace) -> int:
     train_dir = out / "train"
     policy = train_dir / "policy.npz"
     scenario = args.scenario
-    print(f"[1/5] training on '{scenario}' for about {args.minutes} min -> {train_dir}", flush=True)
-    status, _ = _subcommand(
-        [
-            "train",
-            "--scenario",
-            scenario,
-            "--episodes",
-            str(args.episodes),
-            "--memory-episodes",
-            str(args.memory_episodes),
-            "--max-minutes",
-            str(args.minutes),
-            "--seed",
-            str(args.seed),
-            "--out",
-            str(train_dir),
-        ]
-    )
+    budget = f"{args.episodes} + {args.memory_episodes} episodes"
+    if args.minutes is not None:
+        budget += f", at most {args.minutes} CPU min"
+    print(f"[1/5] training on '{scenario}' ({budget}) -> {train_dir}", flush=True)
+    argv = ["train", "--scenario", scenario, "--episodes", str(args.episodes)]
+    argv += ["--memory-episodes", str(args.memory_episodes), "--seed", str(args.seed)]
+    argv += ["--out", str(train_dir)]
+    if args.minutes is not None:
+        argv += ["--max-minutes", str(args.minutes)]
+    status, _ = _subcommand(argv)
     if status != 0:
         return status
     tables, episodes = [], []
@@ -128,6 +151,11 @@ def run(args: argparse.Namespace) -> int:
         [
             f"# stereo-sketch demo: scenario '{scenario}', seed {args.seed}",
             "",
+            f"Trained {budget}. Made by `stereo-sketch demo --episodes {args.episodes} "
+            f"--memory-episodes {args.memory_episodes} --count {args.count} --seed {args.seed}`.",
+            "",
+            *headline(out / "evaluate_oracle.json"),
+            "",
             f"- policy: `{policy}` (and `policy_plain.npz` without memory)",
             f"- training report, hidden states, learning curve: `{train_dir}/report.md`, "
             f"`hidden_states.json`, `curve.png`, `fig4_*.png`",
@@ -156,10 +184,12 @@ def register(subparsers: Any) -> None:
         "demo", help="the main job: train, find hidden states, retrain, evaluate, record"
     )
     p.add_argument("--scenario", default="paper", choices=("open", "paper", "cluttered"))
-    p.add_argument("--minutes", type=float, default=3.0, help="time box of the training")
-    p.add_argument("--episodes", type=int, default=1_000_000, help="plain-phase episode cap")
-    p.add_argument("--memory-episodes", type=int, default=3_000, help="episodes with memory")
-    p.add_argument("--count", type=int, default=10, help="held-out layouts per evaluation")
+    p.add_argument("--minutes", type=float, help="also a time box of the training (CPU minutes)")
+    p.add_argument("--episodes", type=int, default=DEMO_EPISODES, help="plain-phase episodes")
+    p.add_argument(
+        "--memory-episodes", type=int, default=DEMO_MEMORY_EPISODES, help="episodes with memory"
+    )
+    p.add_argument("--count", type=int, default=DEMO_COUNT, help="held-out layouts per evaluation")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="runs/demo", help="output folder")
     p.set_defaults(run=run)

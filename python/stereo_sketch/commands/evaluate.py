@@ -17,6 +17,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+from stereo_sketch.actions import HOLD_CAP
 from stereo_sketch.commands.common import describe, load_policy, policy_env
 from stereo_sketch.learn.baselines import PrivilegedController, RandomPolicy
 from stereo_sketch.learn.evaluation import (
@@ -33,7 +34,6 @@ from stereo_sketch.learn.policy_file import PolicyFileError
 from stereo_sketch.sim.env import StereoSketchEnv
 from stereo_sketch.sim.layout import Layout
 from stereo_sketch.sim.scenarios import SCENARIOS, HeldoutConfigError
-from stereo_sketch.actions import HOLD_CAP
 
 
 def evaluate_policy(

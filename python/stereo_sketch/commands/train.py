@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from stereo_sketch.actions import HOLD_CAP
 from stereo_sketch.learn.curriculum import Curriculum, CurriculumConfig
 from stereo_sketch.learn.evaluation import make_env
 from stereo_sketch.learn.memory import MemoryAugmentedStates
@@ -49,7 +50,6 @@ from stereo_sketch.learn.transitions import (
     terminal_label,
 )
 from stereo_sketch.sim.scenarios import SCENARIOS
-from stereo_sketch.actions import HOLD_CAP
 from stereo_sketch.states import N_STATES, StereoState
 
 CHECKPOINT = "checkpoint.npz"
@@ -95,8 +95,9 @@ class TrainConfig:
         max_repeats: the cap of the held action (primitives).
         checkpoint_every: episodes between checkpoints.
         max_minutes: a time box for the whole run: each phase ends at the first episode
-            boundary after its share (wall clock: a time-boxed run is not reproducible; a
-            budget in episodes or steps is). The budgets in episodes or steps still bound it.
+            boundary after its share of this process's CPU time (so a busy machine changes
+            the wall time, not what the box buys; a time-boxed run is still not
+            reproducible, a budget in episodes or steps is). The budgets still bound it.
         memory_share: the memory phase's share of ``max_minutes``: 0.4, since the far starts are
             learned there (with the memory of the blind drive), not in the plain phase.
         curriculum: learn from easy missions first.
@@ -232,11 +233,14 @@ def train(
         replay = learner.history if phase == "plain" else plain_history + learner.history
         for h in replay:
             curriculum.observe(h.success)
-    start = time.perf_counter()
+    # The time box counts this process's CPU time, as QLearner.fit does: on a machine shared
+    # with other work it buys the same experience as on an idle core, only later.
+    start = time.process_time()
+    wall_start = time.perf_counter()
     done_this_process = 0
 
     def elapsed() -> float:
-        return seconds_before + time.perf_counter() - start
+        return seconds_before + time.process_time() - start
 
     def checkpoint(current: QLearner, current_phase: str) -> None:
         write_policy(
@@ -359,6 +363,7 @@ def train(
     summary = {
         "config": cfg.to_json(),
         "seconds": seconds,
+        "wall_seconds_this_process": time.perf_counter() - wall_start,
         "episodes": len(history),
         "plain_episodes": len(plain_history),
         "hidden_states": memory.hidden_states if memory is not None else [],
@@ -570,7 +575,9 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--detect-min-samples", type=int, default=40, help="per (state, action)")
     p.add_argument("--detect-min-context", type=int, default=8, help="per context row")
-    p.add_argument("--max-minutes", type=float, help="time box of the plain phase")
+    p.add_argument(
+        "--max-minutes", type=float, help="time box of the whole run (CPU minutes of this process)"
+    )
     p.add_argument(
         "--max-repeats", type=int, default=TrainConfig().max_repeats, help="cap of a held action"
     )

@@ -26,10 +26,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from stereo_sketch.actions import HOLD_CAP
 from stereo_sketch.learn.memory import MemoryAugmentedStates
 from stereo_sketch.learn.qlearner import QLearner
 from stereo_sketch.learn.transitions import TransitionModel
-from stereo_sketch.actions import HOLD_CAP
 
 FORMAT = "stereo-sketch-policy"
 VERSION = 1

@@ -307,7 +307,9 @@ class QLearner:
         only ever stops at an episode boundary (where checkpoints are exact). ``transitions``
         records every step with its context for hidden-state detection; ``on_episode`` sees each
         episode's stats (progress, checkpoints); ``max_seconds`` stops early at an episode
-        boundary (wall clock, so not reproducible — for time-boxed runs only).
+        boundary after that much of this process's CPU time (``time.process_time``: a busy
+        machine then changes the wall time, not the experience a box buys; still not
+        reproducible, so for time-boxed runs only).
         """
         if (episodes is None) == (steps is None):
             raise ValueError("give exactly one of episodes= or steps=")
@@ -323,7 +325,7 @@ class QLearner:
             raise ValueError(
                 f"env has {int(env.action_space.n)} actions, the Q table {self.n_actions}"
             )
-        start = time.perf_counter()
+        start = time.process_time()
         out: list[EpisodeStats] = []
         first_step = self.steps_done
         first_episode = self.episodes_done
@@ -332,7 +334,7 @@ class QLearner:
                 break
             if steps is not None and self.steps_done - first_step >= steps:
                 break
-            if max_seconds is not None and time.perf_counter() - start >= max_seconds:
+            if max_seconds is not None and time.process_time() - start >= max_seconds:
                 break
             stats = self._episode(env, reset_options, transitions)
             out.append(stats)

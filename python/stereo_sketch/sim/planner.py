@@ -31,7 +31,10 @@ def polygon_distance(
 
 
 def free_cells(
-    layout: Layout, radius: float, resolution: float, window: tuple[int, int, int, int] | None = None
+    layout: Layout,
+    radius: float,
+    resolution: float,
+    window: tuple[int, int, int, int] | None = None,
 ) -> NDArray[np.bool_]:
     """(ny, nx) grid over the arena: True where a disc of ``radius`` at the cell centre is clear.
 
@@ -66,11 +69,11 @@ def _window(layout: Layout, radius: float, resolution: float) -> tuple[int, int,
 def has_path(layout: Layout, radius: float, reach: float = 0.35, resolution: float = 0.05) -> bool:
     """True when the robot disc can get from its start to within ``reach`` of the target.
 
-    Eight-connected moves between free cells: the start's component must hold a goal cell. Only
-the cells around the shapes are searched (:func:`_window`), which gives the same answer.
+        Eight-connected moves between free cells: the start's component must hold a goal cell. Only
+    the cells around the shapes are searched (:func:`_window`), which gives the same answer.
 
-    ``reach`` is measured from the target's surface to the disc's edge; a smaller value asks for
-    a path that gets closer.
+        ``reach`` is measured from the target's surface to the disc's edge; a smaller value asks for
+        a path that gets closer.
     """
     window = _window(layout, radius, resolution)
     free = free_cells(layout, radius, resolution, window)
