@@ -7,9 +7,12 @@ import argparse
 import itertools
 import json
 from pathlib import Path
+from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import pytest
+from gymnasium import spaces
 
 from stereo_sketch.actions import Wheel, action_of
 from stereo_sketch.cli import main
@@ -20,11 +23,25 @@ from stereo_sketch.commands.episode import (
     play,
     table2,
 )
-from stereo_sketch.learn.evaluation import EpisodeResult, easy_starts, heldout_layouts, summarise
+from stereo_sketch.learn.evaluation import (
+    EpisodeResult,
+    easy_starts,
+    heldout_layouts,
+    run_episode,
+    summarise,
+)
 from stereo_sketch.learn.policy_file import PolicyFile, stereo_state_space, write_policy
 from stereo_sketch.learn.qlearner import QLearner
 from stereo_sketch.sim.scenarios import load_heldout
-from stereo_sketch.states import N_STATES
+from stereo_sketch.states import (
+    N_STATES,
+    Appearance,
+    Disparity,
+    ImageStatus,
+    Position,
+    Side,
+    StereoState,
+)
 
 BACK_LEFT = action_of(Wheel.STOP, Wheel.BACKWARD)
 
@@ -119,6 +136,77 @@ def test_summary_intervals() -> None:
     assert "mean actions to goal" in s.table()
 
 
+def test_failures_are_counted_by_cause() -> None:
+    def result(success: bool, hit: str | None = None, truncated: bool = False) -> EpisodeResult:
+        return EpisodeResult("l", success, hit is not None, truncated, 3, 9, 1.0, hit, success)
+
+    results = [
+        result(True),
+        result(True),
+        result(False, "wall"),
+        result(False, "obstacle"),
+        result(False, "obstacle"),
+        result(False, truncated=True),
+        result(False),  # stopped where the vision said goal
+    ]
+    s = summarise(results)
+    assert s.failures == {"wall": 1, "obstacle": 2, "target": 0, "truncation": 1, "other": 1}
+    assert s.backed_up == 2 and s.to_json()["successes_backed_up_first"] == 2
+    assert "wall 1, obstacle 2, target 0, truncation 1, other 1" in s.table()
+    assert "backed up first        2 of 2 successes" in s.table()
+
+
+class _Scripted(gym.Env[int, int]):
+    """Reports a scripted true state per step, for the backed-up rule."""
+
+    observation_space = spaces.Discrete(N_STATES)
+    action_space = spaces.Discrete(9)
+
+    def __init__(self, states: list[StereoState]) -> None:
+        self.states = states
+        self.t = 0
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[int, dict[str, Any]]:
+        self.t = 0
+        return 0, {"state": self.states[0]}
+
+    def step(self, action: int) -> tuple[int, float, bool, bool, dict[str, Any]]:
+        self.t += 1
+        done = self.t == len(self.states) - 1
+        info = {"state": self.states[self.t], "oracle_goal": done, "collision": False}
+        return self.t, float(done), done, False, info
+
+
+def test_an_episode_backed_up_first_only_while_the_target_is_occluded_before_it_is_lost() -> None:
+    back = action_of(Wheel.BACKWARD, Wheel.BACKWARD)
+    occluded = StereoState(
+        ImageStatus.seen(Appearance.COMPLETELY_OCCLUDED, Position.RIGHT, Disparity.MIDDLE),
+        ImageStatus.seen(Appearance.RIGHT_OCCLUDED, Position.CENTRE, Disparity.MIDDLE),
+    )
+    clear = StereoState(
+        ImageStatus.seen(Appearance.NO_OCCLUSION, Position.RIGHT, Disparity.NEAR),
+        ImageStatus.seen(Appearance.NO_OCCLUSION, Position.LEFT, Disparity.NEAR),
+    )
+    lost = StereoState(ImageStatus.lost_into(Side.LEFT), ImageStatus.lost_into(Side.LEFT))
+    layout = load_heldout("paper")[0]
+
+    def backing(_obs: int) -> int:
+        return back
+
+    # Backing up from the occluded start counts; from a clear view, or once lost, it does not.
+    for states, expected in (
+        ([occluded, clear, clear], True),
+        ([clear, occluded, clear], True),
+        ([clear, clear, clear], False),
+        ([lost, occluded, clear], False),
+    ):
+        r = run_episode(_Scripted(states), backing, layout)
+        assert r.success and r.backed_up is expected, states
+    assert not run_episode(_Scripted([occluded, clear]), lambda _o: 0, layout).backed_up
+
+
 def test_heldout_extension_continues_the_packaged_set() -> None:
     packaged = load_heldout("paper")
     more = heldout_layouts("paper", 12)
@@ -165,3 +253,17 @@ def test_episode_outcome_names() -> None:
     assert outcome_name({**base, "collision": True}) == "collision"
     assert outcome_name({**base, "truncated": True}) == "truncated"
     assert "vision said goal" in outcome_name(base)
+
+
+def test_evaluate_refuses_a_heldout_set_drawn_for_another_room(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from stereo_sketch.sim import scenarios
+
+    packaged = scenarios._packaged()
+    stale = {**packaged, "scenario_config": {**packaged["scenario_config"], "arena": [4.0, 4.0]}}
+    monkeypatch.setattr(scenarios, "_packaged", lambda: stale)
+    assert main(["evaluate", "--baseline", "random", "--count", "2"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("stereo-sketch evaluate: the held-out layouts were drawn with another")
+    assert "arena: [4.0, 4.0] in the file, [8.0, 8.0] here" in err

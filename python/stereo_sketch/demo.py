@@ -30,11 +30,15 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-DEMO_EPISODES = 3_000
-"""The demo's plain-phase episodes: sized so that ``make demo`` on a fresh clone, build included,
-takes at most 10 minutes on this project's 2-core machine when idle (docs/learning.md)."""
-DEMO_MEMORY_EPISODES = 3_000
+DEMO_EPISODES = 2_000
+"""The demo's plain-phase episodes: sized from CPU-time measurements so that ``make demo`` on a
+fresh clone, build included, takes at most 10 minutes on this project's 2-core machine when
+idle (docs/learning.md). The default ``train`` budget is what a 10-minute box buys."""
+DEMO_MEMORY_EPISODES = 1_500
 """The demo's memory-phase episodes (see :data:`DEMO_EPISODES`)."""
+DEMO_EPSILON_DECAY = 3_200
+"""ε's decay (episodes) for the demo's shorter plain phase: 1.6 times its budget, as the
+default ``train`` run's 6 000 is of its 3 792, so exploration ends as low."""
 DEMO_COUNT = 30
 """Held-out layouts per evaluation."""
 
@@ -117,6 +121,7 @@ def run(args: argparse.Namespace) -> int:
         budget += f", at most {args.minutes} CPU min"
     print(f"[1/5] training on '{scenario}' ({budget}) -> {train_dir}", flush=True)
     argv = ["train", "--scenario", scenario, "--episodes", str(args.episodes)]
+    argv += ["--epsilon-decay", str(args.epsilon_decay)]
     argv += ["--memory-episodes", str(args.memory_episodes), "--seed", str(args.seed)]
     argv += ["--out", str(train_dir)]
     if args.minutes is not None:
@@ -152,7 +157,8 @@ def run(args: argparse.Namespace) -> int:
             f"# stereo-sketch demo: scenario '{scenario}', seed {args.seed}",
             "",
             f"Trained {budget}. Made by `stereo-sketch demo --episodes {args.episodes} "
-            f"--memory-episodes {args.memory_episodes} --count {args.count} --seed {args.seed}`.",
+            f"--memory-episodes {args.memory_episodes} --epsilon-decay {args.epsilon_decay} "
+            f"--count {args.count} --seed {args.seed}`.",
             "",
             *headline(out / "evaluate_oracle.json"),
             "",
@@ -188,6 +194,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--episodes", type=int, default=DEMO_EPISODES, help="plain-phase episodes")
     p.add_argument(
         "--memory-episodes", type=int, default=DEMO_MEMORY_EPISODES, help="episodes with memory"
+    )
+    p.add_argument(
+        "--epsilon-decay", type=int, default=DEMO_EPSILON_DECAY, help="plain-phase ε decay"
     )
     p.add_argument("--count", type=int, default=DEMO_COUNT, help="held-out layouts per evaluation")
     p.add_argument("--seed", type=int, default=0)

@@ -90,7 +90,10 @@ class TrainConfig:
         scenario: the level layouts are drawn from.
         obs_mode: ``oracle`` or ``vision``.
         seed: fixes every layout and every exploration draw.
-        episodes, steps: the plain phase's budget (exactly one is set).
+        episodes, steps: the plain phase's budget (exactly one is set). The default, 3 792
+            plain and 2 841 memory episodes, is what a 10-minute box (CPU time of one core of
+            this project's machine, 0.6 of it for the plain phase) bought seed 0 in the 8 x 8 m
+            room, so the default run is the 10-minute figure's run, reproducibly.
         memory_episodes: the memory phase's length (0 skips it).
         max_repeats: the cap of the held action (primitives).
         checkpoint_every: episodes between checkpoints.
@@ -114,15 +117,17 @@ class TrainConfig:
     scenario: str = "paper"
     obs_mode: str = "oracle"
     seed: int = 0
-    episodes: int | None = 20_000
+    episodes: int | None = 3_792
     steps: int | None = None
-    memory_episodes: int = 5_000
+    memory_episodes: int = 2_841
     max_repeats: int = HOLD_CAP
     checkpoint_every: int = 1_000
     max_minutes: float | None = None
     memory_share: float = 0.4
     curriculum: bool = True
-    q: QConfig = field(default_factory=lambda: phase_learner(0.3, 15_000))
+    # ε falls over 6 000 episodes, 1.6 times the plain budget: it ends near 0.14 (a schedule of
+    # 15 000 episodes left 0.24, and the greedy policy wandered; docs/learning.md).
+    q: QConfig = field(default_factory=lambda: phase_learner(0.3, 6_000))
     memory_q: QConfig = field(default_factory=lambda: phase_learner(0.2, 3_000))
     curriculum_config: CurriculumConfig = field(default_factory=CurriculumConfig)
     detection: DetectionConfig = field(default_factory=DetectionConfig)
@@ -499,9 +504,16 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--scenario", choices=SCENARIOS, default="paper")
     budget = p.add_mutually_exclusive_group()
-    budget.add_argument("--episodes", type=int, default=20_000, help="plain-phase episodes")
+    budget.add_argument(
+        "--episodes", type=int, default=TrainConfig().episodes, help="plain-phase episodes"
+    )
     budget.add_argument("--steps", type=int, help="plain-phase learner steps instead of episodes")
-    p.add_argument("--memory-episodes", type=int, default=5_000, help="episodes with memory")
+    p.add_argument(
+        "--memory-episodes",
+        type=int,
+        default=TrainConfig().memory_episodes,
+        help="episodes with memory",
+    )
     p.add_argument(
         "--memory-epsilon-decay", type=int, default=3_000, help="ε decay of the memory phase"
     )
@@ -523,7 +535,12 @@ def register(subparsers: Any) -> None:
     p.add_argument("--exploration", choices=("epsilon", "boltzmann"), default="epsilon")
     p.add_argument("--epsilon-start", type=float, default=0.3)
     p.add_argument("--epsilon-end", type=float, default=0.05)
-    p.add_argument("--epsilon-decay", type=int, default=15_000, help="episodes of linear decay")
+    p.add_argument(
+        "--epsilon-decay",
+        type=int,
+        default=TrainConfig().q.epsilon_decay_episodes,
+        help="episodes of linear decay",
+    )
     p.add_argument("--no-curriculum", action="store_true", help="no learning from easy missions")
     p.add_argument("--curriculum-episodes", type=int, default=20_000, help="its longest span")
     p.add_argument(
