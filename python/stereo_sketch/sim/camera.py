@@ -272,7 +272,8 @@ class _Rays:
         self.psi0 = float(psi_all.min()) - self.dpsi
         self.n_az = n_az = math.ceil((float(psi_all.max()) - self.psi0) / self.dpsi) + 2
         grid = self.psi0 + self.dpsi * np.arange(n_az)
-        # float32 is ample for metres in a 4 m arena and halves the table's memory traffic.
+        # float32 is ample for positions in the arena (8 m across by default) and halves the
+        # table's memory traffic.
         self.cos_grid = np.cos(grid).astype(np.float32)
         self.sin_grid = np.sin(grid).astype(np.float32)
         self.columns = us
