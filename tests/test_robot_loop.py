@@ -312,7 +312,7 @@ def test_policy_file_with_a_hidden_state_memory(tmp_path: Path) -> None:
     q[memory.augment(20, 10), FB] = 1.0
     write_policy(tmp_path / "m.npz", PolicyFile(q, visits, stereo_state_space(), 9, memory))
     policy = PolicyFilePolicy.load(tmp_path / "m.npz")
-    assert policy.hold_cap_s == pytest.approx(5.0)  # 50 primitives of 0.1 s, the default
+    assert policy.hold_cap_s == pytest.approx(7.5)  # HOLD_CAP, 75 primitives of 0.1 s
     assert [policy.action(s) for s in (10, 20)] == [FF, FB]
     policy.reset()
     assert [policy.action(s) for s in (11, 20)] == [FF, SS]
