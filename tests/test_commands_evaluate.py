@@ -159,10 +159,10 @@ def test_failures_are_counted_by_cause() -> None:
 class _Scripted(gym.Env[int, int]):
     """Reports a scripted true state per step, for the backed-up rule."""
 
-    observation_space = spaces.Discrete(N_STATES)
-    action_space = spaces.Discrete(9)
-
     def __init__(self, states: list[StereoState]) -> None:
+        # Discrete is typed over np.int64 but holds Python ints just as well (as in the env).
+        self.observation_space = spaces.Discrete(N_STATES)  # type: ignore[assignment]
+        self.action_space = spaces.Discrete(9)  # type: ignore[assignment]
         self.states = states
         self.t = 0
 
