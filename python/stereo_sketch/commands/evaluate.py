@@ -16,6 +16,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+from stereo_sketch.actions import HOLD_CAP
 from stereo_sketch.commands.args import positive_int
 from stereo_sketch.commands.common import describe, load_policy, policy_env
 from stereo_sketch.learn.baselines import PrivilegedController, RandomPolicy
@@ -46,7 +47,11 @@ def evaluate_policy(
 
 
 def evaluate_random(
-    layouts: list[Layout], scenario: str, obs_mode: str, seed: int = 0, max_repeats: int = 50
+    layouts: list[Layout],
+    scenario: str,
+    obs_mode: str,
+    seed: int = 0,
+    max_repeats: int = HOLD_CAP,
 ) -> tuple[Summary, list[EpisodeResult]]:
     """Uniform random held actions on ``layouts``."""
     env = make_env(scenario, obs_mode, max_repeats)

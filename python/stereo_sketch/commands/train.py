@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from stereo_sketch.actions import HOLD_CAP
 from stereo_sketch.commands.args import (
     finite_float,
     non_negative_int,
@@ -106,13 +107,17 @@ class TrainConfig:
         scenario: the level layouts are drawn from.
         obs_mode: ``oracle`` or ``vision``.
         seed: fixes every layout and every exploration draw.
-        episodes, steps: the plain phase's budget (exactly one is set).
+        episodes, steps: the plain phase's budget (exactly one is set). The default, 3 792
+            plain and 2 841 memory episodes, is what a 10-minute box (CPU time of one core of
+            this project's machine, 0.6 of it for the plain phase) bought seed 0 in the 8 x 8 m
+            room, so the default run is the 10-minute figure's run, reproducibly.
         memory_episodes: the memory phase's length (0 skips it).
         max_repeats: the cap of the held action (primitives).
         checkpoint_every: episodes between checkpoints.
         max_minutes: a time box for the whole run: each phase ends at the first episode
-            boundary after its share (wall clock: a time-boxed run is not reproducible; a
-            budget in episodes or steps is). The budgets in episodes or steps still bound it.
+            boundary after its share of this process's CPU time (so a busy machine changes
+            the wall time, not what the box buys; a time-boxed run is still not
+            reproducible, a budget in episodes or steps is). The budgets still bound it.
         memory_share: the memory phase's share of ``max_minutes``: 0.4, since the far starts are
             learned there (with the memory of the blind drive), not in the plain phase.
         curriculum: learn from easy missions first.
@@ -129,15 +134,17 @@ class TrainConfig:
     scenario: str = "paper"
     obs_mode: str = "oracle"
     seed: int = 0
-    episodes: int | None = 20_000
+    episodes: int | None = 3_792
     steps: int | None = None
-    memory_episodes: int = 5_000
-    max_repeats: int = 50
+    memory_episodes: int = 2_841
+    max_repeats: int = HOLD_CAP
     checkpoint_every: int = 1_000
     max_minutes: float | None = None
     memory_share: float = 0.4
     curriculum: bool = True
-    q: QConfig = field(default_factory=lambda: phase_learner(0.3, 15_000))
+    # ε falls over 6 000 episodes, 1.6 times the plain budget: it ends near 0.14 (a schedule of
+    # 15 000 episodes left 0.24, and the greedy policy wandered; docs/learning.md).
+    q: QConfig = field(default_factory=lambda: phase_learner(0.3, 6_000))
     memory_q: QConfig = field(default_factory=lambda: phase_learner(0.2, 3_000))
     curriculum_config: CurriculumConfig = field(default_factory=CurriculumConfig)
     detection: DetectionConfig = field(default_factory=DetectionConfig)
@@ -289,11 +296,14 @@ def train(
         replay = learner.history if phase == "plain" else plain_history + learner.history
         for h in replay:
             curriculum.observe(h.success)
-    start = time.perf_counter()
+    # The time box counts this process's CPU time, as QLearner.fit does: on a machine shared
+    # with other work it buys the same experience as on an idle core, only later.
+    start = time.process_time()
+    wall_start = time.perf_counter()
     done_this_process = 0
 
     def elapsed() -> float:
-        return seconds_before + time.perf_counter() - start
+        return seconds_before + time.process_time() - start
 
     def checkpoint(current: QLearner, current_phase: str) -> None:
         write_policy(
@@ -416,6 +426,7 @@ def train(
     summary = {
         "config": cfg.to_json(),
         "seconds": seconds,
+        "wall_seconds_this_process": time.perf_counter() - wall_start,
         "episodes": len(history),
         "plain_episodes": len(plain_history),
         "hidden_states": memory.hidden_states if memory is not None else [],
@@ -548,13 +559,16 @@ def register(subparsers: Any) -> None:
     p.add_argument("--scenario", choices=SCENARIOS, default="paper")
     budget = p.add_mutually_exclusive_group()
     budget.add_argument(
-        "--episodes", type=positive_int, default=20_000, help="plain-phase episodes"
+        "--episodes", type=positive_int, default=TrainConfig().episodes, help="plain-phase episodes"
     )
     budget.add_argument(
         "--steps", type=positive_int, help="plain-phase learner steps instead of episodes"
     )
     p.add_argument(
-        "--memory-episodes", type=non_negative_int, default=5_000, help="episodes with memory"
+        "--memory-episodes",
+        type=non_negative_int,
+        default=TrainConfig().memory_episodes,
+        help="episodes with memory",
     )
     p.add_argument(
         "--memory-epsilon-decay",
@@ -587,7 +601,10 @@ def register(subparsers: Any) -> None:
     p.add_argument("--epsilon-start", type=finite_float, default=0.3)
     p.add_argument("--epsilon-end", type=finite_float, default=0.05)
     p.add_argument(
-        "--epsilon-decay", type=non_negative_int, default=15_000, help="episodes of linear decay"
+        "--epsilon-decay",
+        type=non_negative_int,
+        default=TrainConfig().q.epsilon_decay_episodes,
+        help="episodes of linear decay",
     )
     p.add_argument("--no-curriculum", action="store_true", help="no learning from easy missions")
     p.add_argument(
@@ -649,8 +666,17 @@ def register(subparsers: Any) -> None:
         "--detect-min-samples", type=positive_int, default=40, help="per (state, action)"
     )
     p.add_argument("--detect-min-context", type=positive_int, default=8, help="per context row")
-    p.add_argument("--max-minutes", type=positive_float, help="time box of the whole run")
-    p.add_argument("--max-repeats", type=positive_int, default=50, help="cap of a held action")
+    p.add_argument(
+        "--max-minutes",
+        type=positive_float,
+        help="time box of the whole run (CPU minutes of this process)",
+    )
+    p.add_argument(
+        "--max-repeats",
+        type=positive_int,
+        default=TrainConfig().max_repeats,
+        help="cap of a held action",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress line")
     p.add_argument("--interrupt-after", type=positive_int, help=argparse.SUPPRESS)
     p.set_defaults(run=run)
