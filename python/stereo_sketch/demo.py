@@ -5,7 +5,8 @@ It runs the paper's whole procedure with the other subcommands, into one output 
 1. ``train``: learning the Q table on the scenario (time-boxed; Sarsa(λ) by default), hidden-state
    detection from the MLE transition model, and learning again with one memory per candidate
    hidden state;
-2. ``evaluate`` on the held-out layouts, with oracle states and with vision states, and with
+2. ``evaluate`` on the held-out layouts (its episodes in ``--workers`` processes, every core by
+   default), with oracle states and with vision states, and with
    oracle states from starts moved 1.2–1.5 m from the target (``--easy-starts``: the approach
    and the final manoeuvre apart from getting past the obstacle);
 3. ``episode``: a held-out episode in vision mode from the layout's own start and one from
@@ -25,6 +26,8 @@ import sys
 import tempfile
 from pathlib import Path
 from typing import Any
+
+from stereo_sketch.learn.parallel import default_workers
 
 
 def _subcommand(argv: list[str], capture: bool = False) -> tuple[int, str]:
@@ -110,6 +113,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"[{step}/5] evaluating in {mode} mode on {args.count} {where}", flush=True)
         argv = ["evaluate", *common, "--obs-mode", mode, "--count", str(args.count)]
         argv += ["--seed", str(args.seed), "--json", str(out / f"{name}.json")]
+        argv += ["--workers", str(args.workers)]
         status, text = _shown([*argv, *(["--easy-starts"] if easy else [])])
         if status != 0:
             return status
@@ -162,6 +166,12 @@ def register(subparsers: Any) -> None:
     p.add_argument("--count", type=int, default=10, help="held-out layouts per evaluation")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="runs/demo", help="output folder")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=default_workers(),
+        help="processes for the evaluations (default: every core); the results do not depend on it",
+    )
     p.set_defaults(run=run)
 
 

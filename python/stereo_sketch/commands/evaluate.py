@@ -5,7 +5,9 @@ successful episodes) as a table, and writes the same with every episode as JSON 
 ``--baseline random`` / ``privileged`` evaluates a baseline on the same layouts instead of (or
 beside, with ``--policy``) the policy. ``--count`` takes more held-out layouts than the 10
 packaged per level, from the same held-out seed stream (see
-:func:`stereo_sketch.learn.evaluation.heldout_layouts`).
+:func:`stereo_sketch.learn.evaluation.heldout_layouts`). ``--workers N`` (default: every core)
+runs the episodes in N processes; every episode, the table and the JSON are the same for any N
+(:mod:`stereo_sketch.learn.parallel`).
 """
 
 from __future__ import annotations
@@ -17,57 +19,57 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from stereo_sketch.commands.common import describe, load_policy, policy_env
-from stereo_sketch.learn.baselines import PrivilegedController, RandomPolicy
+from stereo_sketch.commands.common import describe, load_policy
+from stereo_sketch.commands.eval_sources import PolicySource, PrivilegedSource, RandomSource
 from stereo_sketch.learn.evaluation import (
     EpisodeResult,
     Summary,
     easy_starts,
-    evaluate,
     heldout_layouts,
-    make_env,
-    run_episode,
     summarise,
 )
+from stereo_sketch.learn.parallel import check_workers, default_workers, run_episodes
 from stereo_sketch.learn.policy_file import PolicyFileError
-from stereo_sketch.sim.env import StereoSketchEnv
 from stereo_sketch.sim.layout import Layout
 from stereo_sketch.sim.scenarios import SCENARIOS
 
 
 def evaluate_policy(
-    path: str | Path, layouts: list[Layout], scenario: str, obs_mode: str, seed: int = 0
+    path: str | Path,
+    layouts: list[Layout],
+    scenario: str,
+    obs_mode: str,
+    seed: int = 0,
+    workers: int = 1,
 ) -> tuple[Summary, list[EpisodeResult], dict[str, Any]]:
-    """A policy file's greedy policy on ``layouts``."""
-    policy = load_policy(path)
-    env = policy_env(policy, scenario, obs_mode)
-    summary, results = evaluate(env, policy.greedy, layouts, seed)
-    return summary, results, describe(policy)
+    """A policy file's greedy policy on ``layouts`` (``workers`` processes)."""
+    policy = load_policy(path)  # here first, so that a bad file is reported before any worker
+    source = PolicySource(str(path), scenario, obs_mode)
+    results = run_episodes(source, layouts, seed, workers)
+    return summarise(results, seed), results, describe(policy)
 
 
 def evaluate_random(
-    layouts: list[Layout], scenario: str, obs_mode: str, seed: int = 0, max_repeats: int = 50
+    layouts: list[Layout],
+    scenario: str,
+    obs_mode: str,
+    seed: int = 0,
+    max_repeats: int = 50,
+    workers: int = 1,
 ) -> tuple[Summary, list[EpisodeResult]]:
-    """Uniform random held actions on ``layouts``."""
-    env = make_env(scenario, obs_mode, max_repeats)
-    return evaluate(env, RandomPolicy(int(env.action_space.n), seed), layouts, seed)  # type: ignore[attr-defined]
+    """Uniform random held actions on ``layouts``; episode ``i``'s generator is seeded by
+    ``seed + i``."""
+    results = run_episodes(
+        RandomSource(scenario, obs_mode, seed, max_repeats), layouts, seed, workers
+    )
+    return summarise(results, seed), results
 
 
 def evaluate_privileged(
-    layouts: list[Layout], scenario: str, seed: int = 0
+    layouts: list[Layout], scenario: str, seed: int = 0, workers: int = 1
 ) -> tuple[Summary, list[EpisodeResult]]:
     """The map-and-pose controller on ``layouts`` (one primitive per step, not held)."""
-    env = StereoSketchEnv(scenario=scenario)
-    results = []
-    for i, lay in enumerate(layouts):
-        controller = PrivilegedController(
-            lay, env.config.world.robot, env.config.world.control_period
-        )
-
-        def drive(_state: int, c: PrivilegedController = controller) -> int:
-            return c(env.pose)
-
-        results.append(run_episode(env, drive, lay, seed + i))
+    results = run_episodes(PrivilegedSource(scenario), layouts, seed, workers)
     return summarise(results, seed), results
 
 
@@ -88,14 +90,16 @@ def run(args: argparse.Namespace) -> int:
         runs: list[tuple[str, Summary, list[EpisodeResult], dict[str, Any]]] = []
         if args.policy:
             s, r, meta = evaluate_policy(
-                args.policy, layouts, args.scenario, args.obs_mode, args.seed
+                args.policy, layouts, args.scenario, args.obs_mode, args.seed, args.workers
             )
             runs.append((f"policy {args.policy}", s, r, meta))
         for name in args.baseline or []:
             if name == "random":
-                s, r = evaluate_random(layouts, args.scenario, args.obs_mode, args.seed)
+                s, r = evaluate_random(
+                    layouts, args.scenario, args.obs_mode, args.seed, workers=args.workers
+                )
             else:
-                s, r = evaluate_privileged(layouts, args.scenario, args.seed)
+                s, r = evaluate_privileged(layouts, args.scenario, args.seed, args.workers)
             runs.append((name, s, r, {}))
     except PolicyFileError as exc:
         print(f"stereo-sketch evaluate: {exc}", file=sys.stderr)
@@ -139,4 +143,18 @@ def register(subparsers: Any) -> None:
         help="move each start 1.2-1.5 m from the target (the approach without the obstacle)",
     )
     p.add_argument("--json", metavar="FILE", help="write the JSON here instead of stdout")
+    p.add_argument(
+        "--workers",
+        type=_workers,
+        default=default_workers(),
+        help="processes running episodes (default: every core); the results do not depend on it",
+    )
     p.set_defaults(run=run)
+
+
+def _workers(text: str) -> int:
+    """``--workers``: an integer >= 1."""
+    try:
+        return check_workers(int(text))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}") from None
