@@ -33,6 +33,7 @@ __all__ = [
     "MotionMatcher",
     "MotionResult",
     "PipelineOutput",
+    "RayCaster",
     "StereoConfig",
     "StereoMatcher",
     "StereoPairResult",
@@ -317,3 +318,61 @@ class CameraOutput:
     def position_fraction(self) -> float | None: ...
     @property
     def disparity_px(self) -> float | None: ...
+
+_F32 = NDArray[np.float32]
+
+@final
+class RayCaster:
+    """The simulator's ray-casting loops (crate ``sketch_render``) for one layout's prisms."""
+
+    def __new__(
+        cls,
+        normals: _F32,
+        starts: _F32,
+        tangents: _F32,
+        perim0: _F32,
+        heights: _F32,
+        inv_texel_h: _F32,
+        ncols: NDArray[np.int64],
+        level_dist: NDArray[np.float64],
+        obj_stride: int,
+        level_stride: int,
+        mount_height: float,
+    ) -> Self: ...
+    def cast(
+        self,
+        num: _F32,
+        cams: _F32,
+        dx: _F32,
+        dy: _F32,
+        lo: int,
+        n_az: int,
+        az: NDArray[np.intp],
+        k: _F32,
+        s_floor: _F32,
+        base_ids: NDArray[np.uint8],
+        col_lo: NDArray[np.intp],
+        col_hi: NDArray[np.intp],
+    ) -> tuple[_F32, NDArray[np.uint8], _F32]: ...
+    def render(
+        self,
+        num: _F32,
+        cams: _F32,
+        dx: _F32,
+        dy: _F32,
+        az: NDArray[np.intp],
+        k: _F32,
+        s_floor: _F32,
+        base_ids: NDArray[np.uint8],
+        col_lo: NDArray[np.intp],
+        col_hi: NDArray[np.intp],
+        image: _F32,
+        tex: _F32,
+        tex_h: int,
+        tex_w: int,
+        inv_texel: float,
+        gain: tuple[float, float],
+        offset: tuple[float, float],
+        noise_sigma: float,
+        noise: _F32,
+    ) -> tuple[_F32, NDArray[np.uint8], _F32, NDArray[np.uint8]]: ...

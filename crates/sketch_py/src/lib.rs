@@ -1,4 +1,5 @@
-//! `stereo_sketch._native`: thin PyO3 bindings of `sketch_vision`.
+//! `stereo_sketch._native`: thin PyO3 bindings of `sketch_vision`, and of the simulator's ray
+//! caster `sketch_render` (`RayCaster`; the vision crate does not know it).
 //!
 //! Inputs are checked (type, dtype, ndim, emptiness, contiguity, size) before any pointer is
 //! taken; a C-contiguous uint8 array is read in place, and the interpreter lock is released while
@@ -8,6 +9,7 @@ mod arrays;
 mod config;
 mod matchers;
 mod pipeline;
+mod render;
 
 use pyo3::prelude::*;
 
@@ -74,6 +76,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<pipeline::VisualPipeline>()?;
     m.add_class::<pipeline::PipelineOutput>()?;
     m.add_class::<pipeline::CameraOutput>()?;
+    m.add_class::<render::RayCaster>()?;
     m.add("N_SEEN", sketch_vision::state::N_SEEN)?;
     m.add("N_IMAGE_STATUSES", sketch_vision::state::N_IMAGE_STATUSES)?;
     m.add("N_STATES", sketch_vision::state::N_STATES)?;

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from stereo_sketch._native import RayCaster
 from stereo_sketch.sim.layout import Layout, Pose, Prism
 from stereo_sketch.sim.texture import TextureConfig, surface_texture
 
@@ -317,6 +318,10 @@ class SceneRenderer:
         render: the look of the images.
         oracle_stride: the sparse ground-truth grid (:meth:`geometry`) samples every
             ``oracle_stride``-th pixel in both directions; larger is faster and coarser.
+        native: run the per-azimuth and per-pixel loops in the native ray caster
+            (:class:`stereo_sketch._native.RayCaster`, crate ``sketch_render``), several times
+            faster; False runs the numpy code, which the tests keep as the reference: both give
+            byte-equal images and ground truth.
     """
 
     def __init__(
@@ -325,6 +330,7 @@ class SceneRenderer:
         camera: CameraConfig | None = None,
         render: RenderConfig | None = None,
         oracle_stride: int = 4,
+        native: bool = True,
     ) -> None:
         self.layout = layout
         self.camera = camera or CameraConfig()
@@ -335,6 +341,7 @@ class SceneRenderer:
         # One table entry per pixel width is plenty for counting the target's pixels.
         self.sparse = _rays(self.camera, oracle_stride, 1)
         self._build_scene(layout)
+        self._caster = self._ray_caster() if native else None
         self._noise: Array | None = None
         self._base_grey = np.where(
             self.full.base_ids == ID_FLOOR,
@@ -403,6 +410,22 @@ class SceneRenderer:
         self._patches = rng.uniform((0.0, 0.0), (w, h), size=(self.config.light_patches, 2))
         self._tex_stack: Array | None = None
 
+    def _ray_caster(self) -> RayCaster:
+        """The native loops for this layout's prisms (the same arrays the numpy path reads)."""
+        return RayCaster(
+            self._normals,
+            self._starts,
+            self._tangents,
+            self._perim0,
+            np.asarray(self._heights, dtype=np.float32),
+            self._inv_texel_h,
+            self._ncols.astype(np.int64),
+            np.ascontiguousarray(self._level_dist, dtype=np.float64),
+            int(self._obj_stride),
+            int(self._level_stride),
+            float(np.float32(self.camera.mount_height)),
+        )
+
     @property
     def _tex(self) -> Array:
         """All prisms' shaded texture levels, flat; built on the first image render only."""
@@ -431,14 +454,12 @@ class SceneRenderer:
         return self._tex_stack
 
     # ----------------------------------------------------------------- per pose
-    def _table(
-        self, rays: _Rays, pose: Pose, texture: bool, entries: tuple[int, int] | None = None
-    ) -> _Table:
-        """Intersect every prism with the azimuths of ``rays``' grid, in the top view.
-
-        ``entries`` limits the work to grid entries lo..hi-1; the others count as misses.
-        """
-        lo, hi = entries if entries is not None else (0, rays.n_az)
+    def _pose_arrays(
+        self, rays: _Rays, pose: Pose, lo: int, hi: int
+    ) -> tuple[Array, Array, Array, Array]:
+        """What both table paths start from: the cameras' positions (2, 2), the world
+        direction (dx, dy) of azimuth entries lo..hi-1, and ``num = c - n·cam`` (2, n_obj, E),
+        positive where the camera is inside an edge's half-plane."""
         cams = self.camera.centres(pose).astype(np.float32)  # (2, 2)
         ct, st = math.cos(pose.theta), math.sin(pose.theta)
         # World direction of azimuth psi (positive right): the heading turned clockwise by psi.
@@ -447,9 +468,21 @@ class SceneRenderer:
         dy = st * cg - ct * sg
         n = self._normals
         n_obj, n_e = self._offsets.shape
-        den = n[:, :, 0, None] * dx + n[:, :, 1, None] * dy  # (n_obj, E, n_az)
-        # num = c - n.cam, (2, n_obj, E): positive where the camera is inside the half-plane.
         num = self._offsets[None] - (cams @ n.reshape(-1, 2).T).reshape(2, n_obj, n_e)
+        return cams, dx, dy, num
+
+    def _table(
+        self, rays: _Rays, pose: Pose, texture: bool, entries: tuple[int, int] | None = None
+    ) -> _Table:
+        """Intersect every prism with the azimuths of ``rays``' grid, in the top view.
+
+        ``entries`` limits the work to grid entries lo..hi-1; the others count as misses.
+        """
+        lo, hi = entries if entries is not None else (0, rays.n_az)
+        cams, dx, dy, num = self._pose_arrays(rays, pose, lo, hi)
+        n = self._normals
+        n_obj = self._offsets.shape[0]
+        den = n[:, :, 0, None] * dx + n[:, :, 1, None] * dy  # (n_obj, E, n_az)
         zero = den == 0.0
         t = num[..., None] / np.where(zero, np.float32(1e-30), den)[None]
         t_enter = np.where((den < 0.0)[None], t, -np.inf)
@@ -659,6 +692,26 @@ class SceneRenderer:
         if entries is None:
             cast = (rays.s_floor, rays.base_ids, np.full(rays.shape, np.inf, np.float32))
             return self._geometry(rays, cast, pose)
+        if self._caster is not None:
+            lo, hi = entries
+            cams, dx, dy, num = self._pose_arrays(rays, pose, lo, hi)
+            flat = self._caster.cast(
+                num,
+                cams,
+                dx,
+                dy,
+                lo,
+                rays.n_az,
+                rays.az,
+                rays.k,
+                rays.s_floor,
+                rays.base_ids,
+                rays.col_lo,
+                rays.col_hi,
+            )
+            shape = rays.shape
+            native = (flat[0].reshape(shape), flat[1].reshape(shape), flat[2].reshape(shape))
+            return self._geometry(rays, native, pose)
         table = self._table(rays, pose, texture=False, entries=entries)
         return self._geometry(rays, self._cast(rays, table, None), pose)
 
@@ -685,6 +738,8 @@ class SceneRenderer:
 
     def render(self, pose: Pose, rng: np.random.Generator) -> StereoFrame:
         """The full-resolution stereo pair at ``pose``; ``rng`` draws the sensor noise only."""
+        if self._caster is not None:
+            return self._render_native(pose, rng)
         rc = self.config
         rays = self.full
         table = self._table(rays, pose, texture=True)
@@ -702,6 +757,46 @@ class SceneRenderer:
         out = img.astype(np.uint8)
         left, right = self._geometry(rays, cast, pose)
         return StereoFrame(CameraImage(out[0], left), CameraImage(out[1], right))
+
+    def _render_native(self, pose: Pose, rng: np.random.Generator) -> StereoFrame:
+        """:meth:`render` through the native ray caster: the same operations in the same
+        order in float32, so the same bytes (the light patches stay in numpy)."""
+        assert self._caster is not None
+        rc = self.config
+        rays = self.full
+        cams, dx, dy, num = self._pose_arrays(rays, pose, 0, rays.n_az)
+        grey = self._base_grey
+        if rc.light_patches:
+            grey = grey + self._patch_light(pose)
+        offset = np.asarray(rc.offset, dtype=np.float32) + np.float32(0.5)
+        sigma = np.float32(rc.noise_sigma)
+        noise = self._noise_slice(rays.shape, rng) if sigma > 0.0 else np.empty(0, np.float32)
+        flat = self._caster.render(
+            num,
+            cams,
+            dx,
+            dy,
+            rays.az,
+            rays.k,
+            rays.s_floor,
+            rays.base_ids,
+            rays.col_lo,
+            rays.col_hi,
+            grey,
+            self._tex,
+            self._tex_h,
+            self._tex_w,
+            float(np.float32(1.0 / rc.texture.texel)),
+            (float(rc.gain[0]), float(rc.gain[1])),
+            (float(offset[0]), float(offset[1])),
+            float(sigma),
+            noise,
+        )
+        shape = rays.shape
+        s_best, ids, s_target = flat[0].reshape(shape), flat[1].reshape(shape), flat[2]
+        pixels = flat[3].reshape(shape)
+        left, right = self._geometry(rays, (s_best, ids, s_target.reshape(shape)), pose)
+        return StereoFrame(CameraImage(pixels[0], left), CameraImage(pixels[1], right))
 
     def _patch_light(self, pose: Pose) -> Array:
         """Brightness that the floor light patches add (soft discs on the floor)."""

@@ -1,0 +1,618 @@
+//! The simulator's ray caster: the two loops of `stereo_sketch.sim.camera.SceneRenderer` that
+//! touch every azimuth and every pixel, in Rust.
+//!
+//! The scene is the floor plane and vertical convex prisms. Where a ray meets a prism depends
+//! on the ray's azimuth alone, so per pose [`Prisms::table`] intersects a fine grid of azimuths
+//! with every prism in the top view (entry and exit distances, and the texture column of the
+//! entry point), and [`cast`] then only looks up each pixel's azimuth entry and checks the
+//! height at that distance along its elevation. [`finish`] turns the painted grey levels into
+//! 8-bit images (per-camera gain and offset, sensor noise, clipping).
+//!
+//! Every operation is the numpy renderer's, in the same order and in `f32` (no fused
+//! multiply-adds, which Rust never forms on its own), so the images, ids and depths are
+//! bit-identical to it; the Python tests check that on many layouts and poses. Everything
+//! that does not depend on the pose (ray directions, textures) is computed once in Python and
+//! passed in as flat, row-major slices.
+//!
+//! Buffers are camera-major: a ray index runs over (camera, row, column), and a table entry
+//! over (object, camera, azimuth entry), objects in the order target first, then obstacles.
+
+use thiserror::Error;
+
+/// Bad input to the ray caster: a slice of the wrong length or an index out of range.
+#[derive(Debug, Error, PartialEq, Eq)]
+pub enum RenderError {
+    /// A slice's length does not match the sizes it is used with.
+    #[error("{what}: expected {expected} values, got {got}")]
+    Length {
+        /// Which argument.
+        what: &'static str,
+        /// The length the other arguments imply.
+        expected: usize,
+        /// The length given.
+        got: usize,
+    },
+    /// An index (azimuth entry, texture texel) points outside its table.
+    #[error("{what}: index {index} outside 0..{len}")]
+    Index {
+        /// Which argument holds the index.
+        what: &'static str,
+        /// The offending index.
+        index: i64,
+        /// The table's length.
+        len: usize,
+    },
+    /// A size argument is out of range.
+    #[error("{0}")]
+    Size(String),
+}
+
+fn check_len(what: &'static str, got: usize, expected: usize) -> Result<(), RenderError> {
+    if got == expected {
+        Ok(())
+    } else {
+        Err(RenderError::Length {
+            what,
+            expected,
+            got,
+        })
+    }
+}
+
+/// How prisms map distances and perimeter positions to texels (the numpy renderer's
+/// `_inv_texel_h`, `_ncols`, `_level_dist`, `_obj_stride`, `_level_stride`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TextureMap {
+    /// Per object: texture columns per metre of perimeter.
+    pub inv_texel_h: Vec<f32>,
+    /// Per object: its texture's column count (columns are clipped to it).
+    pub ncols: Vec<i64>,
+    /// Beyond each of these distances (m) the next blur level is used (compared in `f64`).
+    pub level_dist: Vec<f64>,
+    /// Flat texture index step from one object to the next.
+    pub obj_stride: i64,
+    /// Flat texture index step from one blur level to the next.
+    pub level_stride: i64,
+}
+
+/// A layout's prisms in the top view: per object, `n_edges` edges (padding edges have a zero
+/// normal and never constrain a ray).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Prisms {
+    n_obj: usize,
+    n_edges: usize,
+    /// (n_obj, n_edges, 2) outward unit normals: inside is `normal·p <= offset`.
+    normals: Vec<f32>,
+    /// (n_obj, n_edges, 2) each edge's first vertex.
+    starts: Vec<f32>,
+    /// (n_obj, n_edges, 2) each edge's unit direction.
+    tangents: Vec<f32>,
+    /// (n_obj, n_edges) perimeter position (m) of each edge's first vertex.
+    perim0: Vec<f32>,
+    texture: TextureMap,
+}
+
+/// One pose's azimuth table, (object, camera, entry) row-major with `n_az` entries per camera.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Table {
+    /// Entries per camera.
+    pub n_az: usize,
+    /// Horizontal distance from the camera to where the ray enters the prism (0 when the
+    /// camera is inside it), `inf` for a miss.
+    pub s_in: Vec<f32>,
+    /// Distance to where it leaves the prism, `inf` for a miss.
+    pub s_out: Vec<f32>,
+    /// Flat texture index of the entry point's column and blur level (row 0), 0 for a miss;
+    /// only when asked for.
+    pub tex_base: Option<Vec<i64>>,
+}
+
+impl Prisms {
+    /// Prisms from flat row-major arrays; the lengths must agree with `n_obj` and `n_edges`.
+    pub fn new(
+        n_obj: usize,
+        n_edges: usize,
+        normals: Vec<f32>,
+        starts: Vec<f32>,
+        tangents: Vec<f32>,
+        perim0: Vec<f32>,
+        texture: TextureMap,
+    ) -> Result<Self, RenderError> {
+        if n_obj == 0 || n_edges == 0 {
+            return Err(RenderError::Size(format!(
+                "need at least one object and one edge, got {n_obj} objects of {n_edges} edges"
+            )));
+        }
+        let pairs = n_obj * n_edges;
+        check_len("normals", normals.len(), pairs * 2)?;
+        check_len("starts", starts.len(), pairs * 2)?;
+        check_len("tangents", tangents.len(), pairs * 2)?;
+        check_len("perim0", perim0.len(), pairs)?;
+        check_len("inv_texel_h", texture.inv_texel_h.len(), n_obj)?;
+        check_len("ncols", texture.ncols.len(), n_obj)?;
+        Ok(Prisms {
+            n_obj,
+            n_edges,
+            normals,
+            starts,
+            tangents,
+            perim0,
+            texture,
+        })
+    }
+
+    /// Number of objects (target first).
+    pub fn n_obj(&self) -> usize {
+        self.n_obj
+    }
+
+    /// Intersects every prism with azimuth entries `lo .. lo + dx.len()` of both cameras.
+    ///
+    /// `num` is (camera, object, edge): `offset - normal·camera`, positive where the camera is
+    /// inside the edge's half-plane; `cams` the two cameras' top-view positions; `dx`, `dy`
+    /// the world direction of each entry's azimuth. Entries outside the range count as
+    /// misses. With `texture`, also the texture index of each entry point (only for a table
+    /// over every entry: `lo == 0` and `dx.len() == n_az`).
+    #[allow(clippy::too_many_arguments)]
+    pub fn table(
+        &self,
+        num: &[f32],
+        cams: [[f32; 2]; 2],
+        dx: &[f32],
+        dy: &[f32],
+        lo: usize,
+        n_az: usize,
+        texture: bool,
+    ) -> Result<Table, RenderError> {
+        let (n_obj, n_e) = (self.n_obj, self.n_edges);
+        let m = dx.len();
+        check_len("num", num.len(), 2 * n_obj * n_e)?;
+        check_len("dy", dy.len(), m)?;
+        if lo + m > n_az {
+            return Err(RenderError::Size(format!(
+                "entries {lo}..{} do not fit in n_az = {n_az}",
+                lo + m
+            )));
+        }
+        if texture && (lo != 0 || m != n_az) {
+            return Err(RenderError::Size(
+                "texture: a textured table covers every entry (lo = 0, len = n_az)".into(),
+            ));
+        }
+        let size = n_obj * 2 * n_az;
+        let mut s_in = vec![f32::INFINITY; size];
+        let mut s_out = vec![f32::INFINITY; size];
+        let mut tex_base = if texture {
+            Some(vec![0i64; size])
+        } else {
+            None
+        };
+        let tm = &self.texture;
+        // Per (object, edge): den = n·d per entry, computed once for both cameras.
+        let mut den = vec![0f32; n_e];
+        for j in 0..n_obj {
+            for i in 0..m {
+                for (e, d) in den.iter_mut().enumerate() {
+                    let n = &self.normals[(j * n_e + e) * 2..];
+                    *d = n[0] * dx[i] + n[1] * dy[i];
+                }
+                for (c, cam) in cams.iter().enumerate() {
+                    let nums = &num[(c * n_obj + j) * n_e..][..n_e];
+                    let mut t_in = f32::NEG_INFINITY;
+                    let mut e_in = 0usize;
+                    let mut t_out = f32::INFINITY;
+                    let mut parallel_outside = false;
+                    for e in 0..n_e {
+                        let d = den[e];
+                        // A ray parallel to an edge divides by a tiny number instead (its
+                        // t is never used), exactly as the numpy renderer does.
+                        let t = nums[e] / if d == 0.0 { 1e-30f32 } else { d };
+                        if d < 0.0 && t > t_in {
+                            t_in = t;
+                            e_in = e;
+                        }
+                        if d > 0.0 && t < t_out {
+                            t_out = t;
+                        }
+                        if d == 0.0 && nums[e] < 0.0 {
+                            parallel_outside = true;
+                        }
+                    }
+                    let hit = t_in < t_out && t_out > 0.0 && !parallel_outside;
+                    if !hit {
+                        continue;
+                    }
+                    let at = (j * 2 + c) * n_az + lo + i;
+                    let s = t_in.max(0.0);
+                    s_in[at] = s;
+                    s_out[at] = t_out;
+                    if let Some(base) = tex_base.as_mut() {
+                        let k = j * n_e + e_in;
+                        let (st, tg) = (&self.starts[k * 2..], &self.tangents[k * 2..]);
+                        let px = cam[0] + s * dx[i] - st[0];
+                        let py = cam[1] + s * dy[i] - st[1];
+                        let perim = self.perim0[k] + px * tg[0] + py * tg[1];
+                        // numpy's float to int cast truncates toward zero, as `as` does.
+                        let col = ((perim * tm.inv_texel_h[j]) as i64).clamp(0, tm.ncols[j] - 1);
+                        let level = tm.level_dist.iter().filter(|&&d| f64::from(s) > d).count();
+                        base[at] = j as i64 * tm.obj_stride + level as i64 * tm.level_stride + col;
+                    }
+                }
+            }
+        }
+        Ok(Table {
+            n_az,
+            s_in,
+            s_out,
+            tex_base,
+        })
+    }
+}
+
+/// The pose-independent ray data of one pixel grid, both cameras, (camera, row, column).
+#[derive(Debug, Clone, Copy)]
+pub struct Rays<'a> {
+    /// Table entry of each ray's azimuth, camera offset included (`camera * n_az + entry`).
+    pub az: &'a [i64],
+    /// Elevation slope: height change per metre along the ray (negative below the horizon).
+    pub k: &'a [f32],
+    /// Distance along the ray to the floor, `inf` at and above the horizon.
+    pub s_floor: &'a [f32],
+    /// Id of what a ray sees with no prism: the floor or the background.
+    pub base_ids: &'a [u8],
+    /// Columns of the pixel grid (rays per row); rows follow from the length.
+    pub cols: usize,
+    /// (camera, column): the lowest azimuth entry (without the camera offset) of a column's
+    /// rays; with [`Rays::col_hi`] it lets [`cast`] skip columns that cannot meet a prism.
+    pub col_lo: &'a [i64],
+    /// (camera, column): the highest azimuth entry of a column's rays.
+    pub col_hi: &'a [i64],
+}
+
+/// Where and with what [`cast`] paints prism textures.
+#[derive(Debug)]
+pub struct Paint<'a> {
+    /// Grey levels per ray, the plain floor and background on entry.
+    pub image: &'a mut [f32],
+    /// Every prism's shaded texture levels, flat: (object, level, row, column).
+    pub tex: &'a [f32],
+    /// Texture rows (all objects padded to the tallest).
+    pub tex_h: usize,
+    /// Texture columns (all objects padded to the longest perimeter).
+    pub tex_w: usize,
+    /// Texture rows per metre of height.
+    pub inv_texel: f32,
+}
+
+/// What every ray sees: [`cast`]'s output, per ray.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Cast {
+    /// Horizontal distance along the ray to the nearest surface (`inf`: background).
+    pub s_best: Vec<f32>,
+    /// Id of the nearest surface: 0 background, 1 floor, 2 target, 3 + i obstacle i.
+    pub ids: Vec<u8>,
+    /// Distance to the target's own surface ignoring everything in front of it, `inf` where
+    /// the ray misses the target.
+    pub s_target: Vec<f32>,
+}
+
+/// Casts every ray of `rays` against the prisms of `table`, nearest surface first; with
+/// `paint`, writes each prism's texture where it is the nearest so far.
+///
+/// `heights` are the prisms' heights and `mount_height` the cameras' height (m). A ray that
+/// passes over a prism's near wall may come down onto its top face.
+pub fn cast(
+    table: &Table,
+    heights: &[f32],
+    rays: Rays<'_>,
+    mount_height: f32,
+    mut paint: Option<Paint<'_>>,
+) -> Result<Cast, RenderError> {
+    let n = rays.az.len();
+    check_len("k", rays.k.len(), n)?;
+    check_len("s_floor", rays.s_floor.len(), n)?;
+    check_len("base_ids", rays.base_ids.len(), n)?;
+    let cols = rays.cols;
+    if cols == 0 || n % (2 * cols) != 0 {
+        return Err(RenderError::Size(format!(
+            "cols: {n} rays are not 2 cameras x rows x {cols} columns"
+        )));
+    }
+    let rows = n / (2 * cols);
+    check_len("col_lo", rays.col_lo.len(), 2 * cols)?;
+    check_len("col_hi", rays.col_hi.len(), 2 * cols)?;
+    let row_len = 2 * table.n_az;
+    let n_obj = heights.len();
+    check_len("table.s_in", table.s_in.len(), n_obj * row_len)?;
+    check_len("table.s_out", table.s_out.len(), n_obj * row_len)?;
+    let tex_base = match (&paint, &table.tex_base) {
+        (Some(p), Some(base)) => {
+            check_len("image", p.image.len(), n)?;
+            if p.tex_h == 0 || p.tex_w == 0 {
+                return Err(RenderError::Size("tex_h and tex_w must be >= 1".into()));
+            }
+            Some(base.as_slice())
+        }
+        (Some(_), None) => {
+            return Err(RenderError::Size(
+                "paint: the table was built without texture".into(),
+            ))
+        }
+        (None, _) => None,
+    };
+    let h = mount_height;
+    let mut s_best = rays.s_floor.to_vec();
+    let mut ids = rays.base_ids.to_vec();
+    let mut s_target = vec![f32::INFINITY; n];
+    for (j, &height) in heights.iter().enumerate() {
+        let s_in = &table.s_in[j * row_len..][..row_len];
+        let s_out = &table.s_out[j * row_len..][..row_len];
+        let id = 2 + j as u8;
+        let rise = height - h;
+        // Only columns whose azimuth entries reach the object's hit entries can meet it (the
+        // others would all look up misses): a pure shortcut, the result is the same.
+        let mut spans = Vec::with_capacity(2 * rows);
+        for c in 0..2 {
+            let entries = &s_in[c * table.n_az..][..table.n_az];
+            let Some(first) = entries.iter().position(|s| s.is_finite()) else {
+                continue;
+            };
+            let last = entries.iter().rposition(|s| s.is_finite()).unwrap_or(first);
+            let (lo_c, hi_c) = (
+                &rays.col_lo[c * cols..][..cols],
+                &rays.col_hi[c * cols..][..cols],
+            );
+            let reach = |u: usize| hi_c[u] >= first as i64 && lo_c[u] <= last as i64;
+            let Some(u0) = (0..cols).find(|&u| reach(u)) else {
+                continue;
+            };
+            let u1 = (0..cols).rfind(|&u| reach(u)).unwrap_or(u0) + 1;
+            for v in 0..rows {
+                let start = (c * rows + v) * cols;
+                spans.push(start + u0..start + u1);
+            }
+        }
+        for r in spans.into_iter().flatten() {
+            // A negative entry wraps to a huge one and fails the same check.
+            let a = rays.az[r] as usize;
+            let Some(&s0) = s_in.get(a) else {
+                return Err(RenderError::Index {
+                    what: "az",
+                    index: rays.az[r],
+                    len: row_len,
+                });
+            };
+            let mut s = s0;
+            if s == f32::INFINITY {
+                continue; // a miss: no hit whatever the elevation
+            }
+            let k = rays.k[r];
+            let z = h + s * k;
+            let mut hit = z >= 0.0 && z <= height;
+            if height < h && z > height {
+                let s_top = rise / k;
+                if s_top >= s && s_top <= s_out[a] {
+                    s = s_top;
+                    hit = true;
+                }
+            }
+            if j == 0 && hit {
+                s_target[r] = s;
+            }
+            if hit && s < s_best[r] {
+                s_best[r] = s;
+                ids[r] = id;
+                if let (Some(p), Some(base)) = (paint.as_mut(), tex_base) {
+                    // The texture row of the wall height the ray first met (z, not the top).
+                    let row = (z * p.inv_texel).clamp(0.0, (p.tex_h - 1) as f32) as i64;
+                    let at = row * p.tex_w as i64 + base[j * row_len + a];
+                    let grey = usize::try_from(at).ok().and_then(|i| p.tex.get(i)).ok_or(
+                        RenderError::Index {
+                            what: "tex",
+                            index: at,
+                            len: p.tex.len(),
+                        },
+                    )?;
+                    p.image[r] = *grey;
+                }
+            }
+        }
+    }
+    Ok(Cast {
+        s_best,
+        ids,
+        s_target,
+    })
+}
+
+/// 8-bit images from painted grey levels: per camera `grey * gain + offset`, plus
+/// `noise_sigma * noise`, clipped to 0..255 and truncated (offsets carry the +0.5 that rounds).
+///
+/// `image` and `noise` are (camera, pixel) with `image.len() / 2` pixels per camera; `noise`
+/// is ignored when `noise_sigma` is 0.
+pub fn finish(
+    image: &[f32],
+    gain: [f32; 2],
+    offset: [f32; 2],
+    noise_sigma: f32,
+    noise: &[f32],
+) -> Result<Vec<u8>, RenderError> {
+    if image.len() % 2 != 0 {
+        return Err(RenderError::Size(format!(
+            "image: expected two cameras' pixels, got an odd length {}",
+            image.len()
+        )));
+    }
+    let noisy = noise_sigma > 0.0;
+    if noisy {
+        check_len("noise", noise.len(), image.len())?;
+    }
+    let per = image.len() / 2;
+    let mut out = vec![0u8; image.len()];
+    for c in 0..2 {
+        let span = c * per..(c + 1) * per;
+        let (g, o) = (gain[c], offset[c]);
+        let pixels = out[span.clone()].iter_mut().zip(&image[span.clone()]);
+        if noisy {
+            for ((p, &grey), &z) in pixels.zip(&noise[span]) {
+                *p = ((grey * g + o) + noise_sigma * z).clamp(0.0, 255.0) as u8;
+            }
+        } else {
+            for (p, &grey) in pixels {
+                *p = (grey * g + o).clamp(0.0, 255.0) as u8;
+            }
+        }
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A unit square prism at x in [2, 3], y in [-0.5, 0.5], 1 m tall, one camera at the
+    /// origin looking along +x (both cameras at the same place).
+    fn square() -> Prisms {
+        // Counter-clockwise edges with outward normals n (inside: n·p <= c).
+        let normals = vec![0.0, -1.0, 1.0, 0.0, 0.0, 1.0, -1.0, 0.0];
+        let starts = vec![2.0, -0.5, 3.0, -0.5, 3.0, 0.5, 2.0, 0.5];
+        let tangents = vec![1.0, 0.0, 0.0, 1.0, -1.0, 0.0, 0.0, -1.0];
+        let texture = TextureMap {
+            inv_texel_h: vec![10.0],
+            ncols: vec![40],
+            level_dist: vec![5.0],
+            obj_stride: 1000,
+            level_stride: 500,
+        };
+        Prisms::new(
+            1,
+            4,
+            normals,
+            starts,
+            tangents,
+            vec![0.0, 1.0, 2.0, 3.0],
+            texture,
+        )
+        .unwrap()
+    }
+
+    /// `offset - normal·camera` for a camera at the origin.
+    fn num_at_origin() -> Vec<f32> {
+        let offsets = [0.5f32, 3.0, 0.5, -2.0];
+        [offsets, offsets].concat()
+    }
+
+    #[test]
+    fn a_ray_straight_ahead_enters_at_two_and_leaves_at_three() {
+        let p = square();
+        let t = p
+            .table(
+                &num_at_origin(),
+                [[0.0; 2]; 2],
+                &[1.0, 0.0],
+                &[0.0, 1.0],
+                0,
+                2,
+                true,
+            )
+            .unwrap();
+        assert_eq!((t.s_in[0], t.s_out[0]), (2.0, 3.0));
+        assert_eq!(t.s_in[1], f32::INFINITY); // looking sideways: a miss
+                                              // Entry on the edge x = 2 (index 3, perimeter 3 m at (2, 0.5)), 0.5 m along it.
+        assert_eq!(t.tex_base.as_ref().unwrap()[0], 35);
+    }
+
+    #[test]
+    fn cast_sees_the_wall_and_the_floor_beyond() {
+        let p = square();
+        let t = p
+            .table(&num_at_origin(), [[0.0; 2]; 2], &[1.0], &[0.0], 0, 1, false)
+            .unwrap();
+        // Two rays per camera: level (k = 0) and steeply down (k = -0.6: floor at 1 m).
+        let az = [0, 0, 1, 1];
+        let k = [0.0, -0.6, 0.0, -0.6];
+        let s_floor = [f32::INFINITY, 1.0, f32::INFINITY, 1.0];
+        let base = [0, 1, 0, 1];
+        let rays = Rays {
+            az: &az,
+            k: &k,
+            s_floor: &s_floor,
+            base_ids: &base,
+            cols: 1,
+            col_lo: &[0, 0],
+            col_hi: &[0, 0],
+        };
+        let out = cast(&t, &[1.0], rays, 0.6, None).unwrap();
+        assert_eq!(out.ids, vec![2, 1, 2, 1]);
+        assert_eq!(out.s_best, vec![2.0, 1.0, 2.0, 1.0]);
+        assert_eq!(out.s_target[0], 2.0);
+        assert_eq!(out.s_target[1], f32::INFINITY);
+    }
+
+    #[test]
+    fn a_low_prism_shows_its_top_face() {
+        let p = square();
+        let t = p
+            .table(&num_at_origin(), [[0.0; 2]; 2], &[1.0], &[0.0], 0, 1, false)
+            .unwrap();
+        // A 0.3 m prism under a 0.6 m camera; a ray falling 0.12 per metre passes over the
+        // near wall (z = 0.36 at 2 m) and meets the top at s = 2.5.
+        let rays = Rays {
+            az: &[0, 1],
+            k: &[-0.12, -0.12],
+            s_floor: &[5.0, 5.0],
+            base_ids: &[1, 1],
+            cols: 1,
+            col_lo: &[0, 0],
+            col_hi: &[0, 0],
+        };
+        let out = cast(&t, &[0.3], rays, 0.6, None).unwrap();
+        assert_eq!(out.ids, vec![2, 2]);
+        assert!((out.s_best[0] - 2.5).abs() < 1e-6);
+    }
+
+    #[test]
+    fn bad_input_is_an_error_not_a_panic() {
+        let p = square();
+        let err = p.table(&[0.0; 3], [[0.0; 2]; 2], &[1.0], &[0.0], 0, 1, false);
+        assert!(matches!(err, Err(RenderError::Length { what: "num", .. })));
+        let err = p.table(&num_at_origin(), [[0.0; 2]; 2], &[1.0], &[0.0], 1, 1, false);
+        assert!(matches!(err, Err(RenderError::Size(_))));
+        let t = p
+            .table(&num_at_origin(), [[0.0; 2]; 2], &[1.0], &[0.0], 0, 1, false)
+            .unwrap();
+        let rays = Rays {
+            az: &[7, 1],
+            k: &[0.0, 0.0],
+            s_floor: &[1.0, 1.0],
+            base_ids: &[1, 1],
+            cols: 1,
+            col_lo: &[0, 0],
+            col_hi: &[0, 0],
+        };
+        let err = cast(&t, &[1.0], rays, 0.6, None);
+        assert_eq!(
+            err,
+            Err(RenderError::Index {
+                what: "az",
+                index: 7,
+                len: 2
+            })
+        );
+        assert!(finish(&[1.0; 3], [1.0; 2], [0.0; 2], 0.0, &[]).is_err());
+        assert!(finish(&[1.0; 4], [1.0; 2], [0.0; 2], 1.0, &[0.0; 3]).is_err());
+    }
+
+    #[test]
+    fn finish_applies_gain_offset_noise_and_clips() {
+        let out = finish(
+            &[100.0, 300.0, 100.0, -5.0],
+            [1.0, 0.5],
+            [0.5, 4.5],
+            2.0,
+            &[0.25, 0.0, -1.0, 0.0],
+        )
+        .unwrap();
+        assert_eq!(out, vec![101, 255, 52, 2]);
+    }
+}
