@@ -8,10 +8,12 @@ it: the busy case), seeded random primitives, reset on termination. The numpy pa
 renderer's reference code (``SceneRenderer(native=False)``, the code on main before the native
 caster); both give byte-equal images, so the episodes are the same step for step (checked).
 
-Rows: env steps/s (render + pipeline + oracle + world, resets included) and, per step, the
-CPU time of the render pair, of the pipeline step and of the oracle's sparse geometry, each
-the median over the steps. Times are CPU time of this process (``time.process_time``), which
-a busy machine inflates less than wall time; the ratio is what to quote.
+Rows: env steps/s (render + pipeline + oracle + world; the median over the rounds) and the
+mean CPU time per call of the render pair, of the pipeline step and of the oracle's sparse
+geometry (means, not medians: the oracle casts nothing when the target is out of view, so
+its median hides the cost of the steps that see it). Times are CPU time of this process
+(``time.process_time``), which a busy machine inflates less than wall time; the ratio is what
+to quote.
 """
 
 from __future__ import annotations
@@ -117,7 +119,7 @@ def main() -> None:
         if seen[0] != seen[1]:
             raise SystemExit("the native and numpy paths saw different states")
     med = {n: statistics.median(v) for n, v in per_step.items()}
-    print(f"vision mode, {args.steps} steps x {args.rounds} rounds per path (CPU time, medians)")
+    print(f"vision mode, {args.steps} steps x {args.rounds} rounds per path (CPU time)")
     print(f"{'':<28}{'numpy (main)':>14}{'native':>12}{'ratio':>8}")
     print(
         f"{'env steps/s':<28}{1 / med[False]:>14.1f}{1 / med[True]:>12.1f}"
@@ -128,10 +130,13 @@ def main() -> None:
         ("pipeline", "pipeline step, ms"),
         ("geometry", "oracle geometry, ms"),
     ):
-        a = statistics.median(parts[False][name]) * 1e3
-        b = statistics.median(parts[True][name]) * 1e3
+        a = statistics.mean(parts[False][name]) * 1e3
+        b = statistics.mean(parts[True][name]) * 1e3
         print(f"{label:<28}{a:>14.3f}{b:>12.3f}{a / b:>7.2f}x")
-    print(f"{'whole step, ms':<28}{med[False] * 1e3:>14.3f}{med[True] * 1e3:>12.3f}")
+    print(
+        f"{'whole step, ms':<28}{med[False] * 1e3:>14.3f}{med[True] * 1e3:>12.3f}"
+        f"{med[False] / med[True]:>7.2f}x"
+    )
 
 
 if __name__ == "__main__":

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import resource
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -76,11 +77,18 @@ class ShortVisionRandom:
         return env, policy_for
 
 
+def _children_cpu() -> float:
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
+
+
 def test_vision_mode_episodes_are_the_same_in_two_workers() -> None:
     # Starts near the target, so that the vision sees it and the pipeline carries state.
     layouts = easy_starts(heldout_layouts("paper", 4))
     one = run_episodes(ShortVisionRandom(3), layouts, seed=3, workers=1)
+    before = _children_cpu()
     two = run_episodes(ShortVisionRandom(3), layouts, seed=3, workers=2)
+    assert _children_cpu() > before  # the episodes ran in worker processes
     assert one == two
     assert all(isinstance(r, EpisodeResult) for r in one) and len(one) == 4
 
