@@ -109,9 +109,10 @@ def test_bad_workers_are_refused(capsys: pytest.CaptureFixture[str]) -> None:
     for bad in (0, -1, 1.5, True):
         with pytest.raises(ValueError, match="workers"):
             check_workers(bad)  # type: ignore[arg-type]
-    with pytest.raises(SystemExit):
-        main(["evaluate", "--baseline", "random", "--workers", "0"])
-    assert "--workers" in capsys.readouterr().err
+    for command in (["evaluate", "--baseline", "random"], ["demo"]):
+        with pytest.raises(SystemExit):
+            main([*command, "--workers", "0"])
+        assert "--workers: must be an integer >= 1, got '0'" in capsys.readouterr().err
     with pytest.raises(ValueError, match="workers"):
         run_episodes(RandomSource("paper", "oracle"), heldout_layouts("paper", 1), workers=0)
 

@@ -27,7 +27,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from stereo_sketch.learn.parallel import default_workers
+from stereo_sketch.learn.parallel import default_workers, parse_workers
 
 
 def _subcommand(argv: list[str], capture: bool = False) -> tuple[int, str]:
@@ -168,7 +168,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--out", default="runs/demo", help="output folder")
     p.add_argument(
         "--workers",
-        type=int,
+        type=parse_workers,
         default=default_workers(),
         help="processes for the evaluations (default: every core); the results do not depend on it",
     )

@@ -28,7 +28,7 @@ from stereo_sketch.learn.evaluation import (
     heldout_layouts,
     summarise,
 )
-from stereo_sketch.learn.parallel import check_workers, default_workers, run_episodes
+from stereo_sketch.learn.parallel import default_workers, parse_workers, run_episodes
 from stereo_sketch.learn.policy_file import PolicyFileError
 from stereo_sketch.sim.layout import Layout
 from stereo_sketch.sim.scenarios import SCENARIOS
@@ -145,16 +145,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("--json", metavar="FILE", help="write the JSON here instead of stdout")
     p.add_argument(
         "--workers",
-        type=_workers,
+        type=parse_workers,
         default=default_workers(),
         help="processes running episodes (default: every core); the results do not depend on it",
     )
     p.set_defaults(run=run)
-
-
-def _workers(text: str) -> int:
-    """``--workers``: an integer >= 1."""
-    try:
-        return check_workers(int(text))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}") from None

@@ -19,6 +19,7 @@ same on every platform. ``workers=1`` runs the same code in this process, with n
 
 from __future__ import annotations
 
+import argparse
 import multiprocessing
 import os
 from collections.abc import Callable
@@ -50,6 +51,14 @@ def check_workers(workers: int) -> int:
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
     return workers
+
+
+def parse_workers(text: str) -> int:
+    """``--workers`` on a command line: an integer >= 1 (an argparse error otherwise)."""
+    try:
+        return check_workers(int(text))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}") from None
 
 
 # The worker's runner: built from its factory on the first episode, kept for the next ones.
