@@ -7,7 +7,8 @@ It runs the paper's whole procedure with the other subcommands, into one output 
    hidden state. The budget is in episodes (:data:`DEMO_EPISODES`, :data:`DEMO_MEMORY_EPISODES`),
    so every run learns the same thing; ``--minutes`` time-boxes it instead (CPU minutes);
 2. ``evaluate`` on 30 held-out layouts (enough for an interval that means something), with
-   oracle states and with vision states, and with oracle states from starts moved 1.2–1.5 m
+   oracle states and with vision states (its episodes in ``--workers`` processes, every core
+   by default), and with oracle states from starts moved 1.2–1.5 m
    from the target (``--easy-starts``: the approach and the final manoeuvre apart from getting
    past the obstacle);
 3. ``episode``: a held-out episode in vision mode from the layout's own start and one from
@@ -31,6 +32,7 @@ from pathlib import Path
 from typing import Any
 
 from stereo_sketch.commands.args import non_negative_int, positive_float, positive_int
+from stereo_sketch.learn.parallel import default_workers, parse_workers
 from stereo_sketch.paths import output_folder
 
 DEMO_EPISODES = 2_000
@@ -144,6 +146,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"[{step}/5] evaluating in {mode} mode on {args.count} {where}", flush=True)
         argv = ["evaluate", *common, "--obs-mode", mode, "--count", str(args.count)]
         argv += ["--seed", str(args.seed), "--json", str(out / f"{name}.json")]
+        argv += ["--workers", str(args.workers)]
         status, text = _shown([*argv, *(["--easy-starts"] if easy else [])])
         if status != 0:
             return status
@@ -216,6 +219,12 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="runs/demo", help="output folder")
+    p.add_argument(
+        "--workers",
+        type=parse_workers,
+        default=default_workers(),
+        help="processes for the evaluations (default: every core); the results do not depend on it",
+    )
     p.set_defaults(run=run)
 
 
