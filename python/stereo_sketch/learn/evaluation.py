@@ -83,6 +83,8 @@ class EpisodeResult:
         actions: learner actions (held primitives).
         primitives: control periods.
         metres: path length driven (m).
+        false_goal: the episode ended on a goal only the vision saw (vision mode: the observed
+            state was the goal, the true one was not); a failure, counted apart.
     """
 
     layout: str
@@ -92,18 +94,20 @@ class EpisodeResult:
     actions: int
     primitives: int
     metres: float
+    false_goal: bool = False
 
 
 @dataclass(frozen=True, slots=True)
 class Summary:
     """Rates with Wilson intervals; actions and metres to the goal (successes only) with
-    bootstrap intervals."""
+    bootstrap intervals. ``false_goal``: episodes that ended on a goal only the vision saw."""
 
     episodes: int
     success: Interval
     collision: Interval
     actions_to_goal: Interval
     metres_to_goal: Interval
+    false_goal: Interval
 
     def to_json(self) -> dict[str, Any]:
         """A JSON-ready dict."""
@@ -111,6 +115,7 @@ class Summary:
             "episodes": self.episodes,
             "success_rate": self.success.to_json(),
             "collision_rate": self.collision.to_json(),
+            "false_goal_rate": self.false_goal.to_json(),
             "mean_actions_to_goal": self.actions_to_goal.to_json(),
             "mean_metres_to_goal": self.metres_to_goal.to_json(),
         }
@@ -120,6 +125,7 @@ class Summary:
         rows = [
             ("success rate", self.success),
             ("collision rate", self.collision),
+            ("false goal rate", self.false_goal),
             ("mean actions to goal", self.actions_to_goal),
             ("mean metres to goal", self.metres_to_goal),
         ]
@@ -145,6 +151,7 @@ def summarise(results: list[EpisodeResult], seed: int = 0) -> Summary:
         collision=wilson(sum(r.collision for r in results), n),
         actions_to_goal=mean_interval([float(r.actions) for r in wins], rng),
         metres_to_goal=mean_interval([r.metres for r in wins], rng),
+        false_goal=wilson(sum(r.false_goal for r in results), n),
     )
 
 
@@ -179,15 +186,17 @@ def run_episode(
         pose = new_pose
         if on_step is not None:
             on_step(before, action, info)
+    success = bool(info.get("oracle_goal", info.get("goal", False)))
     return EpisodeResult(
         layout=layout.name,
         # In vision mode the env stops when the vision says goal; success is the true goal.
-        success=bool(info.get("oracle_goal", info.get("goal", False))),
+        success=success,
         collision=bool(info.get("collision", False)),
         truncated=bool(truncated),
         actions=actions,
         primitives=primitives,
         metres=metres,
+        false_goal=bool(info.get("goal", False)) and not success,
     )
 
 
