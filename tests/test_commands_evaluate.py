@@ -7,9 +7,12 @@ import argparse
 import itertools
 import json
 from pathlib import Path
+from typing import Any, SupportsFloat
 
+import gymnasium as gym
 import numpy as np
 import pytest
+from gymnasium import spaces
 
 from stereo_sketch.actions import Wheel, action_of
 from stereo_sketch.cli import main
@@ -20,7 +23,13 @@ from stereo_sketch.commands.episode import (
     play,
     table2,
 )
-from stereo_sketch.learn.evaluation import EpisodeResult, easy_starts, heldout_layouts, summarise
+from stereo_sketch.learn.evaluation import (
+    EpisodeResult,
+    easy_starts,
+    heldout_layouts,
+    run_episode,
+    summarise,
+)
 from stereo_sketch.learn.policy_file import PolicyFile, stereo_state_space, write_policy
 from stereo_sketch.learn.qlearner import QLearner
 from stereo_sketch.sim.scenarios import load_heldout
@@ -165,3 +174,65 @@ def test_episode_outcome_names() -> None:
     assert outcome_name({**base, "collision": True}) == "collision"
     assert outcome_name({**base, "truncated": True}) == "truncated"
     assert "vision said goal" in outcome_name(base)
+
+
+class _EndsAtOnce(gym.Env[int, int]):
+    """One step, ending with the given ``info`` (what the vision-mode env reports at its end)."""
+
+    def __init__(self, info: dict[str, bool]) -> None:
+        self.observation_space = spaces.Discrete(2)  # type: ignore[assignment]
+        self.action_space = spaces.Discrete(1)  # type: ignore[assignment]
+        self.info = info
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[int, dict[str, Any]]:
+        super().reset(seed=seed)
+        return 0, {}
+
+    def step(self, action: int) -> tuple[int, SupportsFloat, bool, bool, dict[str, Any]]:
+        return 1, float(self.info.get("goal", False)), True, False, dict(self.info)
+
+
+@pytest.mark.parametrize(
+    ("info", "success", "false_goal"),
+    [
+        ({"goal": True, "oracle_goal": False, "collision": False}, False, True),  # vision only
+        ({"goal": True, "oracle_goal": True, "collision": False}, True, False),
+        ({"goal": False, "oracle_goal": False, "collision": True}, False, False),
+        ({"goal": True, "collision": False}, True, False),  # oracle mode: no oracle_goal key
+    ],
+)
+def test_a_goal_only_the_vision_saw_is_a_false_goal(
+    info: dict[str, bool], success: bool, false_goal: bool
+) -> None:
+    layout = load_heldout("paper")[0]
+    r = run_episode(_EndsAtOnce(info), lambda _s: 0, layout)
+    assert (r.success, r.false_goal) == (success, false_goal)
+
+
+def test_false_goals_are_counted_in_the_summary_table_and_json() -> None:
+    results = [
+        EpisodeResult(f"l{i}", i < 5, False, False, 3, 30, 1.0, false_goal=i >= 7)
+        for i in range(10)
+    ]
+    s = summarise(results)
+    assert s.false_goal.value == pytest.approx(0.3)
+    assert s.false_goal.low < 0.3 < s.false_goal.high
+    assert s.to_json()["false_goal_rate"]["value"] == pytest.approx(0.3)
+    assert "false goal rate" in s.table()
+    assert summarise(results[:5]).false_goal.value == 0.0
+
+
+def test_evaluate_in_vision_mode_reports_false_goals(
+    policy_path: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "eval.json"
+    args = ["evaluate", "--policy", str(policy_path), "--count", "1", "--obs-mode", "vision"]
+    assert main([*args, "--json", str(out)]) == 0
+    assert "false goal rate" in capsys.readouterr().out
+    data = json.loads(out.read_text())
+    (result,) = data["results"].values()
+    episode = result["episodes"][0]
+    assert "false_goal_rate" in result["summary"] and isinstance(episode["false_goal"], bool)
+    assert not (episode["false_goal"] and episode["success"])

@@ -1,6 +1,7 @@
 """``stereo-sketch evaluate``: a policy on the held-out layouts, with 95% intervals.
 
-Prints success rate, collision rate, and mean actions and metres to the goal (over the
+Prints success rate, collision rate, the false goal rate (vision mode: episodes that ended on
+a goal only the vision saw, a failure), and mean actions and metres to the goal (over the
 successful episodes) as a table, and writes the same with every episode as JSON (``--json``).
 ``--baseline random`` / ``privileged`` evaluates a baseline on the same layouts instead of (or
 beside, with ``--policy``) the policy. ``--count`` takes more held-out layouts than the 10
