@@ -19,9 +19,10 @@ trajectory, each over the held-out paper layouts, every episode to its end (goal
   saw ends it as a *false goal*;
 - ``oracle``: the same policy driven by the oracle's states while the vision runs alongside on
   every frame (the trajectories the policy was trained on); the episode ends on the true goal;
-- ``scripted``: a search that the policy would not drive by itself: a full turn left, an
-  approach along the map-based planner's path (which passes the obstacle), a full turn right,
-  backing up, standing still, another approach, and again, until the true goal or the end;
+- ``scripted``: a search that the policy would not drive by itself: a full turn left, backing
+  up, standing still, an approach along the map-based planner's path (which passes the
+  obstacle), a full turn right, another approach, and again, until the true goal or the end
+  (a spin or a back-up waits, approaching, until there is room for it);
 - ``short``: the short-episode bench's own episodes (state_accuracy.py's seeds, levels and
   scripted driving, ``--short-episodes`` × ``--short-steps``), counted the same way, so every
   table shows its figures beside the closed-loop ones.
@@ -65,6 +66,7 @@ from stereo_sketch.sim.camera import CameraConfig
 from stereo_sketch.sim.env import EnvConfig, StereoSketchEnv
 from stereo_sketch.sim.layout import Layout, Pose
 from stereo_sketch.sim.oracle import OracleStatus
+from stereo_sketch.sim.planner import polygon_distance
 from stereo_sketch.sim.world import CollisionType
 from stereo_sketch.sim.wrappers import HoldUntilChange
 from stereo_sketch.states import GOAL_ID, ImageStatus
@@ -229,27 +231,59 @@ def search_schedule(config: EnvConfig) -> list[tuple[int, int]]:
     turn = full_turn_primitives(config)
     return [
         (SPIN_LEFT, turn),
-        (APPROACH, 40),
-        (SPIN_RIGHT, turn),
         (BACK, 8),
         (STAND, 10),
-        (APPROACH, 40),
+        (APPROACH, 30),
+        (SPIN_RIGHT, turn),
+        (APPROACH, 30),
     ]
 
 
+ROOM_MARGIN = 0.05
+"""Spins and backing up wait for this much room (m) beyond the footprint's circumradius."""
+
+
+def has_room(layout: Layout, config: EnvConfig, pose: Pose, back: float = 0.0) -> bool:
+    """Whether the robot can spin on the spot at ``pose`` (and at ``back`` m behind it)
+    without touching the target, an obstacle or the arena's wall."""
+    radius = config.world.robot.circumradius + ROOM_MARGIN
+    fx, fy = pose.forward
+    w, h = layout.arena
+    for t in (0.0, back):
+        x, y = np.array([pose.x - t * fx]), np.array([pose.y - t * fy])
+        if not (radius <= x[0] <= w - radius and radius <= y[0] <= h - radius):
+            return False
+        for prism in (layout.target, *layout.obstacles):
+            if polygon_distance(prism, x, y)[0] < radius:
+                return False
+    return True
+
+
 def run_scripted(env: FrameLog, layout: Layout, seed: int) -> None:
-    """The scripted search on ``layout`` until the true goal, a collision or the step limit."""
+    """The scripted search on ``layout`` until the true goal, a collision or the step limit.
+
+    A spin or a back-up waits for room (:func:`has_room`): until then the approach goes on, so
+    near the obstacle and at the target the planner drives (and the episode ends at the goal).
+    """
     cfg = env.base.config
     planner = PrivilegedController(layout, cfg.world.robot, cfg.world.control_period)
-    schedule = search_schedule(cfg)
+    robot = cfg.world.robot
     env.reset(seed=seed, options={"layout": layout})
     while True:
-        for action, count in schedule:
-            for _ in range(count):
+        for action, count in search_schedule(cfg):
+            back = count * robot.wheel_speed * cfg.world.control_period if action == BACK else 0.0
+            waits = action in (SPIN_LEFT, SPIN_RIGHT, BACK)
+            n = 0
+            while n < count:
                 pose: Pose = env.base.pose
-                _, _, terminated, truncated, _ = env.step(
-                    planner(pose) if action == APPROACH else action
-                )
+                if action == APPROACH or (waits and not has_room(layout, cfg, pose, back)):
+                    primitive = planner(pose)
+                else:
+                    primitive, n = action, n + 1
+                    waits = False  # a spin once begun goes round
+                if action == APPROACH:
+                    n += 1
+                _, _, terminated, truncated, _ = env.step(primitive)
                 if terminated or truncated:
                     return
 
@@ -622,8 +656,8 @@ def tables(r: dict[str, Any]) -> str:
     return "\n".join(out)
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Prints the tables; writes JSON when asked."""
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    """The command line, checked: counts >= 1, ``--first`` >= 0."""
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--policy", type=Path, help="policy file (default: train a small one)")
     p.add_argument("--count", type=int, default=5, help="held-out paper layouts")
@@ -645,6 +679,12 @@ def main(argv: list[str] | None = None) -> int:
             p.error(f"--{name.replace('_', '-')} must be >= 1")
     if args.first < 0:
         p.error("--first must be >= 0")
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Prints the tables; writes JSON when asked."""
+    args = parse_args(argv)
     r = run(args)
     print(tables(r))
     if args.json:
