@@ -107,6 +107,8 @@ class ImageFrame:
             target in this image's view (0 while it is in view).
         truth_col, seen_col: the target's centre column (px), where each has one.
         truth_disp, seen_disp: the target's disparity (px), where each has one.
+        track: the vision tracker's own state (``CameraOutput.track_state``): ``unselected``
+            while the camera has no target chosen (it was out of view at the start).
     """
 
     truth: ImageStatus
@@ -116,6 +118,7 @@ class ImageFrame:
     seen_col: float | None = None
     truth_disp: float | None = None
     seen_disp: float | None = None
+    track: str = "visible"
 
 
 @dataclass
@@ -206,6 +209,7 @@ class FrameLog(gym.Wrapper[int, int, int, int]):
                     None if fraction is None else fraction * width,
                     None if m is None else m.disparity_px,
                     cam.disparity_px if seen.lost is None else None,
+                    cam.track_state,
                 )
             )
 
@@ -351,6 +355,8 @@ def cause_of(frame: ImageFrame) -> str | None:
         return None
     if truth.lost is None and seen.lost is not None:
         assert truth.appearance is not None
+        if frame.track == "unselected":
+            return "in view, no target chosen"
         return f"in view ({truth.appearance.short}), said lost"
     if truth.lost is not None and seen.lost is None:
         return "lost, said in view"

@@ -71,6 +71,8 @@ def test_each_wrong_frame_has_one_cause(bench: ModuleType) -> None:
     frame = bench.ImageFrame
     assert bench.cause_of(frame(NO_C_M, NO_C_M)) is None
     assert bench.cause_of(frame(LO_C_M, LOST_L)) == "in view (LO), said lost"
+    unselected = frame(LO_C_M, LOST_L, track="unselected")
+    assert bench.cause_of(unselected) == "in view, no target chosen"
     assert bench.cause_of(frame(LOST_L, NO_C_M)) == "lost, said in view"
     assert bench.cause_of(frame(LOST_L, LOST_R, 90.0)) == "lost side, turned < 180°"
     assert bench.cause_of(frame(LOST_L, LOST_R, 200.0)) == "lost side, turned ≥ 180°"
