@@ -1,7 +1,7 @@
 """How often the vision's per-image status agrees with the oracle's on whole closed-loop episodes.
 
     .venv/bin/python benches/closed_loop_accuracy.py [--policy FILE] [--count 5] [--first 0]
-        [--kinds vision oracle scripted short] [--max-steps 500]
+        [--easy-starts] [--kinds vision oracle scripted short] [--max-steps 500]
         [--short-episodes 30] [--short-steps 40] [--short-seed 0]
         [--train-episodes 1500] [--train-memory-episodes 1000] [--out runs/closed_loop]
         [--json out.json]
@@ -12,7 +12,8 @@ target lost, one-primitive zig-zags near the goal) does not show there. This ben
 same agreement (per image: the whole status; appearance, position and disparity where both the
 oracle and the vision see the target; the lost side where both say lost) on four kinds of
 trajectory, each over the held-out paper layouts, every episode to its end (goal, collision or
-``--max-steps`` primitives, 500 by default as in evaluation):
+``--max-steps`` primitives, 500 by default as in evaluation; ``--easy-starts`` moves the starts
+1.2-1.5 m from the target as ``evaluate --easy-starts`` does):
 
 - ``vision``: the policy driven by the vision, as ``evaluate --obs-mode vision`` runs it (held
   actions, its memory); the episode ends when the vision says goal, so a goal only the vision
@@ -60,7 +61,7 @@ import state_accuracy
 from stereo_sketch.actions import N_ACTIONS, Wheel, action_of
 from stereo_sketch.commands.common import describe, load_policy
 from stereo_sketch.learn.baselines import PrivilegedController
-from stereo_sketch.learn.evaluation import heldout_layouts
+from stereo_sketch.learn.evaluation import easy_starts, heldout_layouts
 from stereo_sketch.learn.policy_file import PolicyFile
 from stereo_sketch.sim.camera import CameraConfig
 from stereo_sketch.sim.env import EnvConfig, StereoSketchEnv
@@ -524,6 +525,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     """Drives every kind and returns the summary per kind (and the configuration)."""
     cfg = EnvConfig(max_steps=args.max_steps)
     layouts = heldout_layouts("paper", args.first + args.count, cfg)[args.first :]
+    if args.easy_starts:
+        layouts = easy_starts(layouts)
     needs_policy = {"vision", "oracle"} & set(args.kinds)
     policy_path: Path | None = None
     policy: PolicyFile | None = None
@@ -534,6 +537,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "policy": str(policy_path) if policy_path else None,
         "policy_facts": describe(policy) if policy is not None else None,
         "layouts": [lay.name for lay in layouts],
+        "easy_starts": bool(args.easy_starts),
         "max_steps": args.max_steps,
         "short": {"episodes": args.short_episodes, "steps": args.short_steps},
         "kinds": {},
@@ -668,6 +672,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--policy", type=Path, help="policy file (default: train a small one)")
     p.add_argument("--count", type=int, default=5, help="held-out paper layouts")
     p.add_argument("--first", type=int, default=0, help="skip this many held-out layouts")
+    p.add_argument(
+        "--easy-starts",
+        action="store_true",
+        help="starts moved 1.2-1.5 m from the target, as evaluate --easy-starts",
+    )
     p.add_argument("--kinds", nargs="+", choices=KINDS, default=list(KINDS))
     p.add_argument("--max-steps", type=int, default=500, help="primitives per episode")
     p.add_argument("--seed", type=int, default=0, help="seeds the resets (seed + layout index)")

@@ -198,3 +198,12 @@ def test_bad_arguments_are_refused(bench: ModuleType, capsys: pytest.CaptureFixt
             bench.main(argv)
         assert exc.value.code == 2
     assert "--first must be >= 0" in capsys.readouterr().err
+
+
+def test_easy_starts_move_the_scripted_start_near_the_target(bench: ModuleType) -> None:
+    args = ["--kinds", "scripted", "--count", "1", "--max-steps", "3", "--easy-starts"]
+    r = bench.run(bench.parse_args(args))
+    assert r["easy_starts"] and r["kinds"]["scripted"]["episodes"] == 1
+    layout = bench.easy_starts(load_heldout("paper")[:1])[0]
+    tx, ty = layout.target.centre
+    assert math.hypot(tx - layout.robot.x, ty - layout.robot.y) < 1.6
