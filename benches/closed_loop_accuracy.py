@@ -78,6 +78,9 @@ LONG_RUN = 20
 """Error runs longer than this many frames count as long."""
 SHORT_RUN = 3
 """Error runs of at most this many frames count as short (the issue's target: 95 % of runs)."""
+OTHER_REGION_PX = 48.0
+"""A wrong frame whose target column lies farther than this (three grid cells) from the
+oracle's is sorted under "another region tracked" (an obstacle taken for the target)."""
 RUN_BUCKETS = ((1, 1), (2, 3), (4, 10), (11, 20), (21, 100), (101, 10**9))
 
 
@@ -350,7 +353,9 @@ def error_runs(wrong: Iterable[bool]) -> list[int]:
 
 
 def cause_of(frame: ImageFrame) -> str | None:
-    """The one cause a wrong frame is sorted into (None when the whole status agrees)."""
+    """The one cause a wrong frame is sorted into (None when the whole status agrees), in this
+    order: seen against lost, the lost side, another region tracked, appearance, position,
+    disparity."""
     truth, seen = frame.truth, frame.seen
     if truth == seen:
         return None
@@ -365,6 +370,12 @@ def cause_of(frame: ImageFrame) -> str | None:
         return (
             "lost side, turned < 180°" if frame.turned_deg < 180.0 else "lost side, turned ≥ 180°"
         )
+    if (
+        frame.truth_col is not None
+        and frame.seen_col is not None
+        and abs(frame.seen_col - frame.truth_col) > OTHER_REGION_PX
+    ):
+        return "another region tracked"
     if truth.appearance != seen.appearance:
         return "appearance"
     if truth.position != seen.position:
@@ -389,6 +400,43 @@ def _median(values: list[float]) -> float:
     return round(float(np.median(values)), 1) if values else float("nan")
 
 
+def take_backs(seq: list[ImageFrame]) -> list[tuple[float, int | None]]:
+    """For each true re-entry (the target lost in the oracle's previous frame, in view in this
+    one): the robot's turn (degrees) while it was lost, and how many frames later the vision
+    has it in view again, or None when it does not before the oracle loses it again or the
+    episode ends."""
+    out: list[tuple[float, int | None]] = []
+    for k in range(1, len(seq)):
+        if seq[k - 1].truth.lost is None or seq[k].truth.lost is not None:
+            continue
+        delay = None
+        for j in range(k, len(seq)):
+            if seq[j].truth.lost is not None:
+                break
+            if seq[j].seen.lost is None:
+                delay = j - k
+                break
+        out.append((seq[k - 1].turned_deg, delay))
+    return out
+
+
+def _take_back_summary(events: list[tuple[float, int | None]]) -> dict[str, Any]:
+    def part(ev: list[tuple[float, int | None]]) -> dict[str, Any]:
+        delays = [d for _, d in ev if d is not None]
+        return {
+            "re_entries": len(ev),
+            "within_3_frames_pct": _pct(sum(d <= SHORT_RUN for d in delays), len(ev)),
+            "never_pct": _pct(len(ev) - len(delays), len(ev)),
+            "median_delay_frames": _median([float(d) for d in delays]),
+        }
+
+    return {
+        "all": part(events),
+        "turned < 180°": part([e for e in events if e[0] < 180.0]),
+        "turned ≥ 180°": part([e for e in events if e[0] >= 180.0]),
+    }
+
+
 def summarise(sequences: list[list[ImageFrame]], camera: CameraConfig) -> dict[str, Any]:
     """Agreement, error runs and causes over image sequences (one per image per episode).
 
@@ -406,7 +454,9 @@ def summarise(sequences: list[list[ImageFrame]], camera: CameraConfig) -> dict[s
     outward_wrong_pos: list[float] = []
     disp_error: list[float] = []
     near_px = 60.0
+    events: list[tuple[float, int | None]] = []
     for seq in sequences:
+        events += take_backs(seq)
         wrong = [f.truth != f.seen for f in seq]
         lengths = error_runs(wrong)
         runs += lengths
@@ -493,6 +543,7 @@ def summarise(sequences: list[list[ImageFrame]], camera: CameraConfig) -> dict[s
             "position class wrong": _median(outward_wrong_pos),
         },
         "disparity_error_px_median_where_wrong": _median(disp_error),
+        "take_back": _take_back_summary(events),
     }
 
 
@@ -623,6 +674,14 @@ def tables(r: dict[str, Any]) -> str:
             for k in ks
         ]
         out.append(row(f"lost side, turned {turn} (images)", vals))
+    out.append("")
+    out.append("take-back: the target re-enters the view (oracle); the vision has it again")
+    out.append(head)
+    for part in ("all", "turned < 180°", "turned ≥ 180°"):
+        tb = [k["take_back"][part] for k in ks]
+        out.append(row(f"re-entries, {part}", [t["re_entries"] for t in tb]))
+        out.append(row("  within 3 frames (%)", [t["within_3_frames_pct"] for t in tb]))
+        out.append(row("  never in that spell (%)", [t["never_pct"] for t in tb]))
     out.append("")
     out.append("error runs (consecutive wrong frames of one image)")
     out.append(head)

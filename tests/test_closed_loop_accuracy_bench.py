@@ -80,16 +80,19 @@ def test_each_wrong_frame_has_one_cause(bench: ModuleType) -> None:
     assert bench.cause_of(frame(NO_C_M, LO_C_M)) == "appearance"
     assert bench.cause_of(frame(NO_C_M, NO_R_M)) == "position"
     assert bench.cause_of(frame(NO_C_M, NO_C_N)) == "disparity"
+    far_off = frame(NO_C_M, NO_R_M, 0.0, 100.0, 200.0)  # 100 px off: an obstacle, say
+    assert bench.cause_of(far_off) == "another region tracked"
+    assert bench.cause_of(frame(NO_C_M, NO_R_M, 0.0, 150.0, 180.0)) == "position"
 
 
 def test_summary_counts_agreement_runs_and_causes(bench: ModuleType) -> None:
     frame = bench.ImageFrame
     # One image: 25 frames said lost while in view, one right, one with the wrong lost side.
     seq = [frame(NO_C_M, LOST_L)] * 25 + [frame(NO_C_M, NO_C_M), frame(LOST_L, LOST_R, 10.0)]
-    # The other: four frames seen by both, one of them at the wrong position (200 px, oracle
-    # 150 px: 50 px outward, right of the centre of the 256-px image).
+    # The other: four frames seen by both, one of them at the wrong position (180 px, oracle
+    # 150 px: 30 px outward, right of the centre of the 256-px image).
     other = [frame(NO_C_M, NO_C_M, 0.0, 150.0, 150.0, 30.0, 30.0)] * 3
-    other.append(frame(NO_C_M, NO_R_M, 0.0, 150.0, 200.0, 30.0, 31.0))
+    other.append(frame(NO_C_M, NO_R_M, 0.0, 150.0, 180.0, 30.0, 31.0))
     s = bench.summarise([seq, other], CameraConfig())
     assert s["images"] == 31 and s["wrong_images"] == 27
     assert s["whole_status_pct"] == round(100 * 4 / 31, 1)
@@ -110,8 +113,8 @@ def test_summary_counts_agreement_runs_and_causes(bench: ModuleType) -> None:
         "in_runs_gt_20_pct": 100.0,
     }
     assert causes["position"]["images"] == 1 and causes["position"]["in_runs_gt_20_pct"] == 0.0
-    assert s["outward_px_median"]["position class wrong"] == 50.0
-    assert s["outward_px_median"]["disparity < 60 px"] == 0.0  # median of 0, 0, 0, 50
+    assert s["outward_px_median"]["position class wrong"] == 30.0
+    assert s["outward_px_median"]["disparity < 60 px"] == 0.0  # median of 0, 0, 0, 30
 
 
 def test_the_oracle_driven_env_observes_the_truth_with_the_vision_alongside(
@@ -207,3 +210,29 @@ def test_easy_starts_move_the_scripted_start_near_the_target(bench: ModuleType) 
     layout = bench.easy_starts(load_heldout("paper")[:1])[0]
     tx, ty = layout.target.centre
     assert math.hypot(tx - layout.robot.x, ty - layout.robot.y) < 1.6
+
+
+def test_take_backs_time_the_vision_after_each_true_re_entry(bench: ModuleType) -> None:
+    frame = bench.ImageFrame
+    seq = [
+        frame(NO_C_M, NO_C_M),
+        frame(LOST_L, LOST_L, 30.0),
+        frame(LOST_L, LOST_L, 200.0),
+        frame(NO_C_M, LOST_L),  # back in view after 200°: the vision takes it back 2 later
+        frame(NO_C_M, LOST_L),
+        frame(NO_C_M, NO_C_M),
+        frame(LOST_R, LOST_R, 10.0),
+        frame(NO_C_M, LOST_R),  # back after 10°, lost again before the vision has it
+        frame(LOST_R, LOST_R, 5.0),
+        frame(NO_C_M, NO_C_M),  # back after 5°, taken back at once
+    ]
+    assert bench.take_backs(seq) == [(200.0, 2), (10.0, None), (5.0, 0)]
+    s = bench.summarise([seq], CameraConfig())["take_back"]
+    assert s["all"]["re_entries"] == 3 and s["all"]["never_pct"] == round(100 / 3, 1)
+    assert s["turned < 180°"]["within_3_frames_pct"] == 50.0
+    assert s["turned ≥ 180°"] == {
+        "re_entries": 1,
+        "within_3_frames_pct": 100.0,
+        "never_pct": 0.0,
+        "median_delay_frames": 2.0,
+    }
