@@ -648,7 +648,7 @@ def tables(r: dict[str, Any]) -> str:
     out = []
 
     def row(name: str, values: list[Any]) -> str:
-        return f"  {name:<38}" + "".join(f"{v!s:>12}" for v in values)
+        return f"  {name:<38}" + "".join(f"{v!s:>14}" for v in values)
 
     head = row("", kinds)
     ks = [r["kinds"][k] for k in kinds]
