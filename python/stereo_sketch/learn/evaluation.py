@@ -88,6 +88,8 @@ class EpisodeResult:
             an image that saw it, before the target was first lost from both images: the
             paper's "action for vision" (back up to see the target, then go round). Read off
             the true state of ``info["state"]`` (False in envs without one).
+        false_goal: the episode ended on a goal only the vision saw (vision mode: the observed
+            state was the goal, the true one was not); a failure, counted apart.
     """
 
     layout: str
@@ -97,6 +99,7 @@ class EpisodeResult:
     actions: int
     primitives: int
     metres: float
+    false_goal: bool = False
     hit: str | None = None
     backed_up: bool = False
 
@@ -121,13 +124,14 @@ _HIT_NAMES = {"boundary": "wall", "obstacle": "obstacle", "target": "target"}
 @dataclass(frozen=True, slots=True)
 class Summary:
     """Rates with Wilson intervals; actions and metres to the goal (successes only) with
-    bootstrap intervals."""
+    bootstrap intervals. ``false_goal``: episodes that ended on a goal only the vision saw."""
 
     episodes: int
     success: Interval
     collision: Interval
     actions_to_goal: Interval
     metres_to_goal: Interval
+    false_goal: Interval
     failures: dict[str, int] = field(default_factory=dict)
     backed_up: int = 0
 
@@ -137,6 +141,7 @@ class Summary:
             "episodes": self.episodes,
             "success_rate": self.success.to_json(),
             "collision_rate": self.collision.to_json(),
+            "false_goal_rate": self.false_goal.to_json(),
             "mean_actions_to_goal": self.actions_to_goal.to_json(),
             "mean_metres_to_goal": self.metres_to_goal.to_json(),
             "failures": dict(self.failures),
@@ -148,6 +153,7 @@ class Summary:
         rows = [
             ("success rate", self.success),
             ("collision rate", self.collision),
+            ("false goal rate", self.false_goal),
             ("mean actions to goal", self.actions_to_goal),
             ("mean metres to goal", self.metres_to_goal),
         ]
@@ -179,6 +185,7 @@ def summarise(results: list[EpisodeResult], seed: int = 0) -> Summary:
         metres_to_goal=mean_interval([r.metres for r in wins], rng),
         failures={k: sum(r.failure == k for r in results) for k in FAILURES},
         backed_up=sum(r.backed_up for r in wins),
+        false_goal=wilson(sum(r.false_goal for r in results), n),
     )
 
 
@@ -220,10 +227,11 @@ def run_episode(
         pose = new_pose
         if on_step is not None:
             on_step(before, action, info)
+    success = bool(info.get("oracle_goal", info.get("goal", False)))
     return EpisodeResult(
         layout=layout.name,
         # In vision mode the env stops when the vision says goal; success is the true goal.
-        success=bool(info.get("oracle_goal", info.get("goal", False))),
+        success=success,
         collision=bool(info.get("collision", False)),
         truncated=bool(truncated),
         actions=actions,
@@ -231,6 +239,7 @@ def run_episode(
         metres=metres,
         hit=_HIT_NAMES.get(str(info.get("hit"))) if info.get("collision") else None,
         backed_up=backed_up,
+        false_goal=bool(info.get("goal", False)) and not success,
     )
 
 
