@@ -3,7 +3,7 @@
     .venv/bin/python benches/closed_loop_accuracy.py [--policy FILE] [--count 5] [--first 0]
         [--easy-starts] [--kinds vision oracle scripted short] [--max-steps 500]
         [--short-episodes 30] [--short-steps 40] [--short-seed 0]
-        [--train-episodes 1500] [--train-memory-episodes 1000] [--out runs/closed_loop]
+        [--train-episodes 1000] [--train-memory-episodes 500] [--out runs/closed_loop]
         [--json out.json]
 
 The short-episode bench (benches/state_accuracy.py) drives 40-primitive scripted episodes
@@ -742,8 +742,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--short-episodes", type=int, default=30)
     p.add_argument("--short-steps", type=int, default=40)
     p.add_argument("--short-seed", type=int, default=0)
-    p.add_argument("--train-episodes", type=int, default=1500)
-    p.add_argument("--train-memory-episodes", type=int, default=1000)
+    p.add_argument("--train-episodes", type=int, default=1000)
+    p.add_argument("--train-memory-episodes", type=int, default=500)
     p.add_argument("--train-seed", type=int, default=0)
     p.add_argument("--out", type=Path, default=Path("runs/closed_loop"))
     p.add_argument("--json", type=Path)
