@@ -214,6 +214,7 @@ impl RegionTracker {
             cells,
             history,
             velocity,
+            bearing: None,
         };
         frame.state = TrackState::Visible;
         self.fill_frame(input, &mut frame, &model);

@@ -38,6 +38,7 @@ impl RegionTracker {
             cells: vec![false; input.grid.len()],
             history: VecDeque::new(),
             velocity: [0.0; 3],
+            bearing: None,
         };
         frame.prediction = Some(pred);
         self.carry(input, frame, pred, model)
@@ -82,6 +83,7 @@ impl RegionTracker {
             cells: vec![false; input.grid.len()],
             history,
             velocity: Self::own(input, pred.velocity),
+            bearing: None,
         };
         frame.target_clusters.clear();
         // Judged on the carried extent, with the last appearance kept where the judgment finds
@@ -103,7 +105,9 @@ impl RegionTracker {
         }
     }
 
-    /// Looks for a lost target at its last extent moved into the image on its side.
+    /// Looks for a lost target at its last extent moved into the image on its side: with the
+    /// rig and the turn known, the side its carried bearing points to (the shorter turn back,
+    /// the oracle's rule) and the edge it re-enters from, whichever that is.
     pub(super) fn reacquire(
         &self,
         input: &TrackInput<'_>,
@@ -116,18 +120,27 @@ impl RegionTracker {
         // The lost target holds still in the world: the robot's motion carries its extent (a
         // step back brings it towards the image, a turn sweeps it along).
         let (nearer, k) = self.stepped(input, model.extent, model.disparity_px);
-        let e = self.turned(input, nearer);
+        let (e, bearing) = match self.carried_bearing(input, &model, nearer) {
+            Some((e, b)) => (e, Some(b)),
+            None => (self.turned(input, nearer), None),
+        };
         let model = Model {
             extent: e,
             disparity_px: model.disparity_px * k,
+            bearing,
             ..model
         };
+        if let Some(b) = bearing {
+            frame.state = TrackState::Lost(if b < 0.0 { Side::Left } else { Side::Right });
+        }
         // Where the known motion leaves it wholly outside the image, a region at the edge is
         // something else (0.5 to 4 cells of slack measured the same or worse).
         let far_out = e.x1 < 0.0 || e.x0 > cols;
-        let probe = match side {
-            Side::Left if e.x0 < 0.0 => e.shifted(-e.x0, 0.0),
-            Side::Right if e.x1 > cols => e.shifted(cols - e.x1, 0.0),
+        // Probed at the edge the extent lies beyond: with a carried bearing that is the edge it
+        // re-enters from, which after a turn past the back is not the one it left through.
+        let probe = match (bearing, side) {
+            (Some(_), _) | (None, Side::Left) if e.x0 < 0.0 => e.shifted(-e.x0, 0.0),
+            (Some(_), _) | (None, Side::Right) if e.x1 > cols => e.shifted(cols - e.x1, 0.0),
             _ => e,
         };
         // After a loss the place is less sure than while tracking: a wider gate.
@@ -146,16 +159,25 @@ impl RegionTracker {
                 extent: e,
                 mean: Vector3::new(cx, cy, model.mean[2]),
                 disparity_px: model.disparity_px,
-                velocity: [0.0, 0.0, 0.0],
+                // Still in the world: its image velocity is the turn's alone (as `predict`
+                // gives a hidden target), so that its own velocity (`Self::own`) is nil.
+                velocity: [input.ego_shift_cells.unwrap_or(0.0), 0.0, 0.0],
                 motion: None,
             };
             frame.prediction = Some(pred);
+            // No velocity memory across the loss (as when it is found): the centres remembered
+            // from before it would give a stale velocity once it shows.
+            let model = Model {
+                history: VecDeque::new(),
+                bearing: None,
+                ..model
+            };
             return self.carry(input, frame, pred, model);
         }
         let Some(obs) = found else {
             // Still lost: remember where the turn took it, and which side it now lies on.
             let (cx, _) = e.centre();
-            if e.x1 <= 0.0 || e.x0 >= cols {
+            if bearing.is_none() && (e.x1 <= 0.0 || e.x0 >= cols) {
                 frame.state = TrackState::Lost(if cx < cols / 2.0 {
                     Side::Left
                 } else {
@@ -173,8 +195,58 @@ impl RegionTracker {
         // A fresh start: no velocity memory across the loss.
         let old = Model {
             history: VecDeque::new(),
+            bearing: None,
             ..model
         };
         self.finish_visible(input, frame, cells, obs, Some(old), true)
+    }
+
+    /// A lost target's extent and bearing after this frame's turn, with the rig and the turn
+    /// known (`None` otherwise): the bearing (radians from the optical axis, positive to the
+    /// right) grows by the turn's angle `atan(ego / f)` and is wrapped to (−π, π], so that it
+    /// holds through any number of revolutions. In front of the camera (within
+    /// [`FRONT_RAD`] both before and after the turn) the extent moves exactly as
+    /// [`Self::turned`] moves it, and `nearer` (after the camera's step) gives the bearing;
+    /// beyond, where image columns cannot hold it, the extent keeps its width and is placed
+    /// at the column of the bearing clamped to [`FRONT_RAD`] (wholly outside the image on that
+    /// side), as [`Self::turned_x`] does.
+    fn carried_bearing(
+        &self,
+        input: &TrackInput<'_>,
+        old: &Model,
+        nearer: CellBox,
+    ) -> Option<(CellBox, f64)> {
+        let r = self.config.rig?;
+        let ego = input.ego_shift_cells?;
+        let g = input.grid;
+        let (b, m, f) = (g.block as f64, g.margin_x as f64, r.focal_px);
+        let angle = |x: f64| ((m + x * b - r.centre_x_px) / f).atan();
+        let column = |a: f64| (r.centre_x_px + f * a.clamp(-FRONT_RAD, FRONT_RAD).tan() - m) / b;
+        let before = match old.bearing {
+            Some(a) if a.abs() >= FRONT_RAD => a,
+            _ => angle(nearer.centre().0),
+        };
+        let after = wrap_angle(before + (ego * b / f).atan());
+        if before.abs() < FRONT_RAD && after.abs() < FRONT_RAD {
+            let e = self.turned(input, nearer);
+            return Some((e, angle(e.centre().0)));
+        }
+        let e = nearer.shifted(column(after) - nearer.centre().0, 0.0);
+        Some((e, after))
+    }
+}
+
+/// The widest bearing (radians) at which image columns still hold a point: the clamp of
+/// [`RegionTracker::turned_x`], beyond which a point lies far outside the image.
+const FRONT_RAD: f64 = 1.5;
+
+/// `a` wrapped to (−π, π].
+fn wrap_angle(a: f64) -> f64 {
+    use std::f64::consts::{PI, TAU};
+    let w = (a + PI).rem_euclid(TAU) - PI;
+    if w <= -PI {
+        w + TAU
+    } else {
+        w
     }
 }

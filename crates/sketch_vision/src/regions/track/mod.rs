@@ -90,6 +90,11 @@ struct Model {
     history: VecDeque<[f64; 3]>,
     /// Per frame: centre x, centre y (cells), disparity (px).
     velocity: [f64; 3],
+    /// While lost with the rig and the turn known: the bearing of the extent's centre from the
+    /// optical axis (radians, positive to the right, wrapped to (−π, π]), carried by the turn
+    /// through any number of revolutions; the image columns cannot hold a target behind the
+    /// robot. `None` while visible or hidden, and without the rig or the turn.
+    bearing: Option<f64>,
 }
 
 /// The region tracker of one camera.

@@ -688,3 +688,91 @@ fn slope_is_the_least_squares_velocity() {
     assert_eq!(slope(&h), [0.5, 0.0, 1.0]);
     assert_eq!(slope(&VecDeque::from([[1.0, 2.0, 3.0]])), [0.0; 3]);
 }
+
+/// A still target seen at columns 11..15 while the robot turns a full revolution and a bit
+/// more, `turn` radians a frame (24 frames a revolution): the target drawn wherever the turn
+/// puts it in the 60° view, nothing of it otherwise. Returns, per frame, the target's wrapped
+/// bearing, whether any of it is drawn, its drawn left edge (cells) and the tracker's state.
+fn turned_round(turn: f64) -> Vec<(f64, bool, f64, TrackState)> {
+    let rig = Rig::paper();
+    let f_px = rig.focal_px;
+    let wrap = |a: f64| {
+        let w = (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+        if w <= -std::f64::consts::PI {
+            w + std::f64::consts::TAU
+        } else {
+            w
+        }
+    };
+    let mut t = rig_tracker();
+    let start = ((13.0 * 16.0 - rig.centre_x_px) / f_px).atan();
+    t.update(&input(&frame(11.0, None), None)).unwrap();
+    let ego = f_px * turn.tan() / 16.0;
+    let mut out = Vec::new();
+    for n in 1..=30 {
+        let a = wrap(start + n as f64 * turn);
+        // Columns 4 cells wide about the centre's column, drawn only in front of the camera.
+        let x0 = if a.abs() < 1.2 {
+            (rig.centre_x_px + f_px * a.tan()) / 16.0 - 2.0
+        } else {
+            100.0
+        };
+        let f = frame(x0, None);
+        let drawn = f.target.iter().any(|&c| c);
+        let state = t
+            .update(&input(&f, None).with_ego_shift(ego))
+            .unwrap()
+            .state;
+        out.push((a, drawn, x0, state));
+    }
+    out
+}
+
+#[test]
+fn a_lost_target_carried_through_a_full_turn_names_the_shorter_way_back_and_is_taken_back() {
+    for turn in [15f64.to_radians(), -15f64.to_radians()] {
+        let steps = turned_round(turn);
+        let mut lost_frames = 0;
+        let mut taken_back = None;
+        for (n, &(a, drawn, x0, state)) in steps.iter().enumerate() {
+            // Just beside the view (within 57°) it may be carried as hidden, as before: its
+            // carried extent keeps a quarter in view (`CellBox::in_view`) for a frame or two.
+            let leaving = a.abs() < 1.0 && matches!(state, TrackState::Occluded(_));
+            if !drawn && !leaving {
+                // Out of view: lost into the side of the shorter turn back, at every step,
+                // also once the target has passed behind the robot.
+                let side = if a < 0.0 { Side::Left } else { Side::Right };
+                assert_eq!(
+                    state,
+                    TrackState::Lost(side),
+                    "turn {turn}, frame {n}, bearing {a}"
+                );
+                lost_frames += 1;
+            } else if lost_frames > 0 && taken_back.is_none() && state == TrackState::Visible {
+                taken_back = Some((n, x0));
+            }
+        }
+        // The revolution passes the back: the side flipped on the way.
+        assert!(lost_frames >= 15, "turn {turn}: {lost_frames} frames lost");
+        assert!(steps.iter().any(|s| s.3 == TrackState::Lost(Side::Left)));
+        assert!(steps.iter().any(|s| s.3 == TrackState::Lost(Side::Right)));
+        // Taken back at the edge it re-enters from: turning left (positive turn) the scene moves
+        // right, so the target left through the right edge and comes back through the left.
+        let (at, x0) = taken_back.unwrap_or_else(|| panic!("turn {turn}: never taken back"));
+        if turn > 0.0 {
+            assert!(x0 + 2.0 < COLS as f64 / 2.0, "taken back at {x0}");
+        } else {
+            assert!(x0 + 2.0 > COLS as f64 / 2.0, "taken back at {x0}");
+        }
+        // And followed on: seen in several frames of the second pass.
+        let seen = steps[at..]
+            .iter()
+            .take_while(|s| s.1)
+            .filter(|s| s.3 == TrackState::Visible)
+            .count();
+        assert!(
+            seen >= 3,
+            "turn {turn}: seen in {seen} frames after the loss"
+        );
+    }
+}
