@@ -48,7 +48,12 @@
 //! frame, at its last extent moved into the image on the side it was lost to. When the robot's
 //! motion is known the lost extent is carried by it too (a step back brings it towards the
 //! image), and a region at the image's edge is taken for the target only once that extent
-//! reaches the image: before, it is an obstacle standing where the target left.
+//! reaches the image: before, it is an obstacle standing where the target left. With the rig
+//! and the turn known, the lost target's bearing (radians from the optical axis, unbounded by
+//! the image, wrapped to (−π, π]) is carried by the turn through any number of revolutions: the
+//! side is its sign, the side towards which the shorter turn brings the target back (the
+//! oracle's rule, which flips once the target passes behind the robot), and the target is
+//! looked for at whichever edge the carried extent re-enters from.
 //!
 //! Coordinates are cells (see [`CellBox`]); the target is chosen at [`RegionTracker::reset`] by a
 //! box or a point in cell coordinates ([`TargetSelection::pixel_box`] and
