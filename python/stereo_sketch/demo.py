@@ -33,12 +33,14 @@ from typing import Any
 DEMO_EPISODES = 2_000
 """The demo's plain-phase episodes: sized from CPU-time measurements so that ``make demo`` on a
 fresh clone, build included, takes at most 10 minutes on this project's 2-core machine when
-idle (docs/learning.md). The default ``train`` budget is what a 10-minute box buys."""
+idle (docs/learning.md). The default ``train`` budget is the episodes a 10-minute box buys
+(its split towards the memory phase was measured on the full budget, not on the demo's)."""
 DEMO_MEMORY_EPISODES = 1_500
 """The demo's memory-phase episodes (see :data:`DEMO_EPISODES`)."""
 DEMO_EPSILON_DECAY = 3_200
 """ε's decay (episodes) for the demo's shorter plain phase: 1.6 times its budget, as the
-default ``train`` run's 6 000 is of its 3 792, so exploration ends as low."""
+earlier default ``train`` run's 6 000 was of its 3 792 plain episodes, so exploration ends as
+low."""
 DEMO_COUNT = 30
 """Held-out layouts per evaluation."""
 

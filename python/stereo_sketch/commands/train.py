@@ -90,10 +90,13 @@ class TrainConfig:
         scenario: the level layouts are drawn from.
         obs_mode: ``oracle`` or ``vision``.
         seed: fixes every layout and every exploration draw.
-        episodes, steps: the plain phase's budget (exactly one is set). The default, 3 792
-            plain and 2 841 memory episodes, is what a 10-minute box (CPU time of one core of
-            this project's machine, 0.6 of it for the plain phase) bought seed 0 in the 8 x 8 m
-            room, so the default run is the 10-minute figure's run, reproducibly.
+        episodes, steps: the plain phase's budget (exactly one is set). The default, 2 500
+            plain and 4 133 memory episodes, is the 6 633 episodes a 10-minute box (CPU time of
+            one core of this project's machine, 0.6 of it for the plain phase) bought seed 0 in
+            the 8 x 8 m room, moved towards the memory phase, where the far starts are learned:
+            it took seed 0 from 0.80 to 0.88 success from the own starts and collisions from
+            0.20 to 0.06, in 505 CPU s (docs/learning.md). ``episodes=3_792,
+            memory_episodes=2_841`` is the earlier split.
         memory_episodes: the memory phase's length (0 skips it).
         max_repeats: the cap of the held action (primitives).
         checkpoint_every: episodes between checkpoints.
@@ -117,16 +120,17 @@ class TrainConfig:
     scenario: str = "paper"
     obs_mode: str = "oracle"
     seed: int = 0
-    episodes: int | None = 3_792
+    episodes: int | None = 2_500
     steps: int | None = None
-    memory_episodes: int = 2_841
+    memory_episodes: int = 4_133
     max_repeats: int = HOLD_CAP
     checkpoint_every: int = 1_000
     max_minutes: float | None = None
     memory_share: float = 0.4
     curriculum: bool = True
-    # ε falls over 6 000 episodes, 1.6 times the plain budget: it ends near 0.14 (a schedule of
-    # 15 000 episodes left 0.24, and the greedy policy wandered; docs/learning.md).
+    # ε falls over 6 000 episodes: after the 2 500 plain episodes it is near 0.20, and the memory
+    # phase starts its own schedule at 0.2 (a plain schedule of 15 000 episodes left 0.24 after
+    # 3 792, and the greedy policy wandered; docs/learning.md).
     q: QConfig = field(default_factory=lambda: phase_learner(0.3, 6_000))
     memory_q: QConfig = field(default_factory=lambda: phase_learner(0.2, 3_000))
     curriculum_config: CurriculumConfig = field(default_factory=CurriculumConfig)
