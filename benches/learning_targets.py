@@ -6,7 +6,8 @@
 
 For every seed it trains the default ``stereo-sketch train`` configuration (its budget in
 episodes by default: the episodes a 10-minute box buys on one idle core of this machine, most of
-them in the memory phase; ``--minutes`` time-boxes instead, in CPU minutes of the training process) into ``OUT/seedS/train``, then
+them in the memory phase; ``--minutes`` time-boxes instead, in CPU minutes of the training
+process) into ``OUT/seedS/train``, then
 evaluates the final policy on the first ``--count`` held-out paper layouts (the 10 packaged,
 then the held-out seed stream; never used in training), from the layouts' own starts and
 from easy starts (the same layouts with the start moved 1.2-1.5 m from the target), each with
