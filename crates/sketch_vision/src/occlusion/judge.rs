@@ -531,7 +531,7 @@ pub fn judge(config: &OcclusionConfig, input: &OcclusionInput<'_>) -> Result<Occ
         Appearance::LeftOccluded
     };
     if let Some(p) = input.pixels {
-        out.appearance = p.refine(out.appearance, side_left, side_right);
+        out.appearance = p.refine(out.appearance, side_left, side_right, out.occluder_reach);
     }
     Ok(out)
 }

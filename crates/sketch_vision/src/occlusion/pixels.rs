@@ -39,6 +39,9 @@ const PARTIAL_MAX: f64 = 0.5;
 /// A partial verdict from the pixels needs the hidden pixels this far (a fraction of the box's
 /// width or height) from the visible ones.
 const APART: f64 = 0.35;
+/// A nearer region whose columns come within this many cells of both of the target's edges
+/// (or reach past them) spans the target ([`PixelVisibility::refine`]).
+const SPAN_SLACK_CELLS: f64 = 1.0;
 
 /// Where to look: a box of the template image and the target's disparity.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -90,10 +93,25 @@ impl PixelVisibility {
     /// occluded is partly occluded when most of its textured pixels do not show it and those
     /// lie apart. Partial verdicts of the cells stand: their side comes from the leaning
     /// extent, which the pixel means cannot see.
-    pub fn refine(&self, cells: Appearance, hidden_left: f64, hidden_right: f64) -> Appearance {
+    ///
+    /// `reach` is the cells' [`OcclusionResult::occluder_reach`](super::OcclusionResult):
+    /// a nearer region that spans the target's columns (within a cell of both edges, or past
+    /// them) while the pixels see part of the target but not most of it hides a strip across
+    /// the whole target — a low obstacle in front of a far, thin pole, whose every cell mixes
+    /// the two, and whose hidden pixels are the obstacle's own texture spread over the box, not
+    /// apart — so the target is partly occluded, on the side the obstacle reaches farther (the
+    /// oracle's rule), not seen whole.
+    pub fn refine(
+        &self,
+        cells: Appearance,
+        hidden_left: f64,
+        hidden_right: f64,
+        reach: Option<[f64; 2]>,
+    ) -> Appearance {
         let Some(f) = self.fraction() else {
             return cells;
         };
+        let spanning = reach.filter(|r| r.iter().all(|&x| x >= -SPAN_SLACK_CELLS));
         let side = || {
             let right = if hidden_left + hidden_right > 0.0 {
                 hidden_right > hidden_left
@@ -108,7 +126,15 @@ impl PixelVisibility {
         };
         match cells {
             Appearance::CompletelyOccluded if f > SEEN_MIN && self.visible >= SEEN_MIN_PIXELS => {
-                if f >= NO_OCCLUSION_MIN || !self.hidden_apart() {
+                if f >= NO_OCCLUSION_MIN {
+                    Appearance::NoOcclusion
+                } else if let Some([l, r]) = spanning {
+                    if r > l {
+                        Appearance::RightOccluded
+                    } else {
+                        Appearance::LeftOccluded
+                    }
+                } else if !self.hidden_apart() {
                     Appearance::NoOcclusion
                 } else {
                     side()
@@ -328,12 +354,12 @@ mod tests {
         assert!(p.hidden_apart(), "{p:?}");
         // The cells call it completely occluded (too coarse): the pixels see its left half.
         assert_eq!(
-            p.refine(Appearance::CompletelyOccluded, 0.0, 0.0),
+            p.refine(Appearance::CompletelyOccluded, 0.0, 0.0, None),
             Appearance::RightOccluded
         );
         // The cells' side, when they have hidden cells, is kept.
         assert_eq!(
-            p.refine(Appearance::CompletelyOccluded, 2.0, 1.0),
+            p.refine(Appearance::CompletelyOccluded, 2.0, 1.0, None),
             Appearance::LeftOccluded
         );
     }
@@ -358,11 +384,51 @@ mod tests {
         );
         assert!(!p.hidden_apart(), "{p:?}");
         assert_eq!(
-            p.refine(Appearance::NoOcclusion, 0.0, 0.0),
+            p.refine(Appearance::NoOcclusion, 0.0, 0.0, None),
             Appearance::NoOcclusion
         );
         assert_eq!(
-            p.refine(Appearance::CompletelyOccluded, 0.0, 0.0),
+            p.refine(Appearance::CompletelyOccluded, 0.0, 0.0, None),
+            Appearance::NoOcclusion
+        );
+    }
+
+    #[test]
+    fn a_nearer_region_spanning_the_target_makes_a_partial_occlusion_of_scattered_failures() {
+        // Failures scattered over the pole (not apart), as a low obstacle's texture spread over
+        // the box of a far, thin pole leaves them: with the cells' nearer region spanning the
+        // pole's columns, it is partly occluded on the side that region reaches farther;
+        // with one that stops short of an edge by more than a cell, it stays seen whole.
+        let (l, mut r) = pair(70);
+        for y in 0..H {
+            for x in 30..60 {
+                if (x / 3) % 2 == 0 {
+                    r[y * W + x] = noise(x as i64 + 5000, y as i64);
+                }
+            }
+        }
+        let p = judge_pair(&l, &r);
+        assert!(
+            !p.hidden_apart() && p.fraction().unwrap() < NO_OCCLUSION_MIN,
+            "{p:?}"
+        );
+        let co = Appearance::CompletelyOccluded;
+        assert_eq!(
+            p.refine(co, 0.0, 0.0, Some([3.0, 0.4])),
+            Appearance::LeftOccluded
+        );
+        assert_eq!(
+            p.refine(co, 0.0, 0.0, Some([-0.5, 2.0])),
+            Appearance::RightOccluded
+        );
+        assert_eq!(
+            p.refine(co, 0.0, 0.0, Some([5.0, -1.5])),
+            Appearance::NoOcclusion
+        );
+        // A plain view stays not occluded whatever the cells' reach.
+        let seen = judge(70);
+        assert_eq!(
+            seen.refine(co, 0.0, 0.0, Some([3.0, 0.4])),
             Appearance::NoOcclusion
         );
     }
@@ -372,7 +438,7 @@ mod tests {
         let p = judge(40);
         assert!(p.fraction().unwrap() < SEEN_MIN, "{p:?}");
         assert_eq!(
-            p.refine(Appearance::CompletelyOccluded, 1.0, 1.0),
+            p.refine(Appearance::CompletelyOccluded, 1.0, 1.0, None),
             Appearance::CompletelyOccluded
         );
     }
@@ -381,18 +447,18 @@ mod tests {
     fn a_target_the_cells_see_whole_is_called_occluded_only_when_the_pixels_say_so() {
         let seen = judge(70);
         assert_eq!(
-            seen.refine(Appearance::NoOcclusion, 0.0, 0.0),
+            seen.refine(Appearance::NoOcclusion, 0.0, 0.0, None),
             Appearance::NoOcclusion
         );
         let mostly_hidden = judge(48);
         assert!(mostly_hidden.fraction().unwrap() < PARTIAL_MAX);
         assert_eq!(
-            mostly_hidden.refine(Appearance::NoOcclusion, 0.0, 0.0),
+            mostly_hidden.refine(Appearance::NoOcclusion, 0.0, 0.0, None),
             Appearance::RightOccluded
         );
         // Partial verdicts of the cells stand.
         assert_eq!(
-            mostly_hidden.refine(Appearance::LeftOccluded, 0.0, 0.0),
+            mostly_hidden.refine(Appearance::LeftOccluded, 0.0, 0.0, None),
             Appearance::LeftOccluded
         );
     }
@@ -409,7 +475,7 @@ mod tests {
         let p = pixel_visibility(&li, &li, &q).unwrap();
         assert_eq!((p.visible, p.hidden, p.fraction()), (0, 0, None));
         assert_eq!(
-            p.refine(Appearance::CompletelyOccluded, 0.0, 0.0),
+            p.refine(Appearance::CompletelyOccluded, 0.0, 0.0, None),
             Appearance::CompletelyOccluded
         );
         let nan = PixelQuery {
