@@ -1,0 +1,42 @@
+"""The vision's appearance near obstacles on rendered scenes (issue 14 item 4): each case is a
+place where the vision's appearance disagreed with the oracle's on the closed-loop bench
+(`experiments/closed_loop_accuracy.py`), replayed in the env's vision mode."""
+
+from __future__ import annotations
+
+from stereo_sketch.experiments.evaluation import heldout_layouts
+from stereo_sketch.sim.env import EnvConfig, StereoSketchEnv
+from stereo_sketch.states import Appearance
+
+
+def appearances(layout_index: int, actions: list[int]) -> list[tuple[str, Appearance, Appearance]]:
+    """(image, oracle, vision) appearance of every frame where both see the target, on the
+    held-out paper layout ``layout_index`` reset as the bench resets it (its index as the seed)."""
+    cfg = EnvConfig()
+    layout = heldout_layouts("paper", layout_index + 1, cfg)[layout_index]
+    env = StereoSketchEnv(obs_mode="vision", config=cfg)
+    _, info = env.reset(seed=layout_index, options={"layout": layout})
+    frames = [info]
+    for a in actions:
+        _, _, terminated, truncated, info = env.step(a)
+        assert not (terminated or truncated), info["hit"]
+        frames.append(info)
+    out = []
+    for f in frames:
+        for side in ("left", "right"):
+            truth, seen = getattr(f["state"], side), getattr(f["vision_state"], side)
+            if truth.appearance is not None and seen.appearance is not None:
+                out.append((side, truth.appearance, seen.appearance))
+    return out
+
+
+def test_a_low_box_in_front_of_a_far_thin_target_is_a_partial_occlusion() -> None:
+    # paper-08 from its own start: a 0.4 m box 1.1 m ahead hides the lower fifth to third of the
+    # target 2.3 m away and reaches 50 px past its left edge (the oracle: left-occluded). The
+    # target is two cells wide, so every cell mixes it with the box and none matches; the
+    # pixels see its upper part. The vision said "not occluded" after each even primitive
+    # (a one-primitive limit cycle: the policy's two actions 7 and 1 for 500 primitives).
+    frames = appearances(8, [6, 7, 1, 7, 1])
+    assert len(frames) == 12
+    assert {t for _, t, _ in frames[2:]} == {Appearance.LEFT_OCCLUDED}
+    assert [(side, seen) for side, _, seen in frames] == [(side, t) for side, t, _ in frames]
