@@ -40,3 +40,15 @@ def test_a_low_box_in_front_of_a_far_thin_target_is_a_partial_occlusion() -> Non
     assert len(frames) == 12
     assert {t for _, t, _ in frames[2:]} == {Appearance.LEFT_OCCLUDED}
     assert [(side, seen) for side, _, seen in frames] == [(side, t) for side, t, _ in frames]
+
+
+def test_an_occluder_at_the_left_images_edge_takes_its_side_from_the_right_image() -> None:
+    # paper-18 from its own start: after a turn the obstacle lies in the left image's first
+    # columns, which have no partner in the right image, and hides all but the top tenth of the
+    # target (the oracle: right-occluded, the obstacle reaching 68 px past its right edge). The
+    # left image's cells all fail with no nearer cell seen, so only the pixels' means gave a
+    # side (left); the right image measures the same obstacle reaching right. The vision said
+    # left-occluded there (245 frames of a limit cycle between this and the frame before).
+    frames = appearances(18, [0] * 7 + [5, 1, 2, 3])
+    left = [(t, s) for side, t, s in frames if side == "left"]
+    assert left[-3:] == [(Appearance.RIGHT_OCCLUDED, Appearance.RIGHT_OCCLUDED)] * 3

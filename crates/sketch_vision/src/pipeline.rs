@@ -17,6 +17,7 @@ use crate::matching::kernel::Kernel;
 use crate::matching::motion::{MotionConfig, MotionMatcher, MAX_OFFSET_PX};
 use crate::matching::stereo::{StereoConfig, StereoMatch, StereoMatcher};
 use crate::occlusion;
+use crate::occlusion::pair::side_from_other;
 use crate::regions::segment::{trusted_disparity, Segmenter};
 use crate::regions::track::{
     RegionTracker, TargetSelection, TargetView, TrackFrame, TrackInput, TrackerConfig,
@@ -433,9 +434,22 @@ impl VisualPipeline {
             });
         }
         let t_track = start.elapsed().as_secs_f64();
-        let cameras: [CameraOutput; 2] = cameras
+        let mut cameras: [CameraOutput; 2] = cameras
             .try_into()
             .map_err(|_| VisionError::BadGrid("two cameras expected".into()))?;
+        // A partial occlusion's side without evidence in one image, from the other's occluder.
+        let sides = match (&cameras[0].track.occlusion, &cameras[1].track.occlusion) {
+            (Some(l), Some(r)) => [side_from_other(l, r), side_from_other(r, l)],
+            _ => [None, None],
+        };
+        for (camera, side) in cameras.iter_mut().zip(sides) {
+            if let (Some(side), Some(o)) = (side, camera.track.occlusion.as_mut()) {
+                o.appearance = side;
+                if let Some(TargetStatus::Seen { appearance, .. }) = camera.status.as_mut() {
+                    *appearance = side;
+                }
+            }
+        }
         let state_id = match (cameras[0].status, cameras[1].status) {
             (Some(l), Some(r)) => Some(state_id(l, r)),
             _ => None,
