@@ -5,14 +5,22 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import socket
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from stereo_sketch.cli import main
-from stereo_sketch.commands.sweep import INSTALL_HINT, SweepTask, parse_seeds, run_task
+from stereo_sketch.commands.sweep import (
+    INSTALL_HINT,
+    SweepTask,
+    check_address,
+    parse_seeds,
+    run_task,
+)
 from stereo_sketch.commands.train import TrainConfig
 from stereo_sketch.experiments.sweep_table import FIGURES, build_table, spread, table_text
 from stereo_sketch.learn.policy_file import read_policy
@@ -103,3 +111,47 @@ def test_a_local_ray_sweep_twice_gives_the_same_table(tmp_path: Path) -> None:
         assert (value is None and math.isnan(here[key])) or value == here[key]
     # A second sweep into a folder that holds one is refused before any work.
     assert main(["sweep", *TINY, "--out", str(tmp_path / "sweep1")]) == 2
+
+
+def _port_nothing_listens_on() -> int:
+    """A local TCP port that was free a moment ago (bound, then closed, never listened on)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port: int = s.getsockname()[1]
+    return port
+
+
+@pytest.mark.slow
+def test_a_wrong_address_fails_within_the_connect_timeout(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    pytest.importorskip("ray", reason="the dev extra installs Ray")
+    address = f"127.0.0.1:{_port_nothing_listens_on()}"
+    start = time.monotonic()
+    args = ["sweep", *TINY, "--address", address, "--connect-timeout", "3"]
+    assert main([*args, "--out", str(tmp_path / "s")]) == 2
+    # Ray alone retries such an address for minutes; the handshake gives up at 3 s.
+    assert time.monotonic() - start < 30
+    err = capsys.readouterr().err
+    assert err.startswith("stereo-sketch sweep: --address ")
+    assert address in err and "3 s" in err and "--connect-timeout" in err
+    assert not (tmp_path / "s" / "sweep.json").exists()
+
+
+def test_the_connect_timeout_must_be_positive(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(["sweep", "--address", "auto", "--connect-timeout", "0"])
+    assert exc.value.code == 2
+    assert "--connect-timeout" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_the_handshake_joins_a_live_cluster() -> None:
+    ray = pytest.importorskip("ray", reason="the dev extra installs Ray")
+    assert not ray.is_initialized()
+    ray.init(address="local", num_cpus=1, include_dashboard=False)
+    try:
+        address = ray.get_runtime_context().gcs_address
+        check_address(address, 120.0)  # no error: a driver in a child process joined it
+    finally:
+        ray.shutdown()

@@ -6,8 +6,9 @@ layouts and on their easy starts, and sends back its figures and the policy file
 So a cluster needs no shared disk, only this package installed on every node.
 
 Without ``--address`` the command starts a local Ray on every core (``--cpus`` fewer); with
-one it joins that cluster (``auto`` for the one this machine belongs to). Ray is an optional
-extra: without it the command stops with the line that installs it.
+one it joins that cluster (``auto`` for the one this machine belongs to), after a handshake in a
+child process bounded by ``--connect-timeout`` (Ray itself retries a wrong address for minutes).
+Ray is an optional extra: without it the command stops with the line that installs it.
 
 The budgets are episodes, never a time box, and every task is seeded, so the same sweep gives
 the same table however its tasks are scheduled. Files in ``--out``: ``sweep.json`` and
@@ -18,8 +19,11 @@ and ``policies/<obs mode>/seed<k>.npz``.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
+import signal
+import subprocess
 import sys
 import tempfile
 import time
@@ -30,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from stereo_sketch.commands.args import non_negative_int, positive_int
+from stereo_sketch.commands.args import non_negative_int, positive_float, positive_int
 from stereo_sketch.commands.evaluate import evaluate_policy
 from stereo_sketch.commands.train import TrainConfig, train
 from stereo_sketch.experiments.evaluation import Summary, easy_starts, heldout_layouts
@@ -45,6 +49,14 @@ INSTALL_HINT = "pip install 'stereo-sketch[cluster]'"
 SWEEP_FILES = ("sweep.json", "sweep.txt", "sweep.png")
 #: Episodes of training whose success rate the table reports (the end of the run).
 TRAIN_TAIL = 200
+#: Seconds ``--address`` has to answer, by default (a cluster's head answers in a few).
+CONNECT_TIMEOUT = 30.0
+# The handshake: join the cluster and leave it. In a child process, because a wrong address
+# makes ``ray.init`` retry for minutes inside Ray's C++ core, where no timer can stop it.
+_HANDSHAKE = (
+    "import sys, ray; ray.init(address=sys.argv[1], logging_level='ERROR', "
+    "log_to_driver=False, include_dashboard=False); ray.shutdown()"
+)
 
 
 @dataclass(frozen=True, slots=True)
@@ -130,12 +142,49 @@ def import_ray() -> ModuleType:
         raise ValueError(f"the sweep runs on Ray, which is not installed: {INSTALL_HINT}") from None
 
 
-def run_on_ray(tasks: list[SweepTask], address: str | None, cpus: int) -> list[dict[str, Any]]:
+def check_address(address: str, timeout: float) -> None:
+    """A ValueError unless a Ray cluster at ``address`` lets a driver join within ``timeout``
+    seconds (a child process tries; it is killed at the deadline)."""
+    hint = (
+        "check the address (`ray status` on the head node prints it), give more "
+        "--connect-timeout, or leave --address out for a local Ray"
+    )
+    # A session of its own, so that the deadline ends the child and whatever it started.
+    child = subprocess.Popen(
+        [sys.executable, "-c", _HANDSHAKE, address],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "RAY_USAGE_STATS_ENABLED": "0"},
+        start_new_session=True,
+    )
+    try:
+        _, err = child.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(child.pid, signal.SIGKILL)
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            child.communicate(timeout=5.0)  # a grandchild of its own session may hold the pipe
+        raise ValueError(
+            f"--address {address}: no Ray cluster answered within {timeout:g} s; {hint}"
+        ) from None
+    if child.returncode != 0:
+        lines = [ln.strip() for ln in err.splitlines() if ln.strip()]
+        why = lines[-1] if lines else f"exit status {child.returncode}"
+        raise ValueError(f"--address {address}: Ray could not join it ({why}); {hint}")
+
+
+def run_on_ray(
+    tasks: list[SweepTask],
+    address: str | None,
+    cpus: int,
+    connect_timeout: float = CONNECT_TIMEOUT,
+) -> list[dict[str, Any]]:
     """Every task as a Ray task of one CPU; the results in the tasks' order.
 
     A Ray already started in this process is used as it is (and left running); otherwise the
-    sweep starts a local one with ``cpus`` CPUs, or joins the cluster at ``address``, and
-    shuts it down at the end."""
+    sweep starts a local one with ``cpus`` CPUs, or joins the cluster at ``address`` (once
+    :func:`check_address` has seen it answer within ``connect_timeout`` seconds), and shuts it
+    down at the end."""
     ray = import_ray()
     started = not ray.is_initialized()
     if started:
@@ -144,6 +193,7 @@ def run_on_ray(tasks: list[SweepTask], address: str | None, cpus: int) -> list[d
             os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
             ray.init(address="local", num_cpus=cpus, include_dashboard=False)
         else:
+            check_address(address, connect_timeout)
             ray.init(address=address)
     try:
         remote = ray.remote(num_cpus=1)(run_task)
@@ -186,7 +236,7 @@ def run(args: argparse.Namespace) -> int:
         )
     tasks = make_tasks(args)
     start = time.perf_counter()
-    results = run_on_ray(tasks, args.address, args.cpus)
+    results = run_on_ray(tasks, args.address, args.cpus, args.connect_timeout)
     wall = time.perf_counter() - start
     for r in results:
         path = out / "policies" / r["config"] / f"seed{r['seed']}.npz"
@@ -229,6 +279,13 @@ def register(subparsers: Any) -> None:
         help="a config to sweep (repeat for both; default oracle)",
     )
     p.add_argument("--address", help="an existing Ray cluster (default: a local Ray)")
+    p.add_argument(
+        "--connect-timeout",
+        type=positive_float,
+        default=CONNECT_TIMEOUT,
+        metavar="SECONDS",
+        help=f"with --address: how long the cluster has to answer (default {CONNECT_TIMEOUT:g})",
+    )
     p.add_argument(
         "--cpus", type=positive_int, default=default_workers(), help="the local Ray's CPUs"
     )
