@@ -141,17 +141,29 @@ def test_bad_per_pose_input_is_an_error_not_a_crash() -> None:
     rays = fast.sparse
     cams, dx, dy, num = fast._pose_arrays(rays, layout.robot, 0, rays.n_az)
     base = (num, cams, dx, dy, 0, rays.n_az, rays.az, rays.k, rays.s_floor, rays.base_ids)
-    good = fast._caster.cast(*base, rays.col_lo, rays.col_hi)
+    rows = (rays.row_k_min, rays.row_k_max)
+    good = fast._caster.cast(*base, rays.col_lo, rays.col_hi, *rows)
     assert good[0].size == rays.k.size
     with pytest.raises(VisionError, match="num: expected"):
-        fast._caster.cast(num[:1], *base[1:], rays.col_lo, rays.col_hi)
+        fast._caster.cast(num[:1], *base[1:], rays.col_lo, rays.col_hi, *rows)
     with pytest.raises(VisionError, match="fit in n_az"):
-        fast._caster.cast(*base[:5], 10, *base[6:], rays.col_lo, rays.col_hi)
+        fast._caster.cast(*base[:5], 10, *base[6:], rays.col_lo, rays.col_hi, *rows)
     bad_az = rays.az + rays.n_az * 2
     with pytest.raises(VisionError, match="az: index"):
-        fast._caster.cast(*base[:6], bad_az, *base[7:], rays.col_lo, rays.col_hi)
+        fast._caster.cast(*base[:6], bad_az, *base[7:], rays.col_lo, rays.col_hi, *rows)
     with pytest.raises(VisionError, match="col_lo: expected"):
-        fast._caster.cast(*base, rays.col_lo[:1], rays.col_hi)
+        fast._caster.cast(*base, rays.col_lo[:1], rays.col_hi, *rows)
+    with pytest.raises(VisionError, match="row_k_min: expected"):
+        fast._caster.cast(*base, rays.col_lo, rays.col_hi, rays.row_k_min[:-1], rays.row_k_max)
+    with pytest.raises(VisionError, match="row_k_max: expected dtype float32"):
+        fast._caster.cast(
+            *base, rays.col_lo, rays.col_hi, rays.row_k_min, rays.row_k_max.astype(np.float64)
+        )
+    # Row bounds that hold, however loose, give the same cast: they only skip work.
+    loose = (np.full_like(rays.row_k_min, -np.inf), np.full_like(rays.row_k_max, np.inf))
+    same = fast._caster.cast(*base, rays.col_lo, rays.col_hi, *loose)
+    for a, b in zip(good, same, strict=True):
+        assert a.tobytes() == b.tobytes()
 
 
 def test_a_render_with_the_wrong_depth_scale_is_an_error() -> None:
@@ -174,6 +186,8 @@ def test_a_render_with_the_wrong_depth_scale_is_an_error() -> None:
             rays.base_ids,
             rays.col_lo,
             rays.col_hi,
+            rays.row_k_min,
+            rays.row_k_max,
             fast._base_grey,
             fast._tex,
             fast._tex_h,

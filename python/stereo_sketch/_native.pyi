@@ -374,6 +374,8 @@ class RayCaster:
         base_ids: NDArray[np.uint8],
         col_lo: NDArray[np.intp],
         col_hi: NDArray[np.intp],
+        row_k_min: _F32,
+        row_k_max: _F32,
     ) -> tuple[_F32, NDArray[np.uint8], _F32]: ...
     def render(
         self,
@@ -387,6 +389,8 @@ class RayCaster:
         base_ids: NDArray[np.uint8],
         col_lo: NDArray[np.intp],
         col_hi: NDArray[np.intp],
+        row_k_min: _F32,
+        row_k_max: _F32,
         image: _F32,
         tex: _F32,
         tex_h: int,

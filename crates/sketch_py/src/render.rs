@@ -129,6 +129,8 @@ struct RayInputs<'py> {
     base_ids: PyReadonlyArrayDyn<'py, u8>,
     col_lo: PyReadonlyArrayDyn<'py, i64>,
     col_hi: PyReadonlyArrayDyn<'py, i64>,
+    row_k_min: PyReadonlyArrayDyn<'py, f32>,
+    row_k_max: PyReadonlyArrayDyn<'py, f32>,
 }
 
 impl<'py> RayInputs<'py> {
@@ -139,6 +141,7 @@ impl<'py> RayInputs<'py> {
         base_ids: &Bound<'py, PyAny>,
         col_lo: &Bound<'py, PyAny>,
         col_hi: &Bound<'py, PyAny>,
+        row_k: [&Bound<'py, PyAny>; 2],
     ) -> PyResult<Self> {
         Ok(RayInputs {
             az: flat("az", "int64", az)?,
@@ -147,6 +150,8 @@ impl<'py> RayInputs<'py> {
             base_ids: flat("base_ids", "uint8", base_ids)?,
             col_lo: flat("col_lo", "int64", col_lo)?,
             col_hi: flat("col_hi", "int64", col_hi)?,
+            row_k_min: flat("row_k_min", "float32", row_k[0])?,
+            row_k_max: flat("row_k_max", "float32", row_k[1])?,
         })
     }
 
@@ -160,6 +165,8 @@ impl<'py> RayInputs<'py> {
             cols: self.k.shape().last().copied().unwrap_or(0),
             col_lo: slice("col_lo", &self.col_lo)?,
             col_hi: slice("col_hi", &self.col_hi)?,
+            row_k_min: slice("row_k_min", &self.row_k_min)?,
+            row_k_max: slice("row_k_max", &self.row_k_max)?,
         })
     }
 }
@@ -239,9 +246,10 @@ impl RayCaster {
 
     /// Ground truth without images: the azimuth table over entries `lo .. lo + len(dx)` of
     /// `n_az` per camera, then every ray cast; flat `(s_best, ids, s_target)` per ray.
-    /// `col_lo` / `col_hi` (camera, column) bound each column's azimuth entries.
+    /// `col_lo` / `col_hi` (camera, column) bound each column's azimuth entries, `row_k_min` /
+    /// `row_k_max` (row) each row's elevation slopes.
     #[allow(clippy::too_many_arguments)]
-    #[pyo3(signature = (num, cams, dx, dy, lo, n_az, az, k, s_floor, base_ids, col_lo, col_hi))]
+    #[pyo3(signature = (num, cams, dx, dy, lo, n_az, az, k, s_floor, base_ids, col_lo, col_hi, row_k_min, row_k_max))]
     fn cast<'py>(
         &self,
         py: Python<'py>,
@@ -257,9 +265,12 @@ impl RayCaster {
         base_ids: &Bound<'py, PyAny>,
         col_lo: &Bound<'py, PyAny>,
         col_hi: &Bound<'py, PyAny>,
+        row_k_min: &Bound<'py, PyAny>,
+        row_k_max: &Bound<'py, PyAny>,
     ) -> PyResult<CastArrays<'py>> {
         let pose = PoseInputs::new(num, cams, dx, dy)?;
-        let rays_in = RayInputs::new(az, k, s_floor, base_ids, col_lo, col_hi)?;
+        let row_k = [row_k_min, row_k_max];
+        let rays_in = RayInputs::new(az, k, s_floor, base_ids, col_lo, col_hi, row_k)?;
         let (num, dx, dy) = (
             slice("num", &pose.num)?,
             slice("dx", &pose.dx)?,
@@ -280,7 +291,7 @@ impl RayCaster {
     /// `offset` and `noise_sigma * noise`, clipped, as uint8. Flat
     /// `(depth, ids, target_depth, pixels)` per ray: the distances times `inv_h`.
     #[allow(clippy::too_many_arguments)]
-    #[pyo3(signature = (num, cams, dx, dy, az, k, s_floor, base_ids, col_lo, col_hi, image, tex, tex_h, tex_w, inv_texel, gain, offset, noise_sigma, noise, inv_h))]
+    #[pyo3(signature = (num, cams, dx, dy, az, k, s_floor, base_ids, col_lo, col_hi, row_k_min, row_k_max, image, tex, tex_h, tex_w, inv_texel, gain, offset, noise_sigma, noise, inv_h))]
     fn render<'py>(
         &self,
         py: Python<'py>,
@@ -294,6 +305,8 @@ impl RayCaster {
         base_ids: &Bound<'py, PyAny>,
         col_lo: &Bound<'py, PyAny>,
         col_hi: &Bound<'py, PyAny>,
+        row_k_min: &Bound<'py, PyAny>,
+        row_k_max: &Bound<'py, PyAny>,
         image: &Bound<'py, PyAny>,
         tex: &Bound<'py, PyAny>,
         tex_h: usize,
@@ -306,7 +319,8 @@ impl RayCaster {
         inv_h: &Bound<'py, PyAny>,
     ) -> PyResult<RenderArrays<'py>> {
         let pose = PoseInputs::new(num, cams, dx, dy)?;
-        let rays_in = RayInputs::new(az, k, s_floor, base_ids, col_lo, col_hi)?;
+        let row_k = [row_k_min, row_k_max];
+        let rays_in = RayInputs::new(az, k, s_floor, base_ids, col_lo, col_hi, row_k)?;
         let image_in = flat::<f32>("image", "float32", image)?;
         let tex_in = flat::<f32>("tex", "float32", tex)?;
         let noise_in = flat::<f32>("noise", "float32", noise)?;

@@ -267,6 +267,11 @@ pub struct Rays<'a> {
     pub col_lo: &'a [i64],
     /// (camera, column): the highest azimuth entry of a column's rays.
     pub col_hi: &'a [i64],
+    /// Per row: the lowest elevation slope of its rays (both cameras, every column); with
+    /// [`Rays::row_k_max`] it lets [`cast`] skip rows that pass above or below a prism.
+    pub row_k_min: &'a [f32],
+    /// Per row: the highest elevation slope of its rays.
+    pub row_k_max: &'a [f32],
 }
 
 /// Where and with what [`cast`] paints prism textures.
@@ -296,6 +301,40 @@ pub struct Cast {
     pub s_target: Vec<f32>,
 }
 
+/// The elevation slopes a ray may have and still meet a prism of `height` whose table row is
+/// `s_in` / `s_out`, seen from cameras `h` up, or `None` for any (a camera at or inside it).
+///
+/// A wall hit at distance `s >= s_min` needs `0 <= h + s k <= height`, so `k >= -h / s_min`,
+/// and `k <= (height - h) / s_min` for a prism at least as tall as the cameras; a lower one is
+/// met (wall or top face) no farther than its farthest exit `s_far`, so `k <= (height - h) /
+/// s_far`. The bounds are widened by far more than `f32` rounding: only rows outside them are
+/// skipped, a pure shortcut, so the result is the same.
+fn row_filter(s_in: &[f32], s_out: &[f32], h: f32, height: f32) -> Option<(f64, f64)> {
+    let (mut s_min, mut s_far) = (f64::INFINITY, 0.0_f64);
+    for (&a, &b) in s_in.iter().zip(s_out) {
+        if a.is_finite() {
+            s_min = s_min.min(f64::from(a));
+            s_far = s_far.max(f64::from(a));
+            if !b.is_nan() {
+                s_far = s_far.max(f64::from(b)); // inf (no exit) leaves no upper bound below 0
+            }
+        }
+    }
+    // The bounds' monotony needs cameras above the floor and a prism standing on it.
+    if !(s_min > 0.0 && s_min.is_finite() && h > 0.0 && height >= 0.0) {
+        return None;
+    }
+    let (h, height) = (f64::from(h), f64::from(height));
+    let k_lo = -h / s_min;
+    let k_hi = if height >= h {
+        (height - h) / s_min
+    } else {
+        (height - h) / s_far.max(s_min)
+    };
+    let margin = |k: f64| 1e-4 * (1.0 + k.abs());
+    Some((k_lo - margin(k_lo), k_hi + margin(k_hi)))
+}
+
 /// Casts every ray of `rays` against the prisms of `table`, nearest surface first; with
 /// `paint`, writes each prism's texture where it is the nearest so far.
 ///
@@ -321,6 +360,8 @@ pub fn cast(
     let rows = n / (2 * cols);
     check_len("col_lo", rays.col_lo.len(), 2 * cols)?;
     check_len("col_hi", rays.col_hi.len(), 2 * cols)?;
+    check_len("row_k_min", rays.row_k_min.len(), rows)?;
+    check_len("row_k_max", rays.row_k_max.len(), rows)?;
     let row_len = 2 * table.n_az;
     let n_obj = heights.len();
     check_len("table.s_in", table.s_in.len(), n_obj * row_len)?;
@@ -352,6 +393,7 @@ pub fn cast(
         // Only columns whose azimuth entries reach the object's hit entries can meet it (the
         // others would all look up misses): a pure shortcut, the result is the same.
         let mut spans = Vec::with_capacity(2 * rows);
+        let meets = row_filter(s_in, s_out, h, height);
         for c in 0..2 {
             let entries = &s_in[c * table.n_az..][..table.n_az];
             let Some(first) = entries.iter().position(|s| s.is_finite()) else {
@@ -368,6 +410,11 @@ pub fn cast(
             };
             let u1 = (0..cols).rfind(|&u| reach(u)).unwrap_or(u0) + 1;
             for v in 0..rows {
+                if meets.is_some_and(|(k_lo, k_hi)| {
+                    f64::from(rays.row_k_max[v]) < k_lo || f64::from(rays.row_k_min[v]) > k_hi
+                }) {
+                    continue;
+                }
                 let start = (c * rows + v) * cols;
                 spans.push(start + u0..start + u1);
             }
@@ -560,12 +607,32 @@ mod tests {
             cols: 1,
             col_lo: &[0, 0],
             col_hi: &[0, 0],
+            row_k_min: &[0.0, -0.6],
+            row_k_max: &[0.0, -0.6],
         };
         let out = cast(&t, &[1.0], rays, 0.6, None).unwrap();
         assert_eq!(out.ids, vec![2, 1, 2, 1]);
         assert_eq!(out.s_best, vec![2.0, 1.0, 2.0, 1.0]);
         assert_eq!(out.s_target[0], 2.0);
         assert_eq!(out.s_target[1], f32::INFINITY);
+        // Rows whose slopes cannot meet the prism are skipped: the wall (entered at 2 m, 1 m
+        // tall, cameras 0.6 m up) needs -0.3 <= k <= 0.2; told the level row lies at k = 0.5,
+        // cast skips it, and with any bounds that hold it gives the same as with none.
+        let lying = Rays {
+            row_k_min: &[0.5, -0.6],
+            row_k_max: &[0.5, -0.6],
+            ..rays
+        };
+        assert_eq!(
+            cast(&t, &[1.0], lying, 0.6, None).unwrap().ids,
+            vec![0, 1, 0, 1]
+        );
+        let unbounded = Rays {
+            row_k_min: &[f32::NEG_INFINITY; 2],
+            row_k_max: &[f32::INFINITY; 2],
+            ..rays
+        };
+        assert_eq!(cast(&t, &[1.0], unbounded, 0.6, None).unwrap(), out);
     }
 
     #[test]
@@ -584,6 +651,8 @@ mod tests {
             cols: 1,
             col_lo: &[0, 0],
             col_hi: &[0, 0],
+            row_k_min: &[-0.12],
+            row_k_max: &[-0.12],
         };
         let out = cast(&t, &[0.3], rays, 0.6, None).unwrap();
         assert_eq!(out.ids, vec![2, 2]);
@@ -608,7 +677,20 @@ mod tests {
             cols: 1,
             col_lo: &[0, 0],
             col_hi: &[0, 0],
+            row_k_min: &[0.0],
+            row_k_max: &[0.0],
         };
+        let short = Rays {
+            row_k_max: &[],
+            ..rays
+        };
+        assert!(matches!(
+            cast(&t, &[1.0], short, 0.6, None),
+            Err(RenderError::Length {
+                what: "row_k_max",
+                ..
+            })
+        ));
         let err = cast(&t, &[1.0], rays, 0.6, None);
         assert_eq!(
             err,

@@ -633,6 +633,8 @@ class SceneRenderer:
                 rays.base_ids,
                 rays.col_lo,
                 rays.col_hi,
+                rays.row_k_min,
+                rays.row_k_max,
             )
             shape = rays.shape
             native = (flat[0].reshape(shape), flat[1].reshape(shape), flat[2].reshape(shape))
@@ -707,6 +709,8 @@ class SceneRenderer:
             rays.base_ids,
             rays.col_lo,
             rays.col_hi,
+            rays.row_k_min,
+            rays.row_k_max,
             grey,
             self._tex,
             self._tex_h,
