@@ -12,10 +12,13 @@ with N actors (``learn/actors.py``, the pool's start-up included), in oracle and
 and prints primitives/s by wall clock and their ratio (target on 2 cores: >= 1.7x). On a shared
 machine the wall ratio says as much about the neighbours as about the code, so it also prints a
 ratio from CPU time: the online run's CPU seconds against the length of the N-actor run's
-schedule on N free cores, built from its measured CPU times: each round's episodes handed to the
-first free actor in index order, then the learner's CPU seconds for the round (it runs while the
-actors wait), plus each actor's start-up CPU (the children's CPU beyond their episodes', per
-actor).
+schedule on N free cores, built from its measured CPU times. The N cores are shared by the
+actors and the learner (it is a process too): a core that frees takes the learner's update of
+the next episode once that episode and the update before it are done, else the round's next
+episode in index order; the learner's other CPU in the round comes after, and each actor's
+start-up CPU (the children's CPU beyond their episodes', per actor) is added. For comparison it
+also prints the ratio had the learner learnt each round only at its end (all the learner's CPU
+while the actors wait), from the same timings, and the load average.
 
 ``--curves`` trains ``train``'s default configuration with 1 and with N workers for each seed
 and evaluates the greedy policy on the first ``--count`` held-out layouts (own starts) at every
@@ -29,6 +32,8 @@ from __future__ import annotations
 import argparse
 import heapq
 import json
+import math
+import os
 import resource
 import subprocess
 import tempfile
@@ -41,7 +46,7 @@ import numpy as np
 from stereo_sketch.commands.train import TrainConfig, TrainEnv, trainer_for
 from stereo_sketch.experiments.curriculum import Curriculum
 from stereo_sketch.experiments.evaluation import evaluate, heldout_layouts, make_env
-from stereo_sketch.learn.actors import run_parallel
+from stereo_sketch.learn.actors import RoundTimes, run_parallel
 from stereo_sketch.learn.qlearner import QLearner
 from stereo_sketch.learn.transitions import TransitionModel
 from stereo_sketch.states import N_STATES
@@ -64,15 +69,47 @@ def _children_cpu() -> float:
     return ru.ru_utime + ru.ru_stime
 
 
-def _schedule(rounds: list[tuple[list[float], float]], workers: int) -> float:
-    """The N-actor run's length on N free cores (see the module text), start-up excluded."""
+def _at_round_end(rounds: list[RoundTimes], workers: int) -> float:
+    """The schedule had the learner learnt each round only once all its episodes were back
+    (the learner before it learnt as they came): each round's episodes handed to the first
+    free actor in index order, then all of the learner's CPU for the round."""
     total = 0.0
-    for episodes, learner_cpu in rounds:
+    for r in rounds:
         free = [0.0] * workers
-        for cpu in episodes:
+        for cpu in r.episodes:
             heapq.heappush(free, heapq.heappop(free) + cpu)
-        total += max(free) + learner_cpu
+        total += max(free) + r.learner
     return total
+
+
+def _overlapped(r: RoundTimes, workers: int) -> float:
+    """One round on ``workers`` free cores shared by the actors and the learner: a core that
+    frees takes the learner's next update if its episode and the update before are done (the
+    learner goes first), else the next episode in index order, else waits for the update; the
+    learner's other CPU (hand-outs, hand-backs) comes after, on the critical path."""
+    cores = [0.0] * workers
+    done: list[float] = []
+    learnt = 0.0
+    n_ep, n_up = len(r.episodes), len(r.applies)
+    ep = up = 0
+    while ep < n_ep or up < n_up:
+        c = min(range(workers), key=cores.__getitem__)
+        t = cores[c]
+        ready = max(done[up], learnt) if up < n_up and up < ep else math.inf
+        if ep < n_ep and ready > t:
+            done.append(t + r.episodes[ep])
+            cores[c] = done[-1]
+            ep += 1
+        else:
+            learnt = max(t, ready) + r.applies[up]
+            cores[c] = learnt
+            up += 1
+    return max(cores) + max(r.learner - sum(r.applies), 0.0)
+
+
+def _schedule(rounds: list[RoundTimes], workers: int) -> float:
+    """The N-actor run's length on N free cores (see the module text), start-up excluded."""
+    return sum(_overlapped(r, workers) for r in rounds)
 
 
 def throughput_one(
@@ -86,7 +123,7 @@ def throughput_one(
     learner = QLearner(N_STATES, int(env.action_space.n), cfg.q, seed)  # type: ignore[attr-defined]
     curriculum = Curriculum(cfg.scenario, cfg.curriculum_config, env.unwrapped.config)  # type: ignore[attr-defined]
     transitions = TransitionModel(N_STATES, learner.n_actions)
-    rounds: list[tuple[list[float], float]] = []
+    rounds: list[RoundTimes] = []
     if workers == 1:
         learner.fit(
             env,
@@ -126,15 +163,18 @@ def throughput_one(
     if workers == 1:
         out["free_core_s"] = own_cpu
     else:
-        episode_cpu = sum(sum(e) for e, _ in rounds)
+        episode_cpu = sum(sum(r.episodes) for r in rounds)
         startup = max(children - episode_cpu, 0.0) / workers
         schedule = _schedule(rounds, workers)
-        learner_cpu = sum(c for _, c in rounds)
+        learner_cpu = sum(r.learner for r in rounds)
         out["free_core_s"] = schedule + startup
         out["steady_free_core_s"] = schedule
+        out["at_round_end_free_core_s"] = _at_round_end(rounds, workers) + startup
         out["actor_episode_cpu_s"] = episode_cpu
         out["learner_cpu_s"] = learner_cpu
-        out["round_tail_idle_s"] = schedule - learner_cpu - episode_cpu / workers
+        out["learner_apply_cpu_s"] = sum(sum(r.applies) for r in rounds)
+        # Core-seconds of the schedule in which no core works.
+        out["idle_core_s"] = schedule * workers - learner_cpu - episode_cpu
         # The same work (these episodes, these updates) on one core against on N.
         out["same_work_speedup"] = (episode_cpu + learner_cpu) / schedule
         out["actor_startup_cpu_s"] = startup
@@ -171,6 +211,12 @@ def throughput(args: argparse.Namespace) -> dict[str, Any]:
             many["primitives_per_s_steady"] / one["primitives_per_s_free_cores"]
         )
         r = rows[-1]
+        r["ratio_at_round_end"] = (
+            one["free_core_s"]
+            / many["at_round_end_free_core_s"]
+            * (many["primitives"] / one["primitives"])
+        )
+        r["load_average"] = os.getloadavg()
         print(
             f"{mode}: {episodes} episodes; workers 1: {one['primitives']} primitives, "
             f"{one['primitives_per_s_wall']:.0f}/s wall, {one['primitives_per_s_free_cores']:.0f}"
@@ -180,9 +226,12 @@ def throughput(args: argparse.Namespace) -> dict[str, Any]:
             f"{r['ratio_wall']:.2f}x, from CPU time {r['ratio_free_cores']:.2f}x "
             f"(target >= 1.7x), {r['ratio_steady']:.2f}x without the start-up; "
             f"actors' episodes {many['actor_episode_cpu_s']:.1f} CPU s, learner "
-            f"{many['learner_cpu_s']:.1f} s, idle at round ends {many['round_tail_idle_s']:.1f} s"
-            f" (of {workers_s(many)} core-s), start-up {many['actor_startup_cpu_s']:.1f} s; "
-            f"the same work on 1 core against {args.workers}: {many['same_work_speedup']:.2f}x",
+            f"{many['learner_cpu_s']:.1f} s ({many['learner_apply_cpu_s']:.1f} s learning), idle "
+            f"{many['idle_core_s']:.1f} of {workers_s(many)} core-s, start-up "
+            f"{many['actor_startup_cpu_s']:.1f} s; the same work on 1 core against "
+            f"{args.workers}: {many['same_work_speedup']:.2f}x; learning at round ends instead "
+            f"(the same timings): {r['ratio_at_round_end']:.2f}x; load average "
+            + " ".join(f"{x:.1f}" for x in r["load_average"]),
             flush=True,
         )
     return {"rows": rows}

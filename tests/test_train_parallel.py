@@ -68,6 +68,25 @@ def test_one_actor_per_round_of_one_is_the_online_rule_on_its_own_draws() -> Non
     np.testing.assert_array_equal(learner.q, again.q)
 
 
+def test_two_actors_learn_what_rounds_played_on_the_round_start_snapshot_give() -> None:
+    # The learner learns each episode as soon as it and the round's earlier ones are back,
+    # while the actors play on: the same as playing the whole round on the snapshot taken at
+    # its start and learning its episodes in index order afterwards.
+    learner = parallel_run(2, 5, episodes=40)
+    again = QLearner(25, 4, CFG, seed=3)
+    env = GridWorld()
+    for base in range(0, 40, 10):
+        snapshot = again.q.copy()
+        played = [
+            play(env, snapshot, CFG, 3, i, again.exploration_value(i), None)
+            for i in range(base, base + 10)
+        ]
+        for i, (steps, outcome) in enumerate(played, start=base):
+            apply_episode(again, i, again.exploration_value(i), steps, outcome, None)
+    np.testing.assert_array_equal(learner.q, again.q)
+    assert learner.history == again.history
+
+
 SHORT = ["--episodes", "24", "--memory-episodes", "12", "--checkpoint-every", "8", "--quiet"]
 SHORT += ["--detect-min-samples", "12", "--detect-min-context", "4", "--max-repeats", "10"]
 SHORT += ["--workers", "2", "--sync-every", "3"]

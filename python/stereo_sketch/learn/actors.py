@@ -4,7 +4,10 @@ How it changes the algorithm (docs/learning.md, "Parallel training"): the episod
 *rounds* of ``workers × sync_every`` episodes. Every episode of a round acts on the snapshot of
 the Q table (and the memory) taken at the round's start; the learner then applies each episode's
 recorded steps with the phase's update rule (one-step Q, Watkins's Q(λ) or Sarsa(λ)), episode by
-episode in index order, exactly as the online learner would have had it played them itself. So
+episode in index order, exactly as the online learner would have had it played them itself. It
+learns each episode as soon as it and every earlier one of the round are back, while the actors
+play the rest of the round: the order, and so the result, is that of learning them all at the
+round's end, but only the last few episodes' updates keep the actors waiting. So
 within a round the policy that acts is stale by up to ``workers × sync_every - 1`` episodes of
 learning: Sarsa's target is the Q of the action the stale policy drew, and Watkins's cut judges
 that action against the learner's current Q. The curriculum (reset options) is drawn at the
@@ -29,6 +32,7 @@ import multiprocessing
 import time
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
@@ -132,6 +136,18 @@ def apply_episode(
     return stats
 
 
+@dataclass(frozen=True, slots=True)
+class RoundTimes:
+    """CPU seconds of one round (``benches/parallel_train.py`` schedules them on free cores)."""
+
+    episodes: list[float]
+    """Each episode's in the actor that played it, in index order."""
+    applies: list[float]
+    """The learner's for learning each episode, in index order (those it learnt)."""
+    learner: float
+    """The learner process's for the whole round (the applies, hand-outs and hand-backs)."""
+
+
 def run_parallel(
     learner: QLearner,
     env_factory: EnvFactory,
@@ -146,15 +162,14 @@ def run_parallel(
     on_episode: Callable[[EpisodeStats], None],
     on_round: Callable[[], None],
     max_seconds: float | None,
-    timings: list[tuple[list[float], float]] | None = None,
+    timings: list[RoundTimes] | None = None,
 ) -> float:
     """Learn for ``episodes`` more episodes or ``steps`` more learner steps in rounds of
     ``workers × sync_every`` episodes (see the module text); returns the actors' CPU seconds.
 
     ``on_episode`` sees each applied episode in order; ``on_round`` is called at each round's
     end (where checkpoints are exact); ``max_seconds`` stops at a round end after that much
-    CPU time of this process and the actors. ``timings`` gets, per round, the actors' CPU
-    seconds of each episode (in index order) and this process's CPU seconds for the round
+    CPU time of this process and the actors. ``timings`` gets each round's :class:`RoundTimes`
     (``benches/parallel_train.py`` bounds the speed-up on free cores with them).
     """
     if (episodes is None) == (steps is None):
@@ -192,6 +207,8 @@ def run_parallel(
                 pending[pool.submit(_actor_episode, *task)] = index
             results: dict[int, tuple[list[Step], tuple[int, int, float, bool, bool, bool]]] = {}
             cpus: dict[int, float] = {}
+            applies: list[float] = []
+            next_index, stopped = base, False
             try:
                 while pending:
                     finished, _ = wait(pending, return_when=FIRST_COMPLETED)
@@ -201,16 +218,28 @@ def run_parallel(
                         results[index] = (played, outcome)
                         cpus[index] = cpu
                         actor_seconds += cpu
+                    # Learn every episode whose predecessors are all learnt, while the actors
+                    # play the round's later ones: the same updates in the same order as at
+                    # the round's end, only no longer all on the round's critical path.
+                    while not stopped and next_index in results:
+                        played, outcome = results.pop(next_index)
+                        t0 = time.process_time()
+                        stats = apply_episode(
+                            learner, next_index, plan[next_index], played, outcome, transitions
+                        )
+                        applies.append(time.process_time() - t0)
+                        next_index += 1
+                        on_episode(stats)
+                        stopped = steps is not None and learner.steps_done - first_step >= steps
             except BaseException:
                 for fut in pending:
                     fut.cancel()
                 raise
-            for index in range(base, base + size):
-                played, outcome = results[index]
-                on_episode(apply_episode(learner, index, plan[index], played, outcome, transitions))
-                if steps is not None and learner.steps_done - first_step >= steps:
-                    break
             if timings is not None:
-                timings.append(([cpus[i] for i in sorted(cpus)], time.process_time() - round_start))
+                timings.append(
+                    RoundTimes(
+                        [cpus[i] for i in sorted(cpus)], applies, time.process_time() - round_start
+                    )
+                )
             on_round()
     return actor_seconds
