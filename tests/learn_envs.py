@@ -170,3 +170,20 @@ class GridWorldFactory:
 
     def __hash__(self) -> int:
         return 0
+
+
+class StartSchedule:
+    """Picklable reset options for :class:`GridWorld` that, like the curriculum, change with the
+    outcomes observed: a random free start until ``level`` successes, then the far corner."""
+
+    def __init__(self, level: int = 5) -> None:
+        self.level = level
+        self.successes = 0
+
+    def observe(self, success: bool) -> None:
+        self.successes += int(success)
+
+    def __call__(self, episode: int, rng: np.random.Generator) -> dict[str, Any]:
+        if self.successes >= self.level:
+            return {"start": 0}
+        return {"start": int(rng.choice(GridWorld().free[:-1]))}

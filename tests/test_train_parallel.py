@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 from stereo_sketch.cli import main
-from stereo_sketch.learn.actors import apply_episode, play, run_parallel
+from stereo_sketch.learn.actors import _snapshot, apply_episode, play, run_parallel
 from stereo_sketch.learn.policy_file import read_policy
 from stereo_sketch.learn.qlearner import QConfig, QLearner
-from tests.learn_envs import GridWorld, GridWorldFactory
+from tests.learn_envs import GridWorld, GridWorldFactory, StartSchedule
 
 CFG = QConfig(alpha=0.5, gamma=0.9, epsilon_decay_episodes=150, trace_lambda=0.8, trace="sarsa")
 
@@ -85,6 +85,34 @@ def test_two_actors_learn_what_rounds_played_on_the_round_start_snapshot_give() 
             apply_episode(again, i, again.exploration_value(i), steps, outcome, None)
     np.testing.assert_array_equal(learner.q, again.q)
     assert learner.history == again.history
+
+
+def test_actors_draw_the_reset_options_the_learner_would_have() -> None:
+    # A picklable schedule goes to the actors as it was at the round's start and they draw
+    # each episode's options; a lambda cannot, so the learner draws them: the same run.
+    def run(schedule: StartSchedule, shipped: bool) -> QLearner:
+        learner = QLearner(25, 4, CFG, seed=3)
+        options = schedule if shipped else lambda i, rng: schedule(i, rng)
+        assert (_snapshot(options) is not None) == shipped
+        run_parallel(
+            learner,
+            GridWorldFactory(),
+            None,
+            workers=2,
+            sync_every=4,
+            episodes=48,
+            steps=None,
+            reset_options=options,
+            transitions=None,
+            on_episode=lambda s: schedule.observe(s.success),
+            on_round=lambda: None,
+            max_seconds=None,
+        )
+        return learner
+
+    a, b = run(StartSchedule(), True), run(StartSchedule(), False)
+    assert a.history == b.history
+    np.testing.assert_array_equal(a.q, b.q)
 
 
 SHORT = ["--episodes", "24", "--memory-episodes", "12", "--checkpoint-every", "8", "--quiet"]

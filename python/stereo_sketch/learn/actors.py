@@ -11,7 +11,9 @@ round's end, but only the last few episodes' updates keep the actors waiting. So
 within a round the policy that acts is stale by up to ``workers × sync_every - 1`` episodes of
 learning: Sarsa's target is the Q of the action the stale policy drew, and Watkins's cut judges
 that action against the learner's current Q. The curriculum (reset options) is drawn at the
-round's start too, from the outcomes of the rounds before. With ``workers=1`` the trainer does not
+round's start too, from the outcomes of the rounds before: the actors draw each episode's
+options from the schedule as pickled then (generating layouts is most of what the learner's
+process did otherwise), the learner only where the schedule cannot be pickled. With ``workers=1`` the trainer does not
 come here: it runs the online learner, today's exact algorithm.
 
 Why it is reproducible for a given seed, workers and sync_every: an episode's reset seed, its
@@ -29,6 +31,7 @@ env factory, and reports its CPU seconds per episode (the run's time box counts 
 from __future__ import annotations
 
 import multiprocessing
+import pickle
 import time
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -109,9 +112,15 @@ def _actor_episode(
     index: int,
     exploration: float,
     options: dict[str, Any] | None,
+    schedule: bytes | None = None,
 ) -> tuple[list[Step], tuple[int, int, float, bool, bool, bool], float]:
-    """An actor's task: :func:`play` on its cached env, with the CPU seconds it took."""
+    """An actor's task: :func:`play` on its cached env, with the CPU seconds it took.
+
+    With ``schedule`` (the reset-options schedule as it was at the round's start, pickled),
+    the actor draws the episode's options itself, as the learner would have."""
     start = time.process_time()
+    if schedule is not None:
+        options = reset_options_of(pickle.loads(schedule), seed, index)
     env = _env_of(factory)
     if memory is not None:
         env = memory.wrap(env, config.cap_renews_context)
@@ -134,6 +143,19 @@ def apply_episode(
     stats = learner.count_episode(index, outcome, exploration)
     learner.history.append(stats)
     return stats
+
+
+def _snapshot(reset_options: ResetOptions | None) -> bytes | None:
+    """The reset-options schedule pickled as it is now (the round's start), or None when it
+    cannot be (a lambda): then the learner draws each episode's options itself. The bytes
+    are the snapshot: the learner goes on observing outcomes while later tasks wait to be sent.
+    """
+    if reset_options is None:
+        return None
+    try:
+        return pickle.dumps(reset_options)
+    except (pickle.PicklingError, AttributeError, TypeError):
+        return None
 
 
 @dataclass(frozen=True, slots=True)
@@ -197,13 +219,18 @@ def run_parallel(
             base = learner.episodes_done
             round_start = time.process_time()
             q = learner.q.copy()
+            schedule = _snapshot(reset_options)
             pending: dict[Future[Any], int] = {}
             plan: dict[int, float] = {}
             for index in range(base, base + size):
                 explore_at = learner.exploration_value(index)
                 plan[index] = explore_at
-                options = reset_options_of(reset_options, seed, index)
-                task = (env_factory, memory, q, config, seed, index, explore_at, options)
+                # The options are a pure function of the schedule's state and the index, so
+                # the actor draws them (layout generation is most of the learner's CPU else).
+                options = (
+                    None if schedule is not None else reset_options_of(reset_options, seed, index)
+                )
+                task = (env_factory, memory, q, config, seed, index, explore_at, options, schedule)
                 pending[pool.submit(_actor_episode, *task)] = index
             results: dict[int, tuple[list[Step], tuple[int, int, float, bool, bool, bool]]] = {}
             cpus: dict[int, float] = {}
