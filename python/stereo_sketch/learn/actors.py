@@ -7,14 +7,14 @@ recorded steps with the phase's update rule (one-step Q, Watkins's Q(λ) or Sars
 episode in index order, exactly as the online learner would have had it played them itself. It
 learns each episode as soon as it and every earlier one of the round are back, while the actors
 play the rest of the round: the order, and so the result, is that of learning them all at the
-round's end, but only the last few episodes' updates keep the actors waiting. So
-within a round the policy that acts is stale by up to ``workers × sync_every - 1`` episodes of
-learning: Sarsa's target is the Q of the action the stale policy drew, and Watkins's cut judges
-that action against the learner's current Q. The curriculum (reset options) is drawn at the
-round's start too, from the outcomes of the rounds before: the actors draw each episode's
-options from the schedule as pickled then (generating layouts is most of what the learner's
-process did otherwise), the learner only where the schedule cannot be pickled. With ``workers=1`` the trainer does not
-come here: it runs the online learner, today's exact algorithm.
+round's end, but only the last few episodes' updates keep the actors waiting. So within a round
+the policy that acts is stale by up to ``workers × sync_every - 1`` episodes of learning:
+Sarsa's target is the Q of the action the stale policy drew, and Watkins's cut judges that
+action against the learner's current Q. The curriculum (reset options) is drawn at the round's
+start too, from the outcomes of the rounds before: the actors draw each episode's options from
+the schedule as pickled then (generating layouts is most of what the learner's process did
+otherwise), the learner only where the schedule cannot be pickled. With ``workers=1`` the
+trainer does not come here: it runs the online learner, today's exact algorithm.
 
 Why it is reproducible for a given seed, workers and sync_every: an episode's reset seed, its
 reset options and its exploration generator depend only on the run seed and its index; the
