@@ -163,7 +163,7 @@ def test_bad_per_pose_input_is_an_error_not_a_crash() -> None:
     loose = (np.full_like(rays.row_k_min, -np.inf), np.full_like(rays.row_k_max, np.inf))
     same = fast._caster.cast(*base, rays.col_lo, rays.col_hi, *loose)
     for a, b in zip(good, same, strict=True):
-        assert a.tobytes() == b.tobytes()
+        assert np.asarray(a).tobytes() == np.asarray(b).tobytes()
 
 
 def test_a_render_with_the_wrong_depth_scale_is_an_error() -> None:
