@@ -108,6 +108,9 @@ class Geometry:
             full-resolution column (continuous px, within the image) it covers in this image,
             or None out of view (:meth:`SceneRenderer.obstacle_columns`, computed on demand):
             the oracle names the side of a partial occlusion by where its occluder reaches.
+        target_columns: the first and last full-resolution column (continuous px) of the
+            target's unoccluded projection (:meth:`SceneRenderer.target_columns`), or None out
+            of view or not given: the oracle's position, exact at any sampling.
     """
 
     ids: NDArray[np.uint8]
@@ -116,6 +119,7 @@ class Geometry:
     columns: NDArray[np.float64]
     target_x: float
     obstacle_columns: Callable[[int], tuple[float, float] | None] = _no_obstacles
+    target_columns: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -555,6 +559,7 @@ class SceneRenderer:
                 rays.columns,
                 tx[0],
                 functools.partial(self.obstacle_columns, pose, LEFT),
+                self.target_columns(pose, LEFT),
             ),
             Geometry(
                 ids[1],
@@ -563,6 +568,7 @@ class SceneRenderer:
                 rays.columns,
                 tx[1],
                 functools.partial(self.obstacle_columns, pose, RIGHT),
+                self.target_columns(pose, RIGHT),
             ),
         )
 
@@ -573,14 +579,26 @@ class SceneRenderer:
         image's top and bottom rows, clipped to the image's width: what the id buffer of a full
         render shows of it (other obstacles in front aside). None when it is out of view.
         """
-        cam = self.camera
         corners, heights = self._obstacle_corners
+        return self._prism_columns(pose, camera, corners[index], float(heights[index]))
+
+    def target_columns(self, pose: Pose, camera: int) -> tuple[float, float] | None:
+        """The first and last column (continuous px) of the target's unoccluded projection in
+        one camera's image, as :meth:`obstacle_columns` (exact, where the oracle's sparse grid
+        places each edge only to within half its stride)."""
+        return self._prism_columns(pose, camera, self._target_verts, self.prisms[0].height)
+
+    def _prism_columns(
+        self, pose: Pose, camera: int, corners: NDArray[np.float64], height: float
+    ) -> tuple[float, float] | None:
+        """The columns a vertical prism's in-image part spans (see :meth:`obstacle_columns`)."""
+        cam = self.camera
         tilt = math.radians(cam.tilt_deg)
         fx, fy = pose.forward
         ox, oy = self.camera.centres(pose)[camera]
-        rx, ry = corners[index, :, 0] - ox, corners[index, :, 1] - oy
+        rx, ry = corners[:, 0] - ox, corners[:, 1] - oy
         fwd = np.tile(rx * fx + ry * fy, 2)
-        up = np.repeat([0.0, heights[index]], len(rx)) - cam.mount_height
+        up = np.repeat([0.0, height], len(rx)) - cam.mount_height
         pts = np.stack(
             [
                 np.tile(rx * fy - ry * fx, 2),

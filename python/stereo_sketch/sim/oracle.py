@@ -13,7 +13,9 @@ The oracle measures what the vision pipeline estimates, on the same classes
   centre column instead decides a bottom strip by a few pixels of the target's lean in the
   tilted cameras.) Without an obstacle id among the hidden pixels the counts decide;
 - the *position* is the midpoint of the columns that the projection (its in-image part) spans,
-  in the classes of :class:`StatusConfig`, with the hysteresis of ``position_band`` against the
+  exact (the renderer's :meth:`~stereo_sketch.sim.camera.SceneRenderer.target_columns`; the
+  sparse grid alone places each edge only to within half its stride, ±2 px, in a goal window
+  about 18 px wide), in the classes of :class:`StatusConfig`, with the hysteresis of ``position_band`` against the
   episode's previous frame (the vision applies both too): the first and last column the target
   covers, which is what the vision measures (the run of columns that match at the target's
   disparity). The pixel-weighted mean column it replaces lies 3–5 px inward of that midpoint
@@ -95,6 +97,8 @@ def image_status(
         return OracleStatus(ImageStatus.lost_into(side), None)
     centres = geometry.columns + 0.5
     centre = _span_midpoint(geometry, per_column)
+    if geometry.target_columns is not None:
+        centre = 0.5 * (geometry.target_columns[0] + geometry.target_columns[1])
     hidden = mask & (geometry.ids != ID_TARGET)
     hidden_per_column = hidden.sum(axis=0)
     hidden_left = int(hidden_per_column[centres < centre].sum())

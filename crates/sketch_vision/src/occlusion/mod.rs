@@ -5,10 +5,12 @@
 //! - [`mod@judge`]: the cell judgment and the appearance;
 //! - `reach`: how far the occluder reaches past the target (the side of a partial occlusion);
 //! - [`pixels`]: the pixels' evidence, which corrects what the 16-px cells are too coarse for;
-//! - [`columns`]: a region's columns measured at pixel resolution.
+//! - [`columns`]: a region's columns measured at pixel resolution;
+//! - [`near`]: the target's columns widened to its silhouette (its deeper flanks at near range).
 
 pub mod columns;
 pub mod judge;
+pub mod near;
 pub mod pixels;
 mod reach;
 #[cfg(test)]

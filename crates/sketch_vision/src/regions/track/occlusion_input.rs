@@ -5,7 +5,8 @@
 
 use super::{RegionTracker, TrackInput, TrackState};
 use crate::cell_box::CellBox;
-use crate::occlusion::columns::{target_columns, ColumnQuery};
+use crate::occlusion::columns::ColumnQuery;
+use crate::occlusion::near::silhouette_columns;
 use crate::occlusion::pixels::{pixel_visibility, PixelQuery, PixelVisibility};
 use crate::occlusion::OcclusionInput;
 
@@ -168,7 +169,7 @@ fn pixel_evidence(
 
 /// The visible target's columns `[first, last)` (cells) measured at pixel resolution over
 /// the rows of its cells, searched within two cells of the extent (a near pole's cells often
-/// cover only its middle) ([`target_columns`]); `None` without images or target cells, or
+/// cover only its middle), out to its silhouette ([`silhouette_columns`]); `None` without images or target cells, or
 /// when the measured columns miss the extent.
 fn measured_columns(
     input: &TrackInput<'_>,
@@ -194,7 +195,7 @@ fn measured_columns(
         cols: (px(extent.x0 - 2.0), px(extent.x1 + 2.0)),
         disparity_px,
     };
-    let (a, z) = target_columns(&tmpl, &search, &q)?;
+    let (a, z) = silhouette_columns(&tmpl, &search, &q)?;
     let (a, z) = ((a - g.margin_x as f64) / b, (z - g.margin_x as f64) / b);
     (z > extent.x0 && a < extent.x1).then_some((a, z))
 }
