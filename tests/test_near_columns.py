@@ -1,6 +1,8 @@
 """The target's position near the goal: the oracle's centre column is the midpoint of the
-columns its projection spans (``sim/oracle.py``), the quantity the vision measures, so that the
-vision's column is not biased outward against it where the goal is decided."""
+columns its projection spans, exact (``sim/oracle.py``, ``SceneRenderer.target_columns``), the
+quantity the vision measures; the vision's columns reach the target's silhouette at near range
+(``occlusion/near.rs``), so that its column is neither biased nor scattered against the oracle's
+where the goal is decided."""
 
 from __future__ import annotations
 
@@ -37,20 +39,32 @@ def _near(env: StereoSketchEnv, distance: float, bearing_deg: float) -> dict[str
 def test_the_oracle_centre_is_the_midpoint_of_the_projected_columns() -> None:
     layout = _layout(0.7, 0.0)
     camera = CameraConfig()
-    geometry = SceneRenderer(layout, camera).geometry(layout.robot)
+    renderer = SceneRenderer(layout, camera)
+    geometry = renderer.geometry(layout.robot)
+    full = renderer.render(layout.robot, np.random.default_rng(0))
     _, *statuses = stereo_status(*geometry, camera, StatusConfig())
-    for side, g, status in zip(("left", "right"), geometry, statuses, strict=True):
-        cols = g.columns[np.isfinite(g.target_depth).any(axis=0)]
-        mid = 0.5 * (float(cols.min()) + float(cols.max()) + 1.0)
-        weighted = np.isfinite(g.target_depth).sum(axis=0) @ (g.columns + 0.5)
-        weighted /= np.isfinite(g.target_depth).sum()
+    for side, g, image, status in zip(
+        ("left", "right"), geometry, (full.left, full.right), statuses, strict=True
+    ):
+        span = g.target_columns
+        assert span is not None
+        # The exact span: what a full-resolution render's target mask covers, to a pixel.
+        mask = np.isfinite(image.geometry.target_depth).any(axis=0)
+        cols = np.nonzero(mask)[0]
+        assert abs(span[0] - cols.min()) <= 1.0 and abs(span[1] - (cols.max() + 1)) <= 1.0, side
+        # The sparse grid's midpoint is within its half stride (2 px) of it.
+        sampled = g.columns[np.isfinite(g.target_depth).any(axis=0)]
+        mid = 0.5 * (float(sampled.min()) - 1.5 + float(sampled.max()) + 2.5)
         measure = status.measure
         assert measure is not None
-        assert measure.centre_column == pytest.approx(mid, abs=1e-9), side
+        assert measure.centre_column == pytest.approx(0.5 * (span[0] + span[1]), abs=1e-9)
+        assert abs(measure.centre_column - mid) <= 2.0, side
+        weighted = np.isfinite(g.target_depth).sum(axis=0) @ (g.columns + 0.5)
+        weighted /= np.isfinite(g.target_depth).sum()
         # Beside the optical axis the pixel-weighted mean lies inward of the midpoint by a few
         # pixels: the bias the vision's columns showed against it.
-        sign = 1.0 if mid >= 128.0 else -1.0
-        assert sign * (mid - weighted) >= 2.0, (side, mid, weighted)
+        sign = 1.0 if measure.centre_column >= 128.0 else -1.0
+        assert sign * (measure.centre_column - weighted) >= 2.0, (side, mid, weighted)
 
 
 def test_near_target_columns_are_not_biased_outward() -> None:
@@ -73,3 +87,27 @@ def test_near_target_columns_are_not_biased_outward() -> None:
                 sign = 1.0 if measure.centre_column >= 128.0 else -1.0
                 outward.append(sign * (seen - measure.centre_column))
     assert abs(float(np.median(outward))) <= 1.5, sorted(outward)
+
+
+def test_near_target_columns_reach_the_silhouette() -> None:
+    # 0.5-0.7 m ahead within 5 degrees (disparities 60-95 px), where the goal is decided and
+    # the octagon's flanks lie 20-25 % deeper than its front: the run of columns at its
+    # disparity stopped short of them unevenly (|error| median 3.3-4.9 px, p90 up to 9 px along
+    # the policy's trajectories, experiments/false_goals.py). Widened to the silhouette, the
+    # column is within 3 px of the oracle's in every image here. (Not yet at 10 degrees and
+    # 0.45-0.55 m, the target beside the image's edge: 10-17 px there, docs/vision-accuracy.md.)
+    env = StereoSketchEnv(obs_mode="vision")
+    errors = []
+    for distance in (0.5, 0.55, 0.6, 0.7):
+        for bearing in (-5.0, 0.0, 5.0):
+            info = _near(env, distance, bearing)
+            vision = env.last_vision
+            assert vision is not None
+            for side in ("left", "right"):
+                measure = info[side].measure  # type: ignore[attr-defined]
+                fraction = getattr(vision, side).position_fraction
+                assert measure is not None and fraction is not None, (distance, bearing, side)
+                errors.append(abs(fraction * 256.0 - measure.centre_column))
+    e = np.array(errors)
+    assert float(np.median(e)) <= 1.5, sorted(errors)
+    assert float(e.max()) <= 3.0, sorted(errors)

@@ -33,11 +33,13 @@ const FLANK_LOW: f64 = 0.6;
 const OTHER_RATIO: f64 = 0.8;
 /// Half-width (px) of the horizontal window over which a column's costs are summed.
 const SMOOTH: i64 = 2;
-/// Each end moves out by at most this fraction of the run's width.
-const MAX_WIDEN: f64 = 0.5;
+/// Each end moves out by at most this fraction of the run's width, past the searched columns
+/// too (the tracker's extent may lag the target by a cell or two, and the run with it).
+const MAX_WIDEN: f64 = 0.75;
 
 /// The target's columns `[first, last + 1)` in pixels: [`target_columns`]' run, widened at
-/// each end to the target's silhouette (see the module text). `None` as [`target_columns`].
+/// each end to the target's silhouette (see the module text), within the image but not only
+/// within `q.cols`. `None` as [`target_columns`].
 pub fn silhouette_columns(
     tmpl: &GrayImage<'_>,
     search: &GrayImage<'_>,
@@ -46,8 +48,9 @@ pub fn silhouette_columns(
     let (a, z) = target_columns(tmpl, search, q)?;
     let (w, h) = (tmpl.width() as i64, tmpl.height());
     let (y0, y1) = (q.rows.0.min(h), q.rows.1.min(h));
-    let (x0, x1) = (q.cols.0.max(0), q.cols.1.min(w));
     let (a, z) = (a as i64, z as i64);
+    let max = ((z - a) as f64 * MAX_WIDEN).round() as i64;
+    let (x0, x1) = ((a - max).max(0), (z + max).min(w));
     if y1 < y0 + 2 * ROW_STEP || x1 <= x0 {
         return Some((a as f64, z as f64));
     }
@@ -78,13 +81,12 @@ pub fn silhouette_columns(
     }
     let textured = |x: i64| texture[(x - x0) as usize] > TEXTURE_FACTOR * noise;
     let flank = Flank::new(tmpl, search, q, (y0, y1));
-    let max = ((z - a) as f64 * MAX_WIDEN).round() as i64;
     let mut first = a;
-    while first > x0 && a - first < max && textured(first - 1) && !flank.other(first - 1) {
+    while first > x0 && textured(first - 1) && !flank.other(first - 1) {
         first -= 1;
     }
     let mut last = z;
-    while last < x1 && last - z < max && textured(last) && !flank.other(last) {
+    while last < x1 && textured(last) && !flank.other(last) {
         last += 1;
     }
     Some((first as f64, last as f64))
@@ -211,12 +213,20 @@ mod tests {
     }
 
     fn columns(images: &[Vec<u8>; 2], d: f64) -> (Option<(f64, f64)>, Option<(f64, f64)>) {
+        columns_in(images, d, (40, 150))
+    }
+
+    fn columns_in(
+        images: &[Vec<u8>; 2],
+        d: f64,
+        cols: (i64, i64),
+    ) -> (Option<(f64, f64)>, Option<(f64, f64)>) {
         let li = GrayImage::new("l", &images[0], W, H).unwrap();
         let ri = GrayImage::new("r", &images[1], W, H).unwrap();
         let q = ColumnQuery {
             reference: Reference::Left,
             rows: (4, 60),
-            cols: (40, 150),
+            cols,
             disparity_px: d,
         };
         (
@@ -234,6 +244,17 @@ mod tests {
         let (run, wide) = (run.expect("run"), wide.expect("wide"));
         assert!(run.1 <= 113.0, "{run:?}");
         assert!((wide.0 - 70.0).abs() <= 2.0 && (wide.1 - 125.0).abs() <= 2.0, "{wide:?}");
+    }
+
+    #[test]
+    fn the_flank_is_followed_past_the_searched_columns() {
+        // The search starts at 95 (an extent that lags the target): the run starts there, the
+        // silhouette 15 px left of it, at 80.
+        let images = scene(80, 125, 125, 40, 40, false);
+        let (run, wide) = columns_in(&images, 40.0, (95, 150));
+        let (run, wide) = (run.expect("run"), wide.expect("wide"));
+        assert!(run.0 >= 94.0, "{run:?}");
+        assert!((wide.0 - 80.0).abs() <= 2.0 && (wide.1 - 125.0).abs() <= 2.0, "{wide:?}");
     }
 
     #[test]
