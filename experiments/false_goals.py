@@ -171,7 +171,7 @@ def run(policy_path: str, count: int, easy: bool, seed: int, frames: int) -> int
         wrong_all.update(wrong_attributes(f.true, f.seen))
     print("  wrong attributes over them:", dict(wrong_all))
     cuts = (base.config.status.right_min * width, base.config.status.left_max * width)
-    print("  goal margins (px past the cut, seen / true: left col - right cut, left cut - right col):")
+    print("  goal margins, px past the cut, seen / true (left - right cut, left cut - right):")
     for f in at_goal:
         sl, sr = f.seen_m[0].column, f.seen_m[1].column
         tl, tr = f.true_m[0].column, f.true_m[1].column

@@ -15,10 +15,10 @@ The oracle measures what the vision pipeline estimates, on the same classes
 - the *position* is the midpoint of the columns that the projection (its in-image part) spans,
   exact (the renderer's :meth:`~stereo_sketch.sim.camera.SceneRenderer.target_columns`; the
   sparse grid alone places each edge only to within half its stride, ±2 px, in a goal window
-  about 18 px wide), in the classes of :class:`StatusConfig`, with the hysteresis of ``position_band`` against the
-  episode's previous frame (the vision applies both too): the first and last column the target
-  covers, which is what the vision measures (the run of columns that match at the target's
-  disparity). The pixel-weighted mean column it replaces lies 3–5 px inward of that midpoint
+  about 18 px wide), in the classes of :class:`StatusConfig`, with the hysteresis of
+  ``position_band`` against the episode's previous frame (the vision applies both too): the
+  first and last column the target covers, which is what the vision measures (the run of
+  columns that match at the target's disparity, widened to its silhouette). The pixel-weighted mean column it replaces lies 3–5 px inward of that midpoint
   for a near target beside the optical axis (where the goal is decided), and the vision's
   columns, right about the midpoint, read as an outward bias there (docs/vision-accuracy.md);
 - the *disparity* is the mean of f·B/Z over the target's own surface (its unoccluded

@@ -243,7 +243,10 @@ mod tests {
         let (run, wide) = columns(&images, 40.0);
         let (run, wide) = (run.expect("run"), wide.expect("wide"));
         assert!(run.1 <= 113.0, "{run:?}");
-        assert!((wide.0 - 70.0).abs() <= 2.0 && (wide.1 - 125.0).abs() <= 2.0, "{wide:?}");
+        assert!(
+            (wide.0 - 70.0).abs() <= 2.0 && (wide.1 - 125.0).abs() <= 2.0,
+            "{wide:?}"
+        );
     }
 
     #[test]
@@ -254,7 +257,10 @@ mod tests {
         let (run, wide) = columns_in(&images, 40.0, (95, 150));
         let (run, wide) = (run.expect("run"), wide.expect("wide"));
         assert!(run.0 >= 94.0, "{run:?}");
-        assert!((wide.0 - 80.0).abs() <= 2.0 && (wide.1 - 125.0).abs() <= 2.0, "{wide:?}");
+        assert!(
+            (wide.0 - 80.0).abs() <= 2.0 && (wide.1 - 125.0).abs() <= 2.0,
+            "{wide:?}"
+        );
     }
 
     #[test]
@@ -268,6 +274,9 @@ mod tests {
         let (run, wide) = columns(&images, 40.0);
         let (run, wide) = (run.expect("run"), wide.expect("wide"));
         assert!((wide.0 - run.0).abs() <= 2.0 && (wide.1 - run.1).abs() <= 2.0);
-        assert!((wide.0 - 70.0).abs() <= 2.0 && (wide.1 - 125.0).abs() <= 2.0, "{wide:?}");
+        assert!(
+            (wide.0 - 70.0).abs() <= 2.0 && (wide.1 - 125.0).abs() <= 2.0,
+            "{wide:?}"
+        );
     }
 }
