@@ -18,9 +18,10 @@ The oracle measures what the vision pipeline estimates, on the same classes
   about 18 px wide), in the classes of :class:`StatusConfig`, with the hysteresis of
   ``position_band`` against the episode's previous frame (the vision applies both too): the
   first and last column the target covers, which is what the vision measures (the run of
-  columns that match at the target's disparity, widened to its silhouette). The pixel-weighted mean column it replaces lies 3–5 px inward of that midpoint
-  for a near target beside the optical axis (where the goal is decided), and the vision's
-  columns, right about the midpoint, read as an outward bias there (docs/vision-accuracy.md);
+  columns that match at the target's disparity, widened to its silhouette). The
+  pixel-weighted mean column it replaces lies 3–5 px inward of that midpoint for a near target
+  beside the optical axis (where the goal is decided), and the vision's columns, right about
+  the midpoint, read as an outward bias there (docs/vision-accuracy.md);
 - the *disparity* is the mean of f·B/Z over the target's own surface (its unoccluded
   projection), so a completely occluded target still has one;
 - when no pixel of the projection is in the image the target is *lost*, into the side where the
