@@ -212,15 +212,14 @@ mod tests {
         [l, r]
     }
 
-    fn columns(images: &[Vec<u8>; 2], d: f64) -> (Option<(f64, f64)>, Option<(f64, f64)>) {
+    /// The run and the widened columns.
+    type Both = (Option<(f64, f64)>, Option<(f64, f64)>);
+
+    fn columns(images: &[Vec<u8>; 2], d: f64) -> Both {
         columns_in(images, d, (40, 150))
     }
 
-    fn columns_in(
-        images: &[Vec<u8>; 2],
-        d: f64,
-        cols: (i64, i64),
-    ) -> (Option<(f64, f64)>, Option<(f64, f64)>) {
+    fn columns_in(images: &[Vec<u8>; 2], d: f64, cols: (i64, i64)) -> Both {
         let li = GrayImage::new("l", &images[0], W, H).unwrap();
         let ri = GrayImage::new("r", &images[1], W, H).unwrap();
         let q = ColumnQuery {
