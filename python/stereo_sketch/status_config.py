@@ -30,8 +30,8 @@ class StatusConfig:
             of the left image, left part of the right image) needs the disparity to exceed
             ``(right_min - left_max) * width``: with thirds that is 85 px, a depth of 0.44 m and
             a heading window of about ±4°; with 0.4/0.6 it is 51 px (0.73 m), and the goal
-            covers 23.2 % of a grid of poses in front of the target instead of 5.9 %
-            (``experiments/goal_region.py``).
+            covers 24.6 % of a grid of poses in front of the target instead of 6.7 %
+            (``experiments/goal_region.py [--left-max 0.33333]``, 2026-12-20, commit 1ef3699).
         right_min: ... and in the *right* part when it is at or above this fraction.
         far_max_px: a disparity (fine pixels) below this is *far*. With f = 221.7 px and
             B = 0.17 m, 20 px is a depth of 1.88 m.
