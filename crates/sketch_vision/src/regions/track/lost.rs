@@ -82,8 +82,15 @@ impl RegionTracker {
         let (cx, cy) = pred.extent.centre();
         let cols = input.grid.cols as f64;
         let out_of_view = !pred.extent.in_view(input.grid.cols, input.grid.rows);
-        let lost_in_view = !out_of_view && frames > self.config.max_occluded_frames;
-        frame.state = if out_of_view || frames > self.config.max_occluded_frames {
+        // Lost in view only after too many frames with no sight of it at all (see
+        // `RegionTracker::unseen`): a target seen in part by its pixels stays tracked.
+        let unseen = match self.state {
+            TrackState::Occluded(_) => self.unseen + 1,
+            _ => 1,
+        };
+        let too_long = unseen > self.config.max_occluded_frames;
+        let lost_in_view = !out_of_view && too_long;
+        frame.state = if out_of_view || too_long {
             TrackState::Lost(if cx < cols / 2.0 {
                 Side::Left
             } else {

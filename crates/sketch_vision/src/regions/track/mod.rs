@@ -41,9 +41,10 @@
 //!
 //! The target is **lost** into the left or the right when no target cell is found and the
 //! predicted extent is out of view ([`CellBox::in_view`]: no more than a quarter of it in the
-//! grid), or when it stayed completely occluded for more
-//! than `max_occluded_frames` frames; the side is the half of the image that holds the predicted
-//! centre. (A target cut by the image edge stays visible, as in Python's oracle, which calls a
+//! grid), or when it stayed completely occluded for more than `max_occluded_frames` frames
+//! with no sight of it (no cell, and no part of it in the judgment's pixels: a target whose
+//! cells all fail at an occluder's edge is still in view); the side is the half of the image
+//! that holds the predicted centre. (A target cut by the image edge stays visible, as in Python's oracle, which calls a
 //! target lost only when no pixel of it is in the image.) A lost target is looked for again, each
 //! frame, at its last extent moved into the image on the side it was lost to. With the rig and
 //! the turn known, a hidden or lost target is a still **point on the floor** (`floor`: its place
@@ -130,6 +131,11 @@ pub struct RegionTracker {
     last_appearance: Option<Appearance>,
     /// The target's own appearance, learned when it was chosen: it confirms a take-back.
     signature: Option<Signature>,
+    /// Frames in a row the target was carried with no sight of it: no target cell, and no
+    /// part of it seen by the occlusion judgment's pixel evidence. A target whose cells all
+    /// fail at an occluder's edge (its top above a box, a sliver beside it) is still in view:
+    /// only [`TrackerConfig::max_occluded_frames`] unseen frames lose it.
+    unseen: u32,
 }
 
 /// What the tracker expects of a frame before looking at it ([`RegionTracker::expect`]): the
@@ -209,6 +215,7 @@ impl RegionTracker {
             lost_in_view: false,
             last_appearance: None,
             signature: None,
+            unseen: 0,
         })
     }
 
@@ -254,6 +261,7 @@ impl RegionTracker {
         self.lost_in_view = false;
         self.last_appearance = None;
         self.signature = None;
+        self.unseen = 0;
         Ok(())
     }
 
@@ -363,7 +371,10 @@ impl RegionTracker {
             ask,
             signature,
         } = followed;
+        // Seen in this frame: by its cells, or, carried, by the judgment's pixels.
+        let mut seen = matches!(frame.state, TrackState::Visible);
         if let Some(mut occlusion) = occlusion {
+            seen |= occlusion.appearance != Appearance::CompletelyOccluded;
             // No target cell found, but nothing seen hiding it either (no occluder, no mismatch
             // next to one): the paper's judgment has no evidence of an occlusion, so a target
             // seen in the last frame keeps its appearance (its cells were lost to a coarse grid
@@ -392,6 +403,10 @@ impl RegionTracker {
         if signature.is_some() {
             self.signature = signature;
         }
+        self.unseen = match frame.state {
+            TrackState::Occluded(_) if !seen => self.unseen + 1,
+            _ => 0,
+        };
         self.state = frame.state;
         self.last_appearance = frame.appearance();
         self.prev = Some(frame.segmentation.clone());
