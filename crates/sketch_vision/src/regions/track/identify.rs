@@ -106,7 +106,10 @@ impl RegionTracker {
         pred: Prediction,
         model: Model,
     ) -> Result<Followed> {
-        let gate = pred.extent.dilated(self.config.gate_cells);
+        let mut gate = pred.extent.dilated(self.config.gate_cells);
+        if matches!(self.state, TrackState::Occluded(_)) {
+            gate = full_height(gate, input.grid.rows);
+        }
         let (clusters, cells, merged) =
             self.find_target(&frame.segmentation, input, &gate, pred.disparity_px);
         frame.split = clusters.len() > 1
@@ -283,6 +286,19 @@ impl RegionTracker {
             cells: model.cells.clone(),
             velocity: model.velocity,
         });
+    }
+}
+
+/// A take-back's gate: `gate`'s columns over every row of the grid. A carried extent's rows
+/// are only as good as the view it was carried from (a target last seen cut by an occluder or
+/// by the image's edge leaves a short box), while the target is an upright pole: clipped to
+/// those rows, the region found would look lower than the target and be refused
+/// ([`Signature::admits`]), and the extent taken back would stay short.
+pub(super) fn full_height(gate: CellBox, rows: usize) -> CellBox {
+    CellBox {
+        y0: gate.y0.min(0.0),
+        y1: gate.y1.max(rows as f64),
+        ..gate
     }
 }
 

@@ -9,7 +9,7 @@ use std::collections::VecDeque;
 use nalgebra::Vector3;
 
 use super::floor::FloorPoint;
-use super::identify::bbox;
+use super::identify::{bbox, full_height};
 use super::predict::push;
 use super::{Followed, Model, Prediction, RegionTracker, TrackFrame, TrackInput, TrackState};
 use crate::cell_box::CellBox;
@@ -182,7 +182,10 @@ impl RegionTracker {
             (Some(p), Some(r)) => p.sd_cells(&r, &input.grid, disparity_px).min(2.0),
             _ => 0.0,
         };
-        let gate = probe.dilated(self.config.gate_cells + 2.0 + drift);
+        let gate = full_height(
+            probe.dilated(self.config.gate_cells + 2.0 + drift),
+            input.grid.rows,
+        );
         let (clusters, cells, _) =
             self.find_target(&frame.segmentation, input, &gate, model.disparity_px);
         let count = cells.iter().filter(|c| **c).count();

@@ -183,3 +183,30 @@ fn a_low_wide_obstacle_at_the_edge_is_not_taken_for_the_target() {
     let states = back_at_the_edge((13.0, 1.0, 15.0, 9.0, 30.0));
     assert!(states.contains(&TrackState::Visible), "{states:?}");
 }
+
+#[test]
+fn a_hidden_target_carried_as_a_short_box_is_taken_back_whole() {
+    // A tall pole (rows 1..9) at 30 px, hidden for two frames by a wide box nearer (40 px).
+    let r = level_rig();
+    let mut t = tracker(r);
+    let target = (7.0, 1.0, 9.0, 9.0, 30.0f32);
+    assert_eq!(
+        t.update(&input(&draw(&[target]), 0.0, [0.0, 0.0])).unwrap().state,
+        TrackState::Visible
+    );
+    let hidden = draw(&[target, (4.0, 0.0, 12.0, 10.0, 40.0)]);
+    for _ in 0..2 {
+        let out = t.update(&input(&hidden, 0.0, [0.0, 0.0])).unwrap();
+        assert!(matches!(out.state, TrackState::Occluded(_)), "{out:?}");
+    }
+    // The carried box as a cut view leaves it: only its bottom rows (a target last seen with
+    // its top hidden, or at the image's edge).
+    let model = t.model.as_mut().unwrap();
+    model.extent.y0 = 7.0;
+    model.floor = None;
+    // It shows whole again: taken back as the whole pole from its top (2 × 8 cells), not as
+    // the rows of the carried box (which look lower than the target and would be refused).
+    let out = t.update(&input(&draw(&[target]), 0.0, [0.0, 0.0])).unwrap();
+    assert_eq!(out.state, TrackState::Visible);
+    assert_eq!(out.target.unwrap().count, 16);
+}
