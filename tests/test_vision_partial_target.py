@@ -38,4 +38,5 @@ def test_a_pole_over_a_box_stays_in_view_while_the_robot_stands() -> None:
         assert "occluded," * (MAX_OCCLUDED_FRAMES + 1) in ",".join(tracks) + ",", tracks
         # Kept in view, seen in part.
         assert all(s.lost is None for s in seen), [s.short for s in seen]
-        assert sum(s.appearance == t.appearance for s, t in zip(seen, truth)) > len(truth) // 2
+        agree = sum(s.appearance == t.appearance for s, t in zip(seen, truth, strict=True))
+        assert agree > len(truth) // 2, [s.short for s in seen]

@@ -191,7 +191,9 @@ fn a_hidden_target_carried_as_a_short_box_is_taken_back_whole() {
     let mut t = tracker(r);
     let target = (7.0, 1.0, 9.0, 9.0, 30.0f32);
     assert_eq!(
-        t.update(&input(&draw(&[target]), 0.0, [0.0, 0.0])).unwrap().state,
+        t.update(&input(&draw(&[target]), 0.0, [0.0, 0.0]))
+            .unwrap()
+            .state,
         TrackState::Visible
     );
     let hidden = draw(&[target, (4.0, 0.0, 12.0, 10.0, 40.0)]);
