@@ -4,7 +4,7 @@
         [--easy-starts] [--kinds vision oracle scripted short] [--max-steps 500]
         [--short-episodes 30] [--short-steps 40] [--short-seed 0]
         [--train-episodes 1000] [--train-memory-episodes 500] [--out runs/closed_loop]
-        [--json out.json]
+        [--layout-seed S] [--json out.json]
 
 The short-episode bench (experiments/state_accuracy.py) drives 40-primitive scripted episodes
 towards the target; what breaks on the trajectories a policy drives (long searches with the
@@ -24,6 +24,8 @@ trajectory, each over the held-out paper layouts, every episode to its end (goal
   up, standing still, an approach along the map-based planner's path (which passes the
   obstacle), a full turn right, another approach, and again, until the true goal or the end
   (a spin or a back-up waits, approaching, until there is room for it);
+- (``--layout-seed S`` drives the first three kinds on paper layouts drawn from seed ``S``'s
+  own stream instead of the held-out set: the held-out check on layouts no bench used);
 - ``short``: the short-episode bench's own episodes (state_accuracy.py's seeds, levels and
   scripted driving, ``--short-episodes`` × ``--short-steps``), counted the same way, so every
   table shows its figures beside the closed-loop ones.
@@ -46,6 +48,7 @@ drive the trajectories, not the final policy: measure the final one with ``--pol
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import sys
@@ -72,6 +75,7 @@ from stereo_sketch.sim.env import EnvConfig, StereoSketchEnv
 from stereo_sketch.sim.layout import Layout, Pose
 from stereo_sketch.sim.oracle import OracleStatus
 from stereo_sketch.sim.planner import polygon_distance
+from stereo_sketch.sim.scenarios import generate
 from stereo_sketch.sim.world import CollisionType
 from stereo_sketch.sim.wrappers import HoldUntilChange
 from stereo_sketch.states import GOAL_ID, ImageStatus
@@ -85,6 +89,8 @@ SHORT_RUN = 3
 OTHER_REGION_PX = 48.0
 """A wrong frame whose target column lies farther than this (three grid cells) from the
 oracle's is sorted under "another region tracked" (an obstacle taken for the target)."""
+HELD_OUT_CHECK_STREAM = 7_000_014
+"""The root of ``--layout-seed``'s streams, apart from training's and the held-out set's."""
 RUN_BUCKETS = ((1, 1), (2, 3), (4, 10), (11, 20), (21, 100), (101, 10**9))
 
 
@@ -576,10 +582,23 @@ def train_small(args: argparse.Namespace) -> Path:
     return out / "policy.npz"
 
 
+def fresh_layouts(seed: int, count: int, cfg: EnvConfig) -> list[Layout]:
+    """``count`` paper layouts drawn from ``seed``'s own stream (named ``seedS-NN``): the
+    held-out check on layouts that neither training nor the held-out set ever used."""
+    rng = np.random.default_rng([HELD_OUT_CHECK_STREAM, seed])
+    return [
+        dataclasses.replace(generate("paper", rng, cfg.layouts), name=f"seed{seed}-{i:02d}")
+        for i in range(count)
+    ]
+
+
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """Drives every kind and returns the summary per kind (and the configuration)."""
     cfg = EnvConfig(max_steps=args.max_steps)
-    layouts = heldout_layouts("paper", args.first + args.count, cfg)[args.first :]
+    if args.layout_seed is None:
+        layouts = heldout_layouts("paper", args.first + args.count, cfg)[args.first :]
+    else:
+        layouts = fresh_layouts(args.layout_seed, args.first + args.count, cfg)[args.first :]
     if args.easy_starts:
         layouts = easy_starts(layouts)
     needs_policy = {"vision", "oracle"} & set(args.kinds)
@@ -743,6 +762,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--kinds", nargs="+", choices=KINDS, default=list(KINDS))
     p.add_argument("--max-steps", type=int, default=500, help="primitives per episode")
     p.add_argument("--seed", type=int, default=0, help="seeds the resets (seed + layout index)")
+    p.add_argument(
+        "--layout-seed",
+        type=int,
+        help="layouts drawn from this seed's own stream instead of the held-out set",
+    )
     p.add_argument("--short-episodes", type=int, default=30)
     p.add_argument("--short-steps", type=int, default=40)
     p.add_argument("--short-seed", type=int, default=0)
