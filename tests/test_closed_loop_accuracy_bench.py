@@ -237,3 +237,16 @@ def test_take_backs_time_the_vision_after_each_true_re_entry(bench: ModuleType) 
         "never_pct": 0.0,
         "median_delay_frames": 2.0,
     }
+
+
+def test_layout_seed_draws_fresh_paper_layouts_of_its_own(bench: ModuleType) -> None:
+    cfg = EnvConfig()
+    fresh = bench.fresh_layouts(1, 3, cfg)
+    assert [lay.name for lay in fresh] == ["seed1-00", "seed1-01", "seed1-02"]
+    assert all(lay.scenario == "paper" and lay.obstacles for lay in fresh)
+    assert bench.fresh_layouts(1, 3, cfg) == fresh  # the seed fixes them
+    assert bench.fresh_layouts(2, 3, cfg) != fresh
+    held = load_heldout("paper", cfg.layouts)
+    assert {lay.robot for lay in fresh}.isdisjoint(lay.robot for lay in held)
+    args = bench.parse_args(["--layout-seed", "1", "--count", "2"])
+    assert args.layout_seed == 1
