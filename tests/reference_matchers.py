@@ -27,6 +27,8 @@ Image = NDArray[np.uint8]
 Placement = Literal["centred", "epipolar_left", "epipolar_right"]
 SubpixelFit = Literal["equiangular", "parabola"]
 Prefilter = Literal["none", "xsobel"]
+UniquenessSpan = Literal["dx", "dxdy"]
+LrRule = Literal["centre", "overlap"]
 Reference = Literal["left", "right"]
 
 
@@ -46,7 +48,10 @@ class RefStereoConfig:
     fine_search_h: int = 24
     min_texture: float = 3.0
     uniqueness: float = 0.9
+    uniqueness_span: UniquenessSpan = "dxdy"
+    reject_cut_edge: bool = False
     lr_tolerance: int = 1
+    lr_rule: LrRule = "centre"
     subpixel: bool = True
     subpixel_fit: SubpixelFit = "equiangular"
     prefilter: Prefilter = "none"
@@ -161,9 +166,13 @@ def match_grid(
     subpixel: bool,
     subpixel_fit: SubpixelFit = "equiangular",
     texture_image: Image | None = None,
+    uniqueness_span: UniquenessSpan = "dxdy",
+    reject_cut_edge: bool = False,
 ) -> RefLevel:
     """Match every cell of one level. ``centres`` is ``(rows, cols, 2)`` of ``(cx, cy)``.
-    The texture is measured on ``texture_image`` (the unfiltered template image) when given."""
+    The texture is measured on ``texture_image`` (the unfiltered template image) when given.
+    ``uniqueness_span`` is where the second best is sought; ``reject_cut_edge`` makes a best
+    on a side of the window that the image cut "out of image"."""
     height, width = template_image.shape
     assert search_image.shape == template_image.shape
     x_img = (template_image if texture_image is None else texture_image).astype(np.int32)
@@ -221,7 +230,10 @@ def match_grid(
 
             ys = np.arange(ey_lo, ey_hi + 1)[:, None]
             xs = np.arange(ex_lo, ex_hi + 1)[None, :]
-            outside = (np.abs(xs - bdx) > 1) | (np.abs(ys - bdy) > 1)
+            if uniqueness_span == "dxdy":
+                outside = (np.abs(xs - bdx) > 1) | (np.abs(ys - bdy) > 1)
+            else:
+                outside = np.broadcast_to(np.abs(xs - bdx) > 1, sads.shape)
             second = int(sads[outside].min()) if bool(outside.any()) else NO_SAD
 
             delta = 0.0
@@ -234,7 +246,15 @@ def match_grid(
             sub_out[r, c] = np.float32(float(bdx) + delta)
             min_out[r, c] = best
             second_out[r, c] = second
-            if float(texture) < min_texture:
+            cut = (
+                (bdx == ex_lo and ex_lo > dx_lo)
+                or (bdx == ex_hi and ex_hi < dx_lo + nx - 1)
+                or (bdy == ey_lo and ey_lo > dy_lo)
+                or (bdy == ey_hi and ey_hi < dy_lo + ny - 1)
+            )
+            if reject_cut_edge and cut:
+                reason_out[r, c] = REASON_OUT_OF_IMAGE
+            elif float(texture) < min_texture:
                 reason_out[r, c] = REASON_LOW_TEXTURE
             elif second != NO_SAD and float(best) > uniqueness * float(second):
                 reason_out[r, c] = REASON_NOT_UNIQUE
@@ -268,7 +288,7 @@ def _coarse_centres(
         for c in range(cfg.fine_cols):
             x0 = mx + c * b
             cc = min(max(((x0 + b // 2) // 2 - cmx) // cb, 0), cfg.coarse_cols - 1)
-            if coarse.reason[rr, cc] != REASON_OUT_OF_IMAGE:
+            if coarse.min_sad[rr, cc] != NO_SAD:  # some candidate was inside the image
                 centres[r, c] = (2 * int(coarse.dx[rr, cc]), 2 * int(coarse.dy[rr, cc]))
     return centres
 
@@ -311,6 +331,8 @@ def stereo_match(
         subpixel=cfg.subpixel,
         subpixel_fit=cfg.subpixel_fit,
         texture_image=ctmpl,
+        uniqueness_span=cfg.uniqueness_span,
+        reject_cut_edge=cfg.reject_cut_edge,
     )
     centres = _coarse_centres(
         (tmpl.shape[0], tmpl.shape[1]), (ctmpl.shape[0], ctmpl.shape[1]), cfg, coarse
@@ -330,6 +352,8 @@ def stereo_match(
         subpixel=cfg.subpixel,
         subpixel_fit=cfg.subpixel_fit,
         texture_image=tmpl,
+        uniqueness_span=cfg.uniqueness_span,
+        reject_cut_edge=cfg.reject_cut_edge,
     )
     coarse_result = RefStereoResult(coarse, _disparity(coarse, reference), None)
     return RefStereoResult(fine, _disparity(fine, reference), coarse_result)
@@ -346,13 +370,17 @@ def _lr_marks(
             if own.reason[r, c] != REASON_VALID:
                 continue
             d = int(own.dx[r, c])
-            cp = (mx + c * b + d + b // 2 - mx) // b
-            if not 0 <= cp < cfg.fine_cols:
-                marks[r, c] = True
-            elif other.reason[r, cp] == REASON_OUT_OF_IMAGE:
-                marks[r, c] = True
-            elif abs(d + int(other.dx[r, cp])) > cfg.lr_tolerance:
-                marks[r, c] = True
+            x = mx + c * b + d  # the matched block's first pixel in the other image
+            if cfg.lr_rule == "centre":
+                partners = [(x + b // 2 - mx) // b]
+            else:  # the cells of its first and last pixel
+                partners = [(x - mx) // b, (x + b - 1 - mx) // b]
+            marks[r, c] = not any(
+                0 <= cp < cfg.fine_cols
+                and other.reason[r, cp] != REASON_OUT_OF_IMAGE
+                and abs(d + int(other.dx[r, cp])) <= cfg.lr_tolerance
+                for cp in partners
+            )
     return marks
 
 

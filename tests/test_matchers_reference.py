@@ -38,6 +38,8 @@ UNIQUENESS = [0.5, 0.75, 0.95, 1.0]
 SUBPIXEL_FITS: list[ref.SubpixelFit] = ["equiangular", "parabola"]
 PREFILTERS: list[ref.Prefilter] = ["none", "xsobel"]
 PREFILTER_CAPS = [1, 15, 31, 127]
+UNIQUENESS_SPANS: list[ref.UniquenessSpan] = ["dx", "dxdy"]
+LR_RULES: list[ref.LrRule] = ["centre", "overlap"]
 
 
 # --------------------------------------------------------------------------------------------
@@ -175,7 +177,10 @@ def stereo_cases(draw: st.DrawFn, blocks: st.SearchStrategy[int] | None = None) 
         fine_search_h=fsh,
         min_texture=draw(st.sampled_from(MIN_TEXTURES)),
         uniqueness=draw(st.sampled_from(UNIQUENESS)),
+        uniqueness_span=draw(st.sampled_from(UNIQUENESS_SPANS)),
+        reject_cut_edge=draw(st.booleans()),
         lr_tolerance=draw(st.integers(0, 2)),
+        lr_rule=draw(st.sampled_from(LR_RULES)),
         subpixel=draw(st.booleans()),
         subpixel_fit=draw(st.sampled_from(SUBPIXEL_FITS)),
         prefilter=draw(st.sampled_from(PREFILTERS)),
@@ -267,7 +272,10 @@ def native_stereo_config(
         fine_search_h=cfg.fine_search_h,
         min_texture=cfg.min_texture,
         uniqueness=cfg.uniqueness,
+        uniqueness_span=cfg.uniqueness_span,
+        reject_cut_edge=cfg.reject_cut_edge,
         lr_tolerance=cfg.lr_tolerance,
+        lr_rule=cfg.lr_rule,
         subpixel=cfg.subpixel,
         subpixel_fit=cfg.subpixel_fit,
         prefilter=cfg.prefilter,

@@ -74,7 +74,10 @@ class StereoConfig:
     fine_search_h: int
     min_texture: float
     uniqueness: float
+    uniqueness_span: str
+    reject_cut_edge: bool
     lr_tolerance: int
+    lr_rule: str
     subpixel: bool
     subpixel_fit: str
     prefilter: str
@@ -96,7 +99,10 @@ class StereoConfig:
         fine_search_h: int = ...,
         min_texture: float = ...,
         uniqueness: float = ...,
+        uniqueness_span: str = ...,
+        reject_cut_edge: bool = ...,
         lr_tolerance: int = ...,
+        lr_rule: str = ...,
         subpixel: bool = ...,
         subpixel_fit: str = ...,
         prefilter: str = ...,

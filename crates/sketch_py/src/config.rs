@@ -3,7 +3,9 @@
 //! value gets a `VisionError` naming the field rather than an overflow.
 
 use pyo3::prelude::*;
-use sketch_vision::{Kernel, LevelConfig, Prefilter, SubpixelFit, Thresholds};
+use sketch_vision::{
+    Kernel, LevelConfig, LrRule, Prefilter, SubpixelFit, Thresholds, UniquenessSpan,
+};
 
 use crate::args::named_args;
 use crate::{vision_error, CoreError};
@@ -21,7 +23,10 @@ named_args! {
     stereo_fine_search_h: i64 = "invalid config", "fine_search_h", "a 64-bit int";
     stereo_min_texture: f64 = "invalid config", "min_texture", "a float";
     stereo_uniqueness: f64 = "invalid config", "uniqueness", "a float";
+    stereo_uniqueness_span: String = "invalid config", "uniqueness_span", "'dx' or 'dxdy'";
+    stereo_reject_cut_edge: bool = "invalid config", "reject_cut_edge", "a bool";
     stereo_lr_tolerance: i64 = "invalid config", "lr_tolerance", "a 64-bit int";
+    stereo_lr_rule: String = "invalid config", "lr_rule", "'centre' or 'overlap'";
     stereo_subpixel: bool = "invalid config", "subpixel", "a bool";
     stereo_subpixel_fit: String = "invalid config", "subpixel_fit", "'equiangular' or 'parabola'";
     stereo_prefilter: String = "invalid config", "prefilter", "'none' or 'xsobel'";
@@ -103,6 +108,46 @@ fn subpixel_fit_name(fit: SubpixelFit) -> String {
     .to_string()
 }
 
+/// Parses `"dx" | "dxdy"`.
+fn uniqueness_span(name: &str) -> PyResult<UniquenessSpan> {
+    match name {
+        "dx" => Ok(UniquenessSpan::Dx),
+        "dxdy" => Ok(UniquenessSpan::DxDy),
+        other => Err(vision_error(format!(
+            "invalid config: uniqueness_span = {other:?} (must be 'dx' or 'dxdy')"
+        ))),
+    }
+}
+
+/// The Python name of a span.
+fn uniqueness_span_name(span: UniquenessSpan) -> String {
+    match span {
+        UniquenessSpan::Dx => "dx",
+        UniquenessSpan::DxDy => "dxdy",
+    }
+    .to_string()
+}
+
+/// Parses `"centre" | "overlap"`.
+fn lr_rule(name: &str) -> PyResult<LrRule> {
+    match name {
+        "centre" => Ok(LrRule::Centre),
+        "overlap" => Ok(LrRule::Overlap),
+        other => Err(vision_error(format!(
+            "invalid config: lr_rule = {other:?} (must be 'centre' or 'overlap')"
+        ))),
+    }
+}
+
+/// The Python name of a left–right rule.
+fn lr_rule_name(rule: LrRule) -> String {
+    match rule {
+        LrRule::Centre => "centre",
+        LrRule::Overlap => "overlap",
+    }
+    .to_string()
+}
+
 /// Parses `"none" | "xsobel"`.
 fn prefilter(name: &str) -> PyResult<Prefilter> {
     match name {
@@ -139,7 +184,10 @@ pub struct StereoConfig {
     fine_search_h: i64,
     min_texture: f64,
     uniqueness: f64,
+    uniqueness_span: String,
+    reject_cut_edge: bool,
     lr_tolerance: i64,
+    lr_rule: String,
     subpixel: bool,
     subpixel_fit: String,
     prefilter: String,
@@ -165,7 +213,10 @@ impl StereoConfig {
         fine_search_h = S.fine.search_h as i64,
         min_texture = S.thresholds.min_texture,
         uniqueness = S.thresholds.uniqueness,
+        uniqueness_span = uniqueness_span_name(S.uniqueness_span),
+        reject_cut_edge = S.reject_cut_edge,
         lr_tolerance = S.lr_tolerance as i64,
+        lr_rule = lr_rule_name(S.lr_rule),
         subpixel = S.subpixel,
         subpixel_fit = subpixel_fit_name(S.subpixel_fit),
         prefilter = prefilter_name(S.prefilter),
@@ -187,7 +238,10 @@ impl StereoConfig {
         #[pyo3(from_py_with = stereo_fine_search_h)] fine_search_h: i64,
         #[pyo3(from_py_with = stereo_min_texture)] min_texture: f64,
         #[pyo3(from_py_with = stereo_uniqueness)] uniqueness: f64,
+        #[pyo3(from_py_with = stereo_uniqueness_span)] uniqueness_span: String,
+        #[pyo3(from_py_with = stereo_reject_cut_edge)] reject_cut_edge: bool,
         #[pyo3(from_py_with = stereo_lr_tolerance)] lr_tolerance: i64,
+        #[pyo3(from_py_with = stereo_lr_rule)] lr_rule: String,
         #[pyo3(from_py_with = stereo_subpixel)] subpixel: bool,
         #[pyo3(from_py_with = stereo_subpixel_fit)] subpixel_fit: String,
         #[pyo3(from_py_with = stereo_prefilter)] prefilter: String,
@@ -208,7 +262,10 @@ impl StereoConfig {
             fine_search_h,
             min_texture,
             uniqueness,
+            uniqueness_span,
+            reject_cut_edge,
             lr_tolerance,
+            lr_rule,
             subpixel,
             subpixel_fit,
             prefilter,
@@ -237,7 +294,10 @@ impl StereoConfig {
             "fine_search_h" => next.fine_search_h = stereo_fine_search_h(value)?,
             "min_texture" => next.min_texture = stereo_min_texture(value)?,
             "uniqueness" => next.uniqueness = stereo_uniqueness(value)?,
+            "uniqueness_span" => next.uniqueness_span = stereo_uniqueness_span(value)?,
+            "reject_cut_edge" => next.reject_cut_edge = stereo_reject_cut_edge(value)?,
             "lr_tolerance" => next.lr_tolerance = stereo_lr_tolerance(value)?,
+            "lr_rule" => next.lr_rule = stereo_lr_rule(value)?,
             "subpixel" => next.subpixel = stereo_subpixel(value)?,
             "subpixel_fit" => next.subpixel_fit = stereo_subpixel_fit(value)?,
             "prefilter" => next.prefilter = stereo_prefilter(value)?,
@@ -300,7 +360,10 @@ impl StereoConfig {
             c.fine.search_h as i64,
             c.thresholds.min_texture,
             c.thresholds.uniqueness,
+            uniqueness_span_name(c.uniqueness_span),
+            c.reject_cut_edge,
             c.lr_tolerance as i64,
+            lr_rule_name(c.lr_rule),
             c.subpixel,
             subpixel_fit_name(c.subpixel_fit),
             prefilter_name(c.prefilter),
@@ -333,11 +396,14 @@ impl StereoConfig {
                 min_texture: self.min_texture,
                 uniqueness: self.uniqueness,
             },
+            uniqueness_span: uniqueness_span(&self.uniqueness_span)?,
+            reject_cut_edge: self.reject_cut_edge,
             lr_tolerance: u32::try_from(tol).map_err(|_| {
                 vision_error(format!(
                     "invalid config: lr_tolerance = {tol} (must be >= 0)"
                 ))
             })?,
+            lr_rule: lr_rule(&self.lr_rule)?,
             subpixel: self.subpixel,
             subpixel_fit: subpixel_fit(&self.subpixel_fit)?,
             prefilter: prefilter(&self.prefilter)?,

@@ -47,13 +47,16 @@ mod test_support;
 pub use cell_box::CellBox;
 pub use error::{Result, VisionError};
 pub use matching::block::{
-    CellMatch, Grid, GridMatch, LevelConfig, Reason, SubpixelFit, Thresholds, Window, NO_SAD,
+    CellMatch, Grid, GridMatch, LevelConfig, Reason, SubpixelFit, Thresholds, UniquenessSpan,
+    Window, NO_SAD,
 };
 pub use matching::image::{downsample_2x2, GrayImage};
 pub use matching::kernel::{simd_available, Kernel};
 pub use matching::motion::{MotionConfig, MotionMatcher};
 pub use matching::prefilter::Prefilter;
-pub use matching::stereo::{Reference, StereoConfig, StereoMatch, StereoMatcher, StereoPairMatch};
+pub use matching::stereo::{
+    LrRule, Reference, StereoConfig, StereoMatch, StereoMatcher, StereoPairMatch,
+};
 pub use occlusion::{CellJudgement, OcclusionConfig, OcclusionInput, OcclusionResult};
 pub use pipeline::{PipelineConfig, PixelSelection, VisualPipeline};
 pub use regions::segment::{Cluster, SegmentConfig, Segmentation, Segmenter};

@@ -251,6 +251,33 @@ impl Thresholds {
     }
 }
 
+/// Where the second best is sought (`docs/matching.md`): outside ±1 of the best in dx *and*
+/// dy, or in dx only (any dy). With a vertical search a vertically structured block ties with
+/// itself two rows away at the same dx; that is no ambiguity of the disparity, which `Dx` does
+/// not count.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum UniquenessSpan {
+    /// Outside the 3×3 neighbourhood of the best (`|dx − bdx| > 1` or `|dy − bdy| > 1`).
+    DxDy,
+    /// Outside ±1 of the best in dx, at any dy (`|dx − bdx| > 1`).
+    Dx,
+}
+
+/// How a level decides a cell: thresholds, the second best's span, the image-edge rule and the
+/// sub-pixel fit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Rules {
+    /// Texture and uniqueness thresholds.
+    pub thresholds: Thresholds,
+    /// Where the second best is sought.
+    pub span: UniquenessSpan,
+    /// Reject a best on an edge of the window that the image cut (reason out of image): the
+    /// true match may lie beyond the image.
+    pub reject_cut_edge: bool,
+    /// How to refine dx to sub-pixel precision; None leaves it an integer.
+    pub subpixel: Option<SubpixelFit>,
+}
+
 /// The result of one cell.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CellMatch {
@@ -348,8 +375,7 @@ fn match_cell(
     (x0, y0): (usize, usize),
     block: usize,
     win: Window,
-    th: Thresholds,
-    subpixel: Option<SubpixelFit>,
+    rules: Rules,
     table: &mut Vec<u32>,
 ) -> CellMatch {
     let (tmpl, search) = (images.tmpl, images.search);
@@ -407,14 +433,18 @@ fn match_cell(
     let mut second_sad = NO_SAD;
     for (k, &s) in table.iter().enumerate() {
         let (i, j) = (k % win.nx, k / win.nx);
-        if (i.abs_diff(bi) > 1 || j.abs_diff(bj) > 1) && s < second_sad {
+        let outside = match rules.span {
+            UniquenessSpan::DxDy => i.abs_diff(bi) > 1 || j.abs_diff(bj) > 1,
+            UniquenessSpan::Dx => i.abs_diff(bi) > 1,
+        };
+        if outside && s < second_sad {
             second_sad = s;
         }
     }
     let dx = win.dx_lo + bi as i64;
     let dy = win.dy_lo + bj as i64;
     let mut delta = 0.0f64;
-    if let Some(fit) = subpixel {
+    if let Some(fit) = rules.subpixel {
         if bi > 0 && bi + 1 < win.nx {
             let (sm, sp) = (table[best - 1], table[best + 1]);
             if sm != NO_SAD && sp != NO_SAD {
@@ -422,7 +452,16 @@ fn match_cell(
             }
         }
     }
-    let reason = if f64::from(texture) < th.min_texture {
+    // A side of the window is cut when the image clipped it; a best on it may be a match that
+    // continues beyond the image.
+    let cut_edge = (dx == dx_min && dx_min > win.dx_lo)
+        || (dx == dx_max && dx_max < win.dx_lo + win.nx as i64 - 1)
+        || (dy == dy_min && dy_min > win.dy_lo)
+        || (dy == dy_max && dy_max < win.dy_lo + win.ny as i64 - 1);
+    let th = rules.thresholds;
+    let reason = if rules.reject_cut_edge && cut_edge {
+        Reason::OutOfImage
+    } else if f64::from(texture) < th.min_texture {
         Reason::LowTexture
     } else if second_sad != NO_SAD && f64::from(min_sad) > th.uniqueness * f64::from(second_sad) {
         Reason::NotUnique
@@ -449,10 +488,8 @@ pub(crate) struct LevelJob<'a, W: Fn(usize, usize) -> Window + Sync> {
     pub grid: Grid,
     /// The candidate window of cell `(col, row)`.
     pub window: &'a W,
-    /// Validity thresholds.
-    pub thresholds: Thresholds,
-    /// How to refine dx to sub-pixel precision; None leaves it an integer.
-    pub subpixel: Option<SubpixelFit>,
+    /// How a cell is decided.
+    pub rules: Rules,
     /// Whether to spread cells over threads.
     pub parallel: bool,
 }
@@ -473,8 +510,7 @@ pub(crate) fn match_grid<W: Fn(usize, usize) -> Window + Sync>(
                 grid.origin(col, row),
                 grid.block,
                 (job.window)(col, row),
-                job.thresholds,
-                job.subpixel,
+                job.rules,
                 &mut table,
             );
         }
@@ -515,10 +551,16 @@ pub(crate) fn match_grid<W: Fn(usize, usize) -> Window + Sync>(
 mod tests {
     use super::*;
 
-    fn th() -> Thresholds {
-        Thresholds {
-            min_texture: 0.0,
-            uniqueness: 1.0,
+    /// No thresholds, the 3×3 span, no edge rule, the given fit.
+    fn rules(subpixel: Option<SubpixelFit>) -> Rules {
+        Rules {
+            thresholds: Thresholds {
+                min_texture: 0.0,
+                uniqueness: 1.0,
+            },
+            span: UniquenessSpan::DxDy,
+            reject_cut_edge: false,
+            subpixel,
         }
     }
 
@@ -567,8 +609,7 @@ mod tests {
             (0, 0),
             2,
             win,
-            th(),
-            None,
+            rules(None),
             &mut table,
         );
         // SADs: dx0: |0-0|+|100-0|+.. = 200, dx1: 0, dx2: 400, dx3: 0.
@@ -584,11 +625,13 @@ mod tests {
             (0, 0),
             2,
             win,
-            Thresholds {
-                min_texture: 0.0,
-                uniqueness: 0.9,
+            Rules {
+                thresholds: Thresholds {
+                    min_texture: 0.0,
+                    uniqueness: 0.9,
+                },
+                ..rules(None)
             },
-            None,
             &mut table,
         );
         // 0 > 0.9 * 0 is false: a perfect tie at SAD 0 is still accepted by the ratio test.
@@ -611,8 +654,7 @@ mod tests {
             (0, 0),
             2,
             win,
-            th(),
-            Some(SubpixelFit::Parabola),
+            rules(Some(SubpixelFit::Parabola)),
             &mut Vec::new(),
         );
         assert_eq!(m.reason, Reason::OutOfImage);
@@ -640,8 +682,7 @@ mod tests {
             (0, 0),
             2,
             win,
-            th(),
-            Some(SubpixelFit::Parabola),
+            rules(Some(SubpixelFit::Parabola)),
             &mut table,
         );
         assert_eq!(table, vec![40, 10, 10, 20, 20]);
@@ -651,6 +692,101 @@ mod tests {
         assert_eq!(m.dx_subpixel, 1.5);
         // Second best outside dx 0..=2: min(20, 20).
         assert_eq!(m.second_sad, 20);
+    }
+
+    #[test]
+    fn dx_span_ignores_the_same_dx_in_other_rows() {
+        // A template of two vertical stripes, searched over 3 rows of a vertically constant
+        // image: every dy of the best dx ties with it; dx ± 2 and beyond differ.
+        let tmpl = [0u8, 100, 0, 100];
+        let row = [0u8, 0, 100, 0, 0, 0, 0];
+        let search: Vec<u8> = (0..4).flat_map(|_| row).collect();
+        let t = GrayImage::new("t", &tmpl, 2, 2).unwrap();
+        let s = GrayImage::new("s", &search, 7, 4).unwrap();
+        let win = Window {
+            dx_lo: 0,
+            dy_lo: 0,
+            nx: 6,
+            ny: 3,
+        };
+        let mut table = Vec::new();
+        let run = |span, table: &mut Vec<u32>| {
+            let r = Rules {
+                span,
+                ..rules(None)
+            };
+            match_cell(
+                Kernel::Scalar,
+                Images::plain(&t, &s),
+                (0, 0),
+                2,
+                win,
+                r,
+                table,
+            )
+        };
+        let m = run(UniquenessSpan::DxDy, &mut table);
+        // SAD per dx (any dy): 200, 0, 400, 200, 200, 200; best dx 1 at dy 0; dy 2 of dx 1 is
+        // outside the 3×3 neighbourhood and ties.
+        assert_eq!(&table[..6], &[200, 0, 400, 200, 200, 200]);
+        assert_eq!((m.dx, m.dy, m.min_sad, m.second_sad), (1, 0, 0, 0));
+        let m = run(UniquenessSpan::Dx, &mut table);
+        assert_eq!((m.dx, m.dy, m.min_sad, m.second_sad), (1, 0, 0, 200));
+    }
+
+    #[test]
+    fn a_best_on_a_cut_edge_is_out_of_image_with_the_edge_rule() {
+        // Template [9 200] at x0 = 1; searched rows [200 9 200 0 0]: the window dx −3..=1 is
+        // cut to −1..=1 by the image's left edge; the best, dx 0 (SAD 0), is inside.
+        let img = [0u8, 9, 200, 0, 0, 0, 9, 200, 0, 0];
+        let search = [200u8, 9, 200, 0, 0, 200, 9, 200, 0, 0];
+        let t = GrayImage::new("t", &img, 5, 2).unwrap();
+        let s = GrayImage::new("s", &search, 5, 2).unwrap();
+        let win = Window {
+            dx_lo: -3,
+            dy_lo: 0,
+            nx: 5,
+            ny: 1,
+        };
+        let run = |reject_cut_edge| {
+            let r = Rules {
+                reject_cut_edge,
+                ..rules(None)
+            };
+            match_cell(
+                Kernel::Scalar,
+                Images::plain(&t, &s),
+                (1, 0),
+                2,
+                win,
+                r,
+                &mut Vec::new(),
+            )
+        };
+        let m = run(false);
+        assert_eq!((m.dx, m.reason), (0, Reason::Valid));
+        // Shift the best onto the cut: the template now equals the searched block at x 0.
+        let img2 = [0u8, 200, 9, 0, 0, 0, 200, 9, 0, 0];
+        let t2 = GrayImage::new("t", &img2, 5, 2).unwrap();
+        for (reject, want) in [(false, Reason::Valid), (true, Reason::OutOfImage)] {
+            let r = Rules {
+                reject_cut_edge: reject,
+                ..rules(None)
+            };
+            let m = match_cell(
+                Kernel::Scalar,
+                Images::plain(&t2, &s),
+                (1, 0),
+                2,
+                win,
+                r,
+                &mut Vec::new(),
+            );
+            assert_eq!((m.dx, m.min_sad, m.reason), (-1, 0, want));
+        }
+        // With the rule, a best inside the cut window stays valid.
+        let m = run(true);
+        assert_eq!(m.reason, Reason::Valid);
     }
 
     #[test]

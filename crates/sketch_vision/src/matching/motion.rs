@@ -1,7 +1,9 @@
 //! Motion vectors (paper §3.2.2): the block matcher between consecutive frames of one camera, at
 //! every cell, with each window centred on an offset the tracker predicts.
 
-use super::block::{match_grid, GridMatch, Images, LevelConfig, LevelJob, Thresholds, Window};
+use super::block::{
+    match_grid, GridMatch, Images, LevelConfig, LevelJob, Rules, Thresholds, UniquenessSpan, Window,
+};
 use super::image::{same_shape, GrayImage};
 use super::kernel::Kernel;
 use crate::error::{Result, VisionError};
@@ -119,8 +121,12 @@ impl MotionMatcher {
                 kernel: self.kernel,
                 grid,
                 window: &window,
-                thresholds: self.config.thresholds,
-                subpixel: None,
+                rules: Rules {
+                    thresholds: self.config.thresholds,
+                    span: UniquenessSpan::DxDy,
+                    reject_cut_edge: false,
+                    subpixel: None,
+                },
                 parallel: self.config.parallel,
             },
             Images::plain(prev, curr),

@@ -6,7 +6,8 @@
 //! prefilter on one file's fixtures.
 
 use super::block::{
-    match_grid, GridMatch, Images, LevelConfig, LevelJob, Reason, SubpixelFit, Thresholds, Window,
+    match_grid, GridMatch, Images, LevelConfig, LevelJob, Reason, Rules, SubpixelFit, Thresholds,
+    UniquenessSpan, Window, NO_SAD,
 };
 use super::image::{downsample_2x2, same_shape, GrayImage};
 use super::kernel::Kernel;
@@ -32,6 +33,18 @@ impl Reference {
     }
 }
 
+/// Which cells of the other direction the left–right check compares a cell with
+/// (`docs/matching.md`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LrRule {
+    /// The one cell holding the matched block's centre.
+    Centre,
+    /// The one or two cells the matched block overlaps; one that agrees suffices. A block
+    /// straddles two cells whenever the disparity is not a multiple of the block, and the
+    /// centre's cell may be one whose own match left the image.
+    Overlap,
+}
+
 /// Everything the stereo matcher can be tuned by. [`StereoConfig::PAPER`] holds the paper's sizes.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StereoConfig {
@@ -41,9 +54,15 @@ pub struct StereoConfig {
     pub fine: LevelConfig,
     /// Validity thresholds, the same at both levels.
     pub thresholds: Thresholds,
+    /// Where the second best of the uniqueness rule is sought (see [`UniquenessSpan`]).
+    pub uniqueness_span: UniquenessSpan,
+    /// Reject a best on an edge of the window that the image cut (reason out of image).
+    pub reject_cut_edge: bool,
     /// Largest disagreement, in integer fine pixels, that the left–right check accepts. Larger
     /// accepts more cells near depth edges.
     pub lr_tolerance: u32,
+    /// Which cells of the other direction the check compares with.
+    pub lr_rule: LrRule,
     /// Refine dx to sub-pixel precision from the neighbouring SADs.
     pub subpixel: bool,
     /// How the sub-pixel offset is fitted (see [`SubpixelFit`]); ignored without `subpixel`.
@@ -79,7 +98,10 @@ impl StereoConfig {
             min_texture: 3.0,
             uniqueness: 0.9,
         },
+        uniqueness_span: UniquenessSpan::DxDy,
+        reject_cut_edge: false,
         lr_tolerance: 1,
+        lr_rule: LrRule::Centre,
         subpixel: true,
         subpixel_fit: SubpixelFit::Equiangular,
         prefilter: Prefilter::None,
@@ -258,7 +280,12 @@ impl StereoMatcher {
         let coarse = LevelPair::new(cl, cr, &coarse)?;
         let mut l = self.levels(&fine, &coarse, Reference::Left);
         let mut r = self.levels(&fine, &coarse, Reference::Right);
-        lr_check(&mut l.fine, &mut r.fine, self.config.lr_tolerance);
+        lr_check(
+            &mut l.fine,
+            &mut r.fine,
+            self.config.lr_tolerance,
+            self.config.lr_rule,
+        );
         Ok(StereoPairMatch { left: l, right: r })
     }
 
@@ -374,6 +401,17 @@ impl StereoMatcher {
         Ok(self.fine_level(&pair, coarse, reference))
     }
 
+    /// How both levels decide a cell.
+    fn rules(&self) -> Rules {
+        let cfg = &self.config;
+        Rules {
+            thresholds: cfg.thresholds,
+            span: cfg.uniqueness_span,
+            reject_cut_edge: cfg.reject_cut_edge,
+            subpixel: cfg.subpixel.then_some(cfg.subpixel_fit),
+        }
+    }
+
     /// Coarse: one-sided along the epipolar line, vertical range centred on 0.
     fn coarse_level(&self, pair: &LevelPair<'_>, reference: Reference) -> GridMatch {
         let cfg = &self.config;
@@ -394,8 +432,7 @@ impl StereoMatcher {
                 kernel: self.kernel,
                 grid: cfg.coarse.grid(images.tmpl.width(), images.tmpl.height()),
                 window: &window,
-                thresholds: cfg.thresholds,
-                subpixel: cfg.subpixel.then_some(cfg.subpixel_fit),
+                rules: self.rules(),
                 parallel: cfg.parallel,
             },
             images,
@@ -430,7 +467,7 @@ impl StereoMatcher {
                 cg.rows,
             );
             let c = coarse.cell(cc, cr);
-            let (cx, cy) = if c.reason == Reason::OutOfImage {
+            let (cx, cy) = if c.min_sad == NO_SAD {
                 (0, 0)
             } else {
                 (2 * i64::from(c.dx), 2 * i64::from(c.dy))
@@ -442,8 +479,7 @@ impl StereoMatcher {
                 kernel: self.kernel,
                 grid: fine_grid,
                 window: &window,
-                thresholds: cfg.thresholds,
-                subpixel: cfg.subpixel.then_some(cfg.subpixel_fit),
+                rules: self.rules(),
                 parallel: cfg.parallel,
             },
             images,
@@ -496,11 +532,11 @@ fn coarse_cell_of(p: i64, margin: usize, block: usize, count: usize) -> usize {
         .clamp(0, count as i64 - 1) as usize
 }
 
-/// Marks, in both directions, the otherwise valid cells whose counterpart disagrees by more
-/// than `tolerance` integer pixels, lies outside the grid, or was out of image.
-fn lr_check(left: &mut GridMatch, right: &mut GridMatch, tolerance: u32) {
-    let l_flags = inconsistent(left, right, tolerance);
-    let r_flags = inconsistent(right, left, tolerance);
+/// Marks, in both directions, the otherwise valid cells that no counterpart confirms: one
+/// inside the grid, not out of image, within `tolerance` integer pixels.
+fn lr_check(left: &mut GridMatch, right: &mut GridMatch, tolerance: u32, rule: LrRule) {
+    let l_flags = inconsistent(left, right, tolerance, rule);
+    let r_flags = inconsistent(right, left, tolerance, rule);
     for (cell, bad) in left.cells.iter_mut().zip(l_flags) {
         if bad && cell.reason == Reason::Valid {
             cell.reason = Reason::LrInconsistent;
@@ -513,10 +549,10 @@ fn lr_check(left: &mut GridMatch, right: &mut GridMatch, tolerance: u32) {
     }
 }
 
-/// For each cell of `this`, whether the cell of `other` under its match contradicts it.
-fn inconsistent(this: &GridMatch, other: &GridMatch, tolerance: u32) -> Vec<bool> {
+/// For each cell of `this`, whether no cell of `other` under its match confirms it.
+fn inconsistent(this: &GridMatch, other: &GridMatch, tolerance: u32, rule: LrRule) -> Vec<bool> {
     let g = this.grid;
-    let half = (g.block / 2) as i64;
+    let (b, half) = (g.block as i64, (g.block / 2) as i64);
     (0..g.len())
         .map(|k| {
             let (col, row) = (k % g.cols, k / g.cols);
@@ -525,16 +561,23 @@ fn inconsistent(this: &GridMatch, other: &GridMatch, tolerance: u32) -> Vec<bool
                 return true;
             }
             let (x0, _) = g.origin(col, row);
-            let x = x0 as i64 + i64::from(cell.dx) + half;
-            match other.grid.col_of(x) {
-                None => true,
-                Some(c) => {
+            let x = x0 as i64 + i64::from(cell.dx);
+            let confirms = |c: Option<usize>| {
+                c.is_some_and(|c| {
                     let o = other.cell(c, row);
-                    o.reason == Reason::OutOfImage
-                        || (i64::from(cell.dx) + i64::from(o.dx)).unsigned_abs()
-                            > u64::from(tolerance)
+                    o.reason != Reason::OutOfImage
+                        && (i64::from(cell.dx) + i64::from(o.dx)).unsigned_abs()
+                            <= u64::from(tolerance)
+                })
+            };
+            let confirmed = match rule {
+                LrRule::Centre => confirms(other.grid.col_of(x + half)),
+                // The first and last pixel's cells: the same one when the block fits a cell.
+                LrRule::Overlap => {
+                    confirms(other.grid.col_of(x)) || confirms(other.grid.col_of(x + b - 1))
                 }
-            }
+            };
+            !confirmed
         })
         .collect()
 }
