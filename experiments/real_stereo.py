@@ -304,21 +304,36 @@ class Score:
     bad1: int = 0
     bad2: int = 0
     abs_err: float = 0.0
+    scored_inner: int = 0  # the scored cells of columns x ≥ CV_DISPARITIES
+    matched_inner: int = 0
 
     def add(self, disparity: Disp, truth: Disp, scored: NDArray[np.bool_]) -> None:
         """Adds one pair's cells: ``disparity`` NaN where the method did not match."""
         matched = scored & np.isfinite(disparity)
         err = np.abs(disparity[matched].astype(np.float64) - truth[matched])
+        inner = np.arange(COLS) * BLOCK >= CV_DISPARITIES
         self.scored += int(scored.sum())
         self.matched += int(matched.sum())
+        self.scored_inner += int(scored[:, inner].sum())
+        self.matched_inner += int(matched[:, inner].sum())
         self.bad1 += int((err > 1.0).sum())
         self.bad2 += int((err > 2.0).sum())
         self.abs_err += float(err.sum())
+
+    def plus(self, other: Score) -> Score:
+        """Both scores' cells pooled."""
+        return Score(*(getattr(self, f) + getattr(other, f) for f in self.__dataclass_fields__))
 
     @property
     def density(self) -> float:
         """Matched share of the scored cells (%)."""
         return 100.0 * self.matched / max(self.scored, 1)
+
+    @property
+    def density_inner(self) -> float:
+        """Matched share of the scored cells right of the first CV_DISPARITIES columns (%),
+        where OpenCV's matchers give disparities at all."""
+        return 100.0 * self.matched_inner / max(self.scored_inner, 1)
 
     @property
     def bad1_pct(self) -> float:
@@ -502,17 +517,42 @@ def evaluate(
     return sl, (sr if has_right else None)
 
 
+# The matching rules as they were before issue 17's third step (commit f830ae6's defaults):
+# plain SAD, the second best outside the 3×3 neighbourhood, the left–right check against the
+# centre's cell only, a best on an edge cut by the image kept.
+EARLIER: dict[str, Any] = {
+    "prefilter": "none",
+    "uniqueness_span": "dxdy",
+    "lr_rule": "centre",
+    "reject_cut_edge": False,
+    "min_texture": 3.0,
+}
+
+
+def with_fields(cfg: ss.StereoConfig, **fields: Any) -> ss.StereoConfig:
+    """A copy of ``cfg`` with ``fields`` set."""
+    out = ss.StereoConfig()
+    for name in (*EARLIER, "uniqueness", "lr_tolerance", "coarse_search_h", "fine_search_h"):
+        setattr(out, name, getattr(cfg, name))
+    for name, value in fields.items():
+        setattr(out, name, value)
+    return out
+
+
 def methods(cv2: Any | None) -> list[tuple[str, Method]]:
-    """The rows of the table."""
-    sobel = ss.StereoConfig(prefilter="xsobel")
-    rows: list[tuple[str, Method]] = [
-        ("native match_both", native_both(ss.StereoConfig())),
-        ("native match_both, x-Sobel prefilter", native_both(sobel)),
-        ("native match (no LR check)", native_one(ss.StereoConfig())),
-        ("native match, x-Sobel prefilter", native_one(sobel)),
+    """The rows of the table: the defaults, each rule changed since f830ae6 set back alone,
+    all of them set back, one direction, no vertical search, OpenCV."""
+    cfg = ss.StereoConfig()
+    rows: list[tuple[str, Method]] = [("native match_both", native_both(cfg))]
+    for name, value in EARLIER.items():
+        if getattr(cfg, name) != value:
+            rows.append((f"  {name}={value!r}", native_both(with_fields(cfg, **{name: value}))))
+    rows += [
+        ("native match_both, f830ae6's rules", native_both(with_fields(cfg, **EARLIER))),
+        ("native match (no LR check)", native_one(cfg)),
         (
             "native match_both, no vertical search",
-            native_both(ss.StereoConfig(coarse_search_h=16, fine_search_h=16)),
+            native_both(with_fields(cfg, coarse_search_h=16, fine_search_h=16)),
         ),
     ]
     if cv2 is not None:
@@ -526,14 +566,17 @@ def methods(cv2: Any | None) -> list[tuple[str, Method]]:
 def fmt(name: str, s: Score) -> str:
     """One table line."""
     return (
-        f"  {name:<44} {s.density:>6.1f} % {s.bad1_pct:>6.1f} % {s.bad2_pct:>6.1f} %"
-        f" {s.mean_err:>7.3f}   {s.matched:>4}/{s.scored}"
+        f"  {name:<44} {s.density:>6.1f} % {s.density_inner:>6.1f} % {s.bad1_pct:>6.1f} %"
+        f" {s.bad2_pct:>6.1f} % {s.mean_err:>7.3f}   {s.matched:>4}/{s.scored}"
     )
 
 
 def table(pairs: list[tuple[Pair, Truths]], rows: list[tuple[str, Method]]) -> list[str]:
     """The whole table, one block of lines per condition."""
-    head = f"  {'method':<44} {'density':>8} {'bad-1':>8} {'bad-2':>8} {'mean err':>8}   cells"
+    head = (
+        f"  {'method':<44} {'density':>8} {'x >= 64':>8} {'bad-1':>8} {'bad-2':>8}"
+        f" {'mean err':>8}   cells"
+    )
     out = [head, "  " + "-" * (len(head) - 2)]
     for cname, perturb in conditions():
         out.append(cname)
@@ -554,11 +597,9 @@ def reason_table(pairs: list[tuple[Pair, Truths]]) -> list[str]:
     """Which rule rejects the scored cells (left reference, match_both, unperturbed pairs)."""
     head = "  " + f"{'':<44}" + "".join(f"{r:>16}" for r in REASONS)
     out = ["why the scored cells are not matched (native match_both, left reference)", head]
-    for name, cfg in (
-        ("as is", ss.StereoConfig()),
-        ("x-Sobel prefilter", ss.StereoConfig(prefilter="xsobel")),
-    ):
-        m = ss.StereoMatcher(cfg)
+    cfg = ss.StereoConfig()
+    for name, c in (("defaults", cfg), ("f830ae6's rules", with_fields(cfg, **EARLIER))):
+        m = ss.StereoMatcher(c)
         counts = np.zeros(len(REASONS), np.int64)
         for pair, t in pairs:
             reason = np.asarray(m.match_both(pair.left, pair.right).left.reason)
@@ -567,29 +608,49 @@ def reason_table(pairs: list[tuple[Pair, Truths]]) -> list[str]:
     return out
 
 
+def column_table(pairs: list[tuple[Pair, Truths]], cv2: Any | None) -> list[str]:
+    """Scored and matched cells per grid column (left reference, unperturbed pairs): OpenCV's
+    matchers leave the first CV_DISPARITIES columns without a disparity, and most of the scored
+    cells there have their match (partly) left of the right image."""
+    rows: list[tuple[str, Method]] = [("native match_both", native_both(ss.StereoConfig()))]
+    if cv2 is not None:
+        rows.append(("cv2.StereoBM (block 15)", opencv_bm(cv2)))
+    scored = sum(t.left[1].sum(axis=0) for _, t in pairs)
+    out = ["scored cells per grid column and how many each method matched (left reference)"]
+    out.append(f"  {'scored':<26}" + "".join(f"{int(n):>4}" for n in scored))
+    for name, method in rows:
+        matched = np.zeros(COLS, np.int64)
+        for pair, t in pairs:
+            d, _ = method(pair.left, pair.right)
+            matched += (t.left[1] & np.isfinite(d)).sum(axis=0)
+        out.append(f"  {name:<26}" + "".join(f"{int(n):>4}" for n in matched))
+    return out
+
+
 def bad_cell_table(pairs: list[tuple[Pair, Truths]]) -> list[str]:
-    """The scored cells that plain SAD (match_both, left reference) gets more than 1 px wrong,
-    beside the prefilter's answer and the brightness offset between the cameras on the cell:
-    the template's mean minus the mean of the right block at the rounded true disparity."""
-    plain = ss.StereoMatcher(ss.StereoConfig())
-    sobel = ss.StereoMatcher(ss.StereoConfig(prefilter="xsobel"))
+    """The scored cells that the defaults or f830ae6's rules (match_both, left reference) get
+    more than 1 px wrong, with the brightness offset between the cameras on the cell: the
+    template's mean minus the mean of the right block at the rounded true disparity."""
+    now = ss.StereoMatcher(ss.StereoConfig())
+    before = ss.StereoMatcher(with_fields(ss.StereoConfig(), **EARLIER))
     out = [
-        "the cells plain SAD gets more than 1 px wrong (left reference; NaN: not matched)",
-        f"  {'view':<20} {'cell':>8} {'truth':>7} {'plain':>7} {'x-Sobel':>8} {'offset':>7}",
+        "the cells more than 1 px wrong (left reference; NaN: not matched)",
+        f"  {'view':<20} {'cell':>8} {'truth':>7} {'defaults':>9} {'f830ae6':>8} {'offset':>7}",
     ]
     for pair, t in pairs:
         truth, scored = t.left
-        dp = np.asarray(plain.match_both(pair.left, pair.right).left.disparity)
-        ds = np.asarray(sobel.match_both(pair.left, pair.right).left.disparity)
-        for r, c in zip(*np.nonzero(scored & (np.abs(dp - truth) > 1.0)), strict=True):
+        dn = np.asarray(now.match_both(pair.left, pair.right).left.disparity)
+        db = np.asarray(before.match_both(pair.left, pair.right).left.disparity)
+        bad = scored & ((np.abs(dn - truth) > 1.0) | (np.abs(db - truth) > 1.0))
+        for r, c in zip(*np.nonzero(bad), strict=True):
             y0, x0 = MARGIN_Y + BLOCK * r, BLOCK * c
             xr = max(x0 - round(float(truth[r, c])), 0)
             offset = float(pair.left[y0 : y0 + BLOCK, x0 : x0 + BLOCK].mean()) - float(
                 pair.right[y0 : y0 + BLOCK, xr : xr + BLOCK].mean()
             )
             out.append(
-                f"  {pair.name:<20} {f'{r},{c}':>8} {truth[r, c]:>7.2f} {dp[r, c]:>7.2f}"
-                f" {ds[r, c]:>8.2f} {offset:>+7.1f}"
+                f"  {pair.name:<20} {f'{r},{c}':>8} {truth[r, c]:>7.2f} {dn[r, c]:>9.2f}"
+                f" {db[r, c]:>8.2f} {offset:>+7.1f}"
             )
     return out
 
@@ -601,14 +662,7 @@ def subpixel_table(pairs: list[tuple[Pair, Truths]], label: str) -> list[str]:
         cfg = ss.StereoConfig(subpixel=sub, subpixel_fit=fit if sub else "equiangular")
         sl, sr = evaluate(native_both(cfg), pairs, lambda im: im)
         assert sr is not None
-        pooled = Score(
-            sl.scored + sr.scored,
-            sl.matched + sr.matched,
-            sl.bad1 + sr.bad1,
-            sl.bad2 + sr.bad2,
-            sl.abs_err + sr.abs_err,
-        )
-        out.append(fmt(fit, pooled))
+        out.append(fmt(fit, sl.plus(sr)))
     return out
 
 
@@ -646,7 +700,7 @@ def main(argv: list[str] | None = None) -> int:
     if cv2 is None:
         print("\nOpenCV is not installed: pip install '.[bench]' (or make bench-real)")
     print()
-    for line in [*reason_table(real), "", *bad_cell_table(real)]:
+    for line in [*reason_table(real), "", *column_table(real, cv2), "", *bad_cell_table(real)]:
         print(line)
     print()
     for line in subpixel_table(real, "the real views"):

@@ -246,6 +246,11 @@ STEREO_BAD_CONFIG: list[tuple[dict[str, Any], str]] = [
     ({"uniqueness": float("nan")}, "uniqueness"),
     ({"kernel": "gpu"}, "kernel"),
     ({"kernel": ""}, "kernel"),
+    ({"uniqueness_span": "dy"}, "uniqueness_span"),
+    ({"uniqueness_span": 1}, "uniqueness_span"),
+    ({"lr_rule": "both"}, "lr_rule"),
+    ({"lr_rule": None}, "lr_rule"),
+    ({"reject_cut_edge": "yes"}, "reject_cut_edge"),
 ]
 
 

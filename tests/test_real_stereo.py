@@ -182,6 +182,39 @@ def test_subpixel_fit_option() -> None:
         ss.StereoConfig(subpixel_fit="cubic")
 
 
+def test_dx_uniqueness_and_the_overlap_lr_rule_on_the_real_pair() -> None:
+    """Each rule alone, with the prefilter, on the fixture (measured: 45 of 57 cells with the
+    3×3 span and the centre's cell, 46 with the dx span, 49 with the overlap rule as well;
+    none more than 1 px off). The 3×3 span calls a block that matches itself two rows away
+    not unique; the centre's cell may be one whose own match left the image."""
+    _, left, right, truths = _fixture()
+    sobel = dict(prefilter="xsobel", reject_cut_edge=False)
+    dxdy = _score_both(
+        ss.StereoConfig(uniqueness_span="dxdy", lr_rule="centre", **sobel), left, right, truths
+    )
+    dx = _score_both(
+        ss.StereoConfig(uniqueness_span="dx", lr_rule="centre", **sobel), left, right, truths
+    )
+    both = _score_both(
+        ss.StereoConfig(uniqueness_span="dx", lr_rule="overlap", **sobel), left, right, truths
+    )
+    assert dxdy.matched < dx.matched < both.matched
+    assert both.matched >= 48 and dxdy.bad1 == dx.bad1 == both.bad1 == 0
+    assert both.mean_err <= 0.12
+
+
+def test_rule_options_are_checked() -> None:
+    cfg = ss.StereoConfig()
+    for name, bad in (("uniqueness_span", "dy"), ("lr_rule", "any"), ("reject_cut_edge", 1.5)):
+        with pytest.raises(ss.VisionError, match=name):
+            setattr(cfg, name, bad)
+    assert cfg == ss.StereoConfig()  # a refused assignment leaves it unchanged
+    cfg.lr_rule = "centre"
+    cfg.uniqueness_span = "dxdy"
+    cfg.reject_cut_edge = False
+    assert (cfg.lr_rule, cfg.uniqueness_span, cfg.reject_cut_edge) == ("centre", "dxdy", False)
+
+
 # ----------------------------------------------------- the real-image path through the pipeline
 def _record_pan(folder: Path, shifts: list[int]) -> None:
     """Frames of the real pair panned sideways by ``shifts`` px, in the replay format."""

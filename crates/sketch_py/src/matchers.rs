@@ -112,7 +112,7 @@ impl StereoResult {
     fn min_sad<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<u32>>> {
         field(py, &self.level, |c| c.min_sad)
     }
-    /// Second-best SAD outside the ±1 neighbourhood (NO_SAD when none).
+    /// Second-best SAD outside the best's neighbourhood (`uniqueness_span`; NO_SAD when none).
     #[getter]
     fn second_sad<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<u32>>> {
         field(py, &self.level, |c| c.second_sad)

@@ -3,6 +3,9 @@
 //!
 //! The exact definition (margins, scan order, ties, reasons) is `docs/matching.md`; the numpy
 //! reference in `tests/reference_matchers.py` implements the same text.
+//!
+//! Longer than 700 lines for a reason: about 330 of them are the tests of one cell's rules
+//! (second best, edge, sub-pixel fits) on hand-computed tables.
 
 use super::image::GrayImage;
 use super::kernel::{scan_window, Kernel, Scan};
@@ -17,11 +20,12 @@ pub const NO_SAD: u32 = u32::MAX;
 pub enum Reason {
     /// The match can be trusted.
     Valid = 0,
-    /// No candidate of the window lies inside the searched image.
+    /// No candidate of the window lies inside the searched image, or (stereo, with
+    /// `reject_cut_edge`) the best lies on a side of the window that the image cut.
     OutOfImage = 1,
     /// The template's mean absolute gradient is below `min_texture`.
     LowTexture = 2,
-    /// The second best SAD (outside ±1 of the best) is too close to the best.
+    /// The second best SAD (outside the best's neighbourhood) is too close to the best.
     NotUnique = 3,
     /// The other reference direction disagrees (stereo `match_both` only).
     LrInconsistent = 4,
@@ -289,7 +293,7 @@ pub struct CellMatch {
     pub dx_subpixel: f32,
     /// The minimum SAD (`NO_SAD` when out of image).
     pub min_sad: u32,
-    /// The smallest SAD outside the 3×3 neighbourhood of the best, or `NO_SAD`.
+    /// The smallest SAD outside the best's neighbourhood ([`UniquenessSpan`]), or `NO_SAD`.
     pub second_sad: u32,
     /// Sum of absolute differences of adjacent template pixels (horizontal and vertical).
     pub texture_sum: u32,

@@ -7,11 +7,13 @@
 //! - [`prefilter`]: the optional x-Sobel prefilter of the stereo pair;
 //! - [`block`]: one level of grid matching and its per-cell result;
 //! - [`stereo`]: the stereo matcher;
+//! - [`lr`]: its left–right check;
 //! - [`motion`]: the motion matcher.
 
 pub mod block;
 pub mod image;
 pub mod kernel;
+pub mod lr;
 pub mod motion;
 pub mod prefilter;
 pub mod stereo;

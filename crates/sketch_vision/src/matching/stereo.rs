@@ -6,11 +6,13 @@
 //! prefilter on one file's fixtures.
 
 use super::block::{
-    match_grid, GridMatch, Images, LevelConfig, LevelJob, Reason, Rules, SubpixelFit, Thresholds,
+    match_grid, GridMatch, Images, LevelConfig, LevelJob, Rules, SubpixelFit, Thresholds,
     UniquenessSpan, Window, NO_SAD,
 };
 use super::image::{downsample_2x2, same_shape, GrayImage};
 use super::kernel::Kernel;
+use super::lr::lr_check;
+pub use super::lr::LrRule;
 use super::prefilter::{xsobel, Prefilter, MAX_CAP};
 use crate::error::{Result, VisionError};
 
@@ -31,18 +33,6 @@ impl Reference {
             Reference::Right => 1.0,
         }
     }
-}
-
-/// Which cells of the other direction the left–right check compares a cell with
-/// (`docs/matching.md`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum LrRule {
-    /// The one cell holding the matched block's centre.
-    Centre,
-    /// The one or two cells the matched block overlaps; one that agrees suffices. A block
-    /// straddles two cells whenever the disparity is not a multiple of the block, and the
-    /// centre's cell may be one whose own match left the image.
-    Overlap,
 }
 
 /// Everything the stereo matcher can be tuned by. [`StereoConfig::PAPER`] holds the paper's sizes.
@@ -532,60 +522,10 @@ fn coarse_cell_of(p: i64, margin: usize, block: usize, count: usize) -> usize {
         .clamp(0, count as i64 - 1) as usize
 }
 
-/// Marks, in both directions, the otherwise valid cells that no counterpart confirms: one
-/// inside the grid, not out of image, within `tolerance` integer pixels.
-fn lr_check(left: &mut GridMatch, right: &mut GridMatch, tolerance: u32, rule: LrRule) {
-    let l_flags = inconsistent(left, right, tolerance, rule);
-    let r_flags = inconsistent(right, left, tolerance, rule);
-    for (cell, bad) in left.cells.iter_mut().zip(l_flags) {
-        if bad && cell.reason == Reason::Valid {
-            cell.reason = Reason::LrInconsistent;
-        }
-    }
-    for (cell, bad) in right.cells.iter_mut().zip(r_flags) {
-        if bad && cell.reason == Reason::Valid {
-            cell.reason = Reason::LrInconsistent;
-        }
-    }
-}
-
-/// For each cell of `this`, whether no cell of `other` under its match confirms it.
-fn inconsistent(this: &GridMatch, other: &GridMatch, tolerance: u32, rule: LrRule) -> Vec<bool> {
-    let g = this.grid;
-    let (b, half) = (g.block as i64, (g.block / 2) as i64);
-    (0..g.len())
-        .map(|k| {
-            let (col, row) = (k % g.cols, k / g.cols);
-            let cell = &this.cells[k];
-            if cell.reason == Reason::OutOfImage {
-                return true;
-            }
-            let (x0, _) = g.origin(col, row);
-            let x = x0 as i64 + i64::from(cell.dx);
-            let confirms = |c: Option<usize>| {
-                c.is_some_and(|c| {
-                    let o = other.cell(c, row);
-                    o.reason != Reason::OutOfImage
-                        && (i64::from(cell.dx) + i64::from(o.dx)).unsigned_abs()
-                            <= u64::from(tolerance)
-                })
-            };
-            let confirmed = match rule {
-                LrRule::Centre => confirms(other.grid.col_of(x + half)),
-                // The first and last pixel's cells: the same one when the block fits a cell.
-                LrRule::Overlap => {
-                    confirms(other.grid.col_of(x)) || confirms(other.grid.col_of(x + b - 1))
-                }
-            };
-            !confirmed
-        })
-        .collect()
-}
-
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::matching::block::NO_SAD;
+    use crate::matching::block::Reason;
 
     use crate::test_support::texture;
 
