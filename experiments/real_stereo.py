@@ -566,7 +566,7 @@ def methods(cv2: Any | None) -> list[tuple[str, Method]]:
 def fmt(name: str, s: Score) -> str:
     """One table line."""
     return (
-        f"  {name:<44} {s.density:>6.1f} % {s.density_inner:>6.1f} % {s.bad1_pct:>6.1f} %"
+        f"  {name:<50} {s.density:>6.1f} % {s.density_inner:>6.1f} % {s.bad1_pct:>6.1f} %"
         f" {s.bad2_pct:>6.1f} % {s.mean_err:>7.3f}   {s.matched:>4}/{s.scored}"
     )
 
@@ -574,7 +574,7 @@ def fmt(name: str, s: Score) -> str:
 def table(pairs: list[tuple[Pair, Truths]], rows: list[tuple[str, Method]]) -> list[str]:
     """The whole table, one block of lines per condition."""
     head = (
-        f"  {'method':<44} {'density':>8} {'x >= 64':>8} {'bad-1':>8} {'bad-2':>8}"
+        f"  {'method':<50} {'density':>8} {'x >= 64':>8} {'bad-1':>8} {'bad-2':>8}"
         f" {'mean err':>8}   cells"
     )
     out = [head, "  " + "-" * (len(head) - 2)]

@@ -48,13 +48,13 @@ class RefStereoConfig:
     fine_search_h: int = 24
     min_texture: float = 3.0
     uniqueness: float = 0.9
-    uniqueness_span: UniquenessSpan = "dxdy"
-    reject_cut_edge: bool = False
+    uniqueness_span: UniquenessSpan = "dx"
+    reject_cut_edge: bool = True
     lr_tolerance: int = 1
-    lr_rule: LrRule = "centre"
+    lr_rule: LrRule = "overlap"
     subpixel: bool = True
     subpixel_fit: SubpixelFit = "equiangular"
-    prefilter: Prefilter = "none"
+    prefilter: Prefilter = "xsobel"
     prefilter_cap: int = 31
 
 
@@ -252,12 +252,12 @@ def match_grid(
                 or (bdy == ey_lo and ey_lo > dy_lo)
                 or (bdy == ey_hi and ey_hi < dy_lo + ny - 1)
             )
-            if reject_cut_edge and cut:
-                reason_out[r, c] = REASON_OUT_OF_IMAGE
-            elif float(texture) < min_texture:
+            if float(texture) < min_texture:
                 reason_out[r, c] = REASON_LOW_TEXTURE
             elif second != NO_SAD and float(best) > uniqueness * float(second):
                 reason_out[r, c] = REASON_NOT_UNIQUE
+            elif reject_cut_edge and cut:  # otherwise valid, its best on a cut side
+                reason_out[r, c] = REASON_OUT_OF_IMAGE
             else:
                 reason_out[r, c] = REASON_VALID
 

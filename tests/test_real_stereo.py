@@ -126,14 +126,15 @@ def test_fixture_is_a_real_pair_with_ground_truth() -> None:
 
 
 def test_native_matcher_on_the_real_pair() -> None:
-    """The defaults' figures on the fixture (both references pooled; measured 74 % of the 57
-    scored cells matched, 3 of 42 more than 1 px off, mean error 0.22 px), with some margin."""
+    """The defaults' figures on the fixture (both references pooled; measured 49 of the 57
+    scored cells matched, none more than 1 px off, mean error 0.111 px; f830ae6's rules, plain
+    SAD among them: 42, 3 and 0.222 px), with some margin."""
     _, left, right, truths = _fixture()
     s = _score_both(ss.StereoConfig(), left, right, truths)
     assert s.scored == 57
-    assert s.density >= 70.0
-    assert s.bad1 <= 3
-    assert s.mean_err <= 0.25
+    assert s.matched >= 47 and s.bad1 == 0 and s.mean_err <= 0.12
+    before = _score_both(rs.with_fields(ss.StereoConfig(), **rs.EARLIER), left, right, truths)
+    assert before.matched <= 44 and before.bad1 >= 2
 
 
 def test_vertical_search_absorbs_a_2_px_calibration_error_on_the_real_pair() -> None:
@@ -143,22 +144,24 @@ def test_vertical_search_absorbs_a_2_px_calibration_error_on_the_real_pair() -> 
     without = _score_both(
         ss.StereoConfig(coarse_search_h=16, fine_search_h=16), left, lower, truths
     )
-    assert with_search.density >= 65.0 and with_search.bad1 <= 2
-    assert without.bad1 > 3 * max(with_search.bad1, 1)
+    # Measured: 49 cells, none bad, with the search; 19 of 40 bad without.
+    assert with_search.matched >= 47 and with_search.bad1 == 0
+    assert without.bad1 >= 10
 
 
 def test_prefilter_on_the_real_pair_and_through_a_gain_and_offset() -> None:
-    """The x-Sobel prefilter on the fixture (measured: 45 of 57 cells, none more than 1 px
-    off, mean 0.118 px), and with the right camera at 0.8·I + 30, where plain SAD keeps 22
-    cells and the prefilter all 45 (mean 0.123 px)."""
+    """The x-Sobel prefilter alone, the other rules f830ae6's, on the fixture (measured: 45 of
+    57 cells, none more than 1 px off, mean 0.118 px), and with the right camera at 0.8·I + 30,
+    where plain SAD keeps 22 cells and the prefilter all 45 (mean 0.123 px)."""
     _, left, right, truths = _fixture()
-    sobel = ss.StereoConfig(prefilter="xsobel")
-    assert ss.StereoConfig().prefilter == "none" and sobel.prefilter_cap == 31
+    plain_cfg = rs.with_fields(ss.StereoConfig(), **rs.EARLIER)
+    sobel = rs.with_fields(plain_cfg, prefilter="xsobel")
+    assert ss.StereoConfig().prefilter == "xsobel" and sobel.prefilter_cap == 31
     s = _score_both(sobel, left, right, truths)
     assert s.matched >= 43 and s.bad1 == 0 and s.mean_err <= 0.15
     dim = rs.gain_offset(right)
     g = _score_both(sobel, left, dim, truths)
-    plain = _score_both(ss.StereoConfig(), left, dim, truths)
+    plain = _score_both(plain_cfg, left, dim, truths)
     assert g.matched >= 43 and g.bad1 == 0 and g.mean_err <= 0.15
     assert plain.matched < 30
     with pytest.raises(ss.VisionError, match="prefilter"):

@@ -11,11 +11,12 @@ use std::time::Instant;
 
 use crate::cell_box::CellBox;
 use crate::error::{Result, VisionError};
-use crate::matching::block::{GridMatch, LevelConfig};
+use crate::matching::block::{GridMatch, LevelConfig, UniquenessSpan};
 use crate::matching::image::GrayImage;
 use crate::matching::kernel::Kernel;
 use crate::matching::motion::{MotionConfig, MotionMatcher, MAX_OFFSET_PX};
-use crate::matching::stereo::{StereoConfig, StereoMatch, StereoMatcher};
+use crate::matching::prefilter::Prefilter;
+use crate::matching::stereo::{LrRule, StereoConfig, StereoMatch, StereoMatcher};
 use crate::occlusion;
 use crate::regions::segment::{trusted_disparity, Segmenter};
 use crate::regions::track::{
@@ -94,11 +95,20 @@ impl PipelineConfig {
     /// simulator's rig): the goal state has the target 0.2–0.6 m ahead, where the paper's range
     /// leaves it unmatched and called completely occluded. Measured with
     /// `benches/state_accuracy.py`: whole status 72.5 → 73.1 %, appearance 73.7 → 74.7 %.
+    ///
+    /// Its matching rules are plain SAD, the 3×3 uniqueness span, the centre's cell for the
+    /// left–right check and a best on a cut edge kept, not the matcher's real-texture defaults:
+    /// the occlusion judgment takes failed matches as evidence, and on the rendered scenes
+    /// the pipeline's accuracy bench lost by those defaults (`docs/matching.md`).
     pub const NEAR_STEREO: StereoConfig = StereoConfig {
         coarse: LevelConfig {
             search_w: 96,
             ..StereoConfig::PAPER.coarse
         },
+        uniqueness_span: UniquenessSpan::DxDy,
+        reject_cut_edge: false,
+        lr_rule: LrRule::Centre,
+        prefilter: Prefilter::None,
         ..StereoConfig::PAPER
     };
 

@@ -463,12 +463,13 @@ fn match_cell(
         || (dy == dy_min && dy_min > win.dy_lo)
         || (dy == dy_max && dy_max < win.dy_lo + win.ny as i64 - 1);
     let th = rules.thresholds;
-    let reason = if rules.reject_cut_edge && cut_edge {
-        Reason::OutOfImage
-    } else if f64::from(texture) < th.min_texture {
+    // The edge rule marks only otherwise valid cells (as the left–right check does).
+    let reason = if f64::from(texture) < th.min_texture {
         Reason::LowTexture
     } else if second_sad != NO_SAD && f64::from(min_sad) > th.uniqueness * f64::from(second_sad) {
         Reason::NotUnique
+    } else if rules.reject_cut_edge && cut_edge {
+        Reason::OutOfImage
     } else {
         Reason::Valid
     };
