@@ -1,7 +1,7 @@
 """How often the vision's per-image status agrees with the simulator's oracle.
 
     .venv/bin/python experiments/state_accuracy.py [--episodes 60] [--steps 40] [--seed 0 [1 2 ...]]
-        [--json out.json] [--dump-disagreements DIR] [--dump-limit 20]
+        [--json out.json] [--dump-disagreements DIR] [--dump-limit 20] [--stereo FIELD=VALUE ...]
 
 Episodes are drawn across the scenario levels (open, paper, cluttered in turn) and driven by a
 scripted policy that mixes steering towards the target (from the true pose) with random
@@ -13,6 +13,10 @@ and disparity >= 95 %, appearance >= 85 %, whole status >= 80 %.
 
 Several seeds run ``--episodes`` each (episode ``ep`` of seed ``s`` resets with seed
 ``s * 100000 + ep``) and the figures pool them; each seed's own figures are printed too.
+
+``--stereo FIELD=VALUE`` sets a field of the pipeline's stereo config (from
+``StereoConfig.pipeline_default()``; ``--stereo prefilter=xsobel uniqueness_span=dx``), to
+measure a matching rule on the pipeline.
 
 ``--dump-disagreements DIR`` writes a PNG with the overlays (stereo_sketch.viz) of each frame
 where vision and oracle disagree, up to ``--dump-limit``.
@@ -31,10 +35,12 @@ from typing import Any
 
 import numpy as np
 
+from stereo_sketch import StereoConfig
 from stereo_sketch.actions import N_ACTIONS
 from stereo_sketch.results import recorded
 from stereo_sketch.sim.env import StereoSketchEnv
 from stereo_sketch.states import Appearance, Disparity, ImageStatus, Position
+from stereo_sketch.vision import make_pipeline
 
 LEVELS = ("open", "paper", "cluttered")
 
@@ -125,6 +131,11 @@ def _matrix(name: str, labels: list[str], m: list[list[int]]) -> str:
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """Drives the episodes of every seed and returns the pooled summary (with ``per_seed``)."""
     env = StereoSketchEnv(obs_mode="vision", images=True)
+    if args.stereo:
+        # The environment builds its pipeline with the default stereo config; swap in the asked one.
+        env._pipeline = make_pipeline(
+            env.config.status, stereo_config(args.stereo), camera=env.config.camera
+        )
     tally = Tally()
     per_seed: dict[int, Tally] = {}
     dumped = 0
@@ -177,6 +188,31 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     return result
 
 
+def stereo_config(fields: list[str]) -> StereoConfig:
+    """The pipeline's default stereo config with ``FIELD=VALUE`` items set (ints, floats,
+    ``true``/``false`` and names as they read); a bad field or value is a clear error."""
+    cfg = StereoConfig.pipeline_default()
+    for item in fields:
+        name, sep, text = item.partition("=")
+        if not sep:
+            raise SystemExit(f"--stereo: expected FIELD=VALUE, got {item!r}")
+        value: Any = text
+        if text.lower() in ("true", "false"):
+            value = text.lower() == "true"
+        else:
+            for kind in (int, float):
+                try:
+                    value = kind(text)
+                    break
+                except ValueError:
+                    pass
+        try:
+            setattr(cfg, name, value)
+        except (AttributeError, ValueError) as e:
+            raise SystemExit(f"--stereo {item}: {e}") from e
+    return cfg
+
+
 def main(argv: list[str] | None = None) -> int:
     """Prints the agreement table; writes JSON when asked."""
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
@@ -186,6 +222,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", type=Path)
     p.add_argument("--dump-disagreements", type=Path)
     p.add_argument("--dump-limit", type=int, default=20)
+    p.add_argument("--stereo", nargs="+", default=[], metavar="FIELD=VALUE")
     args = p.parse_args(argv)
     r = run(args)
     print(
