@@ -615,7 +615,9 @@ def column_table(pairs: list[tuple[Pair, Truths]], cv2: Any | None) -> list[str]
     rows: list[tuple[str, Method]] = [("native match_both", native_both(ss.StereoConfig()))]
     if cv2 is not None:
         rows.append(("cv2.StereoBM (block 15)", opencv_bm(cv2)))
-    scored = sum(t.left[1].sum(axis=0) for _, t in pairs)
+    scored = np.zeros(COLS, np.int64)
+    for _, t in pairs:
+        scored += t.left[1].sum(axis=0)
     out = ["scored cells per grid column and how many each method matched (left reference)"]
     out.append(f"  {'scored':<26}" + "".join(f"{int(n):>4}" for n in scored))
     for name, method in rows:
@@ -656,13 +658,18 @@ def bad_cell_table(pairs: list[tuple[Pair, Truths]]) -> list[str]:
 
 
 def subpixel_table(pairs: list[tuple[Pair, Truths]], label: str) -> list[str]:
-    """match_both with each sub-pixel fit (and none), unperturbed pairs."""
+    """match_both with each sub-pixel fit (and none), unperturbed pairs: with the defaults and
+    with f830ae6's rules (the pipeline's)."""
     out = [f"sub-pixel fits on {label} (native match_both, left and right references pooled)"]
-    for fit, sub in (("equiangular", True), ("parabola", True), ("none (integer)", False)):
-        cfg = ss.StereoConfig(subpixel=sub, subpixel_fit=fit if sub else "equiangular")
-        sl, sr = evaluate(native_both(cfg), pairs, lambda im: im)
-        assert sr is not None
-        out.append(fmt(fit, sl.plus(sr)))
+    for rules, base in (
+        ("", ss.StereoConfig()),
+        (", f830ae6's rules", with_fields(ss.StereoConfig(), **EARLIER)),
+    ):
+        for fit, sub in (("equiangular", True), ("parabola", True), ("none (integer)", False)):
+            cfg = with_fields(base, subpixel=sub, subpixel_fit=fit if sub else "equiangular")
+            sl, sr = evaluate(native_both(cfg), pairs, lambda im: im)
+            assert sr is not None
+            out.append(fmt(fit + rules, sl.plus(sr)))
     return out
 
 

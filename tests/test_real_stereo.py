@@ -191,16 +191,14 @@ def test_dx_uniqueness_and_the_overlap_lr_rule_on_the_real_pair() -> None:
     none more than 1 px off). The 3×3 span calls a block that matches itself two rows away
     not unique; the centre's cell may be one whose own match left the image."""
     _, left, right, truths = _fixture()
-    sobel = dict(prefilter="xsobel", reject_cut_edge=False)
-    dxdy = _score_both(
-        ss.StereoConfig(uniqueness_span="dxdy", lr_rule="centre", **sobel), left, right, truths
-    )
-    dx = _score_both(
-        ss.StereoConfig(uniqueness_span="dx", lr_rule="centre", **sobel), left, right, truths
-    )
-    both = _score_both(
-        ss.StereoConfig(uniqueness_span="dx", lr_rule="overlap", **sobel), left, right, truths
-    )
+
+    def score(span: str, rule: str) -> Any:
+        cfg = ss.StereoConfig(
+            prefilter="xsobel", reject_cut_edge=False, uniqueness_span=span, lr_rule=rule
+        )
+        return _score_both(cfg, left, right, truths)
+
+    dxdy, dx, both = score("dxdy", "centre"), score("dx", "centre"), score("dx", "overlap")
     assert dxdy.matched < dx.matched < both.matched
     assert both.matched >= 48 and dxdy.bad1 == dx.bad1 == both.bad1 == 0
     assert both.mean_err <= 0.12
