@@ -27,21 +27,28 @@ pub const MAX_CAP: u8 = 127;
 pub fn xsobel(image: &GrayImage<'_>, cap: u8) -> Vec<u8> {
     debug_assert!((1..=MAX_CAP).contains(&cap));
     let (w, h, d) = (image.width(), image.height(), image.data());
-    let cap = i32::from(cap);
+    let cap = i16::from(cap);
     let mut out = vec![0u8; w * h];
-    // Per row: the vertical [1 2 1] sum of each column, then the horizontal difference.
-    let mut col = vec![0i32; w];
+    // Per row: the vertical [1 2 1] sum of each column (at most 4·255, an i16), then the
+    // horizontal difference; the interior loops have no edge tests, so they vectorise.
+    let mut col = vec![0i16; w];
+    let clip = |g: i16| (g.clamp(-cap, cap) + cap) as u8;
     for y in 0..h {
         let up = &d[y.saturating_sub(1) * w..][..w];
         let mid = &d[y * w..][..w];
         let down = &d[(y + 1).min(h - 1) * w..][..w];
-        for (x, c) in col.iter_mut().enumerate() {
-            *c = i32::from(up[x]) + 2 * i32::from(mid[x]) + i32::from(down[x]);
+        for (((c, &u), &m), &v) in col.iter_mut().zip(up).zip(mid).zip(down) {
+            *c = i16::from(u) + 2 * i16::from(m) + i16::from(v);
         }
         let row = &mut out[y * w..][..w];
-        for (x, o) in row.iter_mut().enumerate() {
-            let g = col[(x + 1).min(w - 1)] - col[x.saturating_sub(1)];
-            *o = (g.clamp(-cap, cap) + cap) as u8;
+        if w == 1 {
+            row[0] = clip(0);
+            continue;
+        }
+        row[0] = clip(col[1] - col[0]);
+        row[w - 1] = clip(col[w - 1] - col[w - 2]);
+        for ((o, &l), &r) in row[1..w - 1].iter_mut().zip(&col[..w - 2]).zip(&col[2..]) {
+            *o = clip(r - l);
         }
     }
     out
