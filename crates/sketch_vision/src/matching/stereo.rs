@@ -548,7 +548,12 @@ pub(crate) mod tests {
         let (l, r) = shifted_pair(w, h, 20, 2);
         let li = GrayImage::new("left", &l, w, h).unwrap();
         let ri = GrayImage::new("right", &r, w, h).unwrap();
-        let m = StereoMatcher::new(StereoConfig::PAPER, Kernel::auto()).unwrap();
+        // Plain SAD, so that the exact shift has SAD 0 (the prefilter's test is below).
+        let cfg = StereoConfig {
+            prefilter: Prefilter::None,
+            ..StereoConfig::PAPER
+        };
+        let m = StereoMatcher::new(cfg, Kernel::auto()).unwrap();
         let res = m.match_pair(&li, &ri, Reference::Left).unwrap();
         // Cells at least 20 px from the left edge have the true match inside the right image.
         let mut checked = 0;
