@@ -131,7 +131,7 @@ def _matrix(name: str, labels: list[str], m: list[list[int]]) -> str:
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """Drives the episodes of every seed and returns the pooled summary (with ``per_seed``)."""
     env = StereoSketchEnv(obs_mode="vision", images=True)
-    if args.stereo:
+    if getattr(args, "stereo", None):
         # The environment builds its pipeline with the default stereo config; swap in the asked one.
         env._pipeline = make_pipeline(
             env.config.status, stereo_config(args.stereo), camera=env.config.camera

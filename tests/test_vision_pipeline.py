@@ -239,12 +239,19 @@ def test_the_goal_is_seen_0_4_m_from_the_target() -> None:
 
 def test_the_pipeline_default_is_one_named_stereo_config() -> None:
     """``VisualPipeline(stereo=None)`` is ``VisualPipeline(StereoConfig.pipeline_default())``,
-    frame for frame; ``StereoConfig()`` is the paper's matcher, which differs only in the
-    coarse search (the goal test above shows what that costs at the goal)."""
+    frame for frame; ``StereoConfig()`` is the paper's matcher, which differs in the coarse
+    search (the goal test above shows what that costs at the goal) and in the matching rules
+    (the pipeline keeps plain SAD and the earlier ones; docs/matching.md, "On real images")."""
     named = StereoConfig.pipeline_default()
     paper = StereoConfig()
     assert named.coarse_search_w == 96 and paper.coarse_search_w == 64
-    assert named == StereoConfig(coarse_search_w=96)
+    assert named == StereoConfig(
+        coarse_search_w=96,
+        prefilter="none",
+        uniqueness_span="dxdy",
+        lr_rule="centre",
+        reject_cut_edge=False,
+    )
     left, right = good_pair()
     outs = []
     for p in (VisualPipeline(None), VisualPipeline(named)):
