@@ -6,10 +6,13 @@
 //! prefilter on one file's fixtures.
 
 use super::block::{
-    match_grid, GridMatch, Images, LevelConfig, LevelJob, Reason, SubpixelFit, Thresholds, Window,
+    match_grid, GridMatch, Images, LevelConfig, LevelJob, Rules, SubpixelFit, Thresholds,
+    UniquenessSpan, Window, NO_SAD,
 };
 use super::image::{downsample_2x2, same_shape, GrayImage};
 use super::kernel::Kernel;
+use super::lr::lr_check;
+pub use super::lr::LrRule;
 use super::prefilter::{xsobel, Prefilter, MAX_CAP};
 use crate::error::{Result, VisionError};
 
@@ -41,9 +44,15 @@ pub struct StereoConfig {
     pub fine: LevelConfig,
     /// Validity thresholds, the same at both levels.
     pub thresholds: Thresholds,
+    /// Where the second best of the uniqueness rule is sought (see [`UniquenessSpan`]).
+    pub uniqueness_span: UniquenessSpan,
+    /// Reject a best on an edge of the window that the image cut (reason out of image).
+    pub reject_cut_edge: bool,
     /// Largest disagreement, in integer fine pixels, that the left–right check accepts. Larger
     /// accepts more cells near depth edges.
     pub lr_tolerance: u32,
+    /// Which cells of the other direction the check compares with.
+    pub lr_rule: LrRule,
     /// Refine dx to sub-pixel precision from the neighbouring SADs.
     pub subpixel: bool,
     /// How the sub-pixel offset is fitted (see [`SubpixelFit`]); ignored without `subpixel`.
@@ -79,10 +88,13 @@ impl StereoConfig {
             min_texture: 3.0,
             uniqueness: 0.9,
         },
+        uniqueness_span: UniquenessSpan::Dx,
+        reject_cut_edge: true,
         lr_tolerance: 1,
+        lr_rule: LrRule::Overlap,
         subpixel: true,
         subpixel_fit: SubpixelFit::Equiangular,
-        prefilter: Prefilter::None,
+        prefilter: Prefilter::XSobel,
         prefilter_cap: 31,
         parallel: false,
     };
@@ -258,7 +270,12 @@ impl StereoMatcher {
         let coarse = LevelPair::new(cl, cr, &coarse)?;
         let mut l = self.levels(&fine, &coarse, Reference::Left);
         let mut r = self.levels(&fine, &coarse, Reference::Right);
-        lr_check(&mut l.fine, &mut r.fine, self.config.lr_tolerance);
+        lr_check(
+            &mut l.fine,
+            &mut r.fine,
+            self.config.lr_tolerance,
+            self.config.lr_rule,
+        );
         Ok(StereoPairMatch { left: l, right: r })
     }
 
@@ -374,6 +391,17 @@ impl StereoMatcher {
         Ok(self.fine_level(&pair, coarse, reference))
     }
 
+    /// How both levels decide a cell.
+    fn rules(&self) -> Rules {
+        let cfg = &self.config;
+        Rules {
+            thresholds: cfg.thresholds,
+            span: cfg.uniqueness_span,
+            reject_cut_edge: cfg.reject_cut_edge,
+            subpixel: cfg.subpixel.then_some(cfg.subpixel_fit),
+        }
+    }
+
     /// Coarse: one-sided along the epipolar line, vertical range centred on 0.
     fn coarse_level(&self, pair: &LevelPair<'_>, reference: Reference) -> GridMatch {
         let cfg = &self.config;
@@ -394,8 +422,7 @@ impl StereoMatcher {
                 kernel: self.kernel,
                 grid: cfg.coarse.grid(images.tmpl.width(), images.tmpl.height()),
                 window: &window,
-                thresholds: cfg.thresholds,
-                subpixel: cfg.subpixel.then_some(cfg.subpixel_fit),
+                rules: self.rules(),
                 parallel: cfg.parallel,
             },
             images,
@@ -430,7 +457,7 @@ impl StereoMatcher {
                 cg.rows,
             );
             let c = coarse.cell(cc, cr);
-            let (cx, cy) = if c.reason == Reason::OutOfImage {
+            let (cx, cy) = if c.min_sad == NO_SAD {
                 (0, 0)
             } else {
                 (2 * i64::from(c.dx), 2 * i64::from(c.dy))
@@ -442,8 +469,7 @@ impl StereoMatcher {
                 kernel: self.kernel,
                 grid: fine_grid,
                 window: &window,
-                thresholds: cfg.thresholds,
-                subpixel: cfg.subpixel.then_some(cfg.subpixel_fit),
+                rules: self.rules(),
                 parallel: cfg.parallel,
             },
             images,
@@ -496,53 +522,10 @@ fn coarse_cell_of(p: i64, margin: usize, block: usize, count: usize) -> usize {
         .clamp(0, count as i64 - 1) as usize
 }
 
-/// Marks, in both directions, the otherwise valid cells whose counterpart disagrees by more
-/// than `tolerance` integer pixels, lies outside the grid, or was out of image.
-fn lr_check(left: &mut GridMatch, right: &mut GridMatch, tolerance: u32) {
-    let l_flags = inconsistent(left, right, tolerance);
-    let r_flags = inconsistent(right, left, tolerance);
-    for (cell, bad) in left.cells.iter_mut().zip(l_flags) {
-        if bad && cell.reason == Reason::Valid {
-            cell.reason = Reason::LrInconsistent;
-        }
-    }
-    for (cell, bad) in right.cells.iter_mut().zip(r_flags) {
-        if bad && cell.reason == Reason::Valid {
-            cell.reason = Reason::LrInconsistent;
-        }
-    }
-}
-
-/// For each cell of `this`, whether the cell of `other` under its match contradicts it.
-fn inconsistent(this: &GridMatch, other: &GridMatch, tolerance: u32) -> Vec<bool> {
-    let g = this.grid;
-    let half = (g.block / 2) as i64;
-    (0..g.len())
-        .map(|k| {
-            let (col, row) = (k % g.cols, k / g.cols);
-            let cell = &this.cells[k];
-            if cell.reason == Reason::OutOfImage {
-                return true;
-            }
-            let (x0, _) = g.origin(col, row);
-            let x = x0 as i64 + i64::from(cell.dx) + half;
-            match other.grid.col_of(x) {
-                None => true,
-                Some(c) => {
-                    let o = other.cell(c, row);
-                    o.reason == Reason::OutOfImage
-                        || (i64::from(cell.dx) + i64::from(o.dx)).unsigned_abs()
-                            > u64::from(tolerance)
-                }
-            }
-        })
-        .collect()
-}
-
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::matching::block::NO_SAD;
+    use crate::matching::block::Reason;
 
     use crate::test_support::texture;
 
@@ -565,7 +548,12 @@ pub(crate) mod tests {
         let (l, r) = shifted_pair(w, h, 20, 2);
         let li = GrayImage::new("left", &l, w, h).unwrap();
         let ri = GrayImage::new("right", &r, w, h).unwrap();
-        let m = StereoMatcher::new(StereoConfig::PAPER, Kernel::auto()).unwrap();
+        // Plain SAD, so that the exact shift has SAD 0 (the prefilter's test is below).
+        let cfg = StereoConfig {
+            prefilter: Prefilter::None,
+            ..StereoConfig::PAPER
+        };
+        let m = StereoMatcher::new(cfg, Kernel::auto()).unwrap();
         let res = m.match_pair(&li, &ri, Reference::Left).unwrap();
         // Cells at least 20 px from the left edge have the true match inside the right image.
         let mut checked = 0;
