@@ -2,7 +2,7 @@
 //! through the crate's public API only, as `sketch_py` uses it.
 
 use sketch_vision::{
-    Appearance, GrayImage, Kernel, MotionConfig, MotionMatcher, RegionTracker, StereoConfig,
+    Appearance, GrayImage, Kernel, MotionConfig, MotionMatcher, PipelineConfig, RegionTracker,
     StereoMatcher, TargetSelection, TargetView, TrackInput, TrackState, TrackerConfig,
 };
 
@@ -34,7 +34,9 @@ fn rendered(pole_x: i64, right: bool) -> Vec<u8> {
 
 #[test]
 fn a_pole_sweeping_across_a_rendered_target_with_the_real_matchers() {
-    let stereo = StereoMatcher::new(StereoConfig::PAPER, Kernel::Scalar).unwrap();
+    // The pipeline's matcher: the occlusion judgment reads its failed matches as evidence and
+    // is tuned on plain SAD (`PipelineConfig::NEAR_STEREO`), not on the real-texture defaults.
+    let stereo = StereoMatcher::new(PipelineConfig::NEAR_STEREO, Kernel::Scalar).unwrap();
     let motion = MotionMatcher::new(MotionConfig::PAPER, Kernel::Scalar).unwrap();
     let mut t = RegionTracker::new(TrackerConfig::DEFAULT).unwrap();
     let mut prev: Option<Vec<u8>> = None;
