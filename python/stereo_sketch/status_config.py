@@ -14,6 +14,10 @@ from stereo_sketch.config_types import check_types
 from stereo_sketch.states import Appearance, Disparity, Position
 
 
+POSITION_BAND = 0.012
+"""The default :attr:`StatusConfig.position_band` (named, for the configs that set it)."""
+
+
 @dataclass(frozen=True, slots=True)
 class StatusConfig:
     """Cut points of the appearance, position and disparity classes.
@@ -57,7 +61,7 @@ class StatusConfig:
     right_min: float = 0.6
     far_max_px: float = 20.0
     near_min_px: float = 60.0
-    position_band: float = 0.012
+    position_band: float = POSITION_BAND
 
     def __post_init__(self) -> None:
         check_types(self)

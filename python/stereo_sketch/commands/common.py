@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -24,7 +25,11 @@ def policy_env(
     render_mode: str | None = None,
     config: EnvConfig | None = None,
 ) -> gym.Env[int, int]:
-    """The env a policy runs in: held actions (its training cap) and its memory, if any."""
+    """The env a policy runs in: held actions (its training cap), the position band its states
+    were defined with (over ``config``'s), and its memory, if any."""
+    base = config or EnvConfig()
+    status = dataclasses.replace(base.status, position_band=policy.position_band)
+    config = dataclasses.replace(base, status=status)
     env: gym.Env[int, int] = make_env(scenario, obs_mode, policy.max_repeats, config, render_mode)
     if policy.memory is not None:
         env = policy.memory.wrap(env, policy.cap_renews_context)

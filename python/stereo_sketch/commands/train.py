@@ -49,6 +49,7 @@ from stereo_sketch.learn.policy_file import PolicyFileError
 from stereo_sketch.learn.trainer import CHECKPOINT, Interrupted, Trainer, TrainResult
 from stereo_sketch.paths import output_folder
 from stereo_sketch.sim.env import EnvConfig
+from stereo_sketch.status_config import POSITION_BAND, StatusConfig
 
 __all__ = [
     "CHECKPOINT",
@@ -82,13 +83,16 @@ class TrainEnv:
     obs_mode: str
     max_repeats: int
     episode_primitives: int | None = None
+    position_band: float = POSITION_BAND
 
     def __call__(self) -> gym.Env[Any, Any]:
-        """A new env; ``episode_primitives`` (None: the env's own) is its step limit."""
+        """A new env; ``episode_primitives`` (None: the env's own) is its step limit, and
+        ``position_band`` the hysteresis of its position class (oracle and vision)."""
+        base = EnvConfig(status=StatusConfig(position_band=self.position_band))
         config = (
-            None
+            base
             if self.episode_primitives is None
-            else EnvConfig(max_steps=self.episode_primitives)
+            else dataclasses.replace(base, max_steps=self.episode_primitives)
         )
         return make_env(self.scenario, self.obs_mode, self.max_repeats, config)
 
@@ -122,7 +126,9 @@ def trainer_for(
     interrupt_after: int | None = None,
 ) -> Trainer:
     """The :class:`Trainer` of a run: the simulator's env and, if on, the curriculum."""
-    factory = TrainEnv(cfg.scenario, cfg.obs_mode, cfg.max_repeats, cfg.episode_primitives)
+    factory = TrainEnv(
+        cfg.scenario, cfg.obs_mode, cfg.max_repeats, cfg.episode_primitives, cfg.position_band
+    )
     trainer = Trainer(cfg, factory, out, progress=progress, interrupt_after=interrupt_after)
     if cfg.curriculum:
         env_config = trainer.env.unwrapped.config  # type: ignore[attr-defined]

@@ -34,6 +34,7 @@ from stereo_sketch.learn.qconfig import QConfig
 from stereo_sketch.learn.transitions import DetectionConfig
 from stereo_sketch.paths import read_config_text
 from stereo_sketch.sim.scenarios import SCENARIOS
+from stereo_sketch.status_config import POSITION_BAND, StatusConfig
 
 MEMORY_FOR = ("confirmed", "candidates")
 OBS_MODES = ("oracle", "vision")
@@ -88,6 +89,10 @@ class TrainConfig:
             None: the env's own, 500, which evaluation always uses). A shorter limit ends the
             wandering episodes sooner, so a budget buys more episodes per CPU second; the
             truncation is bootstrapped, so it does not teach that wandering ends badly.
+        position_band: the position class's hysteresis (``StatusConfig.position_band``) of the
+            env's oracle, and of its vision in vision mode. Part of the state's definition, so the
+            policy file records it (this config) and evaluating the policy uses the same
+            (``commands/common.policy_env``).
         checkpoint_every: episodes between checkpoints.
         max_minutes: a time box for the whole run: each phase ends at the first episode
             boundary after its share of the run's CPU time (this process's and its actors'; so
@@ -119,6 +124,7 @@ class TrainConfig:
     memory_episodes: int = 4_133
     max_repeats: int = HOLD_CAP
     episode_primitives: int | None = None
+    position_band: float = POSITION_BAND
     checkpoint_every: int = 1_000
     max_minutes: float | None = None
     memory_share: float = 0.6
@@ -157,6 +163,7 @@ class TrainConfig:
             raise ValueError(f"max_minutes must be a finite number > 0, got {self.max_minutes}")
         if self.scenario not in SCENARIOS:
             raise ValueError(f"scenario must be one of {SCENARIOS}")
+        StatusConfig(position_band=self.position_band)  # its own range check
 
     def to_json(self) -> dict[str, Any]:
         """A JSON-ready dict (stored in every policy and checkpoint file)."""
@@ -375,6 +382,12 @@ FLAGS = (
         ("episode_primitives",),
         "training episodes' step limit (primitives; default: the env's 500)",
         positive_int,
+    ),
+    Flag(
+        "--position-band",
+        ("position_band",),
+        "hysteresis of the position class, a fraction of the image width (0: none)",
+        finite_float,
     ),
     Flag(
         "--workers",

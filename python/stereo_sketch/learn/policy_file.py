@@ -34,6 +34,7 @@ from stereo_sketch.learn.memory import MemoryAugmentedStates
 from stereo_sketch.learn.qlearner import QConfig, QLearner
 from stereo_sketch.learn.transitions import TransitionModel
 from stereo_sketch.paths import write_atomic
+from stereo_sketch.status_config import POSITION_BAND, StatusConfig
 
 FORMAT = "stereo-sketch-policy"
 VERSION = 1
@@ -135,6 +136,12 @@ class PolicyFile:
         """The cap (primitives) on a held action the policy was trained with (``HOLD_CAP`` if
         unsaid)."""
         return int(self.config.get("max_repeats", HOLD_CAP))
+
+    @property
+    def position_band(self) -> float:
+        """The position class's hysteresis the policy's states were defined with
+        (``StatusConfig.position_band``; its default if unsaid)."""
+        return float(self.config.get("position_band", POSITION_BAND))
 
     @property
     def cap_renews_context(self) -> bool:
@@ -307,6 +314,16 @@ def _meta(source: Path, arrays: dict[str, NDArray[Any]]) -> dict[str, Any]:
             f"{source}: metadata config.max_repeats must be an integer >= 1, "
             f"got {config['max_repeats']!r}"
         )
+    if "position_band" in config:
+        band = config["position_band"]
+        try:
+            if isinstance(band, bool) or not isinstance(band, (int, float)):
+                raise ValueError(f"need a number, got {band!r}")
+            StatusConfig(position_band=float(band))
+        except ValueError as exc:
+            raise PolicyFileError(
+                f"{source}: metadata config.position_band is invalid ({exc})"
+            ) from exc
     for phase in ("q", "memory_q"):
         if phase in config:
             try:
