@@ -4,6 +4,7 @@ and the errors of a resume without a checkpoint."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -11,13 +12,16 @@ import numpy as np
 import pytest
 
 from stereo_sketch.cli import main
-from stereo_sketch.commands.train import TrainConfig, train
+from stereo_sketch.commands.common import load_policy, policy_env
+from stereo_sketch.commands.train import TrainConfig, TrainEnv, train
 from stereo_sketch.experiments.curriculum import Curriculum, CurriculumConfig
 from stereo_sketch.experiments.evaluation import evaluate, make_env
 from stereo_sketch.learn.baselines import RandomPolicy
 from stereo_sketch.learn.policy_file import read_policy, stereo_state_space
 from stereo_sketch.learn.qlearner import QConfig
 from stereo_sketch.sim.layout import Layout
+from stereo_sketch.states import Position
+from stereo_sketch.status_config import StatusConfig
 
 SHORT = ["--episodes", "80", "--memory-episodes", "30", "--checkpoint-every", "20", "--quiet"]
 SHORT += ["--detect-min-samples", "12", "--detect-min-context", "4", "--curriculum-advance", "2"]
@@ -176,3 +180,29 @@ def test_after_the_curriculum_a_share_of_the_starts_stays_moved() -> None:
     assert np.mean([m[2] for m in moved]) < np.mean([g[2] for g in generated]) - 0.3
     with pytest.raises(ValueError, match="after_share"):
         CurriculumConfig(after_share=1.5)
+
+
+def test_the_position_band_reaches_the_training_env_and_the_evaluation(tmp_path: Path) -> None:
+    """``position_band`` defines the states: the training env's oracle (and vision) uses it, the
+    policy file records it, and the env a policy is evaluated in uses the recorded band."""
+    assert TrainConfig().position_band == StatusConfig().position_band
+    cfg = TrainConfig(episodes=3, memory_episodes=0, max_repeats=10, position_band=0.0)
+    result = train(cfg, tmp_path / "band0", progress=False)
+    policy = load_policy(result.policy)
+    assert policy.config["position_band"] == 0.0 and policy.position_band == 0.0
+    for mode in ("oracle", "vision"):
+        env = policy_env(policy, "paper", mode)
+        assert env.unwrapped.config.status.position_band == 0.0  # type: ignore[attr-defined]
+    # A default run's policy evaluates with the default band.
+    default = train(dataclasses.replace(cfg, position_band=0.012), tmp_path / "band", False)
+    env = policy_env(load_policy(default.policy), "paper", "oracle")
+    assert env.unwrapped.config.status.position_band == 0.012  # type: ignore[attr-defined]
+    # The band changes the states: the oracle's class of a centre just past a cut point.
+    trained = TrainEnv("paper", "oracle", 10, None, 0.0)().unwrapped
+    status = trained.config.status  # type: ignore[attr-defined]
+    assert status.position(154.0, 256, previous=Position.CENTRE) is Position.RIGHT
+    assert StatusConfig().position(154.0, 256, previous=Position.CENTRE) is Position.CENTRE
+    with pytest.raises(ValueError, match="position_band"):
+        TrainConfig(position_band=0.5)
+    assert main(["train", "--position-band", "-0.1", "--out", str(tmp_path / "bad")]) == 2
+    assert not (tmp_path / "bad" / "policy.npz").exists()

@@ -13,7 +13,6 @@ from dataclasses import dataclass
 from stereo_sketch.config_types import check_types
 from stereo_sketch.states import Appearance, Disparity, Position
 
-
 POSITION_BAND = 0.012
 """The default :attr:`StatusConfig.position_band` (named, for the configs that set it)."""
 
