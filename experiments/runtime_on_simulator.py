@@ -15,7 +15,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from stereo_sketch.commands.common import load_policy, policy_env
+from stereo_sketch.commands.common import load_policy, policy_env, policy_env_config
 from stereo_sketch.experiments.evaluation import heldout_layouts, run_episode
 from stereo_sketch.results import recorded
 from stereo_sketch.robot.bases import SpeedMap
@@ -35,10 +35,11 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     file = load_policy(args.policy)
     env = policy_env(file, args.scenario, "oracle")
+    task = policy_env_config(file)  # the runtime's simulator: the policy's position band
     agree = goals = 0
     layouts = heldout_layouts(args.scenario, args.count)
     for i, layout in enumerate(layouts):
-        link = SimulatorLink(args.scenario, layout=layout)
+        link = SimulatorLink(args.scenario, layout=layout, config=task)
         settings = LoopSettings(
             rate_hz=1.0 / link.period, late_periods=10, max_hold_s=0, max_steps=500
         )

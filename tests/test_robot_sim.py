@@ -14,7 +14,12 @@ from pathlib import Path
 import pytest
 
 from stereo_sketch.cli import main as cli_main
-from stereo_sketch.learn.policy_file import PolicyFile, stereo_state_space, write_policy
+from stereo_sketch.learn.policy_file import (
+    PolicyFile,
+    read_policy,
+    stereo_state_space,
+    write_policy,
+)
 from stereo_sketch.learn.qlearner import QConfig, QLearner
 from stereo_sketch.robot.bases import CREATE2_STOP, DryRunBase, SpeedMap
 from stereo_sketch.robot.config import LoopSettings, SpeedSettings
@@ -24,10 +29,12 @@ from stereo_sketch.robot.loop import ControlLoop
 from stereo_sketch.robot.perception import TargetSelection
 from stereo_sketch.robot.policy import PolicyFilePolicy, TablePolicy
 from stereo_sketch.robot.sim_link import SimulatorLink
-from stereo_sketch.sim.env import StereoSketchEnv
+from stereo_sketch.sim.env import EnvConfig, StereoSketchEnv
 from stereo_sketch.sim.layout import Layout, Pose, regular_prism
 from stereo_sketch.sim.wrappers import HoldUntilChange
 from stereo_sketch.states import GOAL_ID, N_STATES
+from stereo_sketch.status_config import StatusConfig
+from stereo_sketch.vision import make_pipeline
 from tests.robot_fakes import FakeCreate2, ImagePerception, write_table_policy
 
 AHEAD = Layout(Pose(1.0, 2.0, 0.0), regular_prism((2.6, 2.0), 0.12, 8, 1.2, 1), ())
@@ -170,6 +177,40 @@ def test_dry_run_on_the_simulator_prints_commands(
     steps, events = read_jsonl(log)
     assert len(steps) == 20 and events[-1]["event"] == "max_steps"
     assert rrd.stat().st_size > 1000
+
+
+@pytest.mark.parametrize("kind", ["oracle", "vision"])
+def test_the_runtime_classes_positions_with_the_policy_band(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, kind: str
+) -> None:
+    """A policy trained with another position band runs with that band: the simulator's oracle
+    and the vision pipeline define its states as its training did."""
+    import stereo_sketch.commands.run as run_command
+
+    bands: list[float] = []
+
+    class Link(SimulatorLink):
+        def __init__(self, *args: object, config: EnvConfig | None = None, **kw: object) -> None:
+            assert config is not None
+            bands.append(config.status.position_band)
+            super().__init__(*args, config=config, **kw)  # type: ignore[arg-type]
+
+    def pipeline(status: StatusConfig) -> object:
+        bands.append(status.position_band)
+        return make_pipeline(status)
+
+    monkeypatch.setattr(run_command, "SimulatorLink", Link)
+    monkeypatch.setattr(run_command, "make_pipeline", pipeline)
+    policy = write_table_policy(tmp_path / "p.npz", lambda s: 2)
+    file = read_policy(policy)
+    file.config["position_band"] = 0.0
+    write_policy(policy, file)
+    config = write_config(tmp_path / "robot.toml", "[base]")
+    text = config.read_text().replace('kind = "oracle"', f'kind = "{kind}"')
+    config.write_text(text)
+    args = ["--policy", str(policy), "--config", str(config), "--dry-run", "--fast"]
+    assert cli_main(["run", *args, "--max-steps", "3"]) == 0
+    assert bands == ([0.0] if kind == "oracle" else [0.0, 0.0])
 
 
 def test_unknown_port_from_the_command_line(

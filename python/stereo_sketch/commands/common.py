@@ -18,6 +18,14 @@ def load_policy(path: str | Path) -> PolicyFile:
     return read_policy(path, expected_space=stereo_state_space())
 
 
+def policy_env_config(policy: PolicyFile, config: EnvConfig | None = None) -> EnvConfig:
+    """``config`` (the default task when None) with the position band the policy's states were
+    defined with, so that its oracle and vision class positions as in training."""
+    base = config or EnvConfig()
+    status = dataclasses.replace(base.status, position_band=policy.position_band)
+    return dataclasses.replace(base, status=status)
+
+
 def policy_env(
     policy: PolicyFile,
     scenario: str,
@@ -25,11 +33,9 @@ def policy_env(
     render_mode: str | None = None,
     config: EnvConfig | None = None,
 ) -> gym.Env[int, int]:
-    """The env a policy runs in: held actions (its training cap), the position band its states
-    were defined with (over ``config``'s), and its memory, if any."""
-    base = config or EnvConfig()
-    status = dataclasses.replace(base.status, position_band=policy.position_band)
-    config = dataclasses.replace(base, status=status)
+    """The env a policy runs in: held actions (its training cap), its task
+    (:func:`policy_env_config`) and its memory, if any."""
+    config = policy_env_config(policy, config)
     env: gym.Env[int, int] = make_env(scenario, obs_mode, policy.max_repeats, config, render_mode)
     if policy.memory is not None:
         env = policy.memory.wrap(env, policy.cap_renews_context)

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from stereo_sketch.commands.args import positive_int
+from stereo_sketch.commands.common import policy_env_config
 from stereo_sketch.paths import output_file, output_folder
 from stereo_sketch.robot.bases import (
     BaseError,
@@ -43,6 +44,7 @@ from stereo_sketch.robot.perception import NativePerception, Perceived, Percepti
 from stereo_sketch.robot.perception import TargetSelection as Selection
 from stereo_sketch.robot.policy import PolicyFilePolicy
 from stereo_sketch.robot.sim_link import SimulatorLink
+from stereo_sketch.vision import make_pipeline
 
 
 class ConsoleSink:
@@ -134,15 +136,18 @@ def open_source(config: RunConfig, link: SimulatorLink | None) -> FrameSource:
 def execute(config: RunConfig, policy_path: Path, dry_run: bool, pace: bool) -> RunResult:
     """Build everything the config describes and run the loop; raises on setup errors."""
     policy = PolicyFilePolicy.load(policy_path)
+    # The policy's states were defined with its position band: the perception uses the same.
+    task = policy_env_config(policy.file)
     link = None
     if config.camera.kind == "simulator":
-        link = SimulatorLink(config.camera.scenario, config.camera.seed)
+        link = SimulatorLink(config.camera.scenario, config.camera.seed, config=task)
     perception: Perception
     if config.perception == "oracle":
         assert link is not None
         perception = link.oracle
     else:
-        perception = NativePerception(mount_forward_m=config.camera.mount_forward)
+        pipeline = make_pipeline(task.status)
+        perception = NativePerception(pipeline, mount_forward_m=config.camera.mount_forward)
     source = open_source(config, link)
     sinks: list[StepSink] = []
     base: MotorBase | None = None
