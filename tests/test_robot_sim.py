@@ -190,10 +190,10 @@ def test_the_runtime_classes_positions_with_the_policy_band(
     bands: list[float] = []
 
     class Link(SimulatorLink):
-        def __init__(self, *args: object, config: EnvConfig | None = None, **kw: object) -> None:
+        def __init__(self, scenario: str, seed: int, config: EnvConfig | None = None) -> None:
             assert config is not None
             bands.append(config.status.position_band)
-            super().__init__(*args, config=config, **kw)  # type: ignore[arg-type]
+            super().__init__(scenario, seed, config=config)
 
     def pipeline(status: StatusConfig) -> object:
         bands.append(status.position_band)
