@@ -117,6 +117,8 @@ def test_resume_without_a_checkpoint_and_a_steps_budget(
 def test_memory_for_the_candidates_with_the_cap_renewing_the_context(tmp_path: Path) -> None:
     out = tmp_path / "candidates"
     args = [*SHORT, "--memory-for", "candidates", "--cap-renews-context", "--trace-lambda", "0.5"]
+    # A seed whose 80 episodes meet candidates (on this tree seed 0's meet none).
+    args += ["--seed", "3"]
     assert main(["train", *args, "--out", str(out)]) == 0
     report = json.loads((out / "hidden_states.json").read_text())
     policy = read_policy(out / "policy.npz", expected_space=stereo_state_space())
