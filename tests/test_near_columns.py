@@ -46,7 +46,7 @@ def test_the_oracle_centre_is_the_midpoint_of_the_projected_columns() -> None:
     for side, g, image, status in zip(
         ("left", "right"), geometry, (full.left, full.right), statuses, strict=True
     ):
-        span = g.target_columns
+        span = g.target_columns()
         assert span is not None
         # The exact span: what a full-resolution render's target mask covers, to a pixel.
         mask = np.isfinite(image.geometry.target_depth).any(axis=0)

@@ -93,6 +93,11 @@ def _no_obstacles(index: int) -> tuple[float, float] | None:
     return None
 
 
+def _no_target() -> tuple[float, float] | None:
+    """The target's exact columns of a geometry built without a scene: none given."""
+    return None
+
+
 @dataclass(frozen=True, slots=True)
 class Geometry:
     """Ground-truth buffers of one camera at some pixel sampling.
@@ -110,7 +115,8 @@ class Geometry:
             the oracle names the side of a partial occlusion by where its occluder reaches.
         target_columns: the first and last full-resolution column (continuous px) of the
             target's unoccluded projection (:meth:`SceneRenderer.target_columns`), or None out
-            of view or not given: the oracle's position, exact at any sampling.
+            of view or not given: the oracle's position, exact at any sampling (computed on
+            demand, as ``obstacle_columns``: a frame with the target out of view needs none).
     """
 
     ids: NDArray[np.uint8]
@@ -119,7 +125,7 @@ class Geometry:
     columns: NDArray[np.float64]
     target_x: float
     obstacle_columns: Callable[[int], tuple[float, float] | None] = _no_obstacles
-    target_columns: tuple[float, float] | None = None
+    target_columns: Callable[[], tuple[float, float] | None] = _no_target
 
 
 @dataclass(frozen=True, slots=True)
@@ -559,7 +565,7 @@ class SceneRenderer:
                 rays.columns,
                 tx[0],
                 functools.partial(self.obstacle_columns, pose, LEFT),
-                self.target_columns(pose, LEFT),
+                functools.partial(self.target_columns, pose, LEFT),
             ),
             Geometry(
                 ids[1],
@@ -568,7 +574,7 @@ class SceneRenderer:
                 rays.columns,
                 tx[1],
                 functools.partial(self.obstacle_columns, pose, RIGHT),
-                self.target_columns(pose, RIGHT),
+                functools.partial(self.target_columns, pose, RIGHT),
             ),
         )
 

@@ -98,8 +98,9 @@ def image_status(
         return OracleStatus(ImageStatus.lost_into(side), None)
     centres = geometry.columns + 0.5
     centre = _span_midpoint(geometry, per_column)
-    if geometry.target_columns is not None:
-        centre = 0.5 * (geometry.target_columns[0] + geometry.target_columns[1])
+    span = geometry.target_columns()
+    if span is not None:
+        centre = 0.5 * (span[0] + span[1])
     hidden = mask & (geometry.ids != ID_TARGET)
     hidden_per_column = hidden.sum(axis=0)
     hidden_left = int(hidden_per_column[centres < centre].sum())
