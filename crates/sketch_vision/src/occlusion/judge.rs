@@ -41,8 +41,11 @@
 //! When the images are at hand, the pixels' evidence over the extent ([`crate::occlusion::pixels`]) then
 //! corrects a verdict the 16-px cells are too coarse for: a thin or half-hidden pole whose cells
 //! all fail is seen, and one whose cells all match while most of its pixels are covered is
-//! occluded ([`PixelVisibility::refine`]).
+//! occluded ([`PixelVisibility::refine`]). A target in the band along the edge whose pixels
+//! have no stereo partner, with no evidence of an occlusion at all (no hidden cell or pixel,
+//! no nearer region reaching the band), is not occluded ([`crate::occlusion::band`]).
 
+use super::band::in_plain_view_in_band;
 use super::pixels::PixelVisibility;
 use super::reach::occluder_reach;
 use crate::cell_box::CellBox;
@@ -532,6 +535,14 @@ pub fn judge(config: &OcclusionConfig, input: &OcclusionInput<'_>) -> Result<Occ
     };
     if let Some(p) = input.pixels {
         out.appearance = p.refine(out.appearance, side_left, side_right, out.occluder_reach);
+    }
+    // No evidence at all in the band without stereo partners is no occlusion there.
+    if out.appearance == Appearance::CompletelyOccluded
+        && out.matched + out.mismatched + out.occluder == 0
+        && input.pixels.is_none_or(|p| p.hidden == 0)
+        && in_plain_view_in_band(input, &f)
+    {
+        out.appearance = Appearance::NoOcclusion;
     }
     Ok(out)
 }

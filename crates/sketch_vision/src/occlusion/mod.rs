@@ -3,12 +3,14 @@
 //! image.
 //!
 //! - [`mod@judge`]: the cell judgment and the appearance;
+//! - [`band`]: a target in the edge band without stereo partners;
 //! - `reach`: how far the occluder reaches past the target (the side of a partial occlusion);
 //! - [`pixels`]: the pixels' evidence, which corrects what the 16-px cells are too coarse for;
 //! - [`columns`]: a region's columns measured at pixel resolution;
 //! - [`near`]: the target's columns widened to its silhouette (its deeper flanks at near range);
 //! - [`pair`]: the side of a partial occlusion across the two images.
 
+pub mod band;
 pub mod columns;
 pub mod judge;
 pub mod near;

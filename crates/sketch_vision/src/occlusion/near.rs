@@ -174,13 +174,7 @@ mod tests {
     const W: usize = 160;
     const H: usize = 64;
 
-    fn noise(x: i64, y: i64) -> u8 {
-        let mut v = (x as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
-            ^ (y as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F);
-        v ^= v >> 29;
-        v = v.wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        (v >> 56) as u8
-    }
+    use crate::test_support::pixel_noise as noise;
 
     /// A textured target over columns `[a, b)` of the left image on a plain background (grey
     /// 90 with ±2 noise): its columns `[a, front)` at disparity `d_front`, the rest (its flank)

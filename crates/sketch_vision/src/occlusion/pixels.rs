@@ -338,6 +338,20 @@ mod tests {
         judge_pair(&l, &r)
     }
 
+    /// The plain pole with every other 3-px band of it in the right image showing other
+    /// texture: half its pixels fail, scattered across the whole pole.
+    fn striped() -> PixelVisibility {
+        let (l, mut r) = pair(70);
+        for y in 0..H {
+            for x in 30..60 {
+                if (x / 3) % 2 == 0 {
+                    r[y * W + x] = noise(x as i64 + 5000, y as i64);
+                }
+            }
+        }
+        judge_pair(&l, &r)
+    }
+
     #[test]
     fn a_plain_view_of_the_target_is_all_visible() {
         let p = judge(70);
@@ -366,17 +380,8 @@ mod tests {
 
     #[test]
     fn failed_matches_scattered_over_the_target_are_no_occlusion() {
-        // Every other 3-px band of the pole in the right image has other texture: half its
-        // pixels fail, but across the whole pole, not on one side.
-        let (l, mut r) = pair(70);
-        for y in 0..H {
-            for x in 30..60 {
-                if (x / 3) % 2 == 0 {
-                    r[y * W + x] = noise(x as i64 + 5000, y as i64);
-                }
-            }
-        }
-        let p = judge_pair(&l, &r);
+        // Half the pole's pixels fail, but across the whole pole, not on one side.
+        let p = striped();
         let f = p.fraction().unwrap();
         assert!(
             f > SEEN_MIN && f < PARTIAL_MAX && p.visible >= SEEN_MIN_PIXELS,
@@ -399,15 +404,7 @@ mod tests {
         // the box of a far, thin pole leaves them: with the cells' nearer region spanning the
         // pole's columns, it is partly occluded on the side that region reaches farther;
         // with one that stops short of an edge by more than a cell, it stays seen whole.
-        let (l, mut r) = pair(70);
-        for y in 0..H {
-            for x in 30..60 {
-                if (x / 3) % 2 == 0 {
-                    r[y * W + x] = noise(x as i64 + 5000, y as i64);
-                }
-            }
-        }
-        let p = judge_pair(&l, &r);
+        let p = striped();
         assert!(
             !p.hidden_apart() && p.fraction().unwrap() < NO_OCCLUSION_MIN,
             "{p:?}"
