@@ -6,25 +6,31 @@ from __future__ import annotations
 
 from stereo_sketch.experiments.evaluation import heldout_layouts
 from stereo_sketch.sim.env import EnvConfig, StereoSketchEnv
-from stereo_sketch.states import Appearance
+from stereo_sketch.states import Appearance, Side, StereoState
 
 
-def appearances(layout_index: int, actions: list[int]) -> list[tuple[str, Appearance, Appearance]]:
-    """(image, oracle, vision) appearance of every frame where both see the target, on the
-    held-out paper layout ``layout_index`` reset as the bench resets it (its index as the seed)."""
+def statuses(layout_index: int, actions: list[int]) -> list[tuple[StereoState, StereoState]]:
+    """(oracle, vision) statuses of every frame on the held-out paper layout ``layout_index``
+    reset as the bench resets it (its index as the seed), driven by ``actions``."""
     cfg = EnvConfig()
     layout = heldout_layouts("paper", layout_index + 1, cfg)[layout_index]
     env = StereoSketchEnv(obs_mode="vision", config=cfg)
     _, info = env.reset(seed=layout_index, options={"layout": layout})
-    frames = [info]
+    frames = [(info["state"], info["vision_state"])]
     for a in actions:
         _, _, terminated, truncated, info = env.step(a)
         assert not (terminated or truncated), info["hit"]
-        frames.append(info)
+        frames.append((info["state"], info["vision_state"]))
+    return frames
+
+
+def appearances(layout_index: int, actions: list[int]) -> list[tuple[str, Appearance, Appearance]]:
+    """(image, oracle, vision) appearance of every frame where both see the target (see
+    :func:`statuses`)."""
     out = []
-    for f in frames:
+    for truth_pair, seen_pair in statuses(layout_index, actions):
         for side in ("left", "right"):
-            truth, seen = getattr(f["state"], side), getattr(f["vision_state"], side)
+            truth, seen = getattr(truth_pair, side), getattr(seen_pair, side)
             if truth.appearance is not None and seen.appearance is not None:
                 out.append((side, truth.appearance, seen.appearance))
     return out
@@ -52,3 +58,16 @@ def test_an_occluder_at_the_left_images_edge_takes_its_side_from_the_right_image
     frames = appearances(18, [0] * 7 + [5, 1, 2, 3])
     left = [(t, s) for side, t, s in frames if side == "left"]
     assert left[-3:] == [(Appearance.RIGHT_OCCLUDED, Appearance.RIGHT_OCCLUDED)] * 3
+
+
+def test_a_target_back_in_the_band_without_stereo_partners_is_not_occluded() -> None:
+    # paper-08 on the policy's own vision-driven trajectory: after a turn the target comes back
+    # into the left image's first 25-50 columns at 23-49 px of disparity, which have no partner
+    # in the right image (it does not see the target yet). No cell of it matches and no pixel
+    # can be compared, so the cells said completely occluded for all ten frames, with nothing
+    # in view that could hide it.
+    actions = [6] + [7] * 31 + [3] * 27 + [1, 6, 0, 0, 0, 7] + [0] * 9 + [5] + [0] * 12
+    frames = statuses(8, actions + [1, 1, 7] + [8] * 10)[-10:]
+    for truth, seen in frames:
+        assert (truth.left.appearance, truth.right.lost) == (Appearance.NO_OCCLUSION, Side.LEFT)
+        assert seen.left.appearance == Appearance.NO_OCCLUSION
