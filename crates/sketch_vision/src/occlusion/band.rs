@@ -27,7 +27,7 @@ const NEARER_SLACK_PX: f64 = 8.0;
 const BEYOND_CELLS: usize = 2;
 /// They do not when at least this share of them is unresolved: a textured surface that runs on
 /// out of the band unmatched (an obstacle nearer than the search reaches). On the closed-loop
-/// bench's band frames, 0.5–0.9 kept every truly hidden target of the vision-driven kind.
+/// bench's band frames, 0.5–0.7 kept every truly hidden target of the vision-driven kind.
 const UNRESOLVED_MIN: f64 = 0.7;
 
 /// `[a, z)` (px) of the band without stereo partners at disparity `d` in an image `width`
