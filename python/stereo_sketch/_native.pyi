@@ -34,6 +34,7 @@ __all__ = [
     "MotionMatcher",
     "MotionResult",
     "PipelineOutput",
+    "PrismProjector",
     "RayCaster",
     "StereoConfig",
     "StereoMatcher",
@@ -408,3 +409,27 @@ class RayCaster:
         noise: _F32,
         inv_h: _F32,
     ) -> tuple[_F32, NDArray[np.uint8], _F32, NDArray[np.uint8]]: ...
+
+@final
+class PrismProjector:
+    """The image columns a vertical prism spans in each camera (crate ``sketch_render``)."""
+
+    def __new__(
+        cls,
+        focal: float,
+        principal_points: tuple[tuple[float, float], tuple[float, float]],
+        width: float,
+        height: float,
+        tilt: float,
+        mount_height: float,
+        near: float,
+    ) -> Self: ...
+    def columns(
+        self,
+        camera: int,
+        corners: NDArray[np.float64],
+        prism_height: float,
+        origin: tuple[float, float],
+        forward: tuple[float, float],
+    ) -> tuple[float, float] | None:
+        """First and last column (continuous px) of the prism's in-image part; None unseen."""

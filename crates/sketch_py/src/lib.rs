@@ -81,6 +81,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<pipeline::PipelineOutput>()?;
     m.add_class::<pipeline::CameraOutput>()?;
     m.add_class::<render::RayCaster>()?;
+    m.add_class::<render::PrismProjector>()?;
     m.add("N_SEEN", sketch_vision::status::N_SEEN)?;
     m.add("N_IMAGE_STATUSES", sketch_vision::status::N_IMAGE_STATUSES)?;
     m.add("N_STATES", sketch_vision::status::N_STATES)?;

@@ -11,7 +11,9 @@ use numpy::{
     PyUntypedArray, PyUntypedArrayMethods,
 };
 use pyo3::prelude::*;
-use sketch_render::{self as core, Paint, Prisms, Rays, RenderError, TextureMap};
+use sketch_render::{
+    self as core, ColumnCamera, ColumnPose, Paint, Prisms, Rays, RenderError, TextureMap,
+};
 
 use crate::vision_error;
 
@@ -366,5 +368,118 @@ impl RayCaster {
 
     fn __repr__(&self) -> String {
         format!("RayCaster(objects={})", self.prisms.n_obj())
+    }
+}
+
+/// The image columns a vertical prism spans in each camera (`sketch_render::prism_columns`):
+/// the oracle's exact target and obstacle spans, built once per rig.
+#[pyclass(module = "stereo_sketch._native", frozen)]
+pub struct PrismProjector {
+    cameras: [ColumnCamera; 2],
+}
+
+fn finite(what: &str, value: f64, positive: bool) -> PyResult<f64> {
+    if !value.is_finite() || (positive && value <= 0.0) {
+        let kind = if positive {
+            "a finite number > 0"
+        } else {
+            "a finite number"
+        };
+        return Err(vision_error(format!(
+            "{what}: expected {kind}, got {value}"
+        )));
+    }
+    Ok(value)
+}
+
+#[pymethods]
+impl PrismProjector {
+    #[new]
+    #[pyo3(signature = (focal, principal_points, width, height, tilt, mount_height, near))]
+    fn new(
+        focal: f64,
+        principal_points: [[f64; 2]; 2],
+        width: f64,
+        height: f64,
+        tilt: f64,
+        mount_height: f64,
+        near: f64,
+    ) -> PyResult<Self> {
+        let (focal, width, height) = (
+            finite("focal", focal, true)?,
+            finite("width", width, true)?,
+            finite("height", height, true)?,
+        );
+        let (tilt, mount_height, near) = (
+            finite("tilt", tilt, false)?,
+            finite("mount_height", mount_height, true)?,
+            finite("near", near, true)?,
+        );
+        let camera = |[u0, v0]: [f64; 2]| -> PyResult<ColumnCamera> {
+            Ok(ColumnCamera {
+                focal,
+                u0: finite("principal_points", u0, false)?,
+                v0: finite("principal_points", v0, false)?,
+                width,
+                height,
+                tilt,
+                mount_height,
+                near,
+            })
+        };
+        Ok(Self {
+            cameras: [camera(principal_points[0])?, camera(principal_points[1])?],
+        })
+    }
+
+    /// First and last column (continuous px) of the prism over ``corners`` ((n, 2) float64,
+    /// top view, m) up to ``prism_height`` in camera ``camera``'s image, seen from the optical
+    /// centre ``origin`` looking along the unit ``forward``; None when out of view.
+    #[pyo3(signature = (camera, corners, prism_height, origin, forward))]
+    fn columns(
+        &self,
+        camera: usize,
+        corners: &Bound<'_, PyAny>,
+        prism_height: f64,
+        origin: [f64; 2],
+        forward: [f64; 2],
+    ) -> PyResult<Option<(f64, f64)>> {
+        let cam = self.cameras.get(camera).ok_or_else(|| {
+            vision_error(format!(
+                "camera: expected 0 (left) or 1 (right), got {camera}"
+            ))
+        })?;
+        let arr = flat::<f64>("corners", "float64", corners)?;
+        if arr.shape().len() != 2 || arr.shape()[1] != 2 {
+            return Err(vision_error(format!(
+                "corners: expected shape (n, 2), got {:?}",
+                arr.shape()
+            )));
+        }
+        let values = slice("corners", &arr)?;
+        if values.iter().any(|v| !v.is_finite()) {
+            return Err(vision_error("corners: every value must be finite"));
+        }
+        let corners: Vec<[f64; 2]> = values.chunks_exact(2).map(|c| [c[0], c[1]]).collect();
+        let pose = ColumnPose {
+            origin: [
+                finite("origin", origin[0], false)?,
+                finite("origin", origin[1], false)?,
+            ],
+            forward: [
+                finite("forward", forward[0], false)?,
+                finite("forward", forward[1], false)?,
+            ],
+        };
+        Ok(sketch_render::prism_columns(
+            &corners,
+            finite("prism_height", prism_height, false)?,
+            &pose,
+            cam,
+        ))
+    }
+
+    fn __repr__(&self) -> String {
+        format!("PrismProjector(focal={})", self.cameras[0].focal)
     }
 }

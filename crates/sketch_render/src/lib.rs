@@ -19,6 +19,9 @@
 
 use thiserror::Error;
 
+pub mod columns;
+pub use columns::{prism_columns, ColumnCamera, ColumnPose};
+
 /// Bad input to the ray caster: a slice of the wrong length or an index out of range.
 #[derive(Debug, Error, PartialEq, Eq)]
 pub enum RenderError {

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from stereo_sketch._native import RayCaster
+from stereo_sketch._native import PrismProjector, RayCaster
 from stereo_sketch.config_types import check_types
 from stereo_sketch.rig import LEFT as LEFT  # re-exported: the renderer's callers index with it
 from stereo_sketch.rig import RIGHT as RIGHT
@@ -272,6 +272,7 @@ class SceneRenderer:
         self.sparse = _rays(self.camera, oracle_stride, 1)
         self._build_scene(layout)
         self._caster = self._ray_caster() if native else None
+        self._projector = self._prism_projector() if native else None
         self._noise: Array | None = None
         self._base_grey = np.where(
             self.full.base_ids == ID_FLOOR,
@@ -597,7 +598,36 @@ class SceneRenderer:
     def _prism_columns(
         self, pose: Pose, camera: int, corners: NDArray[np.float64], height: float
     ) -> tuple[float, float] | None:
-        """The columns a vertical prism's in-image part spans (see :meth:`obstacle_columns`)."""
+        """The columns a vertical prism's in-image part spans (see :meth:`obstacle_columns`).
+
+        Native (``PrismProjector``, crate ``sketch_render``) unless the renderer was built with
+        ``native=False``; :meth:`_prism_columns_numpy` is the same cut in numpy, kept as the
+        reference the tests hold the native result to.
+        """
+        if self._projector is None:
+            return self._prism_columns_numpy(pose, camera, corners, height)
+        origin = self.camera.centres(pose)[camera]
+        return self._projector.columns(
+            camera, corners, height, (float(origin[0]), float(origin[1])), pose.forward
+        )
+
+    def _prism_projector(self) -> PrismProjector:
+        """The native span of a prism for this rig."""
+        cam = self.camera
+        return PrismProjector(
+            cam.focal,
+            (cam.principal_point(LEFT), cam.principal_point(RIGHT)),
+            float(cam.width),
+            float(cam.height),
+            math.radians(cam.tilt_deg),
+            cam.mount_height,
+            _NEAR_PLANE,
+        )
+
+    def _prism_columns_numpy(
+        self, pose: Pose, camera: int, corners: NDArray[np.float64], height: float
+    ) -> tuple[float, float] | None:
+        """The numpy reference of :meth:`_prism_columns`: the points' hull cut plane by plane."""
         cam = self.camera
         tilt = math.radians(cam.tilt_deg)
         fx, fy = pose.forward
