@@ -63,7 +63,10 @@ pub(super) fn in_plain_view_in_band(input: &OcclusionInput<'_>, f: &Flags) -> bo
     }
     let reaches_band = |i: usize| {
         let d = input.disparity[i] as f64;
-        let (c0, c1) = (mx + (i % g.cols) as f64 * b, mx + (i % g.cols + 1) as f64 * b);
+        let (c0, c1) = (
+            mx + (i % g.cols) as f64 * b,
+            mx + (i % g.cols + 1) as f64 * b,
+        );
         let (a, z) = no_partner_band(reference, width, d);
         match reference {
             Reference::Left => c0 <= z + NEARER_SLACK_PX + b,
@@ -191,7 +194,11 @@ mod tests {
     #[test]
     fn a_target_in_the_no_partner_band_with_nothing_to_hide_it_is_in_plain_view() {
         for reference in [Reference::Left, Reference::Right] {
-            assert_eq!(judged(None, reference), Appearance::NoOcclusion, "{reference:?}");
+            assert_eq!(
+                judged(None, reference),
+                Appearance::NoOcclusion,
+                "{reference:?}"
+            );
             // A nearer obstacle whose own band (48 px = 3 cells) ends where it is matched:
             // it may run on over the target, unseen: the cells' verdict stands.
             assert_eq!(
