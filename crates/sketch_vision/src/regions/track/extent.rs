@@ -9,11 +9,12 @@ use crate::occlusion::hidden_cells;
 
 impl RegionTracker {
     /// The new extent, and whether its horizontal place was measured (not hidden on both sides,
-    /// where it is the prediction and says nothing new about the velocity). The new extent from the box `obs` around the visible target cells. On each side where
-    /// the visible cells touch a hidden cell ([`hidden_cells`]) or the grid's edge, the target
-    /// may go on out of sight: there the extent keeps the remembered size (`prev`, the
-    /// prediction) and is anchored to the visible edge on the other side; hidden on both sides,
-    /// it is the prediction.
+    /// where it is the prediction and says nothing new about the velocity). The new extent from
+    /// the box `obs` around the visible target cells. On each side where the visible cells touch
+    /// a hidden cell ([`hidden_cells`]) or the grid's edge, the target may go on out of sight:
+    /// there the extent keeps the remembered size (`prev`, the prediction) and is anchored to the
+    /// visible edge on the other side; hidden on both sides, it is the prediction. With the rig
+    /// a hidden top keeps the predicted top row instead (the bottom is the floor row).
     pub(super) fn update_extent(
         &self,
         input: &TrackInput<'_>,
@@ -36,7 +37,14 @@ impl RegionTracker {
             }
         };
         let (x0, x1) = span(obs.x0, obs.x1, prev.x0, prev.x1, t[0], t[1]);
-        let (y0, y1) = span(obs.y0, obs.y1, prev.y0, prev.y1, t[2], t[3]);
+        let (y0, y1) = match (self.config.rig, t[2], t[3]) {
+            // With the rig the bottom is the floor row ([`Self::grounded`]), not the lowest
+            // visible cell: a hidden top keeps its predicted row. Anchored to the visible bottom
+            // with the grounded height, the top rose by the gap to the floor row every frame
+            // (y0 −7 664 px on paper-15, −185 000 px on paper-10 while carried).
+            (Some(_), true, false) => (prev.y0.min(obs.y0), obs.y1),
+            _ => span(obs.y0, obs.y1, prev.y0, prev.y1, t[2], t[3]),
+        };
         Ok((CellBox { x0, y0, x1, y1 }, !(t[0] && t[1])))
     }
 

@@ -19,6 +19,12 @@ use crate::status::Side;
 const STEP_DRIFT: f64 = 0.05;
 const TURN_DRIFT: f64 = 0.03;
 
+/// How far (as a share of its depth) a region taken back for a carried point may stand from
+/// it, besides one standard deviation of the point's position: the disparity measured where
+/// the target was last seen (cut by the image's edge or an occluder, its outline cells mixed)
+/// and where it shows again. An obstacle in front of the target's place stands nearer.
+const DEPTH_SLACK: f64 = 0.2;
+
 /// The widest bearing (radians) at which image columns still hold a point: beyond it the
 /// target is placed far outside the image on its side (the clamp of the tracker's
 /// `turned_x`).
@@ -123,8 +129,9 @@ impl FloorPoint {
     }
 
     /// Its extent (cells) and disparity (px) in the image, while it lies in front of the camera
-    /// (within [`FRONT_RAD`] of the heading): the exact projection of its width and rows at
-    /// its depth. Beyond, `None`.
+    /// (within [`FRONT_RAD`] of the heading): the exact projection of its width, and of its rows
+    /// at its depth within the field of view (beside the image, at its range's depth at the
+    /// image's edge). Beyond, `None`.
     pub fn projected(&self, r: &Rig, g: &Grid) -> Option<(CellBox, f64)> {
         if self.z <= 0.0 || self.bearing().abs() >= FRONT_RAD {
             return None;
@@ -138,8 +145,14 @@ impl FloorPoint {
             let (zc, _) = camera_yz(r, z, self.centre);
             (zc > 1e-3).then(|| (r.centre_x_px + f * x / zc - g.margin_x as f64) / b)
         };
+        // The rows at the depth it has where it stands in the field of view, and beside the
+        // image at the depth it re-enters with (its range at the image's edge): the exact rows
+        // of a point beside the camera go to infinity as its depth along the axis goes to zero,
+        // and a carried extent kept them (y0 −185 000 px on paper-10 after a full turn).
+        let edge = (r.centre_x_px / f).atan();
+        let ahead = self.z.max(self.x.hypot(self.z) * edge.cos());
         let row = |below: f64| {
-            let (zc, yc) = camera_yz(r, self.z, below);
+            let (zc, yc) = camera_yz(r, ahead, below);
             (r.centre_y_px + f * yc / zc.max(1e-3) - g.margin_y as f64) / b
         };
         let e = CellBox {
@@ -166,6 +179,19 @@ impl FloorPoint {
             ..rows
         };
         (e, f * r.baseline_m / range)
+    }
+
+    /// Whether a region at disparity `d` (px) may be this point, expected at disparity
+    /// `expected` (its projection's): their depths within [`DEPTH_SLACK`] plus one standard
+    /// deviation of the point's position, as a ratio (a near obstacle taken for a far target
+    /// is off by a factor, not by a fixed number of pixels). Without two positive disparities,
+    /// true.
+    pub fn admits_depth(&self, r: &Rig, expected: f64, d: f64) -> bool {
+        if !(expected.is_finite() && expected > 0.0 && d.is_finite() && d > 0.0) {
+            return true;
+        }
+        let depth = r.focal_px * r.baseline_m / expected;
+        (d / expected).ln().abs() <= DEPTH_SLACK.ln_1p() + self.sd / depth
     }
 
     /// The position's uncertainty in cells at the image distance of a target with disparity
@@ -234,5 +260,27 @@ mod tests {
         // A turn that puts it just past the back flips the side (the shorter way back).
         let half = p.moved([0.0, 0.0], std::f64::consts::PI - p.bearing() + 0.05);
         assert_eq!(half.side(), Side::Left);
+    }
+
+    #[test]
+    fn a_point_beside_the_camera_keeps_the_rows_of_its_range() {
+        // Seen 1.9 m ahead, then turned until it lies 83° to the right: its depth along the
+        // optical axis is 0.2 m there, and the exact rows of its top 0.5 m above the cameras
+        // would lie 45 cells above the image. It re-enters with the rows of its range.
+        let (r, g, e, d) = seen();
+        let p = FloorPoint::from_extent(&r, &g, e, d).unwrap();
+        let beside = p.moved([0.0, 0.0], 1.45 - p.bearing());
+        assert!(beside.z < 0.25 * p.z, "{beside:?}");
+        let (b, _) = beside.projected(&r, &g).unwrap();
+        assert!(b.x0 > g.cols as f64, "{b:?}");
+        // At the image's edge (30°) the range's depth is 0.87 of it: rows within 15 % of the
+        // centre row's offsets.
+        for (row, was) in [(b.y0, e.y0), (b.y1, e.y1)] {
+            let cy = (r.centre_y_px - g.margin_y as f64) / g.block as f64;
+            assert!(
+                (row - cy).abs() <= 1.2 * (was - cy).abs() + 0.5,
+                "{b:?} {e:?}"
+            );
+        }
     }
 }

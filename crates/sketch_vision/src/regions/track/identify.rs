@@ -127,10 +127,12 @@ impl RegionTracker {
             return Ok(self.carry_moved(input, frame, pred, model));
         };
         let (_, d) = self.cells_mean(input, &cells);
-        // A completely hidden target that shows again must look like itself: a region at the
-        // occluder's edge or one that stands where it hid is something else.
+        // A completely hidden target that shows again must look like itself and stand where it
+        // is carried: a region at the occluder's edge or one that stands where it hid (or in
+        // front of it) is something else.
         if matches!(self.state, TrackState::Occluded(_))
-            && !self.looks_like_target(input, &cells, obs, d)
+            && !(self.looks_like_target(input, &cells, obs, d)
+                && self.at_floor_depth(self.floor_after(input, &model), pred.disparity_px, d))
         {
             frame.target_clusters.clear();
             return Ok(self.carry_moved(input, frame, pred, model));

@@ -190,9 +190,11 @@ impl RegionTracker {
             self.find_target(&frame.segmentation, input, &gate, model.disparity_px);
         let count = cells.iter().filter(|c| **c).count();
         let found = bbox(input.grid.cols, &cells).filter(|&b| {
+            let d = self.cells_mean(input, &cells).1;
             count >= self.config.min_target_cells
                 && !(far_out && input.ego_shift_cells.is_some())
-                && self.looks_like_target(input, &cells, b, self.cells_mean(input, &cells).1)
+                && self.looks_like_target(input, &cells, b, d)
+                && self.at_floor_depth(floor, disparity_px, d)
         });
         let in_view = e.in_view(input.grid.cols, input.grid.rows);
         if found.is_none() && in_view && !self.lost_in_view {
@@ -242,6 +244,18 @@ impl RegionTracker {
             ..model
         };
         self.finish_visible(input, frame, cells, obs, Some(old), true)
+    }
+
+    /// Whether a region found at disparity `d` stands as deep as the carried floor point
+    /// (expected at disparity `expected`, [`FloorPoint::admits_depth`]); true without a point
+    /// or the rig. An obstacle in front of the target's place passed the depth gate (6 px, a
+    /// third of a far target's disparity) and was taken back for it (paper-15 at 1.4 times the
+    /// target's disparity, then tracked into a collision).
+    pub(super) fn at_floor_depth(&self, floor: Option<FloorPoint>, expected: f64, d: f64) -> bool {
+        match (floor, self.config.rig) {
+            (Some(p), Some(r)) => p.admits_depth(&r, expected, d),
+            _ => true,
+        }
     }
 
     /// A lost target's extent, disparity and floor point after this frame's motion, with the

@@ -1,6 +1,7 @@
-//! Tests of a lost target carried on the floor and taken back by its appearance, on hand-made
-//! grids drawn from a still pole's true place: a drive past it between two turns, and an
-//! obstacle at the edge where it should come back.
+//! Tests of a lost target carried on the floor and taken back by its appearance and depth, on
+//! hand-made grids drawn from a still pole's true place: a drive past it between two turns, an
+//! obstacle at the edge where it should come back, a nearer region there; and the rows of a
+//! pole cut by the grid's top.
 
 use super::*;
 use crate::matching::block::CellMatch;
@@ -23,8 +24,13 @@ struct Frame {
 }
 
 fn draw(boxes: &[(f64, f64, f64, f64, f32)]) -> Frame {
+    draw_on(8.0, boxes)
+}
+
+/// [`draw`] on a background at `background` px.
+fn draw_on(background: f32, boxes: &[(f64, f64, f64, f64, f32)]) -> Frame {
     let n = COLS * ROWS;
-    let mut disparity = vec![8.0f32; n];
+    let mut disparity = vec![background; n];
     for (i, v) in disparity.iter_mut().enumerate() {
         let (x, y) = ((i % COLS) as f64 + 0.5, (i / COLS) as f64 + 0.5);
         for &(x0, y0, x1, y1, d) in boxes {
@@ -145,10 +151,19 @@ fn a_target_passed_while_lost_is_found_where_the_drive_and_the_turns_put_it() {
 /// the right edge, where `stand_in` stands instead of it: the states of the frames after the
 /// re-entry.
 fn back_at_the_edge(stand_in: (f64, f64, f64, f64, f32)) -> Vec<TrackState> {
+    // A tall pole 2 cells wide at the centre, 30 px.
+    back_at_the_edge_of(8.0, (7.0, 1.0, 9.0, 9.0, 30.0f32), stand_in)
+}
+
+/// [`back_at_the_edge`] of `target` on a background at `background` px.
+fn back_at_the_edge_of(
+    background: f32,
+    target: (f64, f64, f64, f64, f32),
+    stand_in: (f64, f64, f64, f64, f32),
+) -> Vec<TrackState> {
+    let draw = |boxes: &[(f64, f64, f64, f64, f32)]| draw_on(background, boxes);
     let r = level_rig();
     let mut t = tracker(r);
-    // A tall pole 2 cells wide at the centre, 30 px.
-    let target = (7.0, 1.0, 9.0, 9.0, 30.0f32);
     t.update(&input(&draw(&[target]), 0.0, [0.0, 0.0])).unwrap();
     let mut states = Vec::new();
     // 4 cells a frame to the right for 3 frames: lost to the right.
@@ -211,4 +226,43 @@ fn a_hidden_target_carried_as_a_short_box_is_taken_back_whole() {
     let out = t.update(&input(&draw(&[target]), 0.0, [0.0, 0.0])).unwrap();
     assert_eq!(out.state, TrackState::Visible);
     assert_eq!(out.target.unwrap().count, 16);
+}
+
+#[test]
+fn a_nearer_region_where_a_far_target_comes_back_is_not_taken_for_it() {
+    // A far pole (12 px, 3.1 m) lost and turned back to the right edge (where its carried
+    // point's disparity is 13.8 px: the edge's ray is 30° off the axis), where a region of its
+    // shape stands 1.4 times nearer (19.5 px): within the depth gate (6 px), but not at the
+    // carried point's depth (paper-15: an obstacle taken back at 1.4 times the target's
+    // disparity).
+    let target = (7.0, 1.0, 9.0, 9.0, 12.0f32);
+    let states = back_at_the_edge_of(2.0, target, (13.0, 1.0, 15.0, 9.0, 19.5));
+    assert!(
+        states.iter().all(|s| *s != TrackState::Visible),
+        "{states:?}"
+    );
+    // Near the carried depth it is taken back.
+    let states = back_at_the_edge_of(2.0, target, (13.0, 1.0, 15.0, 9.0, 14.0));
+    assert!(states.contains(&TrackState::Visible), "{states:?}");
+}
+
+#[test]
+fn a_pole_cut_by_the_grid_top_keeps_its_top_row() {
+    // With the tilted rig the extent's bottom is the floor row (11.7 cells at 30 px, below the
+    // grid). A pole from the grid's top (its top hidden there) whose visible cells end at row 6
+    // (its foot hidden by nothing the judgment sees): the top keeps its row. Anchored to the
+    // visible bottom with the grounded height, it rose 5.7 cells a frame.
+    let r = Rig::paper();
+    let mut t = tracker(r);
+    let f = draw(&[(7.0, 0.0, 9.0, 6.0, 30.0)]);
+    for n in 0..20 {
+        let out = t.update(&input(&f, 0.0, [0.0, 0.0])).unwrap();
+        assert_eq!(out.state, TrackState::Visible, "frame {n}");
+        let e = out.target.unwrap().extent;
+        assert!(e.y0 > -1.0 && e.y0 <= 0.0, "frame {n}: {e:?}");
+        assert!(
+            (e.y1 - r.floor_row_px(30.0).unwrap() / 16.0).abs() < 1e-9,
+            "{e:?}"
+        );
+    }
 }
