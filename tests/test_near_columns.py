@@ -28,12 +28,26 @@ def _layout(distance: float, bearing_deg: float) -> Layout:
     return Layout(Pose(2.0, 2.0, 0.0), regular_prism(centre, 0.12, 8, 1.2, 1), ())
 
 
-def _near(env: StereoSketchEnv, distance: float, bearing_deg: float) -> dict[str, object]:
-    """The info of the third frame of a standing robot before the target of :func:`_layout`."""
-    _, info = env.reset(seed=0, options={"layout": _layout(distance, bearing_deg)})
-    for _ in range(2):
-        _, _, _, _, info = env.step(STOP)
-    return info
+def _columns(
+    distances: tuple[float, ...], bearings: tuple[float, ...]
+) -> list[tuple[float, float]]:
+    """(oracle's centre column, vision's column) in px of each image, at the third frame of a
+    standing robot before the target of :func:`_layout` at each distance and bearing."""
+    env = StereoSketchEnv(obs_mode="vision")
+    out = []
+    for distance in distances:
+        for bearing in bearings:
+            _, info = env.reset(seed=0, options={"layout": _layout(distance, bearing)})
+            for _ in range(2):
+                _, _, _, _, info = env.step(STOP)
+            vision = env.last_vision
+            assert vision is not None
+            for side in ("left", "right"):
+                measure = info[side].measure
+                fraction = getattr(vision, side).position_fraction
+                assert measure is not None and fraction is not None, (distance, bearing, side)
+                out.append((measure.centre_column, fraction * 256.0))
+    return out
 
 
 def test_the_oracle_centre_is_the_midpoint_of_the_projected_columns() -> None:
@@ -72,20 +86,10 @@ def test_near_target_columns_are_not_biased_outward() -> None:
     # outward offset of the vision's column from the oracle's is within 1.5 px (against the
     # pixel-weighted mean column the same images gave +2.1 px, experiments/closed_loop_accuracy.py's
     # "outward column" row +2.6 to +6).
-    env = StereoSketchEnv(obs_mode="vision")
-    outward = []
-    for distance in (0.55, 0.7, 0.85, 1.0):
-        for bearing in (-12.0, -6.0, 0.0, 6.0, 12.0):
-            info = _near(env, distance, bearing)
-            vision = env.last_vision
-            assert vision is not None
-            for side in ("left", "right"):
-                measure = info[side].measure  # type: ignore[attr-defined]
-                fraction = getattr(vision, side).position_fraction
-                assert measure is not None and fraction is not None, (distance, bearing, side)
-                seen = fraction * 256.0
-                sign = 1.0 if measure.centre_column >= 128.0 else -1.0
-                outward.append(sign * (seen - measure.centre_column))
+    outward = [
+        (1.0 if truth >= 128.0 else -1.0) * (seen - truth)
+        for truth, seen in _columns((0.55, 0.7, 0.85, 1.0), (-12.0, -6.0, 0.0, 6.0, 12.0))
+    ]
     assert abs(float(np.median(outward))) <= 1.5, sorted(outward)
 
 
@@ -96,18 +100,9 @@ def test_near_target_columns_reach_the_silhouette() -> None:
     # the policy's trajectories, experiments/false_goals.py). Widened to the silhouette, the
     # column is within 3 px of the oracle's in every image here. (Not yet at 10 degrees and
     # 0.45-0.55 m, the target beside the image's edge: 10-17 px there, docs/vision-accuracy.md.)
-    env = StereoSketchEnv(obs_mode="vision")
-    errors = []
-    for distance in (0.5, 0.55, 0.6, 0.7):
-        for bearing in (-5.0, 0.0, 5.0):
-            info = _near(env, distance, bearing)
-            vision = env.last_vision
-            assert vision is not None
-            for side in ("left", "right"):
-                measure = info[side].measure  # type: ignore[attr-defined]
-                fraction = getattr(vision, side).position_fraction
-                assert measure is not None and fraction is not None, (distance, bearing, side)
-                errors.append(abs(fraction * 256.0 - measure.centre_column))
+    errors = [
+        abs(seen - truth) for truth, seen in _columns((0.5, 0.55, 0.6, 0.7), (-5.0, 0.0, 5.0))
+    ]
     e = np.array(errors)
     assert float(np.median(e)) <= 1.5, sorted(errors)
     assert float(e.max()) <= 3.0, sorted(errors)
