@@ -58,7 +58,8 @@
 //! reaches the image (before, it is an obstacle standing where the target left), and a region
 //! found where a lost or hidden target comes back is taken for it only when it looks like the
 //! target chosen at reset (`signature`: not much wider than it at that depth, its top not much
-//! lower, its grey level near).
+//! lower, its grey level near) and, carried on the floor, stands at the point's depth
+//! (`floor`, `FloorPoint::admits_depth`).
 //!
 //! Coordinates are cells (see [`CellBox`]); the target is chosen at [`RegionTracker::reset`] by a
 //! box or a point in cell coordinates ([`TargetSelection::pixel_box`] and
