@@ -425,26 +425,12 @@ fn match_cell(
         &mut table[o_start..],
     );
 
-    // Best: the first minimum in scan order (dy outer, dx inner), which is table order.
-    let (mut best, mut min_sad) = (0usize, NO_SAD);
-    for (k, &s) in table.iter().enumerate() {
-        if s < min_sad {
-            min_sad = s;
-            best = k;
-        }
-    }
+    // Best: the first minimum in scan order (dy outer, dx inner), which is table order (the
+    // minimum, then its first place: two passes that vectorise).
+    let min_sad = table.iter().copied().min().unwrap_or(NO_SAD);
+    let best = table.iter().position(|&s| s == min_sad).unwrap_or(0);
     let (bi, bj) = (best % win.nx, best / win.nx);
-    let mut second_sad = NO_SAD;
-    for (k, &s) in table.iter().enumerate() {
-        let (i, j) = (k % win.nx, k / win.nx);
-        let outside = match rules.span {
-            UniquenessSpan::DxDy => i.abs_diff(bi) > 1 || j.abs_diff(bj) > 1,
-            UniquenessSpan::Dx => i.abs_diff(bi) > 1,
-        };
-        if outside && s < second_sad {
-            second_sad = s;
-        }
-    }
+    let second_sad = second_best(table, win.nx, (bi, bj), rules.span);
     let dx = win.dx_lo + bi as i64;
     let dy = win.dy_lo + bj as i64;
     let mut delta = 0.0f64;
@@ -483,6 +469,29 @@ fn match_cell(
         texture,
         reason,
     }
+}
+
+/// The smallest SAD of `table` (rows of `nx`) outside the best `(bi, bj)`'s neighbourhood, or
+/// `NO_SAD`. Row by row over the slices left and right of the best's columns (a minimum, so the
+/// order does not matter), not entry by entry with a division: this loop is hot.
+fn second_best(table: &[u32], nx: usize, (bi, bj): (usize, usize), span: UniquenessSpan) -> u32 {
+    let min = |s: &[u32]| s.iter().copied().min().unwrap_or(NO_SAD);
+    // Columns bi−1..=bi+1 (clipped to the row) are the best's neighbourhood.
+    let (lo, hi) = (bi.saturating_sub(1), (bi + 2).min(nx));
+    let mut second = NO_SAD;
+    for (j, row) in table.chunks_exact(nx).enumerate() {
+        let whole_row = match span {
+            UniquenessSpan::DxDy => j.abs_diff(bj) > 1,
+            UniquenessSpan::Dx => false,
+        };
+        let m = if whole_row {
+            min(row)
+        } else {
+            min(&row[..lo]).min(min(&row[hi..]))
+        };
+        second = second.min(m);
+    }
+    second
 }
 
 /// What a level match needs besides the images: the grid, the window of each cell, thresholds.
@@ -566,6 +575,37 @@ mod tests {
             span: UniquenessSpan::DxDy,
             reject_cut_edge: false,
             subpixel,
+        }
+    }
+
+    #[test]
+    fn second_best_equals_its_definition_entry_by_entry() {
+        // Every best place (corners, edges, inside) of small tables, both spans, with ties.
+        for (nx, ny) in [(1usize, 1usize), (1, 5), (2, 1), (3, 3), (5, 4), (17, 9)] {
+            let table: Vec<u32> = (0..nx * ny)
+                .map(|k| {
+                    let v = crate::synthetic::value_noise(k as i64, 0, (nx * 31 + ny) as u64);
+                    (v as u32) % 7
+                })
+                .collect();
+            for best in 0..nx * ny {
+                let (bi, bj) = (best % nx, best / nx);
+                for span in [UniquenessSpan::DxDy, UniquenessSpan::Dx] {
+                    let want = (0..nx * ny)
+                        .filter(|k| {
+                            let (i, j) = (k % nx, k / nx);
+                            match span {
+                                UniquenessSpan::DxDy => i.abs_diff(bi) > 1 || j.abs_diff(bj) > 1,
+                                UniquenessSpan::Dx => i.abs_diff(bi) > 1,
+                            }
+                        })
+                        .map(|k| table[k])
+                        .min()
+                        .unwrap_or(NO_SAD);
+                    let got = second_best(&table, nx, (bi, bj), span);
+                    assert_eq!(got, want, "{nx}x{ny} best {best} {span:?}");
+                }
+            }
         }
     }
 
