@@ -3,7 +3,7 @@
     git archive BASE python | tar -x -C /tmp/base    # the baseline's Python package ...
     cp BUILT_NATIVE_SO /tmp/base/python/stereo_sketch/  # ... and its native module, built
     nice -n 10 .venv/bin/python benches/vision_step_ab.py --baseline /tmp/base/python
-        [--steps 400] [--rounds 3] [--seed 0]
+        [--baseline-renderer numpy] [--steps 400] [--rounds 3] [--seed 0]
 
 Each round runs :func:`vision_step.run` (native renderer, the same seeded episodes) once on
 each tree, each in a fresh interpreter whose ``stereo_sketch`` comes from that tree, in turn
@@ -11,6 +11,10 @@ each tree, each in a fresh interpreter whose ``stereo_sketch`` comes from that t
 observations must be the same on both (the images are byte-identical, so the states are).
 Rows: env steps/s (median over the rounds, CPU time) and the mean CPU time per call of the
 render pair, the pipeline step and the oracle geometry; the ratio is what to quote.
+
+``--baseline-renderer numpy`` runs the baseline with its numpy renderer (the reference path,
+the code before the native caster), so the ratio is the whole of the vision step's speed-up:
+the native caster and every cut since, against the baseline tree as it was before them.
 """
 
 from __future__ import annotations
@@ -30,16 +34,17 @@ import json, sys
 sys.path[:0] = [{tree!r}, {benches!r}]
 import stereo_sketch, vision_step
 assert stereo_sketch.__file__.startswith({tree!r}), stereo_sketch.__file__
-vision_step.run(True, 20, {seed})  # warm the caches (textures, ray tables)
-s, parts, obs = vision_step.run(True, {steps}, {seed})
+vision_step.run({native}, 20, {seed})  # warm the caches (textures, ray tables)
+s, parts, obs = vision_step.run({native}, {steps}, {seed})
 means = {{k: sum(v) / len(v) for k, v in parts.items() if v}}
 print(json.dumps({{"per_step": s, "parts": means, "obs": obs}}))
 """
 
 
-def measure(tree: Path, steps: int, seed: int) -> dict[str, object]:
-    """One run of ``steps`` env steps on ``tree``'s package, in a fresh interpreter."""
-    code = CHILD.format(tree=str(tree), benches=str(HERE), steps=steps, seed=seed)
+def measure(tree: Path, steps: int, seed: int, native: bool = True) -> dict[str, object]:
+    """One run of ``steps`` env steps on ``tree``'s package, in a fresh interpreter, with its
+    native renderer or its numpy one."""
+    code = CHILD.format(tree=str(tree), benches=str(HERE), steps=steps, seed=seed, native=native)
     out = subprocess.run(
         [sys.executable, "-c", code], check=True, capture_output=True, text=True
     ).stdout
@@ -51,18 +56,28 @@ def main() -> None:
     """Runs both trees in turn and prints the table."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--baseline", type=Path, required=True, help="the baseline's python/ folder")
+    ap.add_argument(
+        "--baseline-renderer",
+        choices=("native", "numpy"),
+        default="native",
+        help="the baseline's renderer (this tree always runs the native one)",
+    )
     ap.add_argument("--steps", type=int, default=400, help="env steps per tree and round")
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
     trees = {"baseline": args.baseline.resolve(), "this tree": OURS}
+    native = {"baseline": args.baseline_renderer == "native", "this tree": True}
     runs: dict[str, list[dict[str, object]]] = {name: [] for name in trees}
     for _ in range(args.rounds):
         for name, tree in trees.items():
-            runs[name].append(measure(tree, args.steps, args.seed))
+            runs[name].append(measure(tree, args.steps, args.seed, native[name]))
         if runs["baseline"][-1]["obs"] != runs["this tree"][-1]["obs"]:
             raise SystemExit("the two trees saw different states")
-    print(f"vision-mode env steps, {args.steps} steps x {args.rounds} rounds (CPU time)")
+    print(
+        f"vision-mode env steps, {args.steps} steps x {args.rounds} rounds (CPU time), "
+        f"baseline renderer {args.baseline_renderer}"
+    )
     rate = {}
     for name, results in runs.items():
         per = statistics.median(float(r["per_step"]) for r in results)  # type: ignore[arg-type]
