@@ -332,9 +332,11 @@ fn texture_sum(img: &GrayImage<'_>, x0: usize, y0: usize, block: usize) -> u32 {
     let mut sum = 0u32;
     for y in y0..y0 + block {
         let row = &d[y * w + x0..y * w + x0 + block];
-        sum += row
-            .windows(2)
-            .map(|p| u32::from(p[0].abs_diff(p[1])))
+        // Two shifted slices rather than `windows(2)`, so that the loop vectorises.
+        sum += row[..block - 1]
+            .iter()
+            .zip(&row[1..])
+            .map(|(a, b)| u32::from(a.abs_diff(*b)))
             .sum::<u32>();
         if y + 1 < y0 + block {
             let next = &d[(y + 1) * w + x0..(y + 1) * w + x0 + block];
@@ -404,8 +406,16 @@ fn match_cell(
             reason: Reason::OutOfImage,
         };
     }
-    table.clear();
+    // Entries outside the clipped window stay NO_SAD; a window the image does not clip is
+    // written whole by the scan.
+    let clipped = dx_min > win.dx_lo
+        || dy_min > win.dy_lo
+        || dx_max < win.dx_lo + win.nx as i64 - 1
+        || dy_max < win.dy_lo + win.ny as i64 - 1;
     table.resize(win.nx * win.ny, NO_SAD);
+    if clipped {
+        table.fill(NO_SAD);
+    }
     let t_start = y0 * tmpl.width() + x0;
     let s_start = ((y0i + dy_min) * sw + x0i + dx_min) as usize;
     let o_start = (dy_min - win.dy_lo) as usize * win.nx + (dx_min - win.dx_lo) as usize;
@@ -425,10 +435,7 @@ fn match_cell(
         &mut table[o_start..],
     );
 
-    // Best: the first minimum in scan order (dy outer, dx inner), which is table order (the
-    // minimum, then its first place: two passes that vectorise).
-    let min_sad = table.iter().copied().min().unwrap_or(NO_SAD);
-    let best = table.iter().position(|&s| s == min_sad).unwrap_or(0);
+    let (best, min_sad) = first_minimum(table, win.nx);
     let (bi, bj) = (best % win.nx, best / win.nx);
     let second_sad = second_best(table, win.nx, (bi, bj), rules.span);
     let dx = win.dx_lo + bi as i64;
@@ -469,6 +476,23 @@ fn match_cell(
         texture,
         reason,
     }
+}
+
+/// Where the best is and its SAD: the first minimum in scan order (dy outer, dx inner), which
+/// is table order; `(0, NO_SAD)` for a table of misses. Each row's minimum first (a loop that
+/// vectorises), then the place in the first row that holds the smallest: the hot loop scans
+/// one row entry by entry, not the table.
+fn first_minimum(table: &[u32], nx: usize) -> (usize, u32) {
+    let (mut min_sad, mut bj) = (NO_SAD, 0);
+    for (j, row) in table.chunks_exact(nx).enumerate() {
+        let m = row.iter().copied().min().unwrap_or(NO_SAD);
+        if m < min_sad {
+            (min_sad, bj) = (m, j);
+        }
+    }
+    let row = &table[bj * nx..][..nx];
+    let bi = row.iter().position(|&s| s == min_sad).unwrap_or(0);
+    (bj * nx + bi, min_sad)
 }
 
 /// The smallest SAD of `table` (rows of `nx`) outside the best `(bi, bj)`'s neighbourhood, or
@@ -575,6 +599,23 @@ mod tests {
             span: UniquenessSpan::DxDy,
             reject_cut_edge: false,
             subpixel,
+        }
+    }
+
+    #[test]
+    fn first_minimum_is_the_first_smallest_in_table_order() {
+        // Ties within a row and across rows; a table of misses.
+        let t = [5, 3, 9, 3, 7, 3, 2, 8, 2, 2, 9, 9];
+        assert_eq!(first_minimum(&t, 4), (6, 2));
+        assert_eq!(first_minimum(&t, 3), (6, 2));
+        assert_eq!(first_minimum(&t[..6], 3), (1, 3));
+        assert_eq!(first_minimum(&[NO_SAD; 6], 2), (0, NO_SAD));
+        for nx in [1, 2, 3, 4, 6, 12] {
+            let want = t.iter().enumerate().fold(
+                (0, NO_SAD),
+                |(b, m), (k, &s)| if s < m { (k, s) } else { (b, m) },
+            );
+            assert_eq!(first_minimum(&t, nx), want, "nx {nx}");
         }
     }
 
