@@ -519,12 +519,13 @@ def evaluate(
 
 # The matching rules as they were before issue 17's third step (commit f830ae6's defaults):
 # plain SAD, the second best outside the 3×3 neighbourhood, the left–right check against the
-# centre's cell only, a best on an edge cut by the image kept.
+# centre's cell only, a best on an edge cut by the image kept, weak texture never forgiven.
 EARLIER: dict[str, Any] = {
     "prefilter": "none",
     "uniqueness_span": "dxdy",
     "lr_rule": "centre",
     "reject_cut_edge": False,
+    "low_texture_uniqueness": 0.0,
     "min_texture": 3.0,
 }
 

@@ -50,6 +50,7 @@ class RefStereoConfig:
     uniqueness: float = 0.9
     uniqueness_span: UniquenessSpan = "dx"
     reject_cut_edge: bool = True
+    low_texture_uniqueness: float = 0.6
     lr_tolerance: int = 1
     lr_rule: LrRule = "overlap"
     subpixel: bool = True
@@ -168,11 +169,13 @@ def match_grid(
     texture_image: Image | None = None,
     uniqueness_span: UniquenessSpan = "dxdy",
     reject_cut_edge: bool = False,
+    low_texture_uniqueness: float = 0.0,
 ) -> RefLevel:
     """Match every cell of one level. ``centres`` is ``(rows, cols, 2)`` of ``(cx, cy)``.
     The texture is measured on ``texture_image`` (the unfiltered template image) when given.
     ``uniqueness_span`` is where the second best is sought; ``reject_cut_edge`` makes a best
-    on a side of the window that the image cut "out of image"."""
+    on a side of the window that the image cut "out of image"; a cell under ``min_texture``
+    whose ``best < low_texture_uniqueness · second`` is judged by the other rules."""
     height, width = template_image.shape
     assert search_image.shape == template_image.shape
     x_img = (template_image if texture_image is None else texture_image).astype(np.int32)
@@ -252,7 +255,8 @@ def match_grid(
                 or (bdy == ey_lo and ey_lo > dy_lo)
                 or (bdy == ey_hi and ey_hi < dy_lo + ny - 1)
             )
-            if float(texture) < min_texture:
+            distinct = second != NO_SAD and float(best) < low_texture_uniqueness * float(second)
+            if float(texture) < min_texture and not distinct:
                 reason_out[r, c] = REASON_LOW_TEXTURE
             elif second != NO_SAD and float(best) > uniqueness * float(second):
                 reason_out[r, c] = REASON_NOT_UNIQUE
@@ -333,6 +337,7 @@ def stereo_match(
         texture_image=ctmpl,
         uniqueness_span=cfg.uniqueness_span,
         reject_cut_edge=cfg.reject_cut_edge,
+        low_texture_uniqueness=cfg.low_texture_uniqueness,
     )
     centres = _coarse_centres(
         (tmpl.shape[0], tmpl.shape[1]), (ctmpl.shape[0], ctmpl.shape[1]), cfg, coarse
@@ -354,6 +359,7 @@ def stereo_match(
         texture_image=tmpl,
         uniqueness_span=cfg.uniqueness_span,
         reject_cut_edge=cfg.reject_cut_edge,
+        low_texture_uniqueness=cfg.low_texture_uniqueness,
     )
     coarse_result = RefStereoResult(coarse, _disparity(coarse, reference), None)
     return RefStereoResult(fine, _disparity(fine, reference), coarse_result)

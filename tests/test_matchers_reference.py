@@ -35,6 +35,7 @@ SETTINGS = settings(
 # Thresholds are drawn from values that float32 and float64 represent alike.
 MIN_TEXTURES = [0.0, 1.0, 2.5, 3.0, 8.0]
 UNIQUENESS = [0.5, 0.75, 0.95, 1.0]
+LOW_TEXTURE_UNIQUENESS = [0.0, 0.3, 0.6, 1.0]
 SUBPIXEL_FITS: list[ref.SubpixelFit] = ["equiangular", "parabola"]
 PREFILTERS: list[ref.Prefilter] = ["none", "xsobel"]
 PREFILTER_CAPS = [1, 15, 31, 127]
@@ -179,6 +180,7 @@ def stereo_cases(draw: st.DrawFn, blocks: st.SearchStrategy[int] | None = None) 
         uniqueness=draw(st.sampled_from(UNIQUENESS)),
         uniqueness_span=draw(st.sampled_from(UNIQUENESS_SPANS)),
         reject_cut_edge=draw(st.booleans()),
+        low_texture_uniqueness=draw(st.sampled_from(LOW_TEXTURE_UNIQUENESS)),
         lr_tolerance=draw(st.integers(0, 2)),
         lr_rule=draw(st.sampled_from(LR_RULES)),
         subpixel=draw(st.booleans()),
@@ -274,6 +276,7 @@ def native_stereo_config(
         uniqueness=cfg.uniqueness,
         uniqueness_span=cfg.uniqueness_span,
         reject_cut_edge=cfg.reject_cut_edge,
+        low_texture_uniqueness=cfg.low_texture_uniqueness,
         lr_tolerance=cfg.lr_tolerance,
         lr_rule=cfg.lr_rule,
         subpixel=cfg.subpixel,

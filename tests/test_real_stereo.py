@@ -126,13 +126,13 @@ def test_fixture_is_a_real_pair_with_ground_truth() -> None:
 
 
 def test_native_matcher_on_the_real_pair() -> None:
-    """The defaults' figures on the fixture (both references pooled; measured 49 of the 57
-    scored cells matched, none more than 1 px off, mean error 0.111 px; f830ae6's rules, plain
+    """The defaults' figures on the fixture (both references pooled; measured 52 of the 57
+    scored cells matched, none more than 1 px off, mean error 0.108 px; f830ae6's rules, plain
     SAD among them: 42, 3 and 0.222 px), with some margin."""
     _, left, right, truths = _fixture()
     s = _score_both(ss.StereoConfig(), left, right, truths)
     assert s.scored == 57
-    assert s.matched >= 47 and s.bad1 == 0 and s.mean_err <= 0.12
+    assert s.matched >= 50 and s.bad1 == 0 and s.mean_err <= 0.12
     before = _score_both(rs.with_fields(ss.StereoConfig(), **rs.EARLIER), left, right, truths)
     assert before.matched <= 44 and before.bad1 >= 2
 
@@ -144,8 +144,8 @@ def test_vertical_search_absorbs_a_2_px_calibration_error_on_the_real_pair() -> 
     without = _score_both(
         ss.StereoConfig(coarse_search_h=16, fine_search_h=16), left, lower, truths
     )
-    # Measured: 49 cells, none bad, with the search; 19 of 40 bad without.
-    assert with_search.matched >= 47 and with_search.bad1 == 0
+    # Measured: 52 cells, none bad, with the search; 19 of 41 bad without.
+    assert with_search.matched >= 50 and with_search.bad1 == 0
     assert without.bad1 >= 10
 
 
@@ -194,7 +194,11 @@ def test_dx_uniqueness_and_the_overlap_lr_rule_on_the_real_pair() -> None:
 
     def score(span: str, rule: str) -> Any:
         cfg = ss.StereoConfig(
-            prefilter="xsobel", reject_cut_edge=False, uniqueness_span=span, lr_rule=rule
+            prefilter="xsobel",
+            reject_cut_edge=False,
+            low_texture_uniqueness=0.0,
+            uniqueness_span=span,
+            lr_rule=rule,
         )
         return _score_both(cfg, left, right, truths)
 
@@ -204,9 +208,61 @@ def test_dx_uniqueness_and_the_overlap_lr_rule_on_the_real_pair() -> None:
     assert both.mean_err <= 0.12
 
 
+def test_weak_texture_with_a_distinct_match_on_the_real_pair() -> None:
+    """``low_texture_uniqueness`` on the fixture (measured: 52 of 57 cells with 0.6, 49 with
+    0, none more than 1 px off either way): the cells it adds are under ``min_texture`` and
+    their match is unique by far."""
+    _, left, right, truths = _fixture()
+    off = ss.StereoConfig(low_texture_uniqueness=0.0)
+    on, without = (
+        _score_both(ss.StereoConfig(), left, right, truths),
+        _score_both(off, left, right, truths),
+    )
+    assert ss.StereoConfig().low_texture_uniqueness == 0.6
+    assert on.matched >= without.matched + 2 and on.bad1 == without.bad1 == 0
+    a = ss.StereoMatcher(ss.StereoConfig()).match_both(left, right).left
+    b = ss.StereoMatcher(off).match_both(left, right).left
+    gained = np.asarray(a.valid) & ~np.asarray(b.valid)
+    assert bool(gained.any())
+    assert bool(np.all(np.asarray(b.reason)[gained] == ss.REASON_LOW_TEXTURE))
+    assert bool(np.all(np.asarray(a.texture)[gained] < 3.0))
+    ratio = np.asarray(a.min_sad)[gained] / np.asarray(a.second_sad)[gained]
+    assert bool(np.all(ratio < 0.6))
+
+
+@pytest.mark.parametrize("sigma", [0.5, 1.0, 2.0])
+def test_sensor_noise_is_not_forgiven_as_a_distinct_match(sigma: float) -> None:
+    """A flat and a gently shaded scene under independent sensor noise in each camera (measured
+    over 5 seeds: min/second ≥ 0.81 for every cell, texture 0.5–2.3): every cell stays
+    low-texture with the defaults; a rule as loose as 0.9 would pass some."""
+    rng = np.random.default_rng(int(sigma * 10))
+    shade = 120.0 + np.linspace(0.0, 40.0, 296)[None, :] + np.linspace(0.0, 20.0, 248)[:, None]
+
+    def camera(x0: int) -> Grey:
+        noisy = shade[4:244, x0 : x0 + 256] + rng.normal(0.0, sigma, (240, 256))
+        out: Grey = np.clip(np.rint(noisy), 0, 255).astype(np.uint8)
+        return out
+
+    left, right = camera(20), camera(14)
+    both = ss.StereoMatcher(ss.StereoConfig()).match_both(left, right)
+    for res in (both.left, both.right):
+        assert bool(np.all(np.asarray(res.texture) < 3.0))
+        assert bool(np.all(np.asarray(res.reason) == ss.REASON_LOW_TEXTURE))
+    loose = ss.StereoMatcher(ss.StereoConfig(low_texture_uniqueness=0.9)).match_both(left, right)
+    assert bool(np.any(np.asarray(loose.left.reason) != ss.REASON_LOW_TEXTURE))
+
+
 def test_rule_options_are_checked() -> None:
     cfg = ss.StereoConfig()
-    for name, bad in (("uniqueness_span", "dy"), ("lr_rule", "any"), ("reject_cut_edge", 1.5)):
+    for name, bad in (
+        ("uniqueness_span", "dy"),
+        ("lr_rule", "any"),
+        ("reject_cut_edge", 1.5),
+        ("low_texture_uniqueness", 1.5),
+        ("low_texture_uniqueness", -0.1),
+        ("low_texture_uniqueness", float("nan")),
+        ("low_texture_uniqueness", "0.6"),
+    ):
         with pytest.raises(ss.VisionError, match=name):
             setattr(cfg, name, bad)
     assert cfg == ss.StereoConfig()  # a refused assignment leaves it unchanged

@@ -76,6 +76,7 @@ class StereoConfig:
     uniqueness: float
     uniqueness_span: str
     reject_cut_edge: bool
+    low_texture_uniqueness: float
     lr_tolerance: int
     lr_rule: str
     subpixel: bool
@@ -101,6 +102,7 @@ class StereoConfig:
         uniqueness: float = ...,
         uniqueness_span: str = ...,
         reject_cut_edge: bool = ...,
+        low_texture_uniqueness: float = ...,
         lr_tolerance: int = ...,
         lr_rule: str = ...,
         subpixel: bool = ...,

@@ -25,6 +25,7 @@ named_args! {
     stereo_uniqueness: f64 = "invalid config", "uniqueness", "a float";
     stereo_uniqueness_span: String = "invalid config", "uniqueness_span", "'dx' or 'dxdy'";
     stereo_reject_cut_edge: bool = "invalid config", "reject_cut_edge", "a bool";
+    stereo_low_texture_uniqueness: f64 = "invalid config", "low_texture_uniqueness", "a float";
     stereo_lr_tolerance: i64 = "invalid config", "lr_tolerance", "a 64-bit int";
     stereo_lr_rule: String = "invalid config", "lr_rule", "'centre' or 'overlap'";
     stereo_subpixel: bool = "invalid config", "subpixel", "a bool";
@@ -186,6 +187,7 @@ pub struct StereoConfig {
     uniqueness: f64,
     uniqueness_span: String,
     reject_cut_edge: bool,
+    low_texture_uniqueness: f64,
     lr_tolerance: i64,
     lr_rule: String,
     subpixel: bool,
@@ -215,6 +217,7 @@ impl StereoConfig {
         uniqueness = S.thresholds.uniqueness,
         uniqueness_span = uniqueness_span_name(S.uniqueness_span),
         reject_cut_edge = S.reject_cut_edge,
+        low_texture_uniqueness = S.low_texture_uniqueness,
         lr_tolerance = S.lr_tolerance as i64,
         lr_rule = lr_rule_name(S.lr_rule),
         subpixel = S.subpixel,
@@ -240,6 +243,7 @@ impl StereoConfig {
         #[pyo3(from_py_with = stereo_uniqueness)] uniqueness: f64,
         #[pyo3(from_py_with = stereo_uniqueness_span)] uniqueness_span: String,
         #[pyo3(from_py_with = stereo_reject_cut_edge)] reject_cut_edge: bool,
+        #[pyo3(from_py_with = stereo_low_texture_uniqueness)] low_texture_uniqueness: f64,
         #[pyo3(from_py_with = stereo_lr_tolerance)] lr_tolerance: i64,
         #[pyo3(from_py_with = stereo_lr_rule)] lr_rule: String,
         #[pyo3(from_py_with = stereo_subpixel)] subpixel: bool,
@@ -264,6 +268,7 @@ impl StereoConfig {
             uniqueness,
             uniqueness_span,
             reject_cut_edge,
+            low_texture_uniqueness,
             lr_tolerance,
             lr_rule,
             subpixel,
@@ -296,6 +301,9 @@ impl StereoConfig {
             "uniqueness" => next.uniqueness = stereo_uniqueness(value)?,
             "uniqueness_span" => next.uniqueness_span = stereo_uniqueness_span(value)?,
             "reject_cut_edge" => next.reject_cut_edge = stereo_reject_cut_edge(value)?,
+            "low_texture_uniqueness" => {
+                next.low_texture_uniqueness = stereo_low_texture_uniqueness(value)?
+            }
             "lr_tolerance" => next.lr_tolerance = stereo_lr_tolerance(value)?,
             "lr_rule" => next.lr_rule = stereo_lr_rule(value)?,
             "subpixel" => next.subpixel = stereo_subpixel(value)?,
@@ -362,6 +370,7 @@ impl StereoConfig {
             c.thresholds.uniqueness,
             uniqueness_span_name(c.uniqueness_span),
             c.reject_cut_edge,
+            c.low_texture_uniqueness,
             c.lr_tolerance as i64,
             lr_rule_name(c.lr_rule),
             c.subpixel,
@@ -398,6 +407,7 @@ impl StereoConfig {
             },
             uniqueness_span: uniqueness_span(&self.uniqueness_span)?,
             reject_cut_edge: self.reject_cut_edge,
+            low_texture_uniqueness: self.low_texture_uniqueness,
             lr_tolerance: u32::try_from(tol).map_err(|_| {
                 vision_error(format!(
                     "invalid config: lr_tolerance = {tol} (must be >= 0)"

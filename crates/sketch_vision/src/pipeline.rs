@@ -108,6 +108,7 @@ impl PipelineConfig {
         },
         uniqueness_span: UniquenessSpan::DxDy,
         reject_cut_edge: false,
+        low_texture_uniqueness: 0.0,
         lr_rule: LrRule::Centre,
         prefilter: Prefilter::None,
         ..StereoConfig::PAPER

@@ -23,7 +23,8 @@ pub enum Reason {
     /// No candidate of the window lies inside the searched image, or (stereo, with
     /// `reject_cut_edge`) the best lies on a side of the window that the image cut.
     OutOfImage = 1,
-    /// The template's mean absolute gradient is below `min_texture`.
+    /// The template's mean absolute gradient is below `min_texture` and (stereo) its match is
+    /// not distinct enough to forgive it (`low_texture_uniqueness`).
     LowTexture = 2,
     /// The second best SAD (outside the best's neighbourhood) is too close to the best.
     NotUnique = 3,
@@ -278,6 +279,10 @@ pub(crate) struct Rules {
     /// Reject a best on an edge of the window that the image cut (reason out of image): the
     /// true match may lie beyond the image.
     pub reject_cut_edge: bool,
+    /// A cell under `min_texture` is still judged by the other rules when its match is this
+    /// distinct: `min_sad < low_texture_uniqueness · second_sad`; 0 never (see
+    /// [`Thresholds`]).
+    pub low_texture_uniqueness: f64,
     /// How to refine dx to sub-pixel precision; None leaves it an integer.
     pub subpixel: Option<SubpixelFit>,
 }
@@ -464,7 +469,11 @@ fn match_cell(
         || (dy == dy_max && dy_max < win.dy_lo + win.ny as i64 - 1);
     let th = rules.thresholds;
     // The edge rule marks only otherwise valid cells (as the left–right check does).
-    let reason = if f64::from(texture) < th.min_texture {
+    // Weak texture is forgiven a match far more distinct than sensor noise ever gives (a flat
+    // patch under independent noise has min/second ≥ 0.8).
+    let distinct = second_sad != NO_SAD
+        && f64::from(min_sad) < rules.low_texture_uniqueness * f64::from(second_sad);
+    let reason = if f64::from(texture) < th.min_texture && !distinct {
         Reason::LowTexture
     } else if second_sad != NO_SAD && f64::from(min_sad) > th.uniqueness * f64::from(second_sad) {
         Reason::NotUnique
@@ -565,6 +574,7 @@ mod tests {
             },
             span: UniquenessSpan::DxDy,
             reject_cut_edge: false,
+            low_texture_uniqueness: 0.0,
             subpixel,
         }
     }
@@ -641,6 +651,51 @@ mod tests {
         );
         // 0 > 0.9 * 0 is false: a perfect tie at SAD 0 is still accepted by the ratio test.
         assert_eq!(m.reason, Reason::Valid);
+    }
+
+    #[test]
+    fn a_distinct_match_forgives_weak_texture_and_a_tie_does_not() {
+        // Template [10 12] (texture 1) at x0 = 0; searched row [10 12 40 40 40]: dx 0 has SAD
+        // 0, the second best (dx 2, 3) 116; a flat searched row ties everywhere.
+        let tmpl = [10u8, 12, 0, 0, 0, 10, 12, 0, 0, 0];
+        let t = GrayImage::new("t", &tmpl, 5, 2).unwrap();
+        let win = Window {
+            dx_lo: 0,
+            dy_lo: 0,
+            nx: 4,
+            ny: 1,
+        };
+        let cell = |search: &[u8], lt: f64| {
+            let s = GrayImage::new("s", search, 5, 2).unwrap();
+            let r = Rules {
+                thresholds: Thresholds {
+                    min_texture: 3.0,
+                    uniqueness: 0.9,
+                },
+                low_texture_uniqueness: lt,
+                ..rules(None)
+            };
+            match_cell(
+                Kernel::Scalar,
+                Images::plain(&t, &s),
+                (0, 0),
+                2,
+                win,
+                r,
+                &mut Vec::new(),
+            )
+        };
+        let distinct = [10u8, 12, 40, 40, 40, 10, 12, 40, 40, 40];
+        let m = cell(&distinct, 0.6);
+        assert_eq!((m.texture, m.min_sad, m.second_sad), (1.0, 0, 116));
+        assert_eq!(m.reason, Reason::Valid);
+        // Off (0), the texture rule alone decides.
+        assert_eq!(cell(&distinct, 0.0).reason, Reason::LowTexture);
+        // A tie (0 < 0.6 · 0 is false) is never distinct.
+        let flat = [11u8; 10];
+        let m = cell(&flat, 0.6);
+        assert_eq!((m.min_sad, m.second_sad), (4, 4));
+        assert_eq!(m.reason, Reason::LowTexture);
     }
 
     #[test]

@@ -125,6 +125,7 @@ impl MotionMatcher {
                     thresholds: self.config.thresholds,
                     span: UniquenessSpan::DxDy,
                     reject_cut_edge: false,
+                    low_texture_uniqueness: 0.0,
                     subpixel: None,
                 },
                 parallel: self.config.parallel,

@@ -48,6 +48,11 @@ pub struct StereoConfig {
     pub uniqueness_span: UniquenessSpan,
     /// Reject a best on an edge of the window that the image cut (reason out of image).
     pub reject_cut_edge: bool,
+    /// A cell under `min_texture` is judged by the other rules all the same when
+    /// `min_sad < low_texture_uniqueness · second_sad` (`0..=1`; 0 never): on real pairs a
+    /// weakly textured block often still has one clear match, and independent sensor noise
+    /// on a flat patch never gives a ratio under 0.8.
+    pub low_texture_uniqueness: f64,
     /// Largest disagreement, in integer fine pixels, that the left–right check accepts. Larger
     /// accepts more cells near depth edges.
     pub lr_tolerance: u32,
@@ -90,6 +95,7 @@ impl StereoConfig {
         },
         uniqueness_span: UniquenessSpan::Dx,
         reject_cut_edge: true,
+        low_texture_uniqueness: 0.6,
         lr_tolerance: 1,
         lr_rule: LrRule::Overlap,
         subpixel: true,
@@ -104,6 +110,14 @@ impl StereoConfig {
         self.coarse.validate("coarse")?;
         self.fine.validate("fine")?;
         self.thresholds.validate()?;
+        let ltu = self.low_texture_uniqueness;
+        if !(0.0..=1.0).contains(&ltu) {
+            return Err(VisionError::InvalidConfig {
+                field: "low_texture_uniqueness",
+                value: ltu.to_string(),
+                why: "must be in [0, 1]",
+            });
+        }
         if self.lr_tolerance > 1024 {
             return Err(VisionError::InvalidConfig {
                 field: "lr_tolerance",
@@ -398,6 +412,7 @@ impl StereoMatcher {
             thresholds: cfg.thresholds,
             span: cfg.uniqueness_span,
             reject_cut_edge: cfg.reject_cut_edge,
+            low_texture_uniqueness: cfg.low_texture_uniqueness,
             subpixel: cfg.subpixel.then_some(cfg.subpixel_fit),
         }
     }
