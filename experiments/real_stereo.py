@@ -21,11 +21,13 @@ Scoring, per fine cell of the 16×10 grid (rows 40..199; the same cells for ever
 - **density**: the share of scored cells that the method matched; **bad-1 / bad-2**: the share
   of the matched scored cells more than 1 / 2 px from the truth; **mean err**: their mean
   absolute error (px).
-- The native grid: ``StereoMatcher.match_both`` (both references, the left-right check) and
-  ``match`` (one direction, no left-right check), each as is and with the x-Sobel prefilter
-  (``StereoConfig(prefilter="xsobel")``); a valid cell is matched. Two more tables: which rule
-  rejects the scored cells, and the cells plain SAD gets more than 1 px wrong beside the
-  prefilter's answer and the brightness offset between the cameras there.
+- The native grid: ``StereoMatcher.match_both`` (both references, the left-right check) with
+  the defaults, with each rule added since f830ae6 set back alone and with all of them set
+  back, and ``match`` (one direction, no left-right check); a valid cell is matched. More
+  tables: which rule rejects the scored cells (and how many of those StereoBM matches), the
+  scored cells per grid column, and the cells more than 1 px wrong with the brightness offset
+  between the cameras there, the spread of their truth and their truth weighted by the
+  x-gradient (what a block's SAD weighs).
 - OpenCV ``StereoBM`` and ``StereoSGBM``: dense left-referenced disparities, taken per cell as
   the median of the cell's valid pixels; a cell is matched when at least half its pixels are.
   Their disparity range is 64 (covers the views' 60 px; the grid searches up to 96).
@@ -34,349 +36,55 @@ Conditions, all in the same run: the pairs as they are; the right image shifted 
 (rough calibration; the ground truth stays horizontal); a gain/offset difference (right image
 ``0.8·I + 30``). ``--rendered N`` adds N pairs of the simulator (the renderer's depth gives the
 truth, both images) for the sub-pixel fits. OpenCV is the optional ``bench`` extra
-(``pip install '.[bench]'``); without it only the native rows are printed.
+(``pip install '.[bench]'``); without it only the native rows are printed. The pairs, the
+per-cell truth and score and the perturbations are in ``real_data.py`` beside this file.
 """
 
 from __future__ import annotations
 
 import argparse
-import functools
 import importlib
-import io
 import sys
-from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
-from PIL import Image as PilImage
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import stereo_sketch as ss
-from stereo_sketch.paths import write_atomic
-from stereo_sketch.results import recorded
-
-H, W = 240, 256
-ROWS, COLS, BLOCK, MARGIN_Y = 10, 16, 16, 40
-MIN_KNOWN = 0.9  # share of a cell's pixels with known truth for it to be scored
-MAX_SPREAD = 2.0  # px between the 10th and 90th percentile of a scored cell's truth
-CV_DISPARITIES = 64
-GAIN, OFFSET = 0.8, 30.0
-SHIFTS = (1, 2, 3, 4)
-Grey = NDArray[np.uint8]
-Disp = NDArray[np.float32]
-DEFAULT_CACHE = Path(__file__).resolve().parents[1] / "target" / "real-stereo"
-
-
-@dataclass(frozen=True)
-class View:
-    """A 256×240 view of the source pair: the crop of ``W/scale × H/scale`` source px at
-    ``(x0, y0)``, resized by ``scale``."""
-
-    name: str
-    scale: float
-    x0: int
-    y0: int
-
-
-# The source is 741×500: the whole scene (its middle 533 columns), then four crops at 0.75 and
-# two at 1 (the scale the ground truth was made at).
-VIEWS = (
-    View("whole x0.48", 0.48, 104, 0),
-    View("top-left x0.75", 0.75, 0, 0),
-    View("top-right x0.75", 0.75, 400, 0),
-    View("bottom-left x0.75", 0.75, 0, 180),
-    View("bottom-right x0.75", 0.75, 400, 180),
-    View("centre x1", 1.0, 242, 130),
-    View("lower-left x1", 1.0, 60, 240),
+from real_data import (
+    BLOCK,
+    COLS,
+    CV_DISPARITIES,
+    DEFAULT_CACHE,
+    MARGIN_Y,
+    ROWS,
+    Disp,
+    Grey,
+    H,
+    Pair,
+    Score,
+    Truths,
+    W,
+    conditions,
+    dense_cells,
+    real_pairs,
+    rendered_pairs,
+    save_fixture,
+    truths_of,
+    write_sequence,
 )
 
-
-@dataclass
-class Pair:
-    """A rectified 256×240 grey pair and the left image's ground-truth disparity (NaN unknown)."""
-
-    name: str
-    left: Grey
-    right: Grey
-    truth_left: Disp
-
-    @property
-    def truth_right(self) -> Disp:
-        """The right image's truth: left pixel ``x`` lands at right ``x − d``, nearest wins."""
-        return warp_truth_to_right(self.truth_left)
-
-
-def warp_truth_to_right(truth_left: Disp) -> Disp:
-    """Forward-warps a left disparity map to the right image (z-buffer: larger d wins)."""
-    h, w = truth_left.shape
-    out = np.full((h, w), np.nan, np.float32)
-    ys, xs = np.nonzero(np.isfinite(truth_left))
-    d = truth_left[ys, xs]
-    xr = np.rint(xs - d).astype(np.int64)
-    keep = (xr >= 0) & (xr < w)
-    ys, xr, d = ys[keep], xr[keep], d[keep]
-    order = np.argsort(d)  # smaller first, so the nearer (larger d) is written last and wins
-    out[ys[order], xr[order]] = d[order]
-    return out
-
-
-# ------------------------------------------------------------------------------- the pairs
-def load_source() -> tuple[Grey, Grey, Disp]:
-    """Middlebury 2014 Motorcycle from scikit-image's wheel, as grey images and truth."""
-    try:
-        data = importlib.import_module("skimage.data")
-    except ImportError:
-        raise SystemExit(
-            "scikit-image is needed for the real pairs: pip install '.[bench]' (or make bench-real)"
-        ) from None
-    left, right, disp = data.stereo_motorcycle()
-    grey = [np.asarray(PilImage.fromarray(im).convert("L")) for im in (left, right)]
-    return grey[0], grey[1], np.asarray(disp, np.float32)
-
-
-def _resize_grey(image: Grey, size: tuple[int, int]) -> Grey:
-    return np.asarray(PilImage.fromarray(image).resize(size, PilImage.Resampling.BOX))
-
-
-def _resize_truth(truth: Disp, size: tuple[int, int], scale: float) -> Disp:
-    """Box-averages the known truth; an output pixel is known only when its whole footprint is.
-    Disparities scale with the image."""
-    known = np.isfinite(truth).astype(np.float32)
-    filled = np.where(known > 0, truth, 0.0).astype(np.float32)
-
-    def box(a: NDArray[np.float32]) -> NDArray[np.float32]:
-        img = PilImage.fromarray(a, mode="F").resize(size, PilImage.Resampling.BOX)
-        return np.asarray(img, np.float32)
-
-    k, s = box(known), box(filled)
-    out = np.where(k > 0.999, s / np.maximum(k, 1e-6) * scale, np.nan)
-    return out.astype(np.float32)
-
-
-def make_view(left: Grey, right: Grey, truth: Disp, view: View) -> Pair:
-    """One 256×240 view of the source pair."""
-    cw, ch = round(W / view.scale), round(H / view.scale)
-    sh, sw = truth.shape
-    if view.x0 + cw > sw or view.y0 + ch > sh:
-        raise ValueError(f"view {view.name!r} does not fit the {sw}x{sh} source")
-    box = (slice(view.y0, view.y0 + ch), slice(view.x0, view.x0 + cw))
-    return Pair(
-        view.name,
-        _resize_grey(np.ascontiguousarray(left[box]), (W, H)),
-        _resize_grey(np.ascontiguousarray(right[box]), (W, H)),
-        _resize_truth(np.ascontiguousarray(truth[box]), (W, H), view.scale),
-    )
-
-
-def save_pair(pair: Pair, path: Path) -> None:
-    """Writes a pair as ``.npz`` atomically; the truth as uint16 sixteenths of a px (0 unknown)."""
-    fixed = np.where(np.isfinite(pair.truth_left), np.rint(pair.truth_left * 16) + 1, 0)
-    write_atomic(
-        path,
-        lambda fh: np.savez_compressed(
-            fh,
-            name=np.array(pair.name),
-            left=pair.left,
-            right=pair.right,
-            truth16=fixed.astype(np.uint16),
-        ),
-    )
-
-
-def load_pair(path: Path) -> Pair:
-    """Reads a pair written by :func:`save_pair`."""
-    with np.load(path) as z:
-        t = z["truth16"].astype(np.float32)
-        truth = np.where(t > 0, (t - 1) / 16, np.nan).astype(np.float32)
-        return Pair(str(z["name"]), z["left"], z["right"], truth)
-
-
-def real_pairs(cache: Path) -> list[Pair]:
-    """The views of :data:`VIEWS`, from the cache when it has them."""
-    paths = [cache / f"motorcycle_{i}.npz" for i in range(len(VIEWS))]
-    if not all(p.exists() for p in paths):
-        left, right, truth = load_source()
-        for view, path in zip(VIEWS, paths, strict=True):
-            save_pair(make_view(left, right, truth, view), path)
-    return [load_pair(p) for p in paths]
-
-
-def write_sequence(folder: Path, frames: int, step_px: int = 8) -> int:
-    """A real stereo sequence in the robot runtime's replay format (``FrameRecorder``): the
-    Motorcycle pair seen by a rig that slides sideways, ``step_px`` source px per frame (a 0.6
-    crop, so 4.8 px of the 256×240 frame), at 10 frames per second. Returns the frame count."""
-    from stereo_sketch.robot.frames import Frame, FrameRecorder
-
-    left, right, truth = load_source()
-    scale = 0.6
-    cw = round(W / scale)
-    frames = min(frames, (truth.shape[1] - cw) // step_px + 1)
-    recorder = FrameRecorder(folder)
-    try:
-        for i in range(frames):
-            pair = make_view(left, right, truth, View(f"pan {i}", scale, i * step_px, 60))
-            recorder.write(Frame(pair.left, pair.right, i / 10.0, i))
-    finally:
-        recorder.close()
-    return frames
-
-
-def rendered_pairs(count: int, seed: int = 0) -> Iterator[tuple[Pair, Disp]]:
-    """``count`` simulator pairs over the scenario levels, with both images' exact truth."""
-    from stereo_sketch.sim.env import StereoSketchEnv
-
-    levels = ("open", "paper", "cluttered")
-    rng = np.random.default_rng(seed)
-    made = 0
-    episode = 0
-    while made < count:
-        env = StereoSketchEnv(scenario=levels[episode % 3], images=True)
-        _, info = env.reset(seed=seed * 1000 + episode)
-        for _ in range(8):
-            frame = info["frame"]
-            cam = env.config.camera
-            truths = []
-            for side in (frame.left, frame.right):
-                depth = side.geometry.depth
-                truths.append(
-                    np.where(np.isfinite(depth), cam.focal * cam.baseline / depth, np.nan).astype(
-                        np.float32
-                    )
-                )
-            yield (
-                Pair(f"rendered {made}", frame.left.image, frame.right.image, truths[0]),
-                truths[1],
-            )
-            made += 1
-            if made >= count:
-                return
-            _, _, term, trunc, info = env.step(int(rng.integers(9)))
-            if term or trunc:
-                break
-        episode += 1
-
-
-# ----------------------------------------------------------------------------- scoring
-def cell_truth(truth: Disp) -> tuple[Disp, NDArray[np.bool_]]:
-    """Per fine cell: the median truth and whether the cell is scored (covered cleanly)."""
-    med = np.full((ROWS, COLS), np.nan, np.float32)
-    scored = np.zeros((ROWS, COLS), np.bool_)
-    for r in range(ROWS):
-        for c in range(COLS):
-            block = truth[
-                MARGIN_Y + BLOCK * r : MARGIN_Y + BLOCK * (r + 1), BLOCK * c : BLOCK * (c + 1)
-            ]
-            known = block[np.isfinite(block)]
-            if known.size < MIN_KNOWN * block.size:
-                continue
-            med[r, c] = np.median(known)
-            lo, hi = np.percentile(known, [10, 90])
-            scored[r, c] = hi - lo <= MAX_SPREAD
-    return med, scored
-
-
-def dense_cells(dense: NDArray[np.float32], valid: NDArray[np.bool_]) -> Disp:
-    """A dense disparity map taken per cell: the median of the valid pixels, NaN where fewer
-    than half of the cell's pixels are valid."""
-    out = np.full((ROWS, COLS), np.nan, np.float32)
-    for r in range(ROWS):
-        for c in range(COLS):
-            win = (
-                slice(MARGIN_Y + BLOCK * r, MARGIN_Y + BLOCK * (r + 1)),
-                slice(BLOCK * c, BLOCK * (c + 1)),
-            )
-            ok = valid[win]
-            if 2 * int(ok.sum()) >= ok.size:
-                out[r, c] = np.median(dense[win][ok])
-    return out
-
-
-@dataclass
-class Score:
-    """Counts over scored cells, pooled over pairs."""
-
-    scored: int = 0
-    matched: int = 0
-    bad1: int = 0
-    bad2: int = 0
-    abs_err: float = 0.0
-    scored_inner: int = 0  # the scored cells of columns x ≥ CV_DISPARITIES
-    matched_inner: int = 0
-
-    def add(self, disparity: Disp, truth: Disp, scored: NDArray[np.bool_]) -> None:
-        """Adds one pair's cells: ``disparity`` NaN where the method did not match."""
-        matched = scored & np.isfinite(disparity)
-        err = np.abs(disparity[matched].astype(np.float64) - truth[matched])
-        inner = np.arange(COLS) * BLOCK >= CV_DISPARITIES
-        self.scored += int(scored.sum())
-        self.matched += int(matched.sum())
-        self.scored_inner += int(scored[:, inner].sum())
-        self.matched_inner += int(matched[:, inner].sum())
-        self.bad1 += int((err > 1.0).sum())
-        self.bad2 += int((err > 2.0).sum())
-        self.abs_err += float(err.sum())
-
-    def plus(self, other: Score) -> Score:
-        """Both scores' cells pooled."""
-        return Score(*(getattr(self, f) + getattr(other, f) for f in self.__dataclass_fields__))
-
-    @property
-    def density(self) -> float:
-        """Matched share of the scored cells (%)."""
-        return 100.0 * self.matched / max(self.scored, 1)
-
-    @property
-    def density_inner(self) -> float:
-        """Matched share of the scored cells right of the first CV_DISPARITIES columns (%),
-        where OpenCV's matchers give disparities at all."""
-        return 100.0 * self.matched_inner / max(self.scored_inner, 1)
-
-    @property
-    def bad1_pct(self) -> float:
-        """Share of the matched scored cells more than 1 px off (%)."""
-        return 100.0 * self.bad1 / max(self.matched, 1)
-
-    @property
-    def bad2_pct(self) -> float:
-        """Share of the matched scored cells more than 2 px off (%)."""
-        return 100.0 * self.bad2 / max(self.matched, 1)
-
-    @property
-    def mean_err(self) -> float:
-        """Mean absolute error of the matched scored cells (px)."""
-        return self.abs_err / max(self.matched, 1)
-
-
-# ------------------------------------------------------------------------ perturbations
-def shift_down(image: Grey, k: int) -> Grey:
-    """The image moved down by ``k`` px (its top row repeated above): a vertical calibration
-    error of the right camera; the grid's rows 40..199 never see the repeated rows."""
-    if k == 0:
-        return image
-    return np.ascontiguousarray(np.concatenate([np.repeat(image[:1], k, axis=0), image[:-k]]))
-
-
-def gain_offset(image: Grey, gain: float = GAIN, offset: float = OFFSET) -> Grey:
-    """``gain·I + offset``, rounded and clipped: a camera with another exposure and black level."""
-    out: Grey = np.clip(np.rint(image * gain + offset), 0, 255).astype(np.uint8)
-    return out
-
-
-Condition = tuple[str, Callable[[Grey], Grey]]
-
-
-def conditions() -> list[Condition]:
-    """The right-image perturbations of the table, the unperturbed pair first."""
-    out: list[Condition] = [("as is", lambda im: im)]
-    for k in SHIFTS:
-        out.append((f"right {k} px lower", functools.partial(shift_down, k=k)))
-    out.append((f"right {GAIN}·I + {OFFSET:g}", gain_offset))
-    return out
-
+# The tests reach these through this module.
+from real_data import cell_truth as cell_truth
+from real_data import gain_offset as gain_offset
+from real_data import load_fixture as load_fixture
+from real_data import shift_down as shift_down
+from real_data import warp_truth_to_right as warp_truth_to_right
+from stereo_sketch.results import recorded
 
 # ------------------------------------------------------------------------------ methods
 Method = Callable[[Grey, Grey], tuple[Disp, Disp | None]]
@@ -443,61 +151,6 @@ def opencv_sgbm(cv2: Any) -> Method:
         return dense_cells(raw.astype(np.float32) / 16.0, raw >= 0), None
 
     return run
-
-
-@dataclass
-class Truths:
-    """Per-cell truth of a pair, for both references."""
-
-    left: tuple[Disp, NDArray[np.bool_]]
-    right: tuple[Disp, NDArray[np.bool_]]
-
-
-def truths_of(pair: Pair, truth_right: Disp | None = None) -> Truths:
-    """The per-cell truths of ``pair`` (the right one warped unless given)."""
-    tr = pair.truth_right if truth_right is None else truth_right
-    return Truths(cell_truth(pair.truth_left), cell_truth(tr))
-
-
-def _png(image: Grey) -> NDArray[np.uint8]:
-    buf = io.BytesIO()
-    PilImage.fromarray(image).save(buf, format="PNG", optimize=True)
-    return np.frombuffer(buf.getvalue(), np.uint8)
-
-
-def _unpng(data: NDArray[np.uint8]) -> Grey:
-    with PilImage.open(io.BytesIO(data.tobytes())) as im:
-        return np.ascontiguousarray(np.asarray(im.convert("L")))
-
-
-def save_fixture(pair: Pair, path: Path) -> None:
-    """The tests' offline fixture: both images as PNG bytes and the per-cell truths (the
-    full-resolution truth is left out to keep the file small)."""
-    t = truths_of(pair)
-    arrays = {
-        "name": np.array(pair.name),
-        "left_png": _png(pair.left),
-        "right_png": _png(pair.right),
-        "truth_left": t.left[0],
-        "scored_left": t.left[1],
-        "truth_right": t.right[0],
-        "scored_right": t.right[1],
-    }
-    write_atomic(path, lambda fh: np.savez_compressed(fh, **arrays))  # type: ignore[arg-type]
-
-
-def load_fixture(path: Path) -> tuple[str, Grey, Grey, Truths]:
-    """``(name, left, right, per-cell truths)`` of a fixture written by :func:`save_fixture`."""
-    with np.load(path) as z:
-        return (
-            str(z["name"]),
-            _unpng(z["left_png"]),
-            _unpng(z["right_png"]),
-            Truths(
-                (z["truth_left"], z["scored_left"]),
-                (z["truth_right"], z["scored_right"]),
-            ),
-        )
 
 
 def evaluate(
@@ -594,18 +247,32 @@ def table(pairs: list[tuple[Pair, Truths]], rows: list[tuple[str, Method]]) -> l
 REASONS = ("valid", "out of image", "low texture", "not unique", "LR inconsistent")
 
 
-def reason_table(pairs: list[tuple[Pair, Truths]]) -> list[str]:
-    """Which rule rejects the scored cells (left reference, match_both, unperturbed pairs)."""
+def reason_table(pairs: list[tuple[Pair, Truths]], cv2: Any | None) -> list[str]:
+    """Which rule rejects the scored cells (left reference, match_both, unperturbed pairs), and
+    of the rejected ones how many StereoBM matches: where the density gap to it lies."""
     head = "  " + f"{'':<44}" + "".join(f"{r:>16}" for r in REASONS)
     out = ["why the scored cells are not matched (native match_both, left reference)", head]
     cfg = ss.StereoConfig()
-    for name, c in (("defaults", cfg), ("f830ae6's rules", with_fields(cfg, **EARLIER))):
+    bm = opencv_bm(cv2) if cv2 is not None else None
+    bm_kept = np.zeros(len(REASONS), np.int64)
+    rows = (
+        ("defaults", cfg),
+        ("  low_texture_uniqueness=0.0", with_fields(cfg, low_texture_uniqueness=0.0)),
+        ("f830ae6's rules", with_fields(cfg, **EARLIER)),
+    )
+    for name, c in rows:
         m = ss.StereoMatcher(c)
         counts = np.zeros(len(REASONS), np.int64)
         for pair, t in pairs:
-            reason = np.asarray(m.match_both(pair.left, pair.right).left.reason)
-            counts += np.bincount(reason[t.left[1]], minlength=len(REASONS))[: len(REASONS)]
+            reason = np.asarray(m.match_both(pair.left, pair.right).left.reason)[t.left[1]]
+            counts += np.bincount(reason, minlength=len(REASONS))[: len(REASONS)]
+            if bm is not None and c is cfg:
+                kept = np.isfinite(bm(pair.left, pair.right)[0])[t.left[1]]
+                bm_kept += np.bincount(reason[kept], minlength=len(REASONS))[: len(REASONS)]
         out.append(f"  {name:<44}" + "".join(f"{int(n):>16}" for n in counts))
+    if bm is not None:
+        label = "  of the defaults' cells, BM matches"
+        out.append(f"  {label:<44}" + "".join(f"{int(n):>16}" for n in bm_kept))
     return out
 
 
@@ -630,15 +297,31 @@ def column_table(pairs: list[tuple[Pair, Truths]], cv2: Any | None) -> list[str]
     return out
 
 
+def weighted_truth(pair: Pair, r: int, c: int) -> tuple[float, float]:
+    """A left cell's truth as a block matcher weighs it, by each pixel's x-gradient (what the
+    prefiltered SAD compares), and the spread (10th to 90th percentile) of its truth."""
+    y0, x0 = MARGIN_Y + BLOCK * r, BLOCK * c
+    win = (slice(y0, y0 + BLOCK), slice(x0, x0 + BLOCK))
+    img = pair.left.astype(np.float64)
+    gx = np.abs(np.gradient(img, axis=1))[win]
+    t = pair.truth_left[win].astype(np.float64)
+    known = np.isfinite(t)
+    lo, hi = np.percentile(t[known], [10, 90])
+    weights = gx[known] + 1e-9
+    return float(np.sum(weights * t[known]) / np.sum(weights)), float(hi - lo)
+
+
 def bad_cell_table(pairs: list[tuple[Pair, Truths]]) -> list[str]:
     """The scored cells that the defaults or f830ae6's rules (match_both, left reference) get
-    more than 1 px wrong, with the brightness offset between the cameras on the cell: the
-    template's mean minus the mean of the right block at the rounded true disparity."""
+    more than 1 px wrong, with the brightness offset between the cameras on the cell (the
+    template's mean minus the mean of the right block at the rounded true disparity), the
+    spread of the cell's truth and its truth weighted by the x-gradient (weighted_truth)."""
     now = ss.StereoMatcher(ss.StereoConfig())
     before = ss.StereoMatcher(with_fields(ss.StereoConfig(), **EARLIER))
     out = [
         "the cells more than 1 px wrong (left reference; NaN: not matched)",
-        f"  {'view':<20} {'cell':>8} {'truth':>7} {'defaults':>9} {'f830ae6':>8} {'offset':>7}",
+        f"  {'view':<20} {'cell':>8} {'truth':>7} {'defaults':>9} {'f830ae6':>8} {'offset':>7}"
+        f" {'spread':>7} {'weighted':>9}",
     ]
     for pair, t in pairs:
         truth, scored = t.left
@@ -651,9 +334,10 @@ def bad_cell_table(pairs: list[tuple[Pair, Truths]]) -> list[str]:
             offset = float(pair.left[y0 : y0 + BLOCK, x0 : x0 + BLOCK].mean()) - float(
                 pair.right[y0 : y0 + BLOCK, xr : xr + BLOCK].mean()
             )
+            weighted, spread = weighted_truth(pair, int(r), int(c))
             out.append(
                 f"  {pair.name:<20} {f'{r},{c}':>8} {truth[r, c]:>7.2f} {dn[r, c]:>9.2f}"
-                f" {db[r, c]:>8.2f} {offset:>+7.1f}"
+                f" {db[r, c]:>8.2f} {offset:>+7.1f} {spread:>7.2f} {weighted:>9.2f}"
             )
     return out
 
@@ -708,7 +392,7 @@ def main(argv: list[str] | None = None) -> int:
     if cv2 is None:
         print("\nOpenCV is not installed: pip install '.[bench]' (or make bench-real)")
     print()
-    for line in [*reason_table(real), "", *column_table(real, cv2), "", *bad_cell_table(real)]:
+    for line in [*reason_table(real, cv2), "", *column_table(real, cv2), "", *bad_cell_table(real)]:
         print(line)
     print()
     for line in subpixel_table(real, "the real views"):

@@ -251,6 +251,7 @@ def test_the_pipeline_default_is_one_named_stereo_config() -> None:
         uniqueness_span="dxdy",
         lr_rule="centre",
         reject_cut_edge=False,
+        low_texture_uniqueness=0.0,
     )
     left, right = good_pair()
     outs = []
