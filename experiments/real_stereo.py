@@ -358,6 +358,46 @@ def subpixel_table(pairs: list[tuple[Pair, Truths]], label: str) -> list[str]:
     return out
 
 
+def noise_table(seeds: int = 5) -> list[str]:
+    """What sensor noise alone gives the texture and the uniqueness ratio: a flat and a
+    shaded scene (a 40 + 20 grey-level ramp) at disparity 6, independent Gaussian noise in each
+    camera; every cell of both references, the defaults with min_texture 0 (so that all are
+    matched). ``low_texture_uniqueness`` must stay below the least min/second seen here."""
+    out = ["sensor noise alone (flat / shaded scene, both references; min/second over all cells)"]
+    out.append(
+        f"  {'scene':<10} {'sigma':>6} {'texture':>8} {'least':>7} {'1st pct':>8} {'median':>7}"
+    )
+    m = ss.StereoMatcher(with_fields(ss.StereoConfig(), min_texture=0.0))
+    for shaded in (False, True):
+        for sigma in (0.5, 1.0, 1.5, 2.0, 3.0):
+            rng = np.random.default_rng(int(sigma * 10) + 100 * shaded)
+            scene = np.full((H + 8, W + 40), 120.0)
+            if shaded:
+                scene += np.linspace(0, 40, W + 40)[None, :] + np.linspace(0, 20, H + 8)[:, None]
+            ratios, textures = [], []
+            for _ in range(seeds):
+                left, right = (
+                    np.clip(
+                        np.rint(scene[4 : 4 + H, x0 : x0 + W] + rng.normal(0, sigma, (H, W))),
+                        0,
+                        255,
+                    ).astype(np.uint8)
+                    for x0 in (20, 14)
+                )
+                both = m.match_both(left, right)
+                for res in (both.left, both.right):
+                    second = np.maximum(np.asarray(res.second_sad, np.float64), 1.0)
+                    ratios.append(np.asarray(res.min_sad, np.float64).ravel() / second.ravel())
+                    textures.append(np.asarray(res.texture).ravel())
+            r, t = np.concatenate(ratios), np.concatenate(textures)
+            out.append(
+                f"  {'shaded' if shaded else 'flat':<10} {sigma:>6.1f} {float(t.mean()):>8.2f}"
+                f" {float(r.min()):>7.3f} {float(np.percentile(r, 1)):>8.3f}"
+                f" {float(np.median(r)):>7.3f}"
+            )
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     """Prints the tables; with ``--write-fixture`` writes the tests' fixture instead."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -393,6 +433,9 @@ def main(argv: list[str] | None = None) -> int:
         print("\nOpenCV is not installed: pip install '.[bench]' (or make bench-real)")
     print()
     for line in [*reason_table(real, cv2), "", *column_table(real, cv2), "", *bad_cell_table(real)]:
+        print(line)
+    print()
+    for line in noise_table():
         print(line)
     print()
     for line in subpixel_table(real, "the real views"):
