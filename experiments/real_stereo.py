@@ -2,6 +2,8 @@
 
     .venv/bin/python experiments/real_stereo.py          (or: make bench-real)
     .venv/bin/python experiments/real_stereo.py --rendered 40     (also 40 rendered pairs)
+    .venv/bin/python experiments/real_stereo.py --screen --rendered 48   (only the thresholds,
+        one at a time, on the real views and 48 rendered pairs)
     .venv/bin/python experiments/real_stereo.py --write-fixture tests/data/motorcycle_256x240.npz
     .venv/bin/python experiments/real_stereo.py --write-sequence DIR [--frames 40]   (a real pan,
         in the robot runtime's replay format, for ``python -m stereo_sketch.replay_vision``)
@@ -43,6 +45,7 @@ per-cell truth and score and the perturbations are in ``real_data.py`` beside th
 from __future__ import annotations
 
 import argparse
+import functools
 import importlib
 import sys
 from collections.abc import Callable
@@ -398,6 +401,34 @@ def noise_table(seeds: int = 5) -> list[str]:
     return out
 
 
+SCREEN: tuple[tuple[str, tuple[float, ...]], ...] = (
+    ("low_texture_uniqueness", (0.5, 0.6, 0.7, 0.8)),
+    ("min_texture", (2.0, 3.0, 4.0)),
+    ("uniqueness", (0.85, 0.9, 0.95)),
+)
+
+
+def screen_table(real: list[tuple[Pair, Truths]], rendered: list[tuple[Pair, Truths]]) -> list[str]:
+    """The defaults with one threshold moved (``--screen``): match_both, left reference on the
+    real views (as is and right image 2 px lower), both references pooled on the rendered."""
+    out = ["thresholds screened one at a time (density / bad-1 / mean err, matched cells)"]
+    for field, values in SCREEN:
+        for value in values:
+            method = native_both(with_fields(ss.StereoConfig(), **{field: value}))
+            cells = []
+            for perturb in (lambda im: im, functools.partial(shift_down, k=2)):
+                s, _ = evaluate(method, real, perturb)
+                cells.append(
+                    f"{s.density:5.1f} % {s.bad1_pct:4.1f} % {s.mean_err:.3f} {s.matched:>4}"
+                )
+            if rendered:
+                sl, sr = evaluate(method, rendered, lambda im: im)
+                s = sl.plus(sr)
+                cells.append(f"{s.density:5.1f} % {s.bad1_pct:4.2f} % {s.mean_err:.3f}")
+            out.append(f"  {field + '=' + str(value):<28} " + " | ".join(cells))
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     """Prints the tables; with ``--write-fixture`` writes the tests' fixture instead."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -406,6 +437,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--write-fixture", type=Path, help="write the whole view as a fixture")
     parser.add_argument("--write-sequence", type=Path, help="write a real pan as a recording")
     parser.add_argument("--frames", type=int, default=40, help="frames of --write-sequence")
+    parser.add_argument("--screen", action="store_true", help="only the thresholds' screen")
     args = parser.parse_args(argv)
     if args.write_sequence is not None:
         n = write_sequence(args.write_sequence, args.frames)
@@ -418,6 +450,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"wrote {args.write_fixture} ({args.write_fixture.stat().st_size} bytes)")
         return 0
     real = [(p, truths_of(p)) for p in pairs_real]
+    if args.screen:
+        rendered = [(p, truths_of(p, tr)) for p, tr in rendered_pairs(args.rendered)]
+        print("columns: real as is | real, right 2 px lower | rendered (both references)")
+        for line in screen_table(real, rendered):
+            print(line)
+        return 0
     cv2 = load_cv2()
     if cv2 is not None:
         cv2.setNumThreads(1)
