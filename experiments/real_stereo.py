@@ -423,6 +423,7 @@ def screen_table(real: list[tuple[Pair, Truths]], rendered: list[tuple[Pair, Tru
                 )
             if rendered:
                 sl, sr = evaluate(method, rendered, lambda im: im)
+                assert sr is not None
                 s = sl.plus(sr)
                 cells.append(f"{s.density:5.1f} % {s.bad1_pct:4.2f} % {s.mean_err:.3f}")
             out.append(f"  {field + '=' + str(value):<28} " + " | ".join(cells))
