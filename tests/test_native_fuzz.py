@@ -382,11 +382,12 @@ STEREO_INT = [
 ]
 MOTION_INT = ["cols", "rows", "block", "search_w", "search_h"]
 FLOAT_FIELDS = ["min_texture", "uniqueness"]
+STEREO_FLOAT = ["low_texture_uniqueness"]
 BOOL_FIELDS = ["parallel"]
 
 
 def field_values(field: str) -> st.SearchStrategy[Any]:
-    if field in FLOAT_FIELDS:
+    if field in FLOAT_FIELDS or field in STEREO_FLOAT:
         return st.one_of(floats_near(0.0, 1.0), st.sampled_from([3.0, 8.0, 0.95, *WRONG_TYPES]))
     if field in ("subpixel", "parallel"):
         return st.sampled_from([True, False, 0, 1, None, "yes"])
@@ -399,7 +400,7 @@ def field_values(field: str) -> st.SearchStrategy[Any]:
 def config_cases(draw: st.DrawFn) -> dict[str, Any]:
     kind = draw(st.sampled_from(["stereo", "motion"]))
     fields = (
-        [*STEREO_INT, *FLOAT_FIELDS, "subpixel", *BOOL_FIELDS, "kernel"]
+        [*STEREO_INT, *FLOAT_FIELDS, *STEREO_FLOAT, "subpixel", *BOOL_FIELDS, "kernel"]
         if kind == "stereo"
         else [*MOTION_INT, *FLOAT_FIELDS, *BOOL_FIELDS, "kernel"]
     )
