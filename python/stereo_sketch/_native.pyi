@@ -77,6 +77,7 @@ class StereoConfig:
     uniqueness: float
     uniqueness_span: str
     reject_cut_edge: bool
+    low_texture_uniqueness: float
     lr_tolerance: int
     lr_rule: str
     subpixel: bool
@@ -102,6 +103,7 @@ class StereoConfig:
         uniqueness: float = ...,
         uniqueness_span: str = ...,
         reject_cut_edge: bool = ...,
+        low_texture_uniqueness: float = ...,
         lr_tolerance: int = ...,
         lr_rule: str = ...,
         subpixel: bool = ...,
