@@ -14,7 +14,9 @@ actor processes for one learner (``learn/actors.py``).
 
 Files in ``--out``: ``checkpoint.npz`` (every ``--checkpoint-every`` episodes, atomically; holds
 the learner's Generator state, so ``--resume`` continues exactly), ``policy_plain.npz``,
-``policy.npz`` (the final policy, with memory when any was found), ``hidden_states.json`` and
+``policy.npz`` (the final policy, with memory when any was found; with ``--select-every`` the
+best-scoring table on the validation layouts, and ``policy_last.npz`` the final one),
+``hidden_states.json`` and
 ``report.md``, ``fig4_*.png`` (successor distribution per context of the strongest hidden
 states), ``curve.png`` (the learning curve) and ``train.json`` (summary).
 
@@ -45,6 +47,7 @@ from stereo_sketch.commands.train_config import (
 )
 from stereo_sketch.experiments.curriculum import Curriculum
 from stereo_sketch.experiments.evaluation import make_env
+from stereo_sketch.experiments.selection import ValidationSet
 from stereo_sketch.learn.policy_file import PolicyFileError
 from stereo_sketch.learn.trainer import CHECKPOINT, Interrupted, Trainer, TrainResult
 from stereo_sketch.paths import output_folder
@@ -72,7 +75,14 @@ __all__ = [
 RUN_MARKERS = (CHECKPOINT, "policy.npz", "policy_plain.npz")
 #: Every file a run writes (``--force`` removes them first, so no file of the old run is left
 #: beside the new one's, and a later ``--resume`` cannot pick up the old checkpoint).
-RUN_FILES = (*RUN_MARKERS, "hidden_states.json", "report.md", "curve.png", "train.json")
+RUN_FILES = (
+    *RUN_MARKERS,
+    "policy_last.npz",
+    "hidden_states.json",
+    "report.md",
+    "curve.png",
+    "train.json",
+)
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -125,7 +135,8 @@ def trainer_for(
     progress: bool = True,
     interrupt_after: int | None = None,
 ) -> Trainer:
-    """The :class:`Trainer` of a run: the simulator's env and, if on, the curriculum."""
+    """The :class:`Trainer` of a run: the simulator's env and, if on, the curriculum and the
+    checkpoint selection's validation set."""
     factory = TrainEnv(
         cfg.scenario, cfg.obs_mode, cfg.max_repeats, cfg.episode_primitives, cfg.position_band
     )
@@ -133,6 +144,14 @@ def trainer_for(
     if cfg.curriculum:
         env_config = trainer.env.unwrapped.config  # type: ignore[attr-defined]
         trainer.curriculum = Curriculum(cfg.scenario, cfg.curriculum_config, env_config)
+    if cfg.select_every > 0:
+        trainer.selector = ValidationSet(
+            cfg.scenario,
+            cfg.seed,
+            cfg.select_layouts,
+            factory,
+            trainer.env.unwrapped.config,  # type: ignore[attr-defined]
+        )
     trainer.summary_extra = {"curriculum_levels": cfg.curriculum_config.levels}
     return trainer
 

@@ -114,6 +114,12 @@ class TrainConfig:
         workers: actor processes (1: the online learner in this process, no actors;
             ``learn/actors.py`` says what more of them change).
         sync_every: with workers > 1, episodes each actor plays on one snapshot of the tables.
+        select_every: checkpoint selection: every that many memory-phase episodes (and at its
+            end) the greedy policy is scored on ``select_layouts`` validation layouts of the
+            run's seed, own and easy starts (``experiments/selection.py``; never the held-out
+            set), and ``policy.npz`` is the best one (``policy_last.npz`` the final table).
+            0 (the default): no selection, ``policy.npz`` is the final table.
+        select_layouts: the validation layouts of each kind (own starts, easy starts).
     """
 
     scenario: str = "paper"
@@ -139,6 +145,8 @@ class TrainConfig:
     memory_for: str = "candidates"
     workers: int = 1
     sync_every: int = 10
+    select_every: int = 0
+    select_layouts: int = 40
 
     def __post_init__(self) -> None:
         check_types(self)
@@ -154,7 +162,11 @@ class TrainConfig:
             value = getattr(self, name)
             if value is not None and value < 1:
                 raise ValueError(f"{name} must be >= 1, got {value}")
-        for name in ("max_repeats", "checkpoint_every", "workers", "sync_every"):
+        if self.select_every < 0:
+            raise ValueError(
+                f"select_every must be >= 0 (0: no selection), got {self.select_every}"
+            )
+        for name in ("max_repeats", "checkpoint_every", "workers", "sync_every", "select_layouts"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.memory_episodes < 0:
@@ -399,6 +411,19 @@ FLAGS = (
         "--sync-every",
         ("sync_every",),
         "with --workers > 1: episodes each actor plays on one snapshot of the Q table",
+        positive_int,
+    ),
+    Flag(
+        "--select-every",
+        ("select_every",),
+        "checkpoint selection: score the greedy policy on validation layouts every N "
+        "memory-phase episodes and keep the best (0: the final table)",
+        non_negative_int,
+    ),
+    Flag(
+        "--select-layouts",
+        ("select_layouts",),
+        "with --select-every: validation layouts of each kind (own and easy starts)",
         positive_int,
     ),
 )

@@ -25,6 +25,7 @@ from typing import Any, Protocol
 
 import gymnasium as gym
 import numpy as np
+from numpy.typing import NDArray
 
 from stereo_sketch.learn.episode import EpisodeStats
 from stereo_sketch.learn.memory import MemoryAugmentedStates
@@ -83,6 +84,8 @@ class TrainPlan(Protocol):
     def workers(self) -> int: ...
     @property
     def sync_every(self) -> int: ...
+    @property
+    def select_every(self) -> int: ...
     def to_json(self) -> dict[str, Any]: ...
 
 
@@ -93,6 +96,20 @@ class ResetSchedule(Protocol):
     def level(self) -> int: ...
     def __call__(self, episode: int, rng: np.random.Generator) -> dict[str, Any] | None: ...
     def observe(self, success: bool) -> None: ...
+
+
+class Selector(Protocol):
+    """Checkpoint selection: scores a greedy policy on validation episodes (the caller's, e.g.
+    ``experiments.selection.ValidationSet``); the trainer keeps the best-scoring table."""
+
+    def score(
+        self,
+        q: NDArray[np.float64],
+        memory: MemoryAugmentedStates | None,
+        cap_renews_context: bool,
+    ) -> dict[str, Any]:
+        """JSON-ready facts of the validation, with ``score`` (larger is better)."""
+        ...
 
 
 @dataclass(slots=True)
@@ -123,6 +140,9 @@ class Trainer:
         env_factory: builds the env (plain observations; the trainer adds the memory).
         out: the run's folder.
         curriculum: reset options per episode, or None for the env's own draws.
+        selector: with ``plan.select_every`` > 0, scores the greedy policy every that many
+            memory-phase episodes and at the phase's end; ``policy.npz`` is then the best
+            scoring table (ties: the later one) and ``policy_last.npz`` the final one.
         progress: a progress line on stderr.
         interrupt_after: raise :class:`Interrupted` after that many episodes of this process.
     """
@@ -134,6 +154,7 @@ class Trainer:
         out: Path,
         *,
         curriculum: ResetSchedule | None = None,
+        selector: Selector | None = None,
         progress: bool = True,
         interrupt_after: int | None = None,
     ) -> None:
@@ -141,6 +162,10 @@ class Trainer:
         self.env_factory = env_factory
         self.out = out
         self.curriculum = curriculum
+        self.selector = selector
+        #: The validation scores so far (memory-phase episode, the selector's facts).
+        self.selection: list[dict[str, Any]] = []
+        self._best_q: NDArray[np.float64] | None = None
         self.progress = progress
         self.interrupt_after = interrupt_after
         self.space = stereo_state_space()
@@ -185,6 +210,9 @@ class Trainer:
                     "phase": self.phase,
                     "report": self.report,
                     "plain_history": [asdict(h) for h in self.plain_history],
+                    "selection": self.selection,
+                    # JSON floats round-trip exactly, so a resume keeps the very table.
+                    "selected_q": None if self._best_q is None else self._best_q.tolist(),
                 },
             ),
         )
@@ -205,10 +233,14 @@ class Trainer:
             seconds = float(ck.training.get("seconds", 0.0))
             report = ck.extra.get("report")
             plain_history = [EpisodeStats(**h) for h in ck.extra.get("plain_history", [])]
+            selection = [dict(e) for e in ck.extra.get("selection", [])]
+            selected = ck.extra.get("selected_q")
+            best_q = None if selected is None else np.array(selected, dtype=np.float64)
         except (KeyError, TypeError, ValueError) as exc:
             raise PolicyFileError(f"{path}: not a usable checkpoint ({exc!r})") from exc
         self.phase, self._seconds_before = phase, seconds
         self.report, self.plain_history = report, plain_history
+        self.selection, self._best_q = selection, best_q
         self.learner = ck.to_learner()
         self.memory = ck.memory
         if ck.transitions is not None:
@@ -274,6 +306,32 @@ class Trainer:
         if self.memory is None or not self.memory.hidden_states or self.plan.memory_episodes == 0:
             return
         self._run_phase({"episodes": self.plan.memory_episodes}, record=False)
+        done = self.learner.episodes_done - self.learner.schedule_start
+        if self._selecting and (not self.selection or self.selection[-1]["episode"] != done):
+            self._select(done)  # the phase's end (a time box may stop between the points)
+
+    @property
+    def _selecting(self) -> bool:
+        return self.selector is not None and self.plan.select_every > 0
+
+    def _select(self, episode: int) -> None:
+        """Score the current greedy policy; keep its table when it is the best so far."""
+        assert self.selector is not None
+        learner = self.learner
+        facts = self.selector.score(learner.q, self.memory, learner.config.cap_renews_context)
+        entry = {"episode": episode, **facts}
+        best = max((e["score"] for e in self.selection), default=None)
+        self.selection.append(entry)
+        if best is None or entry["score"] >= best:
+            self._best_q = learner.q.copy()
+
+    @property
+    def selected(self) -> dict[str, Any] | None:
+        """The validation entry of the table kept (the last of the best scores)."""
+        if not self.selection:
+            return None
+        best = max(e["score"] for e in self.selection)
+        return [e for e in self.selection if e["score"] == best][-1]
 
     def run(self) -> TrainResult:
         """The phases not done yet, then the final files; see ``commands.train``."""
@@ -311,7 +369,10 @@ class Trainer:
                 self.curriculum.observe(stats.success)
             if bar is not None:
                 bar(stats, learner.episodes_done - phase_start)
-            if (learner.episodes_done - phase_start) % self.plan.checkpoint_every == 0:
+            done = learner.episodes_done - phase_start
+            if not record and self._selecting and done % self.plan.select_every == 0:
+                self._select(done)  # before the checkpoint, which then holds it
+            if done % self.plan.checkpoint_every == 0:
                 # Actors' runs resume exactly only from a round's end.
                 due = parallel
                 if not parallel:
@@ -417,8 +478,8 @@ class Trainer:
         history = self.plain_history + [h for h in learner.history if h.episode >= plain_n]
         seconds = self.elapsed()
         with_memory = memory is not None and bool(memory.hidden_states)
-        final = write_policy(
-            out / "policy.npz",
+        selected = self.selected if with_memory else None
+        written = (
             PolicyFile.from_learner(
                 learner,
                 state_space=self.space,
@@ -428,11 +489,28 @@ class Trainer:
                 checkpoint=False,
             )
             if with_memory
-            else read_policy(out / "policy_plain.npz"),
+            else read_policy(out / "policy_plain.npz")
         )
+        if selected is not None and self._best_q is not None:
+            # The final table stays beside the chosen one, for comparison.
+            write_policy(out / "policy_last.npz", written)
+            chosen = PolicyFile.from_learner(
+                learner,
+                state_space=self.space,
+                memory=memory,
+                config=self.plan.to_json(),
+                training={
+                    **self._training_meta(),
+                    "selection": {"chosen": selected, "log": self.selection},
+                },
+                checkpoint=False,
+            )
+            chosen.q = self._best_q
+            written = chosen
+        final = write_policy(out / "policy.npz", written)
         marks = [(plain_n, "memory")] if with_memory else []
         write_bytes_atomic(out / "curve.png", learning_curve_png(history, marks=marks))
-        last = history[-1000:]
+        tail = history[-1000:]
         summary = {
             "config": self.plan.to_json(),
             "seconds": seconds,
@@ -443,10 +521,11 @@ class Trainer:
             "augmented_states": memory.n_augmented if memory is not None else N_STATES,
             "curriculum_level": None if self.curriculum is None else self.curriculum.level,
             **self.summary_extra,
-            "final_success_rate_last_1000": float(np.mean([h.success for h in last]))
+            "selection": None if selected is None else {"chosen": selected, "log": self.selection},
+            "final_success_rate_last_1000": float(np.mean([h.success for h in tail]))
             if history
             else float("nan"),
-            "final_collision_rate_last_1000": float(np.mean([h.collision for h in last]))
+            "final_collision_rate_last_1000": float(np.mean([h.collision for h in tail]))
             if history
             else float("nan"),
         }
