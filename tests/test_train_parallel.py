@@ -146,3 +146,19 @@ def test_train_with_two_workers_is_reproducible_and_resumes_exactly(
     ja = json.loads((whole / "train.json").read_text())
     jc = json.loads((split / "train.json").read_text())
     assert ja["episodes"] == jc["episodes"] == 24 + (12 if a.memory is not None else 0)
+
+
+@pytest.mark.slow
+def test_checkpoint_selection_with_two_workers_leaves_the_learning_alone(tmp_path: Path) -> None:
+    # 80 plain episodes: enough for this seed's hidden states, so the memory phase runs.
+    args = [*SHORT, "--episodes", "80"]
+    plain, selected = tmp_path / "plain", tmp_path / "selected"
+    assert main(["train", *args, "--out", str(plain)]) == 0
+    assert main(["train", *args, "--select-every", "6", "--select-layouts", "1",
+                 "--out", str(selected)]) == 0  # fmt: skip
+    a, last = read_policy(plain / "policy.npz"), read_policy(selected / "policy_last.npz")
+    assert a.memory is not None, "no hidden state: the memory phase and the selection did not run"
+    np.testing.assert_array_equal(a.q, last.q)
+    np.testing.assert_array_equal(a.visits, last.visits)
+    log = json.loads((selected / "train.json").read_text())["selection"]["log"]
+    assert [e["episode"] for e in log] == [6, 12]
