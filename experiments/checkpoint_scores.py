@@ -1,6 +1,6 @@
 """The greedy policy of each saved table: its validation score and its held-out success.
 
-    .venv/bin/python experiments/checkpoint_scores.py FILE [FILE ...] [--count 100]
+    .venv/bin/python experiments/checkpoint_scores.py FILE [FILE ...] [--count 100 (0: none)]
         [--validation 40] [--json F]
 
 Each FILE is a policy or a checkpoint (``train``'s ``checkpoint.npz``, copied as the run goes,
@@ -52,6 +52,8 @@ def scores(path: Path, count: int, validation: int) -> dict[str, Any]:
         "memory_episode": episode,
         "validation": check.score(policy.q, policy.memory, policy.cap_renews_context),
     }
+    if count == 0:
+        return row
     env = policy_env(policy, scenario, "oracle")
     layouts = heldout_layouts(scenario, count)
     for kind, lays in (("own", layouts), ("easy", easy_starts(layouts))):
@@ -60,18 +62,24 @@ def scores(path: Path, count: int, validation: int) -> dict[str, Any]:
     return row
 
 
+def _rate(summary: dict[str, Any] | None) -> str:
+    if summary is None:
+        return "-"
+    return f"{summary['success_rate']['value']:.2f} / {summary['collision_rate']['value']:.2f}"
+
+
 def main(argv: list[str] | None = None) -> int:
     """Print the table (and write ``--json``)."""
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("files", nargs="+", type=Path, help="policy or checkpoint files")
-    p.add_argument("--count", type=int, default=100, help="held-out layouts (default 100)")
+    p.add_argument("--count", type=int, default=100, help="held-out layouts (default 100; 0: none)")
     p.add_argument(
         "--validation", type=int, default=40, help="validation layouts of each kind (default 40)"
     )
     p.add_argument("--json", type=Path, help="write the rows here")
     args = p.parse_args(argv)
-    if args.count < 1 or args.validation < 1:
-        p.error("--count and --validation must be >= 1")
+    if args.count < 0 or args.validation < 1:
+        p.error("--count must be >= 0 and --validation >= 1")
     rows = []
     print(
         "| file | memory episode | validation own / easy / collisions "
@@ -81,13 +89,11 @@ def main(argv: list[str] | None = None) -> int:
     for path in args.files:
         row = scores(path, args.count, args.validation)
         rows.append(row)
-        v, own, easy = row["validation"], row["own"], row["easy"]
+        v = row["validation"]
         ep = "-" if row["memory_episode"] is None else row["memory_episode"]
         print(
             f"| {path.name} | {ep} | {v['own']} / {v['easy']} / {v['collisions']} of "
-            f"{v['layouts']} each | {own['success_rate']['value']:.2f} / "
-            f"{own['collision_rate']['value']:.2f} | {easy['success_rate']['value']:.2f} / "
-            f"{easy['collision_rate']['value']:.2f} |",
+            f"{v['layouts']} each | {_rate(row.get('own'))} | {_rate(row.get('easy'))} |",
             flush=True,
         )
     if args.json is not None:
