@@ -557,6 +557,18 @@ def summarise(sequences: list[list[ImageFrame]], camera: CameraConfig) -> dict[s
     }
 
 
+def appearance_confusions(log: EpisodeLog) -> dict[str, int]:
+    """One episode's appearance errors (true→seen, both images, where both see the target): to
+    find which episodes a kind's confusions come from."""
+    counts: Counter[str] = Counter()
+    for frame in (f for s in SIDES for f in log.images[s]):
+        truth, seen = frame.truth, frame.seen
+        if truth.lost is None and seen.lost is None and truth.appearance != seen.appearance:
+            assert truth.appearance is not None and seen.appearance is not None
+            counts[f"{truth.appearance.short}→{seen.appearance.short}"] += 1
+    return dict(counts.most_common())
+
+
 def episodes_summary(logs: list[EpisodeLog]) -> dict[str, Any]:
     """Outcomes, lengths and the frames where only the vision saw the goal."""
     outcomes = Counter(e.outcome for e in logs)
@@ -652,7 +664,12 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             **episodes_summary(log.episodes),
             "seconds": round(time.perf_counter() - start, 1),
             "per_episode": [
-                {"layout": e.layout, "outcome": e.outcome, "primitives": e.primitives}
+                {
+                    "layout": e.layout,
+                    "outcome": e.outcome,
+                    "primitives": e.primitives,
+                    "appearance_confusions": appearance_confusions(e),
+                }
                 for e in log.episodes
             ],
         }

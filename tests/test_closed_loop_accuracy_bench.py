@@ -171,6 +171,8 @@ def test_a_tiny_run_of_every_kind(
         assert k["images"] == 2 * frames
         assert all(e["primitives"] <= 30 for e in episodes)
         assert sum(k["outcomes"].values()) == 2
+        for confusion, n in k["appearance_confusions"].items():  # the episodes' add up
+            assert sum(e["appearance_confusions"].get(confusion, 0) for e in episodes) == n
     assert r["kinds"]["scripted"]["outcomes"] == {"truncated": 2}
     printed = capsys.readouterr().out
     assert "whole per-image status" in printed and "wrong frames in runs > 20" in printed
