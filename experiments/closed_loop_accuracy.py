@@ -489,9 +489,9 @@ def summarise(sequences: list[list[ImageFrame]], camera: CameraConfig) -> dict[s
                 c["appearance"] += truth.appearance == seen.appearance
                 c["position"] += truth.position == seen.position
                 c["disparity"] += truth.disparity == seen.disparity
-                if truth.appearance != seen.appearance:
-                    assert truth.appearance is not None and seen.appearance is not None
-                    confusions[f"{truth.appearance.short}→{seen.appearance.short}"] += 1
+                confusion = appearance_confusion(f)
+                if confusion is not None:
+                    confusions[confusion] += 1
                 out = _outward(f, camera.width)
                 if out is not None and f.truth_disp is not None:
                     (outward_near if f.truth_disp >= near_px else outward_rest).append(out)
@@ -557,16 +557,20 @@ def summarise(sequences: list[list[ImageFrame]], camera: CameraConfig) -> dict[s
     }
 
 
+def appearance_confusion(frame: ImageFrame) -> str | None:
+    """``true→seen`` of an image where both see the target and their appearances differ."""
+    truth, seen = frame.truth, frame.seen
+    if truth.lost is not None or seen.lost is not None or truth.appearance == seen.appearance:
+        return None
+    assert truth.appearance is not None and seen.appearance is not None
+    return f"{truth.appearance.short}→{seen.appearance.short}"
+
+
 def appearance_confusions(log: EpisodeLog) -> dict[str, int]:
-    """One episode's appearance errors (true→seen, both images, where both see the target): to
-    find which episodes a kind's confusions come from."""
-    counts: Counter[str] = Counter()
-    for frame in (f for s in SIDES for f in log.images[s]):
-        truth, seen = frame.truth, frame.seen
-        if truth.lost is None and seen.lost is None and truth.appearance != seen.appearance:
-            assert truth.appearance is not None and seen.appearance is not None
-            counts[f"{truth.appearance.short}→{seen.appearance.short}"] += 1
-    return dict(counts.most_common())
+    """One episode's appearance errors (both images): to find which episodes a kind's
+    confusions come from."""
+    counts = Counter(appearance_confusion(f) for s in SIDES for f in log.images[s])
+    return {k: n for k, n in counts.most_common() if k is not None}
 
 
 def episodes_summary(logs: list[EpisodeLog]) -> dict[str, Any]:
