@@ -8,7 +8,11 @@
 Each round runs :func:`vision_step.run` (native renderer, the same seeded episodes) once on
 each tree, each in a fresh interpreter whose ``stereo_sketch`` comes from that tree, in turn
 (baseline, this tree, baseline, ...), so the machine's load falls on both alike. The
-observations must be the same on both (the images are byte-identical, so the states are).
+observations must be the same on both (the images are byte-identical, so the states are),
+unless ``--allow-different-states``: against a baseline from before a change of the vision's
+behaviour (a tracker or judgment fix) the same scripted actions give other states, and where
+the vision ends an episode (a goal it sees) the two trees' episodes end apart; the bench then
+prints the share of steps whose state differs, so the ratio is read knowing that.
 Rows: env steps/s (median over the rounds, CPU time) and the mean CPU time per call of the
 render pair, the pipeline step and the oracle geometry; the ratio is what to quote.
 
@@ -65,6 +69,11 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=400, help="env steps per tree and round")
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument(
+        "--allow-different-states",
+        action="store_true",
+        help="report, not refuse, states that differ (a baseline with other vision behaviour)",
+    )
     args = ap.parse_args()
     trees = {"baseline": args.baseline.resolve(), "this tree": OURS}
     native = {"baseline": args.baseline_renderer == "native", "this tree": True}
@@ -73,7 +82,14 @@ def main() -> None:
         for name, tree in trees.items():
             runs[name].append(measure(tree, args.steps, args.seed, native[name]))
         if runs["baseline"][-1]["obs"] != runs["this tree"][-1]["obs"]:
-            raise SystemExit("the two trees saw different states")
+            if not args.allow_different_states:
+                raise SystemExit(
+                    "the two trees saw different states (--allow-different-states to "
+                    "compare them anyway)"
+                )
+    first_base: list[int] = runs["baseline"][0]["obs"]  # type: ignore[assignment]
+    first_ours: list[int] = runs["this tree"][0]["obs"]  # type: ignore[assignment]
+    differing = sum(a != b for a, b in zip(first_base, first_ours, strict=True))
     print(
         f"vision-mode env steps, {args.steps} steps x {args.rounds} rounds (CPU time), "
         f"baseline renderer {args.baseline_renderer}"
@@ -89,6 +105,7 @@ def main() -> None:
         cells = "  ".join(f"{k} {v * 1e3:.3f} ms" for k, v in parts.items())
         print(f"  {name:<10} {rate[name]:7.1f} steps/s  {cells}")
     print(f"  ratio      {rate['this tree'] / rate['baseline']:.2f}x")
+    print(f"  states that differ: {differing} of {args.steps} steps")
 
 
 if __name__ == "__main__":
