@@ -16,6 +16,13 @@ prints the share of steps whose state differs, so the ratio is read knowing that
 Rows: env steps/s (median over the rounds, CPU time) and the mean CPU time per call of the
 render pair, the pipeline step and the oracle geometry; the ratio is what to quote.
 
+``--plain`` times only whole ``env.step`` calls through the env's public API (no per-part rows),
+on layouts each tree's env draws itself from ``reset(seed=seed + episode)``, so it also runs on
+trees older than this bench (the tree issue 18 was filed on, 8e3b3f3, whose scenario was the
+4 x 4 m arena: the layouts differ, so its states are not compared). The images of the two
+trees then differ; the steps are the same kind of work (a 256 x 240 pair rendered, the
+pipeline stepped on it, the oracle's status), and the ratio is read as such.
+
 ``--baseline-renderer numpy`` runs the baseline with its numpy renderer (the reference path,
 the code before the native caster), so the ratio is the whole of the vision step's speed-up:
 the native caster and every cut since, against the baseline tree as it was before them.
@@ -44,11 +51,37 @@ means = {{k: sum(v) / len(v) for k, v in parts.items() if v}}
 print(json.dumps({{"per_step": s, "parts": means, "obs": obs}}))
 """
 
+CHILD_PLAIN = """
+import json, sys, time
+sys.path[:0] = [{tree!r}]
+import numpy as np
+import stereo_sketch
+from stereo_sketch.sim.env import StereoSketchEnv
+assert stereo_sketch.__file__.startswith({tree!r}), stereo_sketch.__file__
+def run(steps):
+    env = StereoSketchEnv(scenario="paper", obs_mode="vision")
+    actions = np.random.default_rng({seed}).integers(0, 9, size=steps)
+    episode = 0
+    env.reset(seed={seed})
+    t = time.process_time()
+    for a in actions:
+        _, _, terminated, truncated, _ = env.step(int(a))
+        if terminated or truncated:
+            episode += 1
+            env.reset(seed={seed} + episode)
+    return (time.process_time() - t) / steps
+run(20)  # warm the caches (textures, ray tables)
+print(json.dumps({{"per_step": run({steps}), "parts": {{}}, "obs": []}}))
+"""
 
-def measure(tree: Path, steps: int, seed: int, native: bool = True) -> dict[str, object]:
+
+def measure(
+    tree: Path, steps: int, seed: int, native: bool = True, plain: bool = False
+) -> dict[str, object]:
     """One run of ``steps`` env steps on ``tree``'s package, in a fresh interpreter, with its
     native renderer or its numpy one."""
-    code = CHILD.format(tree=str(tree), benches=str(HERE), steps=steps, seed=seed, native=native)
+    child = CHILD_PLAIN if plain else CHILD
+    code = child.format(tree=str(tree), benches=str(HERE), steps=steps, seed=seed, native=native)
     out = subprocess.run(
         [sys.executable, "-c", code], check=True, capture_output=True, text=True
     ).stdout
@@ -74,13 +107,22 @@ def main() -> None:
         action="store_true",
         help="report, not refuse, states that differ (a baseline with other vision behaviour)",
     )
+    ap.add_argument(
+        "--plain",
+        action="store_true",
+        help="whole env steps on each tree's own drawn layouts (trees older than this bench)",
+    )
     args = ap.parse_args()
+    if args.plain and args.baseline_renderer == "numpy":
+        raise SystemExit("--plain runs each tree's default renderer; leave out --baseline-renderer")
     trees = {"baseline": args.baseline.resolve(), "this tree": OURS}
     native = {"baseline": args.baseline_renderer == "native", "this tree": True}
     runs: dict[str, list[dict[str, object]]] = {name: [] for name in trees}
     for _ in range(args.rounds):
         for name, tree in trees.items():
-            runs[name].append(measure(tree, args.steps, args.seed, native[name]))
+            runs[name].append(measure(tree, args.steps, args.seed, native[name], args.plain))
+        if args.plain:
+            continue
         if runs["baseline"][-1]["obs"] != runs["this tree"][-1]["obs"]:
             if not args.allow_different_states:
                 raise SystemExit(
@@ -90,10 +132,12 @@ def main() -> None:
     first_base: list[int] = runs["baseline"][0]["obs"]  # type: ignore[assignment]
     first_ours: list[int] = runs["this tree"][0]["obs"]  # type: ignore[assignment]
     differing = sum(a != b for a, b in zip(first_base, first_ours, strict=True))
-    print(
-        f"vision-mode env steps, {args.steps} steps x {args.rounds} rounds (CPU time), "
-        f"baseline renderer {args.baseline_renderer}"
+    kind = (
+        "each tree's own layouts and renderer"
+        if args.plain
+        else (f"baseline renderer {args.baseline_renderer}")
     )
+    print(f"vision-mode env steps, {args.steps} steps x {args.rounds} rounds (CPU time), {kind}")
     rate = {}
     for name, results in runs.items():
         per = statistics.median(float(r["per_step"]) for r in results)  # type: ignore[arg-type]
@@ -101,11 +145,13 @@ def main() -> None:
         parts = {
             k: statistics.mean(float(r["parts"][k]) for r in results)  # type: ignore[index]
             for k in ("render", "pipeline", "geometry")
+            if not args.plain
         }
         cells = "  ".join(f"{k} {v * 1e3:.3f} ms" for k, v in parts.items())
         print(f"  {name:<10} {rate[name]:7.1f} steps/s  {cells}")
     print(f"  ratio      {rate['this tree'] / rate['baseline']:.2f}x")
-    print(f"  states that differ: {differing} of {args.steps} steps")
+    if not args.plain:
+        print(f"  states that differ: {differing} of {args.steps} steps")
 
 
 if __name__ == "__main__":
