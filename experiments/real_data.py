@@ -1,5 +1,6 @@
 """The real pairs of ``experiments/real_stereo.py`` and how they are scored: Middlebury 2014
-*Motorcycle* (scikit-image's wheel) cut into 256×240 views and cached, the rendered pairs with
+*Motorcycle* (scikit-image's wheel) and Middlebury 2006 *Aloe* (OpenCV's sample data, as
+Debian's ``opencv-doc`` ships it) cut into 256×240 views and cached, the rendered pairs with
 their exact truth, the per-cell truth and score, the right-image perturbations, the tests'
 fixture and a real pan in the runtime's replay format. The scoring rules are in
 ``real_stereo.py``'s docstring."""
@@ -9,6 +10,10 @@ from __future__ import annotations
 import functools
 import importlib
 import io
+import shutil
+import subprocess
+import tarfile
+import tempfile
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -55,6 +60,23 @@ VIEWS = (
 )
 
 
+# Aloe is 1282×1110 (disparities 43–211 px): the whole scene (its middle 1184 columns) at
+# 240/1110, then the four corner crops at 0.3 and at 0.25 (disparities up to 63 and 53 px).
+ALOE_VIEWS = (
+    View("aloe whole x0.22", 240 / 1110, 49, 0),
+    *(
+        View(f"aloe {corner} x{scale:g}", scale, x0, y0)
+        for scale, (right, bottom) in ((0.3, (429, 310)), (0.25, (258, 150)))
+        for corner, x0, y0 in (
+            ("top-left", 0, 0),
+            ("bottom-left", 0, bottom),
+            ("top-right", right, 0),
+            ("bottom-right", right, bottom),
+        )
+    ),
+)
+
+
 @dataclass
 class Pair:
     """A rectified 256×240 grey pair and the left image's ground-truth disparity (NaN unknown)."""
@@ -63,6 +85,7 @@ class Pair:
     left: Grey
     right: Grey
     truth_left: Disp
+    source: str = "Motorcycle"
 
     @property
     def truth_right(self) -> Disp:
@@ -96,6 +119,56 @@ def load_source() -> tuple[Grey, Grey, Disp]:
     left, right, disp = data.stereo_motorcycle()
     grey = [np.asarray(PilImage.fromarray(im).convert("L")) for im in (left, right)]
     return grey[0], grey[1], np.asarray(disp, np.float32)
+
+
+ALOE_FILES = ("aloeL.jpg", "aloeR.jpg", "aloeGT.png")
+ALOE_PACKAGE = "opencv-doc"  # Debian's: OpenCV's samples/data, Aloe among them
+ALOE_INSTALLED = Path("/usr/share/doc/opencv-doc/examples/data")
+
+
+def aloe_folder(cache: Path) -> Path:
+    """A folder holding Aloe's three files: the installed ``opencv-doc`` package's, or the
+    cache's, filled once from that package (``apt-get download``; only the three files are
+    kept). SystemExit with what to do when neither works."""
+    for folder in (ALOE_INSTALLED, cache / "aloe"):
+        if all((folder / f).is_file() for f in ALOE_FILES):
+            return folder
+    out = cache / "aloe"
+    out.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        try:
+            subprocess.run(
+                ["apt-get", "download", ALOE_PACKAGE], cwd=tmp, check=True, capture_output=True
+            )
+            (deb,) = Path(tmp).glob(f"{ALOE_PACKAGE}_*.deb")
+            with subprocess.Popen(
+                ["dpkg-deb", "--fsys-tarfile", str(deb)], stdout=subprocess.PIPE
+            ) as proc:
+                assert proc.stdout is not None
+                with tarfile.open(fileobj=proc.stdout, mode="r|") as tar:
+                    for member in tar:
+                        name = Path(member.name).name
+                        if member.isfile() and name in ALOE_FILES:
+                            src = tar.extractfile(member)
+                            assert src is not None
+                            with src, (out / name).open("wb") as dst:
+                                shutil.copyfileobj(src, dst)
+        except (OSError, ValueError, subprocess.CalledProcessError) as exc:
+            raise SystemExit(
+                f"the Aloe pair comes from Debian's {ALOE_PACKAGE} package ({exc}):"
+                f" apt-get install {ALOE_PACKAGE}, or pass --no-aloe"
+            ) from None
+    if not all((out / f).is_file() for f in ALOE_FILES):
+        raise SystemExit(f"{ALOE_PACKAGE} did not hold {', '.join(ALOE_FILES)}")
+    return out
+
+
+def load_aloe(cache: Path) -> tuple[Grey, Grey, Disp]:
+    """Middlebury 2006 Aloe (full size; the left image's truth in whole px, 0 unknown)."""
+    folder = aloe_folder(cache)
+    grey = [np.asarray(PilImage.open(folder / f).convert("L")) for f in ALOE_FILES[:2]]
+    gt = np.asarray(PilImage.open(folder / ALOE_FILES[2]), np.float32)
+    return grey[0], grey[1], np.where(gt > 0, gt, np.nan).astype(np.float32)
 
 
 def _resize_grey(image: Grey, size: tuple[int, int]) -> Grey:
@@ -147,22 +220,35 @@ def save_pair(pair: Pair, path: Path) -> None:
     )
 
 
-def load_pair(path: Path) -> Pair:
+def load_pair(path: Path, source: str = "Motorcycle") -> Pair:
     """Reads a pair written by :func:`save_pair`."""
     with np.load(path) as z:
         t = z["truth16"].astype(np.float32)
         truth = np.where(t > 0, (t - 1) / 16, np.nan).astype(np.float32)
-        return Pair(str(z["name"]), z["left"], z["right"], truth)
+        return Pair(str(z["name"]), z["left"], z["right"], truth, source)
 
 
-def real_pairs(cache: Path) -> list[Pair]:
-    """The views of :data:`VIEWS`, from the cache when it has them."""
-    paths = [cache / f"motorcycle_{i}.npz" for i in range(len(VIEWS))]
+def _cached_views(
+    cache: Path,
+    source: str,
+    views: tuple[View, ...],
+    load: Callable[[], tuple[Grey, Grey, Disp]],
+) -> list[Pair]:
+    paths = [cache / f"{source.lower()}_{i}.npz" for i in range(len(views))]
     if not all(p.exists() for p in paths):
-        left, right, truth = load_source()
-        for view, path in zip(VIEWS, paths, strict=True):
+        left, right, truth = load()
+        for view, path in zip(views, paths, strict=True):
             save_pair(make_view(left, right, truth, view), path)
-    return [load_pair(p) for p in paths]
+    return [load_pair(p, source) for p in paths]
+
+
+def real_pairs(cache: Path, aloe: bool = True) -> list[Pair]:
+    """The views of :data:`VIEWS` (Motorcycle) and, with ``aloe``, :data:`ALOE_VIEWS`, from
+    the cache when it has them."""
+    out = _cached_views(cache, "Motorcycle", VIEWS, load_source)
+    if aloe:
+        out += _cached_views(cache, "Aloe", ALOE_VIEWS, functools.partial(load_aloe, cache))
+    return out
 
 
 def write_sequence(folder: Path, frames: int, step_px: int = 8) -> int:

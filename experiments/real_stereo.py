@@ -10,9 +10,16 @@
 
 The pairs: Middlebury 2014's *Motorcycle* (Scharstein et al., GCPR 2014), as scikit-image ships
 it inside its wheel (``skimage.data.stereo_motorcycle()``: 741×500, left-image ground truth,
-NaN where unknown; no download). One scene, so the bench cuts it into several 256×240 views:
-the whole scene scaled by 0.48 and crops of it at scales 0.75 and 1 (disparities 3.5–29 px,
-5–45 px and 7–60 px). The views are cached as ``.npz`` under ``--cache`` (made once).
+NaN where unknown; no download), cut into seven 256×240 views: the whole scene scaled by 0.48
+and crops of it at scales 0.75 and 1 (disparities 3.5–29 px, 5–45 px and 7–60 px). And
+Middlebury 2006's *Aloe* (Hirschmüller & Scharstein, CVPR 2007), as OpenCV's sample data ships
+it (``aloeL.jpg``, ``aloeR.jpg``, ``aloeGT.png``: 1282×1110, JPEG images, the left image's truth
+in whole px, 0 unknown) in Debian's ``opencv-doc`` package: read where that package is
+installed, else fetched once with ``apt-get download`` (no PyPI package ships a second pair
+with dense truth inside its files); nine views: the whole scene at 0.22 and its four corners at
+0.3 and at 0.25 (disparities 9–45, 13–63 and 11–53 px). ``--no-aloe`` leaves it out. The views
+are cached as ``.npz`` under ``--cache`` (made once). The tables are printed per pair and
+pooled.
 
 Scoring, per fine cell of the 16×10 grid (rows 40..199; the same cells for every method):
 
@@ -156,21 +163,39 @@ def opencv_sgbm(cv2: Any) -> Method:
     return run
 
 
-def evaluate(
+Scores = tuple[Score, Score | None]
+
+
+def evaluate_groups(
     method: Method,
     pairs: list[tuple[Pair, Truths]],
     perturb: Callable[[Grey], Grey],
-) -> tuple[Score, Score | None]:
-    """Scores of one method over the pairs with the right image perturbed."""
-    sl, sr = Score(), Score()
+) -> dict[str, Scores]:
+    """Scores of one method with the right image perturbed, per source pair and pooled
+    (``"pooled"``, last)."""
+    out: dict[str, tuple[Score, Score]] = {}
     has_right = False
     for pair, t in pairs:
+        sl, sr = out.setdefault(pair.source, (Score(), Score()))
         dl, dr = method(pair.left, perturb(pair.right))
         sl.add(dl, *t.left)
         if dr is not None:
             has_right = True
             sr.add(dr, *t.right)
-    return sl, (sr if has_right else None)
+    pl, pr = Score(), Score()
+    for sl, sr in out.values():
+        pl, pr = pl.plus(sl), pr.plus(sr)
+    out["pooled"] = (pl, pr)
+    return {k: (sl, sr if has_right else None) for k, (sl, sr) in out.items()}
+
+
+def evaluate(
+    method: Method,
+    pairs: list[tuple[Pair, Truths]],
+    perturb: Callable[[Grey], Grey],
+) -> Scores:
+    """Scores of one method over all the pairs with the right image perturbed."""
+    return evaluate_groups(method, pairs, perturb)["pooled"]
 
 
 # The matching rules as they were before issue 17's third step (commit f830ae6's defaults):
@@ -229,21 +254,27 @@ def fmt(name: str, s: Score) -> str:
 
 
 def table(pairs: list[tuple[Pair, Truths]], rows: list[tuple[str, Method]]) -> list[str]:
-    """The whole table, one block of lines per condition."""
+    """The whole table, per source pair and pooled, one block of lines per condition."""
     head = (
         f"  {'method':<50} {'density':>8} {'x >= 64':>8} {'bad-1':>8} {'bad-2':>8}"
         f" {'mean err':>8}   cells"
     )
-    out = [head, "  " + "-" * (len(head) - 2)]
+    blocks: dict[str, list[str]] = {}
     for cname, perturb in conditions():
-        out.append(cname)
+        for block in blocks.values():
+            block.append(cname)
         for mname, method in rows:
-            sl, sr = evaluate(method, pairs, perturb)
-            if sr is None:
-                out.append(fmt(mname, sl))
-            else:
-                out.append(fmt(mname + ", left ref", sl))
-                out.append(fmt(mname + ", right ref", sr))
+            for group, (sl, sr) in evaluate_groups(method, pairs, perturb).items():
+                block = blocks.setdefault(group, [cname])
+                if sr is None:
+                    block.append(fmt(mname, sl))
+                else:
+                    block.append(fmt(mname + ", left ref", sl))
+                    block.append(fmt(mname + ", right ref", sr))
+    out: list[str] = []
+    for group, block in blocks.items():
+        title = "all pairs pooled" if group == "pooled" else group
+        out += [f"== {title}", head, "  " + "-" * (len(head) - 2), *block, ""]
     return out
 
 
@@ -314,22 +345,26 @@ def weighted_truth(pair: Pair, r: int, c: int) -> tuple[float, float]:
     return float(np.sum(weights * t[known]) / np.sum(weights)), float(hi - lo)
 
 
-def bad_cell_table(pairs: list[tuple[Pair, Truths]]) -> list[str]:
+def bad_cell_table(pairs: list[tuple[Pair, Truths]], cv2: Any | None) -> list[str]:
     """The scored cells that the defaults or f830ae6's rules (match_both, left reference) get
-    more than 1 px wrong, with the brightness offset between the cameras on the cell (the
-    template's mean minus the mean of the right block at the rounded true disparity), the
-    spread of the cell's truth and its truth weighted by the x-gradient (weighted_truth)."""
+    more than 1 px wrong, with the defaults' dy, StereoBM's cell, the brightness offset between
+    the cameras on the cell (the template's mean minus the mean of the right block at the
+    rounded true disparity), the spread of the cell's truth and its truth weighted by the
+    x-gradient (weighted_truth)."""
     now = ss.StereoMatcher(ss.StereoConfig())
     before = ss.StereoMatcher(with_fields(ss.StereoConfig(), **EARLIER))
+    bm = opencv_bm(cv2) if cv2 is not None else None
     out = [
         "the cells more than 1 px wrong (left reference; NaN: not matched)",
-        f"  {'view':<20} {'cell':>8} {'truth':>7} {'defaults':>9} {'f830ae6':>8} {'offset':>7}"
-        f" {'spread':>7} {'weighted':>9}",
+        f"  {'view':<24} {'cell':>6} {'truth':>7} {'defaults':>9} {'dy':>4} {'f830ae6':>8}"
+        f" {'BM':>7} {'offset':>7} {'spread':>7} {'weighted':>9}",
     ]
     for pair, t in pairs:
         truth, scored = t.left
-        dn = np.asarray(now.match_both(pair.left, pair.right).left.disparity)
+        both = now.match_both(pair.left, pair.right)
+        dn, dy = np.asarray(both.left.disparity), np.asarray(both.left.dy)
         db = np.asarray(before.match_both(pair.left, pair.right).left.disparity)
+        dbm = bm(pair.left, pair.right)[0] if bm is not None else np.full_like(dn, np.nan)
         bad = scored & ((np.abs(dn - truth) > 1.0) | (np.abs(db - truth) > 1.0))
         for r, c in zip(*np.nonzero(bad), strict=True):
             y0, x0 = MARGIN_Y + BLOCK * r, BLOCK * c
@@ -339,8 +374,9 @@ def bad_cell_table(pairs: list[tuple[Pair, Truths]]) -> list[str]:
             )
             weighted, spread = weighted_truth(pair, int(r), int(c))
             out.append(
-                f"  {pair.name:<20} {f'{r},{c}':>8} {truth[r, c]:>7.2f} {dn[r, c]:>9.2f}"
-                f" {db[r, c]:>8.2f} {offset:>+7.1f} {spread:>7.2f} {weighted:>9.2f}"
+                f"  {pair.name:<24} {f'{r},{c}':>6} {truth[r, c]:>7.2f} {dn[r, c]:>9.2f}"
+                f" {int(dy[r, c]):>4} {db[r, c]:>8.2f} {dbm[r, c]:>7.2f} {offset:>+7.1f}"
+                f" {spread:>7.2f} {weighted:>9.2f}"
             )
     return out
 
@@ -439,13 +475,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--write-sequence", type=Path, help="write a real pan as a recording")
     parser.add_argument("--frames", type=int, default=40, help="frames of --write-sequence")
     parser.add_argument("--screen", action="store_true", help="only the thresholds' screen")
+    parser.add_argument("--no-aloe", action="store_true", help="Motorcycle's views alone")
     args = parser.parse_args(argv)
     if args.write_sequence is not None:
         n = write_sequence(args.write_sequence, args.frames)
         print(f"wrote {n} frames to {args.write_sequence}")
         return 0
 
-    pairs_real = real_pairs(args.cache)
+    pairs_real = real_pairs(args.cache, aloe=not args.no_aloe)
     if args.write_fixture is not None:
         save_fixture(pairs_real[0], args.write_fixture)
         print(f"wrote {args.write_fixture} ({args.write_fixture.stat().st_size} bytes)")
@@ -460,18 +497,24 @@ def main(argv: list[str] | None = None) -> int:
     cv2 = load_cv2()
     if cv2 is not None:
         cv2.setNumThreads(1)
-    n_cells = sum(int(t.left[1].sum()) for _, t in real)
-    print(
-        f"Middlebury 2014 Motorcycle (scikit-image), {len(real)} views at {W}x{H},"
-        f" {n_cells} scored cells of {len(real) * ROWS * COLS} (left reference)"
-    )
+    for source, label in (
+        ("Motorcycle", "Middlebury 2014 Motorcycle (scikit-image)"),
+        ("Aloe", "Middlebury 2006 Aloe (Debian's opencv-doc)"),
+    ):
+        views = [t for p, t in real if p.source == source]
+        if views:
+            n_cells = sum(int(t.left[1].sum()) for t in views)
+            print(
+                f"{label}: {len(views)} views at {W}x{H}, {n_cells} scored cells of"
+                f" {len(views) * ROWS * COLS} (left reference)"
+            )
     print(f"StereoConfig defaults: {ss.StereoConfig()!r}")
     for line in table(real, methods(cv2)):
         print(line)
     if cv2 is None:
         print("\nOpenCV is not installed: pip install '.[bench]' (or make bench-real)")
     print()
-    for line in [*reason_table(real, cv2), "", *column_table(real, cv2), "", *bad_cell_table(real)]:
+    for line in [*reason_table(real, cv2), "", *column_table(real, cv2), "", *bad_cell_table(real, cv2)]:
         print(line)
     print()
     for line in noise_table():

@@ -170,8 +170,11 @@ def match_grid(
     uniqueness_span: UniquenessSpan = "dxdy",
     reject_cut_edge: bool = False,
     low_texture_uniqueness: float = 0.0,
+    reach: NDArray[np.int64] | None = None,
 ) -> RefLevel:
-    """Match every cell of one level. ``centres`` is ``(rows, cols, 2)`` of ``(cx, cy)``.
+    """Match every cell of one level. ``centres`` is ``(rows, cols, 2)`` of ``(cx, cy)``;
+    ``reach`` (``(rows, cols, 2)``, centred placement only) widens a cell's dx range to take in
+    ``reach[r, c, 0] ..= reach[r, c, 1]``.
     The texture is measured on ``texture_image`` (the unfiltered template image) when given.
     ``uniqueness_span`` is where the second best is sought; ``reject_cut_edge`` makes a best
     on a side of the window that the image cut "out of image"; a cell under ``min_texture``
@@ -215,8 +218,13 @@ def match_grid(
                 cy = 0
                 dx_lo = 0
             dy_lo = cy - ny // 2
+            wnx = nx
+            if reach is not None:
+                lo = min(dx_lo, int(reach[r, c, 0]))
+                wnx = max(dx_lo + nx - 1, int(reach[r, c, 1])) - lo + 1
+                dx_lo = lo
             # The evaluated candidates: the window, less the displacements outside the image.
-            ex_lo, ex_hi = max(dx_lo, -x0), min(dx_lo + nx - 1, width - block - x0)
+            ex_lo, ex_hi = max(dx_lo, -x0), min(dx_lo + wnx - 1, width - block - x0)
             ey_lo, ey_hi = max(dy_lo, -y0), min(dy_lo + ny - 1, height - block - y0)
             if ex_lo > ex_hi or ey_lo > ey_hi:
                 reason_out[r, c] = REASON_OUT_OF_IMAGE
@@ -251,7 +259,7 @@ def match_grid(
             second_out[r, c] = second
             cut = (
                 (bdx == ex_lo and ex_lo > dx_lo)
-                or (bdx == ex_hi and ex_hi < dx_lo + nx - 1)
+                or (bdx == ex_hi and ex_hi < dx_lo + wnx - 1)
                 or (bdy == ey_lo and ey_lo > dy_lo)
                 or (bdy == ey_hi and ey_hi < dy_lo + ny - 1)
             )
@@ -295,6 +303,48 @@ def _coarse_centres(
             if coarse.min_sad[rr, cc] != NO_SAD:  # some candidate was inside the image
                 centres[r, c] = (2 * int(coarse.dx[rr, cc]), 2 * int(coarse.dy[rr, cc]))
     return centres
+
+
+def _edge_reach(
+    fine_shape: tuple[int, int],
+    coarse_shape: tuple[int, int],
+    cfg: RefStereoConfig,
+    coarse: RefLevel,
+    reference: Reference,
+    centres: NDArray[np.int64],
+) -> NDArray[np.int64]:
+    """The dx a fine cell's window must take in (``docs/matching.md``, the edge rule): one
+    past the searched image's edge when its coarse cell is invalid and the image cut that
+    cell's one-sided window on the side the search runs to, its rows then centred on dy 0
+    (written into ``centres``); otherwise an empty reach."""
+    fh, fw = fine_shape
+    ch, cw = coarse_shape
+    b, cb = cfg.fine_block, cfg.coarse_block
+    mx, my = grid_margins(fw, fh, cfg.fine_cols, cfg.fine_rows, b)
+    cmx, cmy = grid_margins(cw, ch, cfg.coarse_cols, cfg.coarse_rows, cb)
+    cnx = cfg.coarse_search_w - cb + 1
+    big = 1 << 40
+    reach = np.zeros((cfg.fine_rows, cfg.fine_cols, 2), np.int64)
+    reach[..., 0], reach[..., 1] = big, -big
+    if not cfg.reject_cut_edge:
+        return reach
+    for r in range(cfg.fine_rows):
+        y0 = my + r * b
+        rr = min(max(((y0 + b // 2) // 2 - cmy) // cb, 0), cfg.coarse_rows - 1)
+        for c in range(cfg.fine_cols):
+            x0 = mx + c * b
+            cc = min(max(((x0 + b // 2) // 2 - cmx) // cb, 0), cfg.coarse_cols - 1)
+            if coarse.reason[rr, cc] == REASON_VALID:
+                continue
+            cx0 = cmx + cc * cb
+            if reference == "right" and cw - cb - cx0 < cnx - 1:
+                reach[r, c, 1] = fw - b - x0 + 1
+            elif reference == "left" and cx0 < cnx - 1:
+                reach[r, c, 0] = -x0 - 1
+            else:
+                continue
+            centres[r, c, 1] = 0  # the invalid coarse cell's dy is no evidence
+    return reach
 
 
 def stereo_match(
@@ -342,6 +392,14 @@ def stereo_match(
     centres = _coarse_centres(
         (tmpl.shape[0], tmpl.shape[1]), (ctmpl.shape[0], ctmpl.shape[1]), cfg, coarse
     )
+    reach = _edge_reach(
+        (tmpl.shape[0], tmpl.shape[1]),
+        (ctmpl.shape[0], ctmpl.shape[1]),
+        cfg,
+        coarse,
+        reference,
+        centres,
+    )
     fine = match_grid(
         sad_image(tmpl),
         sad_image(srch),
@@ -360,6 +418,7 @@ def stereo_match(
         uniqueness_span=cfg.uniqueness_span,
         reject_cut_edge=cfg.reject_cut_edge,
         low_texture_uniqueness=cfg.low_texture_uniqueness,
+        reach=reach,
     )
     coarse_result = RefStereoResult(coarse, _disparity(coarse, reference), None)
     return RefStereoResult(fine, _disparity(fine, reference), coarse_result)

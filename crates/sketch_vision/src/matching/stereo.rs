@@ -2,11 +2,11 @@
 //! one-sided search copes with rough calibration; a fine pass centred on twice the coarse match
 //! refines it at full resolution. Both reference directions and a left–right check.
 //!
-//! Longer than 700 lines for a reason: about 170 of them are the tests of the two passes and the
-//! prefilter on one file's fixtures.
+//! Longer than 700 lines for a reason: about 200 of them are the tests of the two passes, the
+//! edge reach and the prefilter on one file's fixtures.
 
 use super::block::{
-    match_grid, GridMatch, Images, LevelConfig, LevelJob, Rules, SubpixelFit, Thresholds,
+    match_grid, GridMatch, Images, LevelConfig, LevelJob, Reason, Rules, SubpixelFit, Thresholds,
     UniquenessSpan, Window, NO_SAD,
 };
 use super::image::{downsample_2x2, same_shape, GrayImage};
@@ -46,7 +46,9 @@ pub struct StereoConfig {
     pub thresholds: Thresholds,
     /// Where the second best of the uniqueness rule is sought (see [`UniquenessSpan`]).
     pub uniqueness_span: UniquenessSpan,
-    /// Reject a best on an edge of the window that the image cut (reason out of image).
+    /// Reject a best on an edge of the window that the image cut (reason out of image); and
+    /// (the edge rule's other half) let a fine cell reach the image edge that its coarse cell
+    /// could not: see [`StereoMatcher`]'s fine level and `docs/matching.md`.
     pub reject_cut_edge: bool,
     /// A cell under `min_texture` is judged by the other rules all the same when
     /// `min_sad < low_texture_uniqueness · second_sad` (`0..=1`; 0 never): on real pairs a
@@ -445,6 +447,11 @@ impl StereoMatcher {
     }
 
     /// Fine: centred on twice the coarse match of the coarse cell holding the fine cell's centre.
+    /// With `reject_cut_edge`, a fine cell whose coarse cell is invalid and had its window cut
+    /// by the image on the side the search runs to (right for the right reference, left for
+    /// the left) also searches up to one displacement past the image edge (so the edge rule
+    /// judges a best there), its rows centred on dy 0: the coarse block is twice the fine one,
+    /// so the coarse level cannot reach the last fine block's width of matches next to that edge.
     fn fine_level(
         &self,
         pair: &LevelPair<'_>,
@@ -456,7 +463,11 @@ impl StereoMatcher {
         let cg = coarse.grid;
         let fine_grid = cfg.fine.grid(images.tmpl.width(), images.tmpl.height());
         let (fnx, fny) = cfg.fine.counts();
+        let (cnx, _) = cfg.coarse.counts();
         let half = (cfg.fine.block / 2) as i64;
+        let (fw, fb) = (images.tmpl.width() as i64, cfg.fine.block as i64);
+        let (cw, cb) = ((images.tmpl.width() / 2) as i64, cg.block as i64);
+        let reach_edge = cfg.reject_cut_edge;
         let window = move |col: usize, row: usize| {
             let (x0, y0) = fine_grid.origin(col, row);
             let cc = coarse_cell_of(
@@ -477,7 +488,12 @@ impl StereoMatcher {
             } else {
                 (2 * i64::from(c.dx), 2 * i64::from(c.dy))
             };
-            Window::centred(cx, cy, fnx, fny)
+            let win = Window::centred(cx, cy, fnx, fny);
+            if !reach_edge || c.reason == Reason::Valid {
+                return win;
+            }
+            let cx0 = cg.origin(cc, cr).0 as i64;
+            reach_past_edge(win, reference, (x0 as i64, fw, fb), (cx0, cw, cb, cnx))
         };
         match_grid(
             &LevelJob {
@@ -530,6 +546,32 @@ impl<'a> LevelPair<'a> {
     }
 }
 
+/// `win` (an invalid coarse cell's) widened to one displacement past the searched image's edge
+/// when the coarse cell's one-sided window (`cnx` displacements, its block `cb` at `cx0` of a
+/// `cw`-wide image) was cut by that edge, its rows then centred on dy 0 (the invalid cell's dy
+/// is no evidence); the fine block `fb` sits at `x0` of an `fw`-wide image.
+fn reach_past_edge(
+    win: Window,
+    reference: Reference,
+    (x0, fw, fb): (i64, i64, i64),
+    (cx0, cw, cb, cnx): (i64, i64, i64, usize),
+) -> Window {
+    let (lo, hi) = (win.dx_lo, win.dx_lo + win.nx as i64 - 1);
+    let (lo, hi) = match reference {
+        // The coarse window is 0..cnx−1; the image ends at cw − cb − cx0.
+        Reference::Right if cw - cb - cx0 < cnx as i64 - 1 => (lo, hi.max(fw - fb - x0 + 1)),
+        // The coarse window is −(cnx−1)..0; the image ends at −cx0.
+        Reference::Left if cx0 < cnx as i64 - 1 => (lo.min(-x0 - 1), hi),
+        _ => return win,
+    };
+    Window {
+        dx_lo: lo,
+        nx: (hi - lo + 1) as usize,
+        dy_lo: -((win.ny / 2) as i64),
+        ny: win.ny,
+    }
+}
+
 /// The coarse cell index holding coarse pixel `p`, clamped into the grid.
 fn coarse_cell_of(p: i64, margin: usize, block: usize, count: usize) -> usize {
     (p - margin as i64)
@@ -540,7 +582,6 @@ fn coarse_cell_of(p: i64, margin: usize, block: usize, count: usize) -> usize {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::matching::block::Reason;
 
     use crate::test_support::texture;
 
@@ -636,6 +677,39 @@ pub(crate) mod tests {
                 ..
             })
         ));
+    }
+
+    #[test]
+    fn a_fine_cell_reaches_the_image_edge_that_its_coarse_cell_could_not() {
+        let (w, h) = (256, 240);
+        let (l, r) = shifted_pair(w, h, 12, 0);
+        let li = GrayImage::new("left", &l, w, h).unwrap();
+        let ri = GrayImage::new("right", &r, w, h).unwrap();
+        let on = StereoMatcher::new(StereoConfig::PAPER, Kernel::auto()).unwrap();
+        let off = StereoConfig {
+            reject_cut_edge: false,
+            ..StereoConfig::PAPER
+        };
+        let off = StereoMatcher::new(off, Kernel::auto()).unwrap();
+        let (a, b) = (on.match_both(&li, &ri).unwrap(), off.match_both(&li, &ri).unwrap());
+        for row in 0..10 {
+            // Right cell 14 (x 224..240) shows left x 236..252, but its coarse cell (x 112..128
+            // of 128) can try dx 0 alone, so its fine window would be centred on 0 (−8..8).
+            assert_eq!(a.right.coarse.cell(7, row / 2).reason, Reason::OutOfImage);
+            let c = a.right.fine.cell(14, row);
+            assert_eq!((c.dx, c.min_sad, c.reason), (12, 0, Reason::Valid), "row {row}");
+            assert_ne!(b.right.fine.cell(14, row).dx, 12, "row {row}");
+            // Left cell 15 (x 240..256) lands on right x 228..244: cells 14 and 15, and now
+            // the first confirms it.
+            assert_eq!(a.left.fine.cell(15, row).reason, Reason::Valid, "row {row}");
+            assert_eq!(
+                b.left.fine.cell(15, row).reason,
+                Reason::LrInconsistent,
+                "row {row}"
+            );
+            // Right cell 15 (x 240..256) shows left x 252..268, past the image: not trusted.
+            assert!(!a.right.fine.cell(15, row).valid(), "row {row}");
+        }
     }
 
     #[test]
