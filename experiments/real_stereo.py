@@ -514,7 +514,13 @@ def main(argv: list[str] | None = None) -> int:
     if cv2 is None:
         print("\nOpenCV is not installed: pip install '.[bench]' (or make bench-real)")
     print()
-    for line in [*reason_table(real, cv2), "", *column_table(real, cv2), "", *bad_cell_table(real, cv2)]:
+    for line in [
+        *reason_table(real, cv2),
+        "",
+        *column_table(real, cv2),
+        "",
+        *bad_cell_table(real, cv2),
+    ]:
         print(line)
     print()
     for line in noise_table():

@@ -126,8 +126,8 @@ def test_fixture_is_a_real_pair_with_ground_truth() -> None:
 
 
 def test_native_matcher_on_the_real_pair() -> None:
-    """The defaults' figures on the fixture (both references pooled; measured 52 of the 57
-    scored cells matched, none more than 1 px off, mean error 0.108 px; f830ae6's rules, plain
+    """The defaults' figures on the fixture (both references pooled; measured 55 of the 57
+    scored cells matched, none more than 1 px off, mean error 0.107 px; f830ae6's rules, plain
     SAD among them: 42, 3 and 0.222 px), with some margin."""
     _, left, right, truths = _fixture()
     s = _score_both(ss.StereoConfig(), left, right, truths)
@@ -135,6 +135,24 @@ def test_native_matcher_on_the_real_pair() -> None:
     assert s.matched >= 50 and s.bad1 == 0 and s.mean_err <= 0.12
     before = _score_both(rs.with_fields(ss.StereoConfig(), **rs.EARLIER), left, right, truths)
     assert before.matched <= 44 and before.bad1 >= 2
+
+
+def test_the_edge_reach_on_the_real_pair() -> None:
+    """A fine cell whose invalid coarse cell the image cut searches to the image edge (with
+    ``reject_cut_edge``): the right-referenced partners of the left cells in grid columns
+    14–15 lie where the coarse block cannot reach. Measured on the fixture: all 5 scored left
+    cells there matched (3 without the edge rule), 55 of 57 cells in all, none bad."""
+    _, left, right, truths = _fixture()
+    counts = []
+    for cfg in (ss.StereoConfig(), ss.StereoConfig(reject_cut_edge=False)):
+        d = np.asarray(ss.StereoMatcher(cfg).match_both(left, right).left.disparity)
+        scored = truths.left[1][:, 14:]
+        counts.append(int((scored & np.isfinite(d[:, 14:])).sum()))
+        assert np.all(
+            np.abs(d[:, 14:] - truths.left[0][:, 14:])[scored & np.isfinite(d[:, 14:])] <= 1
+        )
+    assert counts[0] == 5 > counts[1]
+    assert _score_both(ss.StereoConfig(), left, right, truths).matched >= 55
 
 
 def test_vertical_search_absorbs_a_2_px_calibration_error_on_the_real_pair() -> None:
