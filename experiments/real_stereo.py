@@ -37,6 +37,8 @@ Scoring, per fine cell of the 16×10 grid (rows 40..199; the same cells for ever
   scored cells per grid column, and the cells more than 1 px wrong with the brightness offset
   between the cameras there, the spread of their truth and their truth weighted by the
   x-gradient (what a block's SAD weighs).
+- A frame-wide vertical rule, tried after the fact on the defaults' cells (``dy_rule_table``):
+  cells whose dy strays from the pair's median dy are dropped.
 - OpenCV ``StereoBM`` and ``StereoSGBM``: dense left-referenced disparities, taken per cell as
   the median of the cell's valid pixels; a cell is matched when at least half its pixels are.
   Their disparity range is 64 (covers the views' 60 px; the grid searches up to 96).
@@ -381,6 +383,37 @@ def bad_cell_table(pairs: list[tuple[Pair, Truths]], cv2: Any | None) -> list[st
     return out
 
 
+def dy_rule_table(pairs: list[tuple[Pair, Truths]]) -> list[str]:
+    """What a frame-wide rule on the vertical displacement would give, applied after the fact
+    to the defaults' left reference (not a matcher rule yet): a valid cell whose dy is more
+    than ``tol`` px from the median dy of the pair's valid cells is dropped. A calibration
+    error moves every cell alike; the vertical search's wrong matches on a periodic texture
+    (Aloe's cloth) come with scattered dy."""
+    m = ss.StereoMatcher(ss.StereoConfig())
+    out = ["dropping valid cells whose dy is > tol px from the pair's median dy (left reference)"]
+    for k in (0, 2):
+        for tol in (None, 1, 2, 3):
+            groups: dict[str, Score] = {}
+            for pair, t in pairs:
+                res = m.match_both(pair.left, shift_down(pair.right, k)).left
+                d, dy = np.array(res.disparity), np.asarray(res.dy)
+                valid = np.isfinite(d)
+                if tol is not None and valid.any():
+                    d[valid & (np.abs(dy - np.median(dy[valid])) > tol)] = np.nan
+                groups.setdefault(pair.source, Score()).add(d, *t.left)
+            pooled = Score()
+            for score in groups.values():
+                pooled = pooled.plus(score)
+            label = f"right {k} px lower, " + ("no rule" if tol is None else f"tol {tol}")
+            cells = [
+                f"{name} {g.density:5.1f} % {g.bad1_pct:4.2f} % ({g.bad1}/{g.matched})"
+                f" {g.mean_err:.3f}"
+                for name, g in (*groups.items(), ("pooled", pooled))
+            ]
+            out.append(f"  {label:<26} " + " | ".join(cells))
+    return out
+
+
 def subpixel_table(pairs: list[tuple[Pair, Truths]], label: str) -> list[str]:
     """match_both with each sub-pixel fit (and none), unperturbed pairs: with the defaults and
     with f830ae6's rules (the pipeline's)."""
@@ -521,6 +554,9 @@ def main(argv: list[str] | None = None) -> int:
         "",
         *bad_cell_table(real, cv2),
     ]:
+        print(line)
+    print()
+    for line in dy_rule_table(real):
         print(line)
     print()
     for line in noise_table():
