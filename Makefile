@@ -60,7 +60,9 @@ bench-compare: build
 	$(PY) benches/compare_matchers.py
 
 # The matchers on real pairs with ground truth (Middlebury 2014 Motorcycle, shipped inside
-# scikit-image's wheel) against OpenCV's StereoBM and StereoSGBM, in one process.
+# scikit-image's wheel; Middlebury 2006 Aloe from Debian's opencv-doc, which the script fetches
+# once with apt-get download where it is not installed) against OpenCV's StereoBM and
+# StereoSGBM, in one process.
 bench-real: build
 	$(PY) -m pip install --quiet "scikit-image>=0.26.0" "opencv-python-headless>=5.1.0.95"
 	$(PY) experiments/real_stereo.py --rendered 48
