@@ -691,13 +691,20 @@ pub(crate) mod tests {
             ..StereoConfig::PAPER
         };
         let off = StereoMatcher::new(off, Kernel::auto()).unwrap();
-        let (a, b) = (on.match_both(&li, &ri).unwrap(), off.match_both(&li, &ri).unwrap());
+        let (a, b) = (
+            on.match_both(&li, &ri).unwrap(),
+            off.match_both(&li, &ri).unwrap(),
+        );
         for row in 0..10 {
             // Right cell 14 (x 224..240) shows left x 236..252, but its coarse cell (x 112..128
             // of 128) can try dx 0 alone, so its fine window would be centred on 0 (−8..8).
             assert_eq!(a.right.coarse.cell(7, row / 2).reason, Reason::OutOfImage);
             let c = a.right.fine.cell(14, row);
-            assert_eq!((c.dx, c.min_sad, c.reason), (12, 0, Reason::Valid), "row {row}");
+            assert_eq!(
+                (c.dx, c.min_sad, c.reason),
+                (12, 0, Reason::Valid),
+                "row {row}"
+            );
             assert_ne!(b.right.fine.cell(14, row).dx, 12, "row {row}");
             // Left cell 15 (x 240..256) lands on right x 228..244: cells 14 and 15, and now
             // the first confirms it.
