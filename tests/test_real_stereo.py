@@ -115,6 +115,39 @@ def test_fixture_round_trip(tmp_path: Path) -> None:
     assert bool(t2.left[1].all()) and float(t2.left[0][0, 0]) == 10.0
 
 
+def test_scores_per_pair_and_pooled() -> None:
+    _, left, right, truths = _fixture()
+    pairs = [
+        (rs.Pair("a", left, right, np.full(left.shape, 5.0, np.float32), "A"), truths),
+        (rs.Pair("b", left, right, np.full(left.shape, 5.0, np.float32), "B"), truths),
+        (rs.Pair("c", left, right, np.full(left.shape, 5.0, np.float32), "B"), truths),
+    ]
+    every = np.full((10, 16), 7.0, np.float32)
+    groups = rs.evaluate_groups(lambda lft, rgt: (every, None), pairs, lambda im: im)
+    assert list(groups) == ["A", "B", "pooled"]
+    a, b, pooled = (groups[k][0] for k in ("A", "B", "pooled"))
+    n = int(truths.left[1].sum())
+    assert (a.scored, b.scored, pooled.scored) == (n, 2 * n, 3 * n)
+    assert pooled.matched == a.matched + b.matched and groups["A"][1] is None
+    assert rs.evaluate(lambda lft, rgt: (every, None), pairs, lambda im: im)[0] == pooled
+
+
+def test_aloe_views_fit_and_a_missing_package_is_a_clear_error(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    data: Any = sys.modules["real_data"]
+    src = np.zeros((1110, 1282), np.uint8)
+    truth = np.full((1110, 1282), 100.0, np.float32)
+    views = [data.make_view(src, src, truth, v) for v in data.ALOE_VIEWS]
+    assert len(views) == 9 and all(v.left.shape == (240, 256) for v in views)
+    # The whole scene at 240/1110: the truth scales with the image.
+    assert float(views[0].truth_left[100, 100]) == pytest.approx(100.0 * 240 / 1110, rel=1e-5)
+    monkeypatch.setattr(data, "ALOE_INSTALLED", tmp_path / "none")
+    monkeypatch.setenv("PATH", str(tmp_path))  # no apt-get
+    with pytest.raises(SystemExit, match="opencv-doc"):
+        data.aloe_folder(tmp_path / "cache")
+
+
 # -------------------------------------------------------------------- the real pair itself
 def test_fixture_is_a_real_pair_with_ground_truth() -> None:
     name, left, right, truths = _fixture()
