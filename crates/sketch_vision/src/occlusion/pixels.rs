@@ -154,7 +154,8 @@ impl PixelVisibility {
 }
 
 /// Judges the pixels of the query's box (see the module text); `None` when the box holds no
-/// pixel whose window fits in both images, or the disparity is not finite.
+/// pixel whose window fits in both images (in the other one at every disparity of the
+/// target's band), or the disparity is not finite.
 pub fn pixel_visibility(
     tmpl: &GrayImage<'_>,
     search: &GrayImage<'_>,
@@ -168,20 +169,27 @@ pub fn pixel_visibility(
     if [x0, y0, x1, y1].iter().any(|v| !v.is_finite()) {
         return None;
     }
-    // Judged pixels: their window must lie in the template image.
-    let x0 = (x0.floor() as i64).max(RADIUS);
-    let x1 = (x1.ceil() as i64).min(w - RADIUS);
-    let y0 = (y0.floor() as i64).max(RADIUS);
-    let y1 = (y1.ceil() as i64).min(h - RADIUS);
-    if x0 >= x1 || y0 >= y1 {
-        return None;
-    }
     let sign = match q.reference {
         Reference::Left => -1,
         Reference::Right => 1,
     };
     let d = q.disparity_px.round() as i64;
     let band = (OWN_BAND * d as f64).round().max(0.0) as i64;
+    // Judged pixels: their window must lie in the template image, and in the search image at
+    // every disparity of the target's band. A pixel of the band along the edge without stereo
+    // partners (the left image's first d columns, the right image's last d) is no evidence:
+    // compared only at the disparities that still fit, the target's own texture there fails
+    // and would be counted hidden.
+    let (near, far) = (sign * (d + band), sign * (d - band));
+    let x0 = (x0.floor() as i64).max(RADIUS).max(RADIUS - near.min(far));
+    let x1 = (x1.ceil() as i64)
+        .min(w - RADIUS)
+        .min(w - RADIUS - near.max(far));
+    let y0 = (y0.floor() as i64).max(RADIUS);
+    let y1 = (y1.ceil() as i64).min(h - RADIUS);
+    if x0 >= x1 || y0 >= y1 {
+        return None;
+    }
     // The padded box the windows cover, and its summed-area tables.
     let (px0, px1, py0, py1) = (x0 - RADIUS, x1 + RADIUS, y0 - RADIUS, y1 + RADIUS);
     let (bw, bh) = ((px1 - px0) as usize, (py1 - py0) as usize);
@@ -458,6 +466,44 @@ mod tests {
             mostly_hidden.refine(Appearance::LeftOccluded, 0.0, 0.0, None),
             Appearance::LeftOccluded
         );
+    }
+
+    #[test]
+    fn pixels_without_a_stereo_partner_at_the_targets_disparity_are_no_evidence() {
+        // A textured pole over the left image's first 40 columns at disparity 30 (the right
+        // image shows its last 10): its pixels left of column 30 + the band have no partner.
+        // Compared only at the disparities that still fit, they failed and were counted
+        // hidden; now they are not judged, and a box wholly in that band gives no evidence.
+        let (mut l, mut r) = (vec![120u8; W * H], vec![120u8; W * H]);
+        for y in 0..H as i64 {
+            for x in 0..40 {
+                l[y as usize * W + x as usize] = noise(x + 100, y);
+                if x >= 30 {
+                    r[y as usize * W + (x - 30) as usize] = noise(x + 100, y);
+                }
+            }
+        }
+        let (li, ri) = (
+            GrayImage::new("left", &l, W, H).unwrap(),
+            GrayImage::new("right", &r, W, H).unwrap(),
+        );
+        let q = |x1: f64| PixelQuery {
+            reference: Reference::Left,
+            rect: [0.0, 8.0, x1, 56.0],
+            disparity_px: 30.0,
+        };
+        let p = pixel_visibility(&li, &ri, &q(40.0)).unwrap();
+        assert!(p.visible > 20 && p.hidden == 0, "{p:?}");
+        assert_eq!(pixel_visibility(&li, &ri, &q(33.0)), None);
+        // The right image as the template: its partners lie right of it, and the band is
+        // along its right edge, which the pole's box does not reach.
+        let q = PixelQuery {
+            reference: Reference::Right,
+            rect: [0.0, 8.0, 10.0, 56.0],
+            disparity_px: 30.0,
+        };
+        let p = pixel_visibility(&ri, &li, &q).unwrap();
+        assert!(p.visible > 0 && p.hidden == 0, "{p:?}");
     }
 
     #[test]
