@@ -154,8 +154,8 @@ impl PixelVisibility {
 }
 
 /// Judges the pixels of the query's box (see the module text); `None` when the box holds no
-/// pixel whose window fits in both images (in the other one at every disparity of the
-/// target's band), or the disparity is not finite.
+/// pixel whose window fits in both images (in the other one at the target's disparity), or the
+/// disparity is not finite.
 pub fn pixel_visibility(
     tmpl: &GrayImage<'_>,
     search: &GrayImage<'_>,
@@ -176,15 +176,15 @@ pub fn pixel_visibility(
     let d = q.disparity_px.round() as i64;
     let band = (OWN_BAND * d as f64).round().max(0.0) as i64;
     // Judged pixels: their window must lie in the template image, and in the search image at
-    // every disparity of the target's band. A pixel of the band along the edge without stereo
-    // partners (the left image's first d columns, the right image's last d) is no evidence:
-    // compared only at the disparities that still fit, the target's own texture there fails
-    // and would be counted hidden.
-    let (near, far) = (sign * (d + band), sign * (d - band));
-    let x0 = (x0.floor() as i64).max(RADIUS).max(RADIUS - near.min(far));
+    // the target's disparity. A pixel of the band along the edge without stereo partners (the
+    // left image's first d columns, the right image's last d) is no evidence: compared only at
+    // the smaller disparities that still fit, the target's own texture there fails and would
+    // be counted hidden. (Where only part of the target's band fits, the rest is searched: a
+    // tall near pole's disparity drifts along its height.)
+    let x0 = (x0.floor() as i64).max(RADIUS).max(RADIUS - sign * d);
     let x1 = (x1.ceil() as i64)
         .min(w - RADIUS)
-        .min(w - RADIUS - near.max(far));
+        .min(w - RADIUS - sign * d);
     let y0 = (y0.floor() as i64).max(RADIUS);
     let y1 = (y1.ceil() as i64).min(h - RADIUS);
     if x0 >= x1 || y0 >= y1 {
@@ -471,7 +471,7 @@ mod tests {
     #[test]
     fn pixels_without_a_stereo_partner_at_the_targets_disparity_are_no_evidence() {
         // A textured pole over the left image's first 40 columns at disparity 30 (the right
-        // image shows its last 10): its pixels left of column 30 + the band have no partner.
+        // image shows its last 10): its pixels left of column 30 have no partner there.
         // Compared only at the disparities that still fit, they failed and were counted
         // hidden; now they are not judged, and a box wholly in that band gives no evidence.
         let (mut l, mut r) = (vec![120u8; W * H], vec![120u8; W * H]);
@@ -494,7 +494,7 @@ mod tests {
         };
         let p = pixel_visibility(&li, &ri, &q(40.0)).unwrap();
         assert!(p.visible > 20 && p.hidden == 0, "{p:?}");
-        assert_eq!(pixel_visibility(&li, &ri, &q(33.0)), None);
+        assert_eq!(pixel_visibility(&li, &ri, &q(31.0)), None);
         // The right image as the template: its partners lie right of it, and the band is
         // along its right edge, which the pole's box does not reach.
         let q = PixelQuery {
