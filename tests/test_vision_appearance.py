@@ -71,3 +71,21 @@ def test_a_target_back_in_the_band_without_stereo_partners_is_not_occluded() -> 
     for truth, seen in frames:
         assert (truth.left.appearance, truth.right.lost) == (Appearance.NO_OCCLUSION, Side.LEFT)
         assert seen.left.appearance == Appearance.NO_OCCLUSION
+
+
+def test_a_target_partly_in_the_band_without_stereo_partners_is_not_occluded() -> None:
+    # paper-02 on the policy's own vision-driven trajectory (truncated at 500 primitives on
+    # 62f8678): the target stands at the left image's edge in plain view, over columns 0-57
+    # at 44 px of disparity, so most of it lies in the band without stereo partners and the
+    # rest is cut by that band's edge. The pixels of the band, compared only at the
+    # disparities that still fit, failed and were counted hidden (left-occluded); without
+    # them, the band's cut cells beyond its edge looked like an unresolved surface in front
+    # (completely occluded). Their pixels match at the target's disparity: its own flank.
+    # The state held the policy in a one-primitive limit cycle (lost / seen) for 380 frames.
+    actions = [2] + [1] * 4 + [0] * 75 + [6] * 7 + [5, 0, 0, 0, 7, 5, 8, 7, 1] + [0] * 8
+    actions += [7, 8, 8, 1, 6, 0, 2, 1, 7, 7] + [2, 6] * 5
+    frames = statuses(2, actions)[114::2]
+    assert len(frames) == 6
+    for truth, seen in frames:
+        assert truth.left.appearance == Appearance.NO_OCCLUSION
+        assert seen.left.appearance == Appearance.NO_OCCLUSION

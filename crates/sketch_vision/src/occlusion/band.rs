@@ -14,6 +14,7 @@
 //! far as the images can tell ([`in_plain_view_in_band`]).
 
 use super::judge::{Flags, OcclusionInput};
+use super::pixels::{pixel_visibility, PixelQuery};
 use crate::matching::block::Reason;
 use crate::matching::stereo::Reference;
 
@@ -29,6 +30,14 @@ const BEYOND_CELLS: usize = 2;
 /// out of the band unmatched (an obstacle nearer than the search reaches). On the closed-loop
 /// bench's band frames, 0.5–0.7 kept every truly hidden target of the vision-driven kind.
 const UNRESOLVED_MIN: f64 = 0.7;
+/// Width (px) of the strip beyond the band whose pixels tell the target's own texture from a
+/// nearer surface there ([`own_texture_beyond`]): a cell.
+const OWN_STRIP_PX: f64 = 16.0;
+/// The share of its textured pixels that must match at the target's disparity. On the
+/// closed-loop bench a nearer obstacle there matched 0–0.16 (scripted paper-14, frames 62–66),
+/// the target's own flank 0.35 (paper-02 at the left edge: its bottom rows drift off the
+/// target's disparity at 0.8 m, the cameras being pitched).
+const OWN_TEXTURE_MIN: f64 = 0.3;
 
 /// `[a, z)` (px) of the band without stereo partners at disparity `d` in an image `width`
 /// pixels wide, with `reference` as the template image.
@@ -101,7 +110,38 @@ pub(super) fn in_plain_view_in_band(input: &OcclusionInput<'_>, f: &Flags) -> bo
             Reason::NotUnique | Reason::LrInconsistent
         ));
     }
-    total == 0 || (unresolved as f64) < UNRESOLVED_MIN * total as f64
+    total == 0
+        || (unresolved as f64) < UNRESOLVED_MIN * total as f64
+        || own_texture_beyond(input, reference, (a, z))
+}
+
+/// Whether the textured pixels in the strip [`OWN_STRIP_PX`] wide just beyond the band's inner
+/// edge `[a, z)` (in the extent's rows) mostly match at the target's disparity: the unresolved
+/// cells there are the target itself running on out of the band (cut by the band's edge, its
+/// cells mix the part without a partner with the rest), not a surface nearer than the search.
+fn own_texture_beyond(
+    input: &OcclusionInput<'_>,
+    reference: Reference,
+    (a, z): (f64, f64),
+) -> bool {
+    let Some((_, tmpl, search)) = input.images else {
+        return false;
+    };
+    let g = input.grid;
+    let (b, my) = (g.block as f64, g.margin_y as f64);
+    let e = input.extent;
+    let (x0, x1) = match reference {
+        Reference::Left => (z, z + OWN_STRIP_PX),
+        Reference::Right => (a - OWN_STRIP_PX, a),
+    };
+    let q = PixelQuery {
+        reference,
+        rect: [x0, my + e.y0 * b, x1, my + e.y1 * b],
+        disparity_px: input.target_disparity_px,
+    };
+    pixel_visibility(&tmpl, &search, &q)
+        .and_then(|p| p.fraction())
+        .is_some_and(|f| f >= OWN_TEXTURE_MIN)
 }
 
 #[cfg(test)]
