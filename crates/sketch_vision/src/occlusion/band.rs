@@ -11,7 +11,10 @@
 //! unique, or left–right inconsistent) where an open view leaves them plain or matched. A
 //! target in the band with no hidden cell, no pixel that fails, no nearer region in its rows
 //! that reaches the band and no unresolved surface running on out of it is in plain view as
-//! far as the images can tell ([`in_plain_view_in_band`]).
+//! far as the images can tell ([`in_plain_view_in_band`]). A target only partly in the band
+//! is the limit case: the band's pixels are no evidence ([`super::pixels`] judges none
+//! without a partner at the target's disparity), and unresolved cells beyond the band whose
+//! pixels match at the target's disparity are its own flank cut by the band's edge.
 
 use super::judge::{Flags, OcclusionInput};
 use super::pixels::{pixel_visibility, PixelQuery};
