@@ -98,3 +98,60 @@ def test_finetune_from_easy_starts(policy_path: Path, tmp_path: Path) -> None:
         progress=False,
     )
     assert load_policy(result.policy).training["finetune"]["easy_starts"] is True
+
+
+def test_finetune_is_reproducible_for_a_seed(policy_path: Path, tmp_path: Path) -> None:
+    """Same policy, seed and budget: the same episodes and the same table (vision mode, whose
+    sensor noise is seeded by the episode); another seed: other layouts, another table."""
+    runs = [
+        finetune(policy_path, tmp_path / name, episodes=2, epsilon=0.5, seed=seed, progress=False)
+        for name, seed in (("a", 4), ("b", 4), ("c", 5))
+    ]
+    a, b, c = (load_policy(r.policy) for r in runs)
+    assert [h.primitives for h in runs[0].history] == [h.primitives for h in runs[1].history]
+    assert np.array_equal(a.q, b.q) and np.array_equal(a.visits, b.visits)
+    assert not np.array_equal(a.q, c.q)
+    meta = a.training["finetune"]
+    assert meta["seed"] == 4 and meta["cpu_seconds"] > 0.0 and "before" not in meta
+
+
+def test_finetuning_a_finetuned_policy_keeps_the_first_record(
+    policy_path: Path, tmp_path: Path
+) -> None:
+    first = finetune(policy_path, tmp_path / "one", "oracle", episodes=1, seed=2, progress=False)
+    second = finetune(first.policy, tmp_path / "two", "oracle", episodes=1, seed=3, progress=False)
+    meta = load_policy(second.policy).training["finetune"]
+    assert meta["seed"] == 3 and meta["before"]["seed"] == 2
+    assert meta["before"]["from"] == str(policy_path)
+
+
+@pytest.mark.parametrize(
+    ("flags", "message"),
+    [
+        (["--alpha", "0"], "alpha must be in (0, 1], got 0.0"),
+        (["--alpha", "1.5"], "alpha must be in (0, 1], got 1.5"),
+        (["--epsilon", "-0.1"], "epsilon must be in [0, 1], got -0.1"),
+    ],
+)
+def test_finetune_refuses_bad_settings_before_any_episode(
+    policy_path: Path,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    flags: list[str],
+    message: str,
+) -> None:
+    out = tmp_path / "out"
+    argv = ["finetune", "--policy", str(policy_path), "--out", str(out), "--quiet", *flags]
+    assert main(argv) == 2
+    assert message in capsys.readouterr().err
+    assert not (out / "policy.npz").exists()
+
+
+def test_finetune_refuses_a_missing_policy(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    missing = tmp_path / "nowhere.npz"
+    assert (
+        main(["finetune", "--policy", str(missing), "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    )
+    assert "nowhere.npz" in capsys.readouterr().err

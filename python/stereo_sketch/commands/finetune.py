@@ -40,6 +40,7 @@ class FinetuneResult:
     policy: Path
     history: list[EpisodeStats]
     seconds: float
+    cpu_seconds: float
 
 
 def finetune(
@@ -61,6 +62,8 @@ def finetune(
         raise ValueError("episodes must be >= 1")
     if not 0.0 <= epsilon <= 1.0:
         raise ValueError(f"epsilon must be in [0, 1], got {epsilon}")
+    if alpha is not None and not 0.0 < alpha <= 1.0:
+        raise ValueError(f"alpha must be in (0, 1], got {alpha}")
     if obs_mode not in OBS_MODES:
         raise ValueError(f"obs_mode must be one of {OBS_MODES}, got {obs_mode!r}")
     if scenario not in SCENARIOS:
@@ -81,7 +84,7 @@ def finetune(
     learner.visits = policy.visits.copy()
     out.mkdir(parents=True, exist_ok=True)
     bar = ProgressLine(f"finetune ({obs_mode})", episodes, stream=sys.stderr) if progress else None
-    started = time.perf_counter()
+    started, cpu_started = time.perf_counter(), time.process_time()
 
     def on_episode(stats: EpisodeStats) -> None:
         if bar is not None:
@@ -99,7 +102,8 @@ def finetune(
         if bar is not None:
             bar.close()
     seconds = time.perf_counter() - started
-    meta = {
+    cpu_seconds = time.process_time() - cpu_started
+    meta: dict[str, Any] = {
         "obs_mode": obs_mode,
         "scenario": scenario,
         "episodes": len(history),
@@ -108,9 +112,12 @@ def finetune(
         "alpha": q_config.alpha,
         "seed": seed,
         "seconds": seconds,
+        "cpu_seconds": cpu_seconds,
         "success_rate": success_rate(history, len(history)),
         "from": str(policy_path),
     }
+    if "finetune" in policy.training:  # a fine-tuned policy tuned again keeps the earlier record
+        meta["before"] = policy.training["finetune"]
     path = out / "policy.npz"
     write_policy(
         path,
@@ -125,7 +132,7 @@ def finetune(
     )
     write_text_atomic(out / "finetune.json", json.dumps(meta, indent=1) + "\n")
     (out / "curve.png").write_bytes(learning_curve_png(history))
-    return FinetuneResult(policy=path, history=history, seconds=seconds)
+    return FinetuneResult(policy=path, history=history, seconds=seconds, cpu_seconds=cpu_seconds)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -148,7 +155,8 @@ def run(args: argparse.Namespace) -> int:
     rate = success_rate(result.history, len(result.history))
     print(
         f"fine-tuned {len(result.history)} episodes in {result.seconds:.1f} s "
-        f"(success while learning {rate:.2f}); policy {result.policy}"
+        f"({result.cpu_seconds:.1f} CPU s; success while learning {rate:.2f}); "
+        f"policy {result.policy}"
     )
     return 0
 
