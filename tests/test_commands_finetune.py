@@ -12,7 +12,7 @@ import pytest
 from stereo_sketch.actions import Wheel, action_of
 from stereo_sketch.cli import main
 from stereo_sketch.commands.common import load_policy
-from stereo_sketch.commands.finetune import finetune
+from stereo_sketch.commands.finetune import ALPHA, EPSILON, finetune
 from stereo_sketch.experiments.curriculum import EasyStarts
 from stereo_sketch.learn.memory import MemoryAugmentedStates
 from stereo_sketch.learn.policy_file import PolicyFile, stereo_state_space, write_policy
@@ -69,7 +69,9 @@ def test_finetune_command_and_its_errors(
     args = ["finetune", "--policy", str(policy_path), "--out", str(out), "--quiet"]
     assert main([*args, "--obs-mode", "oracle", "--episodes", "2"]) == 0
     assert "fine-tuned 2 episodes" in capsys.readouterr().out
-    assert load_policy(out / "policy.npz").training["finetune"]["obs_mode"] == "oracle"
+    meta = load_policy(out / "policy.npz").training["finetune"]
+    assert meta["obs_mode"] == "oracle"
+    assert (meta["alpha"], meta["epsilon"]) == (ALPHA, EPSILON)  # the measured defaults
 
     broken = tmp_path / "broken.npz"
     broken.write_bytes(policy_path.read_bytes()[:200])

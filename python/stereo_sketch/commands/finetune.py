@@ -8,8 +8,9 @@ hidden-state memory and a small constant ε, on layouts drawn from the scenario 
 (never the held-out set). The policy file it writes is the trained one with the new table and
 the fine-tuning recorded in its training metadata; ``evaluate`` compares the two.
 
-    stereo-sketch finetune --policy runs/paper/policy.npz --obs-mode vision --episodes 200 \
-        --out runs/paper_vision
+    stereo-sketch finetune --policy runs/paper/policy.npz --obs-mode vision --out runs/paper_vision
+
+The defaults (400 episodes, α = 0.05, ε = 0.05) are the ones measured best (docs/learning.md).
 """
 
 from __future__ import annotations
@@ -32,6 +33,13 @@ from stereo_sketch.paths import output_folder, write_text_atomic
 from stereo_sketch.sim.env import OBS_MODES
 from stereo_sketch.sim.scenarios import SCENARIOS
 
+# The defaults measured best for seed 0's policy on the 100 held-out layouts (docs/learning.md,
+# "Fine-tuning in vision mode"): the policy's own α = 0.1 with ε = 0.1 lost its oracle-mode
+# success within 200 episodes; half of each kept it and lifted the vision's.
+EPISODES = 400
+EPSILON = 0.05
+ALPHA = 0.05
+
 
 @dataclasses.dataclass(frozen=True, slots=True)
 class FinetuneResult:
@@ -48,16 +56,17 @@ def finetune(
     out: Path,
     obs_mode: str = "vision",
     scenario: str = "paper",
-    episodes: int = 200,
-    epsilon: float = 0.1,
-    alpha: float | None = None,
+    episodes: int = EPISODES,
+    epsilon: float = EPSILON,
+    alpha: float | None = ALPHA,
     seed: int = 1,
     max_minutes: float | None = None,
     progress: bool = True,
     easy_starts: bool = False,
 ) -> FinetuneResult:
     """Continue learning ``policy_path`` for ``episodes`` episodes in ``obs_mode``
-    (``easy_starts``: every start moved near the target, as ``evaluate --easy-starts``)."""
+    (``easy_starts``: every start moved near the target, as ``evaluate --easy-starts``;
+    ``alpha=None``: the step size the policy was trained with)."""
     if episodes < 1:
         raise ValueError("episodes must be >= 1")
     if not 0.0 <= epsilon <= 1.0:
@@ -173,9 +182,11 @@ def register(subparsers: Any) -> None:
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--obs-mode", choices=OBS_MODES, default="vision")
     p.add_argument("--scenario", choices=SCENARIOS, default="paper")
-    p.add_argument("--episodes", type=positive_int, default=200)
-    p.add_argument("--epsilon", type=finite_float, default=0.1, help="constant exploration")
-    p.add_argument("--alpha", type=finite_float, default=None, help="default: the policy's own")
+    p.add_argument("--episodes", type=positive_int, default=EPISODES)
+    p.add_argument(
+        "--epsilon", type=finite_float, default=EPSILON, help="constant exploration (%(default)s)"
+    )
+    p.add_argument("--alpha", type=finite_float, default=ALPHA, help="step size (%(default)s)")
     p.add_argument("--seed", type=int, default=1, help="layouts and exploration")
     p.add_argument("--max-minutes", type=positive_float, default=None, help="time box")
     p.add_argument("--easy-starts", action="store_true", help="start every episode near the target")
