@@ -12,7 +12,7 @@ import pytest
 from stereo_sketch.actions import Wheel, action_of
 from stereo_sketch.cli import main
 from stereo_sketch.commands.common import load_policy
-from stereo_sketch.commands.finetune import ALPHA, EPSILON, finetune
+from stereo_sketch.commands.finetune import ALPHA, EPSILON, SomeEasyStarts, finetune
 from stereo_sketch.experiments.curriculum import EasyStarts
 from stereo_sketch.learn.memory import MemoryAugmentedStates
 from stereo_sketch.learn.policy_file import PolicyFile, stereo_state_space, write_policy
@@ -133,6 +133,8 @@ def test_finetuning_a_finetuned_policy_keeps_the_first_record(
         (["--alpha", "0"], "alpha must be in (0, 1], got 0.0"),
         (["--alpha", "1.5"], "alpha must be in (0, 1], got 1.5"),
         (["--epsilon", "-0.1"], "epsilon must be in [0, 1], got -0.1"),
+        (["--easy-share", "1.5"], "easy_share must be in [0, 1], got 1.5"),
+        (["--easy-starts", "--easy-share", "0.5"], "give easy_starts or easy_share, not both"),
     ],
 )
 def test_finetune_refuses_bad_settings_before_any_episode(
@@ -157,3 +159,17 @@ def test_finetune_refuses_a_missing_policy(
         main(["finetune", "--policy", str(missing), "--out", str(tmp_path / "o"), "--quiet"]) == 2
     )
     assert "nowhere.npz" in capsys.readouterr().err
+
+
+def test_a_share_of_easy_starts_moves_that_share_of_the_starts() -> None:
+    def moved(share: float) -> list[bool]:
+        options = SomeEasyStarts("paper", share)
+        out = []
+        for episode in range(40):
+            layout = options(episode, np.random.default_rng(episode))["layout"]
+            tx, ty = layout.target.centre
+            out.append(1.2 <= float(np.hypot(layout.robot.x - tx, layout.robot.y - ty)) <= 1.5)
+        return out
+
+    assert 10 <= sum(moved(0.5)) <= 30  # about half moved (a generated start is rarely that near)
+    assert sum(moved(1.0)) == 40 and sum(moved(0.0)) <= 3

@@ -23,6 +23,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from stereo_sketch.commands.args import finite_float, positive_float, positive_int
 from stereo_sketch.commands.common import load_policy, policy_env
 from stereo_sketch.experiments.curriculum import EasyStarts
@@ -31,7 +33,7 @@ from stereo_sketch.learn.progress import ProgressLine, learning_curve_png
 from stereo_sketch.learn.qlearner import EpisodeStats, QConfig, QLearner, success_rate
 from stereo_sketch.paths import output_folder, write_text_atomic
 from stereo_sketch.sim.env import OBS_MODES
-from stereo_sketch.sim.scenarios import SCENARIOS
+from stereo_sketch.sim.scenarios import SCENARIOS, generate
 
 # The defaults measured best for seed 0's policy on the 100 held-out layouts (docs/learning.md,
 # "Fine-tuning in vision mode"): the policy's own α = 0.1 with ε = 0.1 lost its oracle-mode
@@ -39,6 +41,23 @@ from stereo_sketch.sim.scenarios import SCENARIOS
 EPISODES = 400
 EPSILON = 0.05
 ALPHA = 0.05
+
+
+class SomeEasyStarts:
+    """``reset_options``: drawn layouts, a ``share`` of them (drawn per episode) with the start
+    moved near the target as ``evaluate --easy-starts`` moves it, the rest at their own start."""
+
+    def __init__(self, scenario: str, share: float) -> None:
+        self.easy = EasyStarts(scenario)
+        self.share = share
+
+    def __call__(self, episode: int, rng: np.random.Generator) -> dict[str, Any]:
+        """Episode ``episode``'s layout, from its own generator ``rng``."""
+        cur = self.easy.curriculum
+        layout = generate(cur.scenario, rng, cur.scenario_config)
+        if rng.random() < self.share:
+            layout = self.easy.move(layout, rng)
+        return {"layout": layout}
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -63,14 +82,20 @@ def finetune(
     max_minutes: float | None = None,
     progress: bool = True,
     easy_starts: bool = False,
+    easy_share: float = 0.0,
 ) -> FinetuneResult:
     """Continue learning ``policy_path`` for ``episodes`` episodes in ``obs_mode``
     (``easy_starts``: every start moved near the target, as ``evaluate --easy-starts``;
+    ``easy_share``: that share of the episodes' starts moved, drawn per episode;
     ``alpha=None``: the step size the policy was trained with)."""
     if episodes < 1:
         raise ValueError("episodes must be >= 1")
     if not 0.0 <= epsilon <= 1.0:
         raise ValueError(f"epsilon must be in [0, 1], got {epsilon}")
+    if not 0.0 <= easy_share <= 1.0:
+        raise ValueError(f"easy_share must be in [0, 1], got {easy_share}")
+    if easy_starts and easy_share not in (0.0, 1.0):
+        raise ValueError("give easy_starts or easy_share, not both")
     if alpha is not None and not 0.0 < alpha <= 1.0:
         raise ValueError(f"alpha must be in (0, 1], got {alpha}")
     if obs_mode not in OBS_MODES:
@@ -91,6 +116,11 @@ def finetune(
     learner = QLearner(policy.q.shape[0], policy.n_actions, q_config, seed)
     learner.q = policy.q.copy()
     learner.visits = policy.visits.copy()
+    reset_options: EasyStarts | SomeEasyStarts | None = None
+    if easy_starts or easy_share == 1.0:
+        reset_options = EasyStarts(scenario)
+    elif easy_share > 0.0:
+        reset_options = SomeEasyStarts(scenario, easy_share)
     out.mkdir(parents=True, exist_ok=True)
     bar = ProgressLine(f"finetune ({obs_mode})", episodes, stream=sys.stderr) if progress else None
     started, cpu_started = time.perf_counter(), time.process_time()
@@ -103,7 +133,7 @@ def finetune(
         history = learner.fit(
             env,
             episodes=episodes,
-            reset_options=EasyStarts(scenario) if easy_starts else None,
+            reset_options=reset_options,
             on_episode=on_episode,
             max_seconds=None if max_minutes is None else 60.0 * max_minutes,
         )
@@ -117,7 +147,8 @@ def finetune(
         "scenario": scenario,
         "episodes": len(history),
         "epsilon": epsilon,
-        "easy_starts": easy_starts,
+        "easy_starts": easy_starts or easy_share == 1.0,
+        "easy_share": 1.0 if easy_starts else easy_share,
         "alpha": q_config.alpha,
         "seed": seed,
         "seconds": seconds,
@@ -160,6 +191,7 @@ def run(args: argparse.Namespace) -> int:
         max_minutes=args.max_minutes,
         progress=not args.quiet,
         easy_starts=args.easy_starts,
+        easy_share=args.easy_share,
     )
     rate = success_rate(result.history, len(result.history))
     print(
@@ -190,5 +222,11 @@ def register(subparsers: Any) -> None:
     p.add_argument("--seed", type=int, default=1, help="layouts and exploration")
     p.add_argument("--max-minutes", type=positive_float, default=None, help="time box")
     p.add_argument("--easy-starts", action="store_true", help="start every episode near the target")
+    p.add_argument(
+        "--easy-share",
+        type=finite_float,
+        default=0.0,
+        help="start this share of the episodes near the target (drawn per episode)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress line")
     p.set_defaults(run=run)
