@@ -172,4 +172,4 @@ def test_a_share_of_easy_starts_moves_that_share_of_the_starts() -> None:
         return out
 
     assert 10 <= sum(moved(0.5)) <= 30  # about half moved (a generated start is rarely that near)
-    assert sum(moved(1.0)) == 40 and sum(moved(0.0)) <= 3
+    assert sum(moved(1.0)) == 40 and sum(moved(0.0)) == 0
