@@ -12,7 +12,7 @@ import pytest
 from stereo_sketch.actions import Wheel, action_of
 from stereo_sketch.cli import main
 from stereo_sketch.commands.common import load_policy
-from stereo_sketch.commands.finetune import finetune
+from stereo_sketch.commands.finetune import ALPHA, EPSILON, SomeEasyStarts, finetune
 from stereo_sketch.experiments.curriculum import EasyStarts
 from stereo_sketch.learn.memory import MemoryAugmentedStates
 from stereo_sketch.learn.policy_file import PolicyFile, stereo_state_space, write_policy
@@ -69,7 +69,9 @@ def test_finetune_command_and_its_errors(
     args = ["finetune", "--policy", str(policy_path), "--out", str(out), "--quiet"]
     assert main([*args, "--obs-mode", "oracle", "--episodes", "2"]) == 0
     assert "fine-tuned 2 episodes" in capsys.readouterr().out
-    assert load_policy(out / "policy.npz").training["finetune"]["obs_mode"] == "oracle"
+    meta = load_policy(out / "policy.npz").training["finetune"]
+    assert meta["obs_mode"] == "oracle"
+    assert (meta["alpha"], meta["epsilon"]) == (ALPHA, EPSILON)  # the measured defaults
 
     broken = tmp_path / "broken.npz"
     broken.write_bytes(policy_path.read_bytes()[:200])
@@ -98,3 +100,76 @@ def test_finetune_from_easy_starts(policy_path: Path, tmp_path: Path) -> None:
         progress=False,
     )
     assert load_policy(result.policy).training["finetune"]["easy_starts"] is True
+
+
+def test_finetune_is_reproducible_for_a_seed(policy_path: Path, tmp_path: Path) -> None:
+    """Same policy, seed and budget: the same episodes and the same table (vision mode, whose
+    sensor noise is seeded by the episode); another seed: other layouts, another table."""
+    runs = [
+        finetune(policy_path, tmp_path / name, episodes=2, epsilon=0.5, seed=seed, progress=False)
+        for name, seed in (("a", 4), ("b", 4), ("c", 5))
+    ]
+    a, b, c = (load_policy(r.policy) for r in runs)
+    assert [h.primitives for h in runs[0].history] == [h.primitives for h in runs[1].history]
+    assert np.array_equal(a.q, b.q) and np.array_equal(a.visits, b.visits)
+    assert not np.array_equal(a.q, c.q)
+    meta = a.training["finetune"]
+    assert meta["seed"] == 4 and meta["cpu_seconds"] > 0.0 and "before" not in meta
+
+
+def test_finetuning_a_finetuned_policy_keeps_the_first_record(
+    policy_path: Path, tmp_path: Path
+) -> None:
+    first = finetune(policy_path, tmp_path / "one", "oracle", episodes=1, seed=2, progress=False)
+    second = finetune(first.policy, tmp_path / "two", "oracle", episodes=1, seed=3, progress=False)
+    meta = load_policy(second.policy).training["finetune"]
+    assert meta["seed"] == 3 and meta["before"]["seed"] == 2
+    assert meta["before"]["from"] == str(policy_path)
+
+
+@pytest.mark.parametrize(
+    ("flags", "message"),
+    [
+        (["--alpha", "0"], "alpha must be in (0, 1], got 0.0"),
+        (["--alpha", "1.5"], "alpha must be in (0, 1], got 1.5"),
+        (["--epsilon", "-0.1"], "epsilon must be in [0, 1], got -0.1"),
+        (["--easy-share", "1.5"], "easy_share must be in [0, 1], got 1.5"),
+        (["--easy-starts", "--easy-share", "0.5"], "give easy_starts or easy_share, not both"),
+    ],
+)
+def test_finetune_refuses_bad_settings_before_any_episode(
+    policy_path: Path,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    flags: list[str],
+    message: str,
+) -> None:
+    out = tmp_path / "out"
+    argv = ["finetune", "--policy", str(policy_path), "--out", str(out), "--quiet", *flags]
+    assert main(argv) == 2
+    assert message in capsys.readouterr().err
+    assert not (out / "policy.npz").exists()
+
+
+def test_finetune_refuses_a_missing_policy(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    missing = tmp_path / "nowhere.npz"
+    assert (
+        main(["finetune", "--policy", str(missing), "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    )
+    assert "nowhere.npz" in capsys.readouterr().err
+
+
+def test_a_share_of_easy_starts_moves_that_share_of_the_starts() -> None:
+    def moved(share: float) -> list[bool]:
+        options = SomeEasyStarts("paper", share)
+        out = []
+        for episode in range(40):
+            layout = options(episode, np.random.default_rng(episode))["layout"]
+            tx, ty = layout.target.centre
+            out.append(1.2 <= float(np.hypot(layout.robot.x - tx, layout.robot.y - ty)) <= 1.5)
+        return out
+
+    assert 10 <= sum(moved(0.5)) <= 30  # about half moved (a generated start is rarely that near)
+    assert sum(moved(1.0)) == 40 and sum(moved(0.0)) == 0
