@@ -295,3 +295,64 @@ def test_trace_arguments_are_checked() -> None:
         QConfig(trace_lambda=-0.1)
     with pytest.raises(ValueError, match="trace must"):
         QConfig(trace="tree")  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("trace_lambda", [0.0, 0.8])
+def test_alpha_by_visits_averages_the_first_returns(trace_lambda: float) -> None:
+    # A pair's n-th update steps max(α, 1/n): targets 1, 0, 1, 1 average to 0.75 at α 0.1;
+    # with the constant α the same targets leave 0.1, 0.09, 0.181, 0.2629.
+    for by_visits, expected in ((True, [1.0, 0.5, 2 / 3, 0.75]), (False, None)):
+        cfg = QConfig(alpha=0.1, gamma=0.9, alpha_by_visits=by_visits, trace_lambda=trace_lambda)
+        learner = QLearner(2, 2, cfg)
+        rule = learner.rule
+        values = []
+        for reward in (1.0, 0.0, 1.0, 1.0):
+            rule.start_episode()
+            rule.update(learner.q, learner.visits, 0, 0, reward, 1, True, 1, following=-1)
+            values.append(float(learner.q[0, 0]))
+        if expected is None:
+            assert values == pytest.approx([0.1, 0.09, 0.181, 0.2629])
+        else:
+            assert values == pytest.approx(expected)
+        assert learner.visits[0, 0] == 4
+
+
+def test_alpha_by_visits_falls_to_alpha_and_steps_each_traced_pair_by_its_own_count() -> None:
+    cfg = QConfig(alpha=0.25, gamma=0.5, alpha_by_visits=True, trace_lambda=0.5, trace="sarsa")
+    learner = QLearner(3, 2, cfg)
+    learner.visits[0, 0] = 9  # taken often before: its step is α
+    rule = learner.rule
+    rule.start_episode()
+    # 0 --a0--> 1 (target Q(1, a1) = 0: no change), then 1 --a1--> goal with reward 1.
+    rule.update(learner.q, learner.visits, 0, 0, 0.0, 1, False, 1, following=1)
+    rule.update(learner.q, learner.visits, 1, 1, 1.0, 2, True, 1, following=-1)
+    # δ = 1 at (1, a1), its first take: step 1. (0, a0)'s trace is γλ = 0.25, its step α.
+    assert learner.q[1, 1] == pytest.approx(1.0)
+    assert learner.q[0, 0] == pytest.approx(0.25 * 0.25)
+    # Off: the same steps at α everywhere.
+    off = QLearner(3, 2, dataclasses.replace(cfg, alpha_by_visits=False))
+    off.rule.start_episode()
+    off.rule.update(off.q, off.visits, 0, 0, 0.0, 1, False, 1, following=1)
+    off.rule.update(off.q, off.visits, 1, 1, 1.0, 2, True, 1, following=-1)
+    assert off.q[1, 1] == pytest.approx(0.25)
+    assert off.q[0, 0] == pytest.approx(0.25 * 0.25)
+
+
+def test_alpha_by_visits_still_solves_the_gridworld() -> None:
+    env = GridWorld()
+    cfg = QConfig(
+        alpha=0.2,
+        gamma=0.9,
+        epsilon_start=1.0,
+        epsilon_end=0.1,
+        epsilon_decay_episodes=300,
+        trace_lambda=0.7,
+        trace="sarsa",
+        alpha_by_visits=True,
+    )
+    learner = QLearner(25, 4, cfg, seed=3)
+    learner.fit(env, episodes=1500)
+    shortest = env.shortest()
+    for start in env.free:
+        if start != env.goal:
+            assert greedy_path_length(env, learner, start) == shortest[start], start

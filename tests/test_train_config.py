@@ -37,6 +37,9 @@ def test_flags_set_both_phases_as_before() -> None:
     assert cfg.memory_q.epsilon_decay_episodes == TrainConfig().memory_q.epsilon_decay_episodes
     assert parse(["--no-curriculum"]).curriculum is False
     assert parse(["--steps", "50"]).episodes is None
+    by_visits = parse(["--alpha-by-visits"])
+    assert by_visits.q.alpha_by_visits and by_visits.memory_q.alpha_by_visits
+    assert not TrainConfig().q.alpha_by_visits and not TrainConfig().memory_q.alpha_by_visits
 
 
 def test_a_file_sets_values_and_flags_override_it(tmp_path: Path) -> None:

@@ -289,6 +289,12 @@ FLAGS = (
     Flag("--seed", ("seed",), "fixes every layout and exploration draw", int),
     Flag("--checkpoint-every", ("checkpoint_every",), "episodes per checkpoint", positive_int),
     Flag("--alpha", _both("alpha"), "learning rate (both phases)", finite_float),
+    Flag(
+        "--alpha-by-visits",
+        _both("alpha_by_visits"),
+        "a pair's n-th update steps max(alpha, 1/n): its first returns are averaged (both phases)",
+        bool,
+    ),
     Flag("--gamma", _both("gamma"), "discount (both phases)", finite_float),
     Flag(
         "--discount-per-primitive",

@@ -26,6 +26,14 @@ class QConfig:
     Attributes:
         alpha: learning rate in (0, 1]; larger follows recent outcomes faster and averages
             stochastic (or aliased) transitions less.
+        alpha_by_visits: the step of a pair's n-th update is max(alpha, 1/n) (n counts the
+            times the pair was taken, this one included): its first targets are averaged
+            instead of weighed from the initial Q, so an action tried a few times is valued at
+            the mean of its returns, not at (1 - (1 - alpha)**n) of it; after 1/alpha visits the
+            step is alpha. Why: in the states where the ``back-up`` policy backs up, backing
+            up is taken a median 3-5 times in a default run against about 300 for the state's
+            other actions, and its Q sits at 0.14-0.27 of the row's best while its one-step
+            target under the same table is 0.83-0.94 of it (docs/learning.md).
         gamma: discount in [0, 1); with reward only at the goal, larger prefers short paths less
             sharply but propagates the goal's value farther.
         discount_per_primitive: discount by ``gamma ** k`` for a held action of ``k``
@@ -63,6 +71,7 @@ class QConfig:
     """
 
     alpha: float = 0.2
+    alpha_by_visits: bool = False
     gamma: float = 0.95
     discount_per_primitive: bool = False
     exploration: Exploration = "epsilon"

@@ -28,6 +28,14 @@ def hold_discount(config: QConfig, primitives: int) -> float:
     return config.gamma ** max(primitives, 1) if config.discount_per_primitive else config.gamma
 
 
+def step_size(config: QConfig, visits: int) -> float:
+    """The step of a pair's update after ``visits`` takes of it: ``alpha``, or with
+    ``alpha_by_visits`` max(alpha, 1/visits) (a sample average until it falls to alpha)."""
+    if config.alpha_by_visits and visits > 0:
+        return max(config.alpha, 1.0 / visits)
+    return config.alpha
+
+
 def stalled(config: QConfig, capped: bool) -> bool:
     """Whether a step is learned as a dead end: a capped hold under ``cap_is_failure``."""
     return config.cap_is_failure and capped
@@ -81,8 +89,9 @@ class OneStepQ(UpdateRule):
         """One Watkins update."""
         discount = hold_discount(self.config, primitives)
         target = reward if terminal else reward + discount * float(q[next_state].max())
-        q[state, action] += self.config.alpha * (target - q[state, action])
         visits[state, action] += 1
+        alpha = step_size(self.config, int(visits[state, action]))
+        q[state, action] += alpha * (target - q[state, action])
 
 
 class _Traced(UpdateRule):
@@ -138,9 +147,13 @@ class _Traced(UpdateRule):
             traces.pop((state, other), None)
         traces[(state, action)] = 1.0
         visits[state, action] += 1
-        step = c.alpha * delta
-        for (s, a), e in traces.items():
-            q[s, a] += step * e
+        if c.alpha_by_visits:
+            for (s, a), e in traces.items():
+                q[s, a] += step_size(c, int(visits[s, a])) * delta * e
+        else:
+            step = c.alpha * delta
+            for (s, a), e in traces.items():
+                q[s, a] += step * e
         if cut:
             traces.clear()
             return
