@@ -46,8 +46,11 @@ class CurriculumConfig:
         after_share: once the curriculum is over, the share of episodes that still start
             moved, anywhere from ``start_distance`` to the layout's own distance (``t`` = 1):
             so the starts close behind the obstacle, where backing up pays and which the
-            layouts' own starts pass through only on the way, stay in the practice. 0 (the
-            default) ends the moved starts with the curriculum.
+            layouts' own starts pass through only on the way, stay in the practice. The
+            default 0.2: over seeds 0-3 of the default budget it gave an own-start success of
+            0.86 on average against 0.82 at 0, with a spread of 7 points against 30
+            (docs/learning.md, "Targets (measured)"). 0 ends the moved starts with the
+            curriculum (the earlier default).
     """
 
     episodes: int = 20_000
@@ -60,7 +63,7 @@ class CurriculumConfig:
     bearing_jitter_deg: float = 40.0
     heading_jitter_deg: float = 25.0
     tries: int = 20
-    after_share: float = 0.0
+    after_share: float = 0.2
 
     def __post_init__(self) -> None:
         check_types(self)
