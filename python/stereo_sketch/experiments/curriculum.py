@@ -47,8 +47,8 @@ class CurriculumConfig:
             moved, anywhere from ``start_distance`` to the layout's own distance (``t`` = 1):
             so the starts close behind the obstacle, where backing up pays and which the
             layouts' own starts pass through only on the way, stay in the practice. The
-            default 0.2: over seeds 0-3 of the default budget it gave an own-start success of
-            0.86 on average against 0.82 at 0, with a spread of 7 points against 30
+            default 0.2: over seeds 0-4 of the default budget it gave an own-start success of
+            0.87 on average against 0.82 at 0, with a spread of 9 points against 30
             (docs/learning.md, "Targets (measured)"). 0 ends the moved starts with the
             curriculum (the earlier default).
     """
