@@ -80,6 +80,7 @@ class StereoConfig:
     low_texture_uniqueness: float
     lr_tolerance: int
     lr_rule: str
+    max_dy_from_median: float
     subpixel: bool
     subpixel_fit: str
     prefilter: str
@@ -106,6 +107,7 @@ class StereoConfig:
         low_texture_uniqueness: float = ...,
         lr_tolerance: int = ...,
         lr_rule: str = ...,
+        max_dy_from_median: float = ...,
         subpixel: bool = ...,
         subpixel_fit: str = ...,
         prefilter: str = ...,

@@ -98,7 +98,7 @@ impl PipelineConfig {
     /// `benches/state_accuracy.py`: whole status 72.5 → 73.1 %, appearance 73.7 → 74.7 %.
     ///
     /// Its matching rules are plain SAD, the 3×3 uniqueness span, the centre's cell for the
-    /// left–right check and a best on a cut edge kept, not the matcher's real-texture defaults:
+    /// left–right check, a best on a cut edge kept and no frame-wide dy rule, not the matcher's real-texture defaults:
     /// the occlusion judgment takes failed matches as evidence, and on the rendered scenes
     /// the pipeline's accuracy bench lost by those defaults (`docs/matching.md`).
     pub const NEAR_STEREO: StereoConfig = StereoConfig {
@@ -110,6 +110,7 @@ impl PipelineConfig {
         reject_cut_edge: false,
         low_texture_uniqueness: 0.0,
         lr_rule: LrRule::Centre,
+        max_dy_from_median: 0.0,
         prefilter: Prefilter::None,
         ..StereoConfig::PAPER
     };

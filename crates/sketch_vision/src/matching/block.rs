@@ -26,7 +26,9 @@ pub enum Reason {
     /// The template's mean absolute gradient is below `min_texture` and (stereo) its match is
     /// not distinct enough to forgive it (`low_texture_uniqueness`).
     LowTexture = 2,
-    /// The second best SAD (outside the best's neighbourhood) is too close to the best.
+    /// The second best SAD (outside the best's neighbourhood) is too close to the best, or
+    /// (stereo, the frame-wide dy rule) the best's dy strays from the frame's median dy: a
+    /// periodic texture's repeat, ambiguous as well.
     NotUnique = 3,
     /// The other reference direction disagrees (stereo `match_both` only).
     LrInconsistent = 4,

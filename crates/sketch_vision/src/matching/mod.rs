@@ -8,9 +8,11 @@
 //! - [`block`]: one level of grid matching and its per-cell result;
 //! - [`stereo`]: the stereo matcher;
 //! - [`lr`]: its left–right check;
+//! - [`dy_rule`]: its frame-wide rule on the vertical displacement;
 //! - [`motion`]: the motion matcher.
 
 pub mod block;
+pub mod dy_rule;
 pub mod image;
 pub mod kernel;
 pub mod lr;

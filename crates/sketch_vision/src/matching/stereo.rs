@@ -9,6 +9,7 @@ use super::block::{
     match_grid, GridMatch, Images, LevelConfig, LevelJob, Reason, Rules, SubpixelFit, Thresholds,
     UniquenessSpan, Window, NO_SAD,
 };
+use super::dy_rule::apply_dy_rule;
 use super::image::{downsample_2x2, same_shape, GrayImage};
 use super::kernel::Kernel;
 use super::lr::lr_check;
@@ -60,6 +61,12 @@ pub struct StereoConfig {
     pub lr_tolerance: u32,
     /// Which cells of the other direction the check compares with.
     pub lr_rule: LrRule,
+    /// The frame-wide dy rule (`docs/matching.md`): a fine cell still valid after the other
+    /// rules (and the left–right check) whose `|dy − median dy|` exceeds this many px is *not
+    /// unique*, the median taken over those valid cells of the same pass; 0 is off. A roughly
+    /// calibrated rig has one vertical offset for the frame; a periodic texture's repeat a few
+    /// rows off passes every per-cell rule and the left–right check.
+    pub max_dy_from_median: f64,
     /// Refine dx to sub-pixel precision from the neighbouring SADs.
     pub subpixel: bool,
     /// How the sub-pixel offset is fitted (see [`SubpixelFit`]); ignored without `subpixel`.
@@ -100,6 +107,7 @@ impl StereoConfig {
         low_texture_uniqueness: 0.6,
         lr_tolerance: 1,
         lr_rule: LrRule::Overlap,
+        max_dy_from_median: 2.0,
         subpixel: true,
         subpixel_fit: SubpixelFit::Equiangular,
         prefilter: Prefilter::XSobel,
@@ -125,6 +133,14 @@ impl StereoConfig {
                 field: "lr_tolerance",
                 value: self.lr_tolerance.to_string(),
                 why: "must be 0..=1024 pixels",
+            });
+        }
+        let dy = self.max_dy_from_median;
+        if !(dy.is_finite() && dy >= 0.0) {
+            return Err(VisionError::InvalidConfig {
+                field: "max_dy_from_median",
+                value: dy.to_string(),
+                why: "must be a finite number of pixels >= 0 (0 is off)",
             });
         }
         if !(1..=MAX_CAP).contains(&self.prefilter_cap) {
@@ -292,6 +308,8 @@ impl StereoMatcher {
             self.config.lr_tolerance,
             self.config.lr_rule,
         );
+        apply_dy_rule(&mut l.fine, self.config.max_dy_from_median);
+        apply_dy_rule(&mut r.fine, self.config.max_dy_from_median);
         Ok(StereoPairMatch { left: l, right: r })
     }
 
@@ -340,7 +358,9 @@ impl StereoMatcher {
         let (fine, coarse) = (self.sad_buffers(left, right), self.sad_buffers(cl, cr));
         let fine = LevelPair::new(left, right, &fine)?;
         let coarse = LevelPair::new(cl, cr, &coarse)?;
-        Ok(self.levels(&fine, &coarse, reference))
+        let mut m = self.levels(&fine, &coarse, reference);
+        apply_dy_rule(&mut m.fine, self.config.max_dy_from_median);
+        Ok(m)
     }
 
     fn levels(
@@ -385,7 +405,8 @@ impl StereoMatcher {
         Ok(self.coarse_level(&pair, reference))
     }
 
-    /// The fine stage alone, centred on a coarse result of the matching coarse pair.
+    /// The fine stage alone, centred on a coarse result of the matching coarse pair (the dy
+    /// rule applied to it).
     pub fn match_fine(
         &self,
         left: &GrayImage<'_>,
@@ -404,7 +425,9 @@ impl StereoMatcher {
         }
         let buffers = self.sad_buffers(left, right);
         let pair = LevelPair::new(left, right, &buffers)?;
-        Ok(self.fine_level(&pair, coarse, reference))
+        let mut fine = self.fine_level(&pair, coarse, reference);
+        apply_dy_rule(&mut fine, self.config.max_dy_from_median);
+        Ok(fine)
     }
 
     /// How both levels decide a cell.
