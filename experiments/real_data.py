@@ -294,7 +294,9 @@ def rendered_pairs(count: int, seed: int = 0) -> Iterator[tuple[Pair, Disp]]:
                     )
                 )
             yield (
-                Pair(f"rendered {made}", frame.left.image, frame.right.image, truths[0]),
+                Pair(
+                    f"rendered {made}", frame.left.image, frame.right.image, truths[0], "rendered"
+                ),
                 truths[1],
             )
             made += 1

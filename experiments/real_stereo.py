@@ -37,8 +37,8 @@ Scoring, per fine cell of the 16×10 grid (rows 40..199; the same cells for ever
   scored cells per grid column, and the cells more than 1 px wrong with the brightness offset
   between the cameras there, the spread of their truth and their truth weighted by the
   x-gradient (what a block's SAD weighs).
-- A frame-wide vertical rule, tried after the fact on the defaults' cells (``dy_rule_table``):
-  cells whose dy strays from the pair's median dy are dropped.
+- The frame-wide dy rule (``max_dy_from_median``) at bounds 0 (off), 1, 2, 3 and 4 px, on the real
+  views (as is and right image 2 px lower) and on the rendered pairs (``dy_rule_table``).
 - OpenCV ``StereoBM`` and ``StereoSGBM``: dense left-referenced disparities, taken per cell as
   the median of the cell's valid pixels; a cell is matched when at least half its pixels are.
   Their disparity range is 64 (covers the views' 60 px; the grid searches up to 96).
@@ -210,6 +210,7 @@ EARLIER: dict[str, Any] = {
     "reject_cut_edge": False,
     "low_texture_uniqueness": 0.0,
     "min_texture": 3.0,
+    "max_dy_from_median": 0.0,
 }
 
 
@@ -383,34 +384,29 @@ def bad_cell_table(pairs: list[tuple[Pair, Truths]], cv2: Any | None) -> list[st
     return out
 
 
-def dy_rule_table(pairs: list[tuple[Pair, Truths]]) -> list[str]:
-    """What a frame-wide rule on the vertical displacement would give, applied after the fact
-    to the defaults' left reference (not a matcher rule yet): a valid cell whose dy is more
-    than ``tol`` px from the median dy of the pair's valid cells is dropped. A calibration
-    error moves every cell alike; the vertical search's wrong matches on a periodic texture
-    (Aloe's cloth) come with scattered dy."""
-    m = ss.StereoMatcher(ss.StereoConfig())
-    out = ["dropping valid cells whose dy is > tol px from the pair's median dy (left reference)"]
-    for k in (0, 2):
-        for tol in (None, 1, 2, 3):
+def dy_rule_table(pairs: list[tuple[Pair, Truths]], label: str, shifts: tuple[int, ...]) -> list[str]:
+    """The matcher's frame-wide dy rule (``max_dy_from_median``; 0 is off) at several bounds,
+    the other fields the defaults': match_both, left reference, per pair and pooled. A
+    calibration error moves every cell alike; the vertical search's wrong matches on a periodic
+    texture (Aloe's cloth) come with scattered dy."""
+    out = [f"the dy rule on {label} (match_both, left reference): density, bad-1, mean err"]
+    for k in shifts:
+        for bound in (0.0, 1.0, 2.0, 3.0, 4.0):
+            m = ss.StereoMatcher(with_fields(ss.StereoConfig(), max_dy_from_median=bound))
             groups: dict[str, Score] = {}
             for pair, t in pairs:
                 res = m.match_both(pair.left, shift_down(pair.right, k)).left
-                d, dy = np.array(res.disparity), np.asarray(res.dy)
-                valid = np.isfinite(d)
-                if tol is not None and valid.any():
-                    d[valid & (np.abs(dy - np.median(dy[valid])) > tol)] = np.nan
-                groups.setdefault(pair.source, Score()).add(d, *t.left)
+                groups.setdefault(pair.source, Score()).add(np.array(res.disparity), *t.left)
             pooled = Score()
             for score in groups.values():
                 pooled = pooled.plus(score)
-            label = f"right {k} px lower, " + ("no rule" if tol is None else f"tol {tol}")
+            name = f"right {k} px lower, " + ("off" if bound == 0 else f"bound {bound:g} px")
             cells = [
                 f"{name} {g.density:5.1f} % {g.bad1_pct:4.2f} % ({g.bad1}/{g.matched})"
                 f" {g.mean_err:.3f}"
                 for name, g in (*groups.items(), ("pooled", pooled))
             ]
-            out.append(f"  {label:<26} " + " | ".join(cells))
+            out.append(f"  {name:<28} " + " | ".join(cells))
     return out
 
 
@@ -556,7 +552,7 @@ def main(argv: list[str] | None = None) -> int:
     ]:
         print(line)
     print()
-    for line in dy_rule_table(real):
+    for line in dy_rule_table(real, "the real views", (0, 2)):
         print(line)
     print()
     for line in noise_table():
@@ -568,6 +564,9 @@ def main(argv: list[str] | None = None) -> int:
         rendered = [(p, truths_of(p, tr)) for p, tr in rendered_pairs(args.rendered)]
         print()
         for line in subpixel_table(rendered, f"{args.rendered} rendered pairs"):
+            print(line)
+        print()
+        for line in dy_rule_table(rendered, f"{args.rendered} rendered pairs", (0,)):
             print(line)
     return 0
 

@@ -57,6 +57,7 @@ class RefStereoConfig:
     subpixel_fit: SubpixelFit = "equiangular"
     prefilter: Prefilter = "xsobel"
     prefilter_cap: int = 31
+    max_dy_from_median: float = 2.0
 
 
 @dataclass(frozen=True)
@@ -355,7 +356,36 @@ def stereo_match(
     coarse_left: Image | None = None,
     coarse_right: Image | None = None,
 ) -> RefStereoResult:
-    """Coarse-to-fine stereo for one reference direction."""
+    """Coarse-to-fine stereo for one reference direction, the dy rule applied to its fine level."""
+    res = _stereo_levels(left, right, cfg, reference, coarse_left, coarse_right)
+    _dy_rule(res.level, cfg.max_dy_from_median)
+    res.disparity = _disparity(res.level, reference)
+    return res
+
+
+DY_RULE_MIN_CELLS = 8
+
+
+def _dy_rule(level: RefLevel, bound: float) -> None:
+    """Valid cells more than ``bound`` px from the median dy of the level's valid cells (taken
+    before any is marked) become not unique; off for ``bound == 0`` or under 8 valid cells."""
+    valid = level.valid
+    if bound <= 0 or int(valid.sum()) < DY_RULE_MIN_CELLS:
+        return
+    dy = level.dy.astype(np.float64)
+    median = float(np.median(dy[valid]))
+    level.reason[valid & (np.abs(dy - median) > bound)] = REASON_NOT_UNIQUE
+
+
+def _stereo_levels(
+    left: Image,
+    right: Image,
+    cfg: RefStereoConfig,
+    reference: Reference,
+    coarse_left: Image | None,
+    coarse_right: Image | None,
+) -> RefStereoResult:
+    """Both levels of one direction, no dy rule."""
     if (coarse_left is None) != (coarse_right is None):
         raise ValueError("pass both coarse images or neither")
     cl = downsample(left) if coarse_left is None else coarse_left
@@ -452,14 +482,16 @@ def _lr_marks(
 def stereo_match_both(
     left: Image, right: Image, cfg: RefStereoConfig
 ) -> tuple[RefStereoResult, RefStereoResult]:
-    """Both directions with the left-right check applied to the fine level."""
-    res_l = stereo_match(left, right, cfg, "left")
-    res_r = stereo_match(left, right, cfg, "right")
+    """Both directions with the left-right check, then the dy rule, applied to the fine level."""
+    res_l = _stereo_levels(left, right, cfg, "left", None, None)
+    res_r = _stereo_levels(left, right, cfg, "right", None, None)
     width = left.shape[1]
     marks_l = _lr_marks(res_l.level, res_r.level, cfg, width)
     marks_r = _lr_marks(res_r.level, res_l.level, cfg, width)
     res_l.level.reason[marks_l] = REASON_LR_INCONSISTENT
     res_r.level.reason[marks_r] = REASON_LR_INCONSISTENT
+    _dy_rule(res_l.level, cfg.max_dy_from_median)
+    _dy_rule(res_r.level, cfg.max_dy_from_median)
     res_l.disparity = _disparity(res_l.level, "left")
     res_r.disparity = _disparity(res_r.level, "right")
     return res_l, res_r

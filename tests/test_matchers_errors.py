@@ -251,6 +251,10 @@ STEREO_BAD_CONFIG: list[tuple[dict[str, Any], str]] = [
     ({"lr_rule": "both"}, "lr_rule"),
     ({"lr_rule": None}, "lr_rule"),
     ({"reject_cut_edge": "yes"}, "reject_cut_edge"),
+    ({"max_dy_from_median": -1.0}, "max_dy_from_median"),
+    ({"max_dy_from_median": float("nan")}, "max_dy_from_median"),
+    ({"max_dy_from_median": float("inf")}, "max_dy_from_median"),
+    ({"max_dy_from_median": "2"}, "max_dy_from_median"),
 ]
 
 

@@ -41,6 +41,7 @@ PREFILTERS: list[ref.Prefilter] = ["none", "xsobel"]
 PREFILTER_CAPS = [1, 15, 31, 127]
 UNIQUENESS_SPANS: list[ref.UniquenessSpan] = ["dx", "dxdy"]
 LR_RULES: list[ref.LrRule] = ["centre", "overlap"]
+MAX_DY_FROM_MEDIAN = [0.0, 0.5, 1.0, 2.0]  # 0 off; dy of the cases spans -3..3 plus noise
 
 
 # --------------------------------------------------------------------------------------------
@@ -187,6 +188,7 @@ def stereo_cases(draw: st.DrawFn, blocks: st.SearchStrategy[int] | None = None) 
         subpixel_fit=draw(st.sampled_from(SUBPIXEL_FITS)),
         prefilter=draw(st.sampled_from(PREFILTERS)),
         prefilter_cap=draw(st.sampled_from(PREFILTER_CAPS)),
+        max_dy_from_median=draw(st.sampled_from(MAX_DY_FROM_MEDIAN)),
     )
     return StereoCase(
         cfg=cfg,
@@ -283,6 +285,7 @@ def native_stereo_config(
         subpixel_fit=cfg.subpixel_fit,
         prefilter=cfg.prefilter,
         prefilter_cap=cfg.prefilter_cap,
+        max_dy_from_median=cfg.max_dy_from_median,
         parallel=parallel,
         kernel=kernel,
     )

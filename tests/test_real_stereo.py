@@ -173,11 +173,13 @@ def test_native_matcher_on_the_real_pair() -> None:
 def test_the_edge_reach_on_the_real_pair() -> None:
     """A fine cell whose invalid coarse cell the image cut searches to the image edge (with
     ``reject_cut_edge``): the right-referenced partners of the left cells in grid columns
-    14–15 lie where the coarse block cannot reach. Measured on the fixture: all 5 scored left
-    cells there matched (3 without the edge rule), 55 of 57 cells in all, none bad."""
+    14–15 lie where the coarse block cannot reach. Measured on the fixture, the dy rule off: all
+    5 scored left cells there matched (3 without the edge rule), 55 of 57 cells in all, none
+    bad (the dy rule drops one of the 5, matched 3 rows off: see the dy rule's test)."""
     _, left, right, truths = _fixture()
     counts = []
-    for cfg in (ss.StereoConfig(), ss.StereoConfig(reject_cut_edge=False)):
+    no_dy = ss.StereoConfig(max_dy_from_median=0.0)
+    for cfg in (no_dy, ss.StereoConfig(reject_cut_edge=False, max_dy_from_median=0.0)):
         d = np.asarray(ss.StereoMatcher(cfg).match_both(left, right).left.disparity)
         scored = truths.left[1][:, 14:]
         counts.append(int((scored & np.isfinite(d[:, 14:])).sum()))
@@ -185,7 +187,7 @@ def test_the_edge_reach_on_the_real_pair() -> None:
             np.abs(d[:, 14:] - truths.left[0][:, 14:])[scored & np.isfinite(d[:, 14:])] <= 1
         )
     assert counts[0] == 5 > counts[1]
-    assert _score_both(ss.StereoConfig(), left, right, truths).matched >= 55
+    assert _score_both(no_dy, left, right, truths).matched >= 55
 
 
 def test_vertical_search_absorbs_a_2_px_calibration_error_on_the_real_pair() -> None:
@@ -198,6 +200,38 @@ def test_vertical_search_absorbs_a_2_px_calibration_error_on_the_real_pair() -> 
     # Measured: 52 cells, none bad, with the search; 19 of 41 bad without.
     assert with_search.matched >= 50 and with_search.bad1 == 0
     assert without.bad1 >= 10
+
+
+def test_the_dy_rule_on_the_real_pair_keeps_a_calibration_offset() -> None:
+    """The frame-wide dy rule on the fixture, as is and with the right image 2 px lower: a
+    calibration offset moves the median with every cell, so the rule keeps them; the cells it
+    rejects are exactly the valid ones of the rule off more than the bound from their median,
+    now not unique."""
+    _, left, right, truths = _fixture()
+    assert ss.StereoConfig().max_dy_from_median == 2.0
+    assert ss.StereoConfig.pipeline_default().max_dy_from_median == 0.0
+    off_cfg = ss.StereoConfig(max_dy_from_median=0.0)
+    for k, median in ((0, 0.0), (2, 2.0)):
+        lower = rs.shift_down(right, k)
+        on = _score_both(ss.StereoConfig(), left, lower, truths)
+        off = _score_both(off_cfg, left, lower, truths)
+        assert on.bad1 == 0 and on.matched >= off.matched - 1 and on.matched >= 50
+        a = ss.StereoMatcher(ss.StereoConfig()).match_both(left, lower)
+        b = ss.StereoMatcher(off_cfg).match_both(left, lower)
+        for ra, rb in ((a.left, b.left), (a.right, b.right)):
+            valid, dy = np.asarray(rb.valid), np.asarray(rb.dy)
+            assert abs(float(np.median(dy[valid])) - median) <= 1.0
+            stray = valid & (np.abs(dy - np.median(dy[valid])) > 2.0)
+            reason = np.asarray(ra.reason)
+            assert bool(np.all(reason[stray] == ss.REASON_NOT_UNIQUE))
+            assert np.array_equal(reason[~stray], np.asarray(rb.reason)[~stray])
+    cfg = ss.StereoConfig()
+    cfg.max_dy_from_median = 1.5
+    assert cfg.max_dy_from_median == 1.5
+    for bad in (-0.5, float("nan"), float("inf"), "2"):
+        with pytest.raises(ss.VisionError, match="max_dy_from_median"):
+            cfg.max_dy_from_median = bad  # type: ignore[assignment]
+    assert cfg.max_dy_from_median == 1.5
 
 
 def test_prefilter_on_the_real_pair_and_through_a_gain_and_offset() -> None:

@@ -743,6 +743,106 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn a_periodic_patch_matched_rows_off_is_caught_by_the_dy_rule() {
+        // The pair at dx 12, dy 0, with one patch of texture that repeats every 6 rows (x
+        // 112..176, y 64..152 of the left image; the right shows the same at dx 12): its
+        // cells match a repeat at the window's first dy (candidates run dy ascending) and no
+        // per-cell rule or the left–right check objects (`Dx` does not count a same-dx repeat).
+        let (w, h) = (256, 240);
+        let (mut l, mut r) = shifted_pair(w, h, 12, 0);
+        let periodic = |x: usize, y: usize| texture(x as i64, (y % 6) as i64);
+        for y in 64..152 {
+            for x in 112..176 {
+                l[y * w + x] = periodic(x, y);
+                r[y * w + x - 12] = periodic(x, y);
+            }
+        }
+        let li = GrayImage::new("left", &l, w, h).unwrap();
+        let ri = GrayImage::new("right", &r, w, h).unwrap();
+        let on = StereoMatcher::new(StereoConfig::PAPER, Kernel::auto()).unwrap();
+        let off = StereoConfig {
+            max_dy_from_median: 0.0,
+            ..StereoConfig::PAPER
+        };
+        let off = StereoMatcher::new(off, Kernel::auto()).unwrap();
+        let (a, b) = (
+            on.match_both(&li, &ri).unwrap().left.fine,
+            off.match_both(&li, &ri).unwrap().left.fine,
+        );
+        // Cell (8, 4) is x 128..144, y 88..104 (margin 20 rows): inside the patch.
+        let c = b.cell(8, 4);
+        assert_eq!((c.dx, c.reason), (-12, Reason::Valid));
+        assert!(c.dy.abs() > 2, "dy {}", c.dy);
+        assert_eq!(a.cell(8, 4).reason, Reason::NotUnique);
+        let (mut caught, mut kept) = (0, 0);
+        for (ca, cb) in a.cells.iter().zip(&b.cells) {
+            assert_eq!((ca.dx, ca.dy, ca.min_sad), (cb.dx, cb.dy, cb.min_sad));
+            if cb.valid() && cb.dy.abs() > 2 {
+                assert_eq!(ca.reason, Reason::NotUnique);
+                caught += 1;
+            } else {
+                assert_eq!(ca.reason, cb.reason);
+                kept += usize::from(cb.valid());
+            }
+        }
+        assert!(caught >= 1 && kept > 100, "caught {caught} kept {kept}");
+        // One direction alone (no left–right check) takes the rule as well.
+        let one = on.match_pair(&li, &ri, Reference::Left).unwrap().fine;
+        assert_eq!(one.cell(8, 4).reason, Reason::NotUnique);
+        // Too few valid cells (one textured block in a flat frame): the rule is inert.
+        let flat_l: Vec<u8> = (0..w * h)
+            .map(|k| {
+                if (96..112).contains(&(k % w)) && (88..104).contains(&(k / w)) {
+                    l[k]
+                } else {
+                    90
+                }
+            })
+            .collect();
+        let flat_r: Vec<u8> = (0..w * h)
+            .map(|k| {
+                if (84..100).contains(&(k % w)) && (88..104).contains(&(k / w)) {
+                    r[k]
+                } else {
+                    90
+                }
+            })
+            .collect();
+        let fl = GrayImage::new("left", &flat_l, w, h).unwrap();
+        let fr = GrayImage::new("right", &flat_r, w, h).unwrap();
+        // Plain SAD, so that the flat cells beside the block get no texture from its edge.
+        let plain = |max_dy_from_median| {
+            let cfg = StereoConfig {
+                prefilter: Prefilter::None,
+                max_dy_from_median,
+                ..StereoConfig::PAPER
+            };
+            StereoMatcher::new(cfg, Kernel::auto()).unwrap()
+        };
+        let (a, b) = (
+            plain(2.0).match_both(&fl, &fr).unwrap().left.fine,
+            plain(0.0).match_both(&fl, &fr).unwrap().left.fine,
+        );
+        let valid = b.cells.iter().filter(|c| c.valid()).count();
+        assert!(
+            (1..crate::matching::dy_rule::DY_RULE_MIN_CELLS).contains(&valid),
+            "{valid}"
+        );
+        assert_eq!(a, b);
+        let bad = StereoConfig {
+            max_dy_from_median: f64::NAN,
+            ..StereoConfig::PAPER
+        };
+        assert!(matches!(
+            StereoMatcher::new(bad, Kernel::Scalar),
+            Err(VisionError::InvalidConfig {
+                field: "max_dy_from_median",
+                ..
+            })
+        ));
+    }
+
+    #[test]
     fn both_directions_agree_and_scalar_equals_simd() {
         let (w, h) = (256, 240);
         let (l, r) = shifted_pair(w, h, 12, -1);
