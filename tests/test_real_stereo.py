@@ -206,19 +206,20 @@ def test_the_dy_rule_on_the_real_pair_keeps_a_calibration_offset() -> None:
     """The frame-wide dy rule on the fixture, as is and with the right image 2 px lower: a
     calibration offset moves the median with every cell, so the rule keeps them; the cells it
     rejects are exactly the valid ones of the rule off more than the bound from their median,
-    now not unique."""
+    now not unique. Measured: it drops 2 of the fixture's scored cells either way, both right
+    in dx and matched 3 and 5 rows off (vertical structure), and no wrong one (there is none)."""
     _, left, right, truths = _fixture()
     assert ss.StereoConfig().max_dy_from_median == 2.0
     assert ss.StereoConfig.pipeline_default().max_dy_from_median == 0.0
     off_cfg = ss.StereoConfig(max_dy_from_median=0.0)
-    for k, median in ((0, 0.0), (2, 2.0)):
+    for k in (0, 2):
         lower = rs.shift_down(right, k)
         on = _score_both(ss.StereoConfig(), left, lower, truths)
         off = _score_both(off_cfg, left, lower, truths)
-        assert on.bad1 == 0 and on.matched >= off.matched - 1 and on.matched >= 50
+        assert on.bad1 == 0 and on.matched >= off.matched - 2 and on.matched >= 50
         a = ss.StereoMatcher(ss.StereoConfig()).match_both(left, lower)
         b = ss.StereoMatcher(off_cfg).match_both(left, lower)
-        for ra, rb in ((a.left, b.left), (a.right, b.right)):
+        for ra, rb, median in ((a.left, b.left, k), (a.right, b.right, -k)):
             valid, dy = np.asarray(rb.valid), np.asarray(rb.dy)
             assert abs(float(np.median(dy[valid])) - median) <= 1.0
             stray = valid & (np.abs(dy - np.median(dy[valid])) > 2.0)
@@ -284,6 +285,7 @@ def test_dx_uniqueness_and_the_overlap_lr_rule_on_the_real_pair() -> None:
             low_texture_uniqueness=0.0,
             uniqueness_span=span,
             lr_rule=rule,
+            max_dy_from_median=0.0,
         )
         return _score_both(cfg, left, right, truths)
 
