@@ -1,6 +1,6 @@
 """The dy rule's table alone (``real_stereo.dy_rule_table``), without the rest of the bench:
 
-    .venv/bin/python experiments/real_dy_rule.py [--rendered 48]
+.venv/bin/python experiments/real_dy_rule.py [--rendered 48]
 """
 
 from __future__ import annotations

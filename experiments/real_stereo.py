@@ -384,7 +384,9 @@ def bad_cell_table(pairs: list[tuple[Pair, Truths]], cv2: Any | None) -> list[st
     return out
 
 
-def dy_rule_table(pairs: list[tuple[Pair, Truths]], label: str, shifts: tuple[int, ...]) -> list[str]:
+def dy_rule_table(
+    pairs: list[tuple[Pair, Truths]], label: str, shifts: tuple[int, ...]
+) -> list[str]:
     """The matcher's frame-wide dy rule (``max_dy_from_median``; 0 is off) at several bounds,
     the other fields the defaults': match_both, left reference, per pair and pooled. A
     calibration error moves every cell alike; the vertical search's wrong matches on a periodic
