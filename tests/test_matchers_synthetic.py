@@ -250,8 +250,9 @@ def occluded_cells(pair: Pair, reference: Reference) -> list[tuple[int, int]]:
 @pytest.mark.parametrize("seed", [0, 1, 2, 3])
 def test_half_occluded_band_is_caught_by_the_lr_check(seed: int) -> None:
     pair = occlusion_scene(seed)
-    # uniqueness = 1 turns the uniqueness test off, so that only the LR check can reject.
-    m = ss.StereoMatcher(ss.StereoConfig(uniqueness=1.0))
+    # uniqueness = 1 turns the uniqueness test off (and the dy rule is off, as it calls an
+    # ambiguous cell matched rows off not unique), so that only the LR check can reject.
+    m = ss.StereoMatcher(ss.StereoConfig(uniqueness=1.0, max_dy_from_median=0.0))
     both = m.match_both(pair.left, pair.right)
     sides: list[tuple[Reference, ss.StereoResult]] = [("left", both.left), ("right", both.right)]
     for reference, res in sides:

@@ -252,6 +252,7 @@ def test_the_pipeline_default_is_one_named_stereo_config() -> None:
         lr_rule="centre",
         reject_cut_edge=False,
         low_texture_uniqueness=0.0,
+        max_dy_from_median=0.0,
     )
     left, right = good_pair()
     outs = []
