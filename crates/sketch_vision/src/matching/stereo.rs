@@ -9,6 +9,7 @@ use super::block::{
     match_grid, GridMatch, Images, LevelConfig, LevelJob, Reason, Rules, SubpixelFit, Thresholds,
     UniquenessSpan, Window, NO_SAD,
 };
+use super::dy_rule::apply_dy_rule;
 use super::image::{downsample_2x2, same_shape, GrayImage};
 use super::kernel::Kernel;
 use super::lr::lr_check;
@@ -60,6 +61,12 @@ pub struct StereoConfig {
     pub lr_tolerance: u32,
     /// Which cells of the other direction the check compares with.
     pub lr_rule: LrRule,
+    /// The frame-wide dy rule (`docs/matching.md`): a fine cell still valid after the other
+    /// rules (and the left–right check) whose `|dy − median dy|` exceeds this many px is *not
+    /// unique*, the median taken over those valid cells of the same pass; 0 is off. A roughly
+    /// calibrated rig has one vertical offset for the frame; a periodic texture's repeat a few
+    /// rows off passes every per-cell rule and the left–right check.
+    pub max_dy_from_median: f64,
     /// Refine dx to sub-pixel precision from the neighbouring SADs.
     pub subpixel: bool,
     /// How the sub-pixel offset is fitted (see [`SubpixelFit`]); ignored without `subpixel`.
@@ -100,6 +107,7 @@ impl StereoConfig {
         low_texture_uniqueness: 0.6,
         lr_tolerance: 1,
         lr_rule: LrRule::Overlap,
+        max_dy_from_median: 2.0,
         subpixel: true,
         subpixel_fit: SubpixelFit::Equiangular,
         prefilter: Prefilter::XSobel,
@@ -125,6 +133,14 @@ impl StereoConfig {
                 field: "lr_tolerance",
                 value: self.lr_tolerance.to_string(),
                 why: "must be 0..=1024 pixels",
+            });
+        }
+        let dy = self.max_dy_from_median;
+        if !(dy.is_finite() && dy >= 0.0) {
+            return Err(VisionError::InvalidConfig {
+                field: "max_dy_from_median",
+                value: dy.to_string(),
+                why: "must be a finite number of pixels >= 0 (0 is off)",
             });
         }
         if !(1..=MAX_CAP).contains(&self.prefilter_cap) {
@@ -292,6 +308,8 @@ impl StereoMatcher {
             self.config.lr_tolerance,
             self.config.lr_rule,
         );
+        apply_dy_rule(&mut l.fine, self.config.max_dy_from_median);
+        apply_dy_rule(&mut r.fine, self.config.max_dy_from_median);
         Ok(StereoPairMatch { left: l, right: r })
     }
 
@@ -340,7 +358,9 @@ impl StereoMatcher {
         let (fine, coarse) = (self.sad_buffers(left, right), self.sad_buffers(cl, cr));
         let fine = LevelPair::new(left, right, &fine)?;
         let coarse = LevelPair::new(cl, cr, &coarse)?;
-        Ok(self.levels(&fine, &coarse, reference))
+        let mut m = self.levels(&fine, &coarse, reference);
+        apply_dy_rule(&mut m.fine, self.config.max_dy_from_median);
+        Ok(m)
     }
 
     fn levels(
@@ -385,7 +405,8 @@ impl StereoMatcher {
         Ok(self.coarse_level(&pair, reference))
     }
 
-    /// The fine stage alone, centred on a coarse result of the matching coarse pair.
+    /// The fine stage alone, centred on a coarse result of the matching coarse pair (the dy
+    /// rule applied to it).
     pub fn match_fine(
         &self,
         left: &GrayImage<'_>,
@@ -404,7 +425,9 @@ impl StereoMatcher {
         }
         let buffers = self.sad_buffers(left, right);
         let pair = LevelPair::new(left, right, &buffers)?;
-        Ok(self.fine_level(&pair, coarse, reference))
+        let mut fine = self.fine_level(&pair, coarse, reference);
+        apply_dy_rule(&mut fine, self.config.max_dy_from_median);
+        Ok(fine)
     }
 
     /// How both levels decide a cell.
@@ -717,6 +740,106 @@ pub(crate) mod tests {
             // Right cell 15 (x 240..256) shows left x 252..268, past the image: not trusted.
             assert!(!a.right.fine.cell(15, row).valid(), "row {row}");
         }
+    }
+
+    #[test]
+    fn a_periodic_patch_matched_rows_off_is_caught_by_the_dy_rule() {
+        // The pair at dx 12, dy 0, with one patch of texture that repeats every 6 rows (x
+        // 112..176, y 64..152 of the left image; the right shows the same at dx 12): its
+        // cells match a repeat at the window's first dy (candidates run dy ascending) and no
+        // per-cell rule or the left–right check objects (`Dx` does not count a same-dx repeat).
+        let (w, h) = (256, 240);
+        let (mut l, mut r) = shifted_pair(w, h, 12, 0);
+        let periodic = |x: usize, y: usize| texture(x as i64, (y % 6) as i64);
+        for y in 64..152 {
+            for x in 112..176 {
+                l[y * w + x] = periodic(x, y);
+                r[y * w + x - 12] = periodic(x, y);
+            }
+        }
+        let li = GrayImage::new("left", &l, w, h).unwrap();
+        let ri = GrayImage::new("right", &r, w, h).unwrap();
+        let on = StereoMatcher::new(StereoConfig::PAPER, Kernel::auto()).unwrap();
+        let off = StereoConfig {
+            max_dy_from_median: 0.0,
+            ..StereoConfig::PAPER
+        };
+        let off = StereoMatcher::new(off, Kernel::auto()).unwrap();
+        let (a, b) = (
+            on.match_both(&li, &ri).unwrap().left.fine,
+            off.match_both(&li, &ri).unwrap().left.fine,
+        );
+        // Cell (8, 4) is x 128..144, y 88..104 (margin 20 rows): inside the patch.
+        let c = b.cell(8, 4);
+        assert_eq!((c.dx, c.reason), (-12, Reason::Valid));
+        assert!(c.dy.abs() > 2, "dy {}", c.dy);
+        assert_eq!(a.cell(8, 4).reason, Reason::NotUnique);
+        let (mut caught, mut kept) = (0, 0);
+        for (ca, cb) in a.cells.iter().zip(&b.cells) {
+            assert_eq!((ca.dx, ca.dy, ca.min_sad), (cb.dx, cb.dy, cb.min_sad));
+            if cb.valid() && cb.dy.abs() > 2 {
+                assert_eq!(ca.reason, Reason::NotUnique);
+                caught += 1;
+            } else {
+                assert_eq!(ca.reason, cb.reason);
+                kept += usize::from(cb.valid());
+            }
+        }
+        assert!(caught >= 1 && kept > 100, "caught {caught} kept {kept}");
+        // One direction alone (no left–right check) takes the rule as well.
+        let one = on.match_pair(&li, &ri, Reference::Left).unwrap().fine;
+        assert_eq!(one.cell(8, 4).reason, Reason::NotUnique);
+        // Too few valid cells (one textured block in a flat frame): the rule is inert.
+        let flat_l: Vec<u8> = (0..w * h)
+            .map(|k| {
+                if (96..112).contains(&(k % w)) && (88..104).contains(&(k / w)) {
+                    l[k]
+                } else {
+                    90
+                }
+            })
+            .collect();
+        let flat_r: Vec<u8> = (0..w * h)
+            .map(|k| {
+                if (84..100).contains(&(k % w)) && (88..104).contains(&(k / w)) {
+                    r[k]
+                } else {
+                    90
+                }
+            })
+            .collect();
+        let fl = GrayImage::new("left", &flat_l, w, h).unwrap();
+        let fr = GrayImage::new("right", &flat_r, w, h).unwrap();
+        // Plain SAD, so that the flat cells beside the block get no texture from its edge.
+        let plain = |max_dy_from_median| {
+            let cfg = StereoConfig {
+                prefilter: Prefilter::None,
+                max_dy_from_median,
+                ..StereoConfig::PAPER
+            };
+            StereoMatcher::new(cfg, Kernel::auto()).unwrap()
+        };
+        let (a, b) = (
+            plain(2.0).match_both(&fl, &fr).unwrap().left.fine,
+            plain(0.0).match_both(&fl, &fr).unwrap().left.fine,
+        );
+        let valid = b.cells.iter().filter(|c| c.valid()).count();
+        assert!(
+            (1..crate::matching::dy_rule::DY_RULE_MIN_CELLS).contains(&valid),
+            "{valid}"
+        );
+        assert_eq!(a, b);
+        let bad = StereoConfig {
+            max_dy_from_median: f64::NAN,
+            ..StereoConfig::PAPER
+        };
+        assert!(matches!(
+            StereoMatcher::new(bad, Kernel::Scalar),
+            Err(VisionError::InvalidConfig {
+                field: "max_dy_from_median",
+                ..
+            })
+        ));
     }
 
     #[test]
