@@ -9,6 +9,7 @@ disparity. Nothing here imports the native module.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Literal
 
@@ -289,21 +290,29 @@ def _coarse_centres(
     cfg: RefStereoConfig,
     coarse: RefLevel,
 ) -> NDArray[np.int64]:
+    centres = np.zeros((cfg.fine_rows, cfg.fine_cols, 2), np.int64)
+    for r, c, _, _, rr, cc in _fine_cells(fine_shape, coarse_shape, cfg):
+        if coarse.min_sad[rr, cc] != NO_SAD:  # some candidate was inside the image
+            centres[r, c] = (2 * int(coarse.dx[rr, cc]), 2 * int(coarse.dy[rr, cc]))
+    return centres
+
+
+def _fine_cells(
+    fine_shape: tuple[int, int], coarse_shape: tuple[int, int], cfg: RefStereoConfig
+) -> Iterator[tuple[int, int, int, int, int, int]]:
+    """Each fine cell's (row, column, x0, y0) with the coarse cell (row, column) it lies in."""
     fh, fw = fine_shape
     ch, cw = coarse_shape
     b, cb = cfg.fine_block, cfg.coarse_block
     mx, my = grid_margins(fw, fh, cfg.fine_cols, cfg.fine_rows, b)
     cmx, cmy = grid_margins(cw, ch, cfg.coarse_cols, cfg.coarse_rows, cb)
-    centres = np.zeros((cfg.fine_rows, cfg.fine_cols, 2), np.int64)
     for r in range(cfg.fine_rows):
         y0 = my + r * b
         rr = min(max(((y0 + b // 2) // 2 - cmy) // cb, 0), cfg.coarse_rows - 1)
         for c in range(cfg.fine_cols):
             x0 = mx + c * b
             cc = min(max(((x0 + b // 2) // 2 - cmx) // cb, 0), cfg.coarse_cols - 1)
-            if coarse.min_sad[rr, cc] != NO_SAD:  # some candidate was inside the image
-                centres[r, c] = (2 * int(coarse.dx[rr, cc]), 2 * int(coarse.dy[rr, cc]))
-    return centres
+            yield r, c, x0, y0, rr, cc
 
 
 def _edge_reach(
@@ -318,33 +327,27 @@ def _edge_reach(
     past the searched image's edge when its coarse cell is invalid and the image cut that
     cell's one-sided window on the side the search runs to, its rows then centred on dy 0
     (written into ``centres``); otherwise an empty reach."""
-    fh, fw = fine_shape
+    _, fw = fine_shape
     ch, cw = coarse_shape
     b, cb = cfg.fine_block, cfg.coarse_block
-    mx, my = grid_margins(fw, fh, cfg.fine_cols, cfg.fine_rows, b)
-    cmx, cmy = grid_margins(cw, ch, cfg.coarse_cols, cfg.coarse_rows, cb)
+    cmx, _ = grid_margins(cw, ch, cfg.coarse_cols, cfg.coarse_rows, cb)
     cnx = cfg.coarse_search_w - cb + 1
     big = 1 << 40
     reach = np.zeros((cfg.fine_rows, cfg.fine_cols, 2), np.int64)
     reach[..., 0], reach[..., 1] = big, -big
     if not cfg.reject_cut_edge:
         return reach
-    for r in range(cfg.fine_rows):
-        y0 = my + r * b
-        rr = min(max(((y0 + b // 2) // 2 - cmy) // cb, 0), cfg.coarse_rows - 1)
-        for c in range(cfg.fine_cols):
-            x0 = mx + c * b
-            cc = min(max(((x0 + b // 2) // 2 - cmx) // cb, 0), cfg.coarse_cols - 1)
-            if coarse.reason[rr, cc] == REASON_VALID:
-                continue
-            cx0 = cmx + cc * cb
-            if reference == "right" and cw - cb - cx0 < cnx - 1:
-                reach[r, c, 1] = fw - b - x0 + 1
-            elif reference == "left" and cx0 < cnx - 1:
-                reach[r, c, 0] = -x0 - 1
-            else:
-                continue
-            centres[r, c, 1] = 0  # the invalid coarse cell's dy is no evidence
+    for r, c, x0, _, rr, cc in _fine_cells(fine_shape, coarse_shape, cfg):
+        if coarse.reason[rr, cc] == REASON_VALID:
+            continue
+        cx0 = cmx + cc * cb
+        if reference == "right" and cw - cb - cx0 < cnx - 1:
+            reach[r, c, 1] = fw - b - x0 + 1
+        elif reference == "left" and cx0 < cnx - 1:
+            reach[r, c, 0] = -x0 - 1
+        else:
+            continue
+        centres[r, c, 1] = 0  # the invalid coarse cell's dy is no evidence
     return reach
 
 

@@ -25,6 +25,30 @@ def greedy_path_length(env: GridWorld, learner: QLearner, start: int) -> int | N
     return None
 
 
+def traced_gridworld_config(alpha: float, trace: Trace, alpha_by_visits: bool = False) -> QConfig:
+    """The traced learner's settings that solve :class:`GridWorld` in 1 500 episodes."""
+    return QConfig(
+        alpha=alpha,
+        gamma=0.9,
+        epsilon_start=1.0,
+        epsilon_end=0.1,
+        epsilon_decay_episodes=300,
+        trace_lambda=0.7,
+        trace=trace,
+        alpha_by_visits=alpha_by_visits,
+    )
+
+
+def assert_solves_gridworld(env: GridWorld, cfg: QConfig) -> None:
+    """1 500 episodes from seed 3 give the shortest greedy path from every free cell."""
+    learner = QLearner(25, 4, cfg, seed=3)
+    learner.fit(env, episodes=1500)
+    shortest = env.shortest()
+    for start in env.free:
+        if start != env.goal:
+            assert greedy_path_length(env, learner, start) == shortest[start], start
+
+
 @pytest.mark.parametrize("exploration", ["epsilon", "boltzmann"])
 def test_solves_gridworld_optimally(exploration: str) -> None:
     env = GridWorld()
@@ -263,21 +287,8 @@ def test_watkins_cuts_the_trace_at_an_exploratory_action_sarsa_does_not() -> Non
 @pytest.mark.parametrize("trace", ["watkins", "sarsa"])
 def test_traces_solve_the_gridworld_and_resume_exactly(trace: Trace) -> None:
     env = GridWorld()
-    cfg = QConfig(
-        alpha=0.5,
-        gamma=0.9,
-        epsilon_start=1.0,
-        epsilon_end=0.1,
-        epsilon_decay_episodes=300,
-        trace_lambda=0.7,
-        trace=trace,
-    )
-    learner = QLearner(25, 4, cfg, seed=3)
-    learner.fit(env, episodes=1500)
-    shortest = env.shortest()
-    for start in env.free:
-        if start != env.goal:
-            assert greedy_path_length(env, learner, start) == shortest[start], start
+    cfg = traced_gridworld_config(alpha=0.5, trace=trace)
+    assert_solves_gridworld(env, cfg)
     # Traces live within an episode, so a split at an episode boundary equals the whole.
     whole = QLearner(25, 4, cfg, seed=5)
     whole.fit(env, episodes=90)
@@ -339,20 +350,5 @@ def test_alpha_by_visits_falls_to_alpha_and_steps_each_traced_pair_by_its_own_co
 
 
 def test_alpha_by_visits_still_solves_the_gridworld() -> None:
-    env = GridWorld()
-    cfg = QConfig(
-        alpha=0.2,
-        gamma=0.9,
-        epsilon_start=1.0,
-        epsilon_end=0.1,
-        epsilon_decay_episodes=300,
-        trace_lambda=0.7,
-        trace="sarsa",
-        alpha_by_visits=True,
-    )
-    learner = QLearner(25, 4, cfg, seed=3)
-    learner.fit(env, episodes=1500)
-    shortest = env.shortest()
-    for start in env.free:
-        if start != env.goal:
-            assert greedy_path_length(env, learner, start) == shortest[start], start
+    cfg = traced_gridworld_config(alpha=0.2, trace="sarsa", alpha_by_visits=True)
+    assert_solves_gridworld(GridWorld(), cfg)
