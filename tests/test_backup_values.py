@@ -3,8 +3,6 @@ held-out layouts (the counts and ratios follow from the tables, whatever the lay
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 from pathlib import Path
 from types import ModuleType
 
@@ -13,17 +11,11 @@ import pytest
 
 from stereo_sketch.actions import N_ACTIONS
 from stereo_sketch.learn.policy_file import PolicyFile, stereo_state_space, write_policy
-
-SCRIPT = Path(__file__).resolve().parent.parent / "experiments" / "backup_values.py"
+from tests.experiment_scripts import load
 
 
 def _script() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("backup_values", SCRIPT)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
+    return load("backup_values")
 
 
 def _table(tmp_path: Path, name: str, back: float, other: float) -> Path:

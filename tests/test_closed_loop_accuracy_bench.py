@@ -4,10 +4,8 @@ frames, its oracle-driven env, the scripted search, and a tiny run of every kind
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import math
-import sys
 from pathlib import Path
 from types import ModuleType
 
@@ -20,23 +18,13 @@ from stereo_sketch.rig import CameraConfig
 from stereo_sketch.sim.env import EnvConfig
 from stereo_sketch.sim.scenarios import load_heldout
 from stereo_sketch.states import N_STATES, Appearance, Disparity, ImageStatus, Position, Side
-
-EXPERIMENTS = Path(__file__).resolve().parent.parent / "experiments"
-
-
-def _load(name: str) -> ModuleType:
-    spec = importlib.util.spec_from_file_location(name, EXPERIMENTS / f"{name}.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # its dataclasses look their module up there
-    spec.loader.exec_module(module)
-    return module
+from tests.experiment_scripts import EXPERIMENTS, load
 
 
 @pytest.fixture()
 def bench(monkeypatch: pytest.MonkeyPatch) -> ModuleType:
     monkeypatch.syspath_prepend(str(EXPERIMENTS))  # it imports state_accuracy.py beside it
-    return _load("closed_loop_accuracy")
+    return load("closed_loop_accuracy")
 
 
 @pytest.fixture()
@@ -180,7 +168,7 @@ def test_a_tiny_run_of_every_kind(
 
 def test_the_short_kind_is_the_short_bench(bench: ModuleType) -> None:
     """Its figures equal experiments/state_accuracy.py's on the same episodes."""
-    theirs = _load("state_accuracy").run(
+    theirs = load("state_accuracy").run(
         argparse.Namespace(episodes=3, steps=6, seed=[2], dump_disagreements=None, dump_limit=0)
     )
     args = ["--kinds", "short", "--short-episodes", "3", "--short-steps", "6", "--short-seed", "2"]

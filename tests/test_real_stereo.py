@@ -8,10 +8,8 @@ both images as PNG and the per-cell ground truth of both references.
 
 from __future__ import annotations
 
-import importlib.util
 import sys
 from pathlib import Path
-from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -22,24 +20,14 @@ import stereo_sketch as ss
 from stereo_sketch.replay_vision import main as replay_main
 from stereo_sketch.replay_vision import parse_box, replay_vision
 from stereo_sketch.robot.frames import Frame, FrameError, FrameRecorder
+from tests.experiment_scripts import load
 
 ROOT = Path(__file__).resolve().parent.parent
 FIXTURE = ROOT / "tests" / "data" / "motorcycle_256x240.npz"
 Grey = NDArray[np.uint8]
 
 
-def _bench() -> ModuleType:
-    spec = importlib.util.spec_from_file_location(
-        "real_stereo", ROOT / "experiments" / "real_stereo.py"
-    )
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # its dataclasses look their module up there
-    spec.loader.exec_module(module)
-    return module
-
-
-rs = _bench()
+rs = load("real_stereo")
 
 
 def _fixture() -> tuple[str, Grey, Grey, Any]:

@@ -35,6 +35,7 @@ from stereo_sketch.sim.wrappers import HoldUntilChange
 from stereo_sketch.states import GOAL_ID, N_STATES
 from stereo_sketch.status_config import StatusConfig
 from stereo_sketch.vision import make_pipeline
+from tests.experiment_scripts import load
 from tests.robot_fakes import FakeCreate2, ImagePerception, write_table_policy
 
 AHEAD = Layout(Pose(1.0, 2.0, 0.0), regular_prism((2.6, 2.0), 0.12, 8, 1.2, 1), ())
@@ -311,14 +312,7 @@ def test_the_runtime_bench_agrees_with_evaluate(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     """experiments/runtime_on_simulator.py: the runtime and the evaluation end alike."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location(
-        "runtime_on_simulator", ROOT / "experiments" / "runtime_on_simulator.py"
-    )
-    assert spec is not None and spec.loader is not None
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+    bench = load("runtime_on_simulator")
     path = trained_policy(tmp_path / "policy.npz")
     assert bench.main(["--policy", str(path), "--count", "2", "--scenario", "open"]) == 0
     out = capsys.readouterr().out

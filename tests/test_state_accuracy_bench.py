@@ -2,24 +2,17 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
 from pathlib import Path
 from types import ModuleType
 
 import pytest
 
-BENCH = Path(__file__).resolve().parent.parent / "experiments" / "state_accuracy.py"
+from tests.experiment_scripts import load
 
 
 def _bench() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("state_accuracy", BENCH)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # its dataclasses look their module up there
-    spec.loader.exec_module(module)
-    return module
+    return load("state_accuracy")
 
 
 def test_two_seeds_are_pooled_and_reported_each(

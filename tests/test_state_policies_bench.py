@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
 from pathlib import Path
 from types import ModuleType
 
@@ -12,17 +10,11 @@ import pytest
 
 from stereo_sketch.actions import HOLD_CAP
 from stereo_sketch.states import Appearance, Disparity, ImageStatus, Position, Side, StereoState
-
-BENCH = Path(__file__).resolve().parent.parent / "experiments" / "state_policies.py"
+from tests.experiment_scripts import load
 
 
 def _bench() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("state_policies", BENCH)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
+    return load("state_policies")
 
 
 def _seen(
