@@ -59,6 +59,7 @@ class RefStereoConfig:
     prefilter: Prefilter = "xsobel"
     prefilter_cap: int = 31
     max_dy_from_median: float = 2.0
+    rematch: bool = True
 
 
 @dataclass(frozen=True)
@@ -457,46 +458,187 @@ def _stereo_levels(
     return RefStereoResult(fine, _disparity(fine, reference), coarse_result)
 
 
+def _partners(cfg: RefStereoConfig, width: int, c: int, d: int) -> list[int]:
+    """The other direction's cells (maybe outside the grid) that a cell in column ``c`` matched
+    at ``d`` is compared with."""
+    b = cfg.fine_block
+    mx = (width - cfg.fine_cols * b) // 2
+    x = mx + c * b + d  # the matched block's first pixel in the other image
+    if cfg.lr_rule == "centre":
+        return [(x + b // 2 - mx) // b]
+    return [(x - mx) // b, (x + b - 1 - mx) // b]  # the cells of its first and last pixel
+
+
 def _lr_marks(
     own: RefLevel, other: RefLevel, cfg: RefStereoConfig, width: int
 ) -> NDArray[np.bool_]:
-    b = cfg.fine_block
-    mx = (width - cfg.fine_cols * b) // 2
+    """Valid cells that no partner with a best (``min_sad`` not ``NO_SAD``) confirms."""
     marks = np.zeros(own.reason.shape, np.bool_)
     for r in range(cfg.fine_rows):
         for c in range(cfg.fine_cols):
             if own.reason[r, c] != REASON_VALID:
                 continue
             d = int(own.dx[r, c])
-            x = mx + c * b + d  # the matched block's first pixel in the other image
-            if cfg.lr_rule == "centre":
-                partners = [(x + b // 2 - mx) // b]
-            else:  # the cells of its first and last pixel
-                partners = [(x - mx) // b, (x + b - 1 - mx) // b]
             marks[r, c] = not any(
                 0 <= cp < cfg.fine_cols
-                and other.reason[r, cp] != REASON_OUT_OF_IMAGE
+                and other.min_sad[r, cp] != NO_SAD
                 and abs(d + int(other.dx[r, cp])) <= cfg.lr_tolerance
-                for cp in partners
+                for cp in _partners(cfg, width, c, d)
             )
     return marks
+
+
+def _copy(level: RefLevel) -> RefLevel:
+    return RefLevel(
+        level.dx.copy(),
+        level.dy.copy(),
+        level.dx_subpixel.copy(),
+        level.min_sad.copy(),
+        level.second_sad.copy(),
+        level.texture.copy(),
+        level.reason.copy(),
+    )
+
+
+def _checked(
+    lv: RefLevel, rv: RefLevel, cfg: RefStereoConfig, width: int
+) -> tuple[RefLevel, RefLevel]:
+    """Copies of both directions' fine levels after the left-right check and the dy rule."""
+    lc, rc = _copy(lv), _copy(rv)
+    marks_l = _lr_marks(lc, rc, cfg, width)
+    marks_r = _lr_marks(rc, lc, cfg, width)
+    lc.reason[marks_l] = REASON_LR_INCONSISTENT
+    rc.reason[marks_r] = REASON_LR_INCONSISTENT
+    _dy_rule(lc, cfg.max_dy_from_median)
+    _dy_rule(rc, cfg.max_dy_from_median)
+    return lc, rc
+
+
+REMATCH_MIN_NEIGHBOURS = 2
+REMATCH_SPREAD = 2
+
+
+def _neighbour_centre(level: RefLevel, r: int, c: int) -> tuple[int, int] | None:
+    """The lower-median (dx, dy) of the valid cells among the 8 around (r, c), if at least 2
+    are valid and their dx lie within 2 px."""
+    rows, cols = level.reason.shape
+    near = [
+        (rr, cc)
+        for rr in range(max(r - 1, 0), min(r + 2, rows))
+        for cc in range(max(c - 1, 0), min(c + 2, cols))
+        if (rr, cc) != (r, c) and level.reason[rr, cc] == REASON_VALID
+    ]
+    if len(near) < REMATCH_MIN_NEIGHBOURS:
+        return None
+    dxs = sorted(int(level.dx[p]) for p in near)
+    dys = sorted(int(level.dy[p]) for p in near)
+    if dxs[-1] - dxs[0] > REMATCH_SPREAD:
+        return None
+    return dxs[(len(dxs) - 1) // 2], dys[(len(dys) - 1) // 2]
+
+
+Proposals = dict[tuple[int, int], tuple[int, int]]
+
+
+def _neighbour_proposals(level: RefLevel) -> Proposals:
+    out: Proposals = {}
+    rows, cols = level.reason.shape
+    for r in range(rows):
+        for c in range(cols):
+            if level.reason[r, c] in (REASON_NOT_UNIQUE, REASON_LR_INCONSISTENT):
+                centre = _neighbour_centre(level, r, c)
+                if centre is not None:
+                    out[(r, c)] = centre
+    return out
+
+
+def _partner_proposals(
+    this: RefLevel, other: RefLevel, cfg: RefStereoConfig, width: int
+) -> Proposals:
+    """Invalid partners of the left-right failures that their neighbours back, centred on the
+    opposite displacement; the first proposal (row-major) wins."""
+    out: Proposals = {}
+    rows, cols = this.reason.shape
+    for r in range(rows):
+        for c in range(cols):
+            if this.reason[r, c] != REASON_LR_INCONSISTENT:
+                continue
+            centre = _neighbour_centre(this, r, c)
+            d = int(this.dx[r, c])
+            if centre is None or abs(d - centre[0]) > REMATCH_SPREAD:
+                continue
+            for cp in _partners(cfg, width, c, d):
+                if 0 <= cp < cols and other.reason[r, cp] != REASON_VALID:
+                    out.setdefault((r, cp), (-d, -int(this.dy[r, c])))
+    return out
+
+
+def _rematch(
+    level: RefLevel,
+    proposals: Proposals,
+    tmpl: Image,
+    srch: Image,
+    cfg: RefStereoConfig,
+) -> None:
+    """Matches the proposed cells again, windows centred on the proposals, and keeps the new
+    matches that are valid."""
+    if not proposals:
+        return
+    centres = np.zeros((cfg.fine_rows, cfg.fine_cols, 2), np.int64)
+    for (r, c), centre in proposals.items():
+        centres[r, c] = centre
+
+    def sad_image(image: Image) -> Image:
+        return image if cfg.prefilter == "none" else xsobel(image, cfg.prefilter_cap)
+
+    new = match_grid(
+        sad_image(tmpl),
+        sad_image(srch),
+        cols=cfg.fine_cols,
+        rows=cfg.fine_rows,
+        block=cfg.fine_block,
+        search_w=cfg.fine_search_w,
+        search_h=cfg.fine_search_h,
+        placement="centred",
+        centres=centres,
+        min_texture=cfg.min_texture,
+        uniqueness=cfg.uniqueness,
+        subpixel=cfg.subpixel,
+        subpixel_fit=cfg.subpixel_fit,
+        texture_image=tmpl,
+        uniqueness_span=cfg.uniqueness_span,
+        reject_cut_edge=cfg.reject_cut_edge,
+        low_texture_uniqueness=cfg.low_texture_uniqueness,
+    )
+    take = np.zeros(level.reason.shape, np.bool_)
+    for r, c in proposals:
+        take[r, c] = new.reason[r, c] == REASON_VALID
+    for name in ("dx", "dy", "dx_subpixel", "min_sad", "second_sad", "texture", "reason"):
+        getattr(level, name)[take] = getattr(new, name)[take]
 
 
 def stereo_match_both(
     left: Image, right: Image, cfg: RefStereoConfig
 ) -> tuple[RefStereoResult, RefStereoResult]:
-    """Both directions with the left-right check, then the dy rule, applied to the fine level."""
+    """Both directions with the left-right check, then the dy rule, applied to the fine level;
+    with ``rematch``, the neighbour pass and the partner pass, each followed by the checks."""
     res_l = _stereo_levels(left, right, cfg, "left", None, None)
     res_r = _stereo_levels(left, right, cfg, "right", None, None)
     width = left.shape[1]
-    marks_l = _lr_marks(res_l.level, res_r.level, cfg, width)
-    marks_r = _lr_marks(res_r.level, res_l.level, cfg, width)
-    res_l.level.reason[marks_l] = REASON_LR_INCONSISTENT
-    res_r.level.reason[marks_r] = REASON_LR_INCONSISTENT
-    _dy_rule(res_l.level, cfg.max_dy_from_median)
-    _dy_rule(res_r.level, cfg.max_dy_from_median)
-    res_l.disparity = _disparity(res_l.level, "left")
-    res_r.disparity = _disparity(res_r.level, "right")
+    lv, rv = res_l.level, res_r.level
+    lc, rc = _checked(lv, rv, cfg, width)
+    if cfg.rematch:
+        _rematch(lv, _neighbour_proposals(lc), left, right, cfg)
+        _rematch(rv, _neighbour_proposals(rc), right, left, cfg)
+        lc, rc = _checked(lv, rv, cfg, width)
+        pl = _partner_proposals(rc, lc, cfg, width)
+        pr = _partner_proposals(lc, rc, cfg, width)
+        _rematch(lv, pl, left, right, cfg)
+        _rematch(rv, pr, right, left, cfg)
+        lc, rc = _checked(lv, rv, cfg, width)
+    res_l.level, res_r.level = lc, rc
+    res_l.disparity = _disparity(lc, "left")
+    res_r.disparity = _disparity(rc, "right")
     return res_l, res_r
 
 

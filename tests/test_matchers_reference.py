@@ -189,6 +189,7 @@ def stereo_cases(draw: st.DrawFn, blocks: st.SearchStrategy[int] | None = None) 
         prefilter=draw(st.sampled_from(PREFILTERS)),
         prefilter_cap=draw(st.sampled_from(PREFILTER_CAPS)),
         max_dy_from_median=draw(st.sampled_from(MAX_DY_FROM_MEDIAN)),
+        rematch=draw(st.booleans()),
     )
     return StereoCase(
         cfg=cfg,
@@ -286,6 +287,7 @@ def native_stereo_config(
         prefilter=cfg.prefilter,
         prefilter_cap=cfg.prefilter_cap,
         max_dy_from_median=cfg.max_dy_from_median,
+        rematch=cfg.rematch,
         parallel=parallel,
         kernel=kernel,
     )

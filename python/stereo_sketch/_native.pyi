@@ -81,6 +81,7 @@ class StereoConfig:
     lr_tolerance: int
     lr_rule: str
     max_dy_from_median: float
+    rematch: bool
     subpixel: bool
     subpixel_fit: str
     prefilter: str
@@ -108,6 +109,7 @@ class StereoConfig:
         lr_tolerance: int = ...,
         lr_rule: str = ...,
         max_dy_from_median: float = ...,
+        rematch: bool = ...,
         subpixel: bool = ...,
         subpixel_fit: str = ...,
         prefilter: str = ...,

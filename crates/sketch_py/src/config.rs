@@ -29,6 +29,7 @@ named_args! {
     stereo_lr_tolerance: i64 = "invalid config", "lr_tolerance", "a 64-bit int";
     stereo_lr_rule: String = "invalid config", "lr_rule", "'centre' or 'overlap'";
     stereo_max_dy_from_median: f64 = "invalid config", "max_dy_from_median", "a float";
+    stereo_rematch: bool = "invalid config", "rematch", "a bool";
     stereo_subpixel: bool = "invalid config", "subpixel", "a bool";
     stereo_subpixel_fit: String = "invalid config", "subpixel_fit", "'equiangular' or 'parabola'";
     stereo_prefilter: String = "invalid config", "prefilter", "'none' or 'xsobel'";
@@ -192,6 +193,7 @@ pub struct StereoConfig {
     lr_tolerance: i64,
     lr_rule: String,
     max_dy_from_median: f64,
+    rematch: bool,
     subpixel: bool,
     subpixel_fit: String,
     prefilter: String,
@@ -223,6 +225,7 @@ impl StereoConfig {
         lr_tolerance = S.lr_tolerance as i64,
         lr_rule = lr_rule_name(S.lr_rule),
         max_dy_from_median = S.max_dy_from_median,
+        rematch = S.rematch,
         subpixel = S.subpixel,
         subpixel_fit = subpixel_fit_name(S.subpixel_fit),
         prefilter = prefilter_name(S.prefilter),
@@ -250,6 +253,7 @@ impl StereoConfig {
         #[pyo3(from_py_with = stereo_lr_tolerance)] lr_tolerance: i64,
         #[pyo3(from_py_with = stereo_lr_rule)] lr_rule: String,
         #[pyo3(from_py_with = stereo_max_dy_from_median)] max_dy_from_median: f64,
+        #[pyo3(from_py_with = stereo_rematch)] rematch: bool,
         #[pyo3(from_py_with = stereo_subpixel)] subpixel: bool,
         #[pyo3(from_py_with = stereo_subpixel_fit)] subpixel_fit: String,
         #[pyo3(from_py_with = stereo_prefilter)] prefilter: String,
@@ -276,6 +280,7 @@ impl StereoConfig {
             lr_tolerance,
             lr_rule,
             max_dy_from_median,
+            rematch,
             subpixel,
             subpixel_fit,
             prefilter,
@@ -312,6 +317,7 @@ impl StereoConfig {
             "lr_tolerance" => next.lr_tolerance = stereo_lr_tolerance(value)?,
             "lr_rule" => next.lr_rule = stereo_lr_rule(value)?,
             "max_dy_from_median" => next.max_dy_from_median = stereo_max_dy_from_median(value)?,
+            "rematch" => next.rematch = stereo_rematch(value)?,
             "subpixel" => next.subpixel = stereo_subpixel(value)?,
             "subpixel_fit" => next.subpixel_fit = stereo_subpixel_fit(value)?,
             "prefilter" => next.prefilter = stereo_prefilter(value)?,
@@ -380,6 +386,7 @@ impl StereoConfig {
             c.lr_tolerance as i64,
             lr_rule_name(c.lr_rule),
             c.max_dy_from_median,
+            c.rematch,
             c.subpixel,
             subpixel_fit_name(c.subpixel_fit),
             prefilter_name(c.prefilter),
@@ -422,6 +429,7 @@ impl StereoConfig {
             })?,
             lr_rule: lr_rule(&self.lr_rule)?,
             max_dy_from_median: self.max_dy_from_median,
+            rematch: self.rematch,
             subpixel: self.subpixel,
             subpixel_fit: subpixel_fit(&self.subpixel_fit)?,
             prefilter: prefilter(&self.prefilter)?,

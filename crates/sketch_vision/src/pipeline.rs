@@ -111,6 +111,7 @@ impl PipelineConfig {
         low_texture_uniqueness: 0.0,
         lr_rule: LrRule::Centre,
         max_dy_from_median: 0.0,
+        rematch: false,
         prefilter: Prefilter::None,
         ..StereoConfig::PAPER
     };

@@ -382,7 +382,7 @@ impl<'a> Images<'a> {
 
 /// Matches one cell whose template's top-left is `(x0, y0)`; `table` is scratch space.
 #[allow(clippy::too_many_arguments)]
-fn match_cell(
+pub(crate) fn match_cell(
     kernel: Kernel,
     images: Images<'_>,
     (x0, y0): (usize, usize),

@@ -1,7 +1,7 @@
 //! The left–right check of `match_both` (`docs/matching.md`): a cell is trusted only when the
 //! other reference direction, matched independently, finds the same disparity.
 
-use super::block::{GridMatch, Reason};
+use super::block::{GridMatch, Reason, NO_SAD};
 
 /// Which cells of the other direction the left–right check compares a cell with
 /// (`docs/matching.md`).
@@ -16,7 +16,9 @@ pub enum LrRule {
 }
 
 /// Marks, in both directions, the otherwise valid cells that no counterpart confirms: one
-/// inside the grid, not out of image, within `tolerance` integer pixels.
+/// inside the grid that has a best (a partner whose best the edge rule rejected, because its
+/// match may continue past the image, still has one: the cell's own match, wholly inside the
+/// image, says where it ends), within `tolerance` integer pixels.
 pub(crate) fn lr_check(left: &mut GridMatch, right: &mut GridMatch, tolerance: u32, rule: LrRule) {
     let l_flags = inconsistent(left, right, tolerance, rule);
     let r_flags = inconsistent(right, left, tolerance, rule);
@@ -32,10 +34,31 @@ pub(crate) fn lr_check(left: &mut GridMatch, right: &mut GridMatch, tolerance: u
     }
 }
 
+/// The cells of `other` (row `row`) that a cell of `this` at `col` matched at `dx` is compared
+/// with under `rule`: the same one twice when the block fits one cell.
+pub(crate) fn partners(
+    this: &GridMatch,
+    other: &GridMatch,
+    (col, row): (usize, usize),
+    dx: i32,
+    rule: LrRule,
+) -> [Option<usize>; 2] {
+    let g = this.grid;
+    let (b, half) = (g.block as i64, (g.block / 2) as i64);
+    let x = g.origin(col, row).0 as i64 + i64::from(dx);
+    match rule {
+        LrRule::Centre => {
+            let c = other.grid.col_of(x + half);
+            [c, c]
+        }
+        // The first and last pixel's cells: the same one when the block fits a cell.
+        LrRule::Overlap => [other.grid.col_of(x), other.grid.col_of(x + b - 1)],
+    }
+}
+
 /// For each cell of `this`, whether no cell of `other` under its match confirms it.
 fn inconsistent(this: &GridMatch, other: &GridMatch, tolerance: u32, rule: LrRule) -> Vec<bool> {
     let g = this.grid;
-    let (b, half) = (g.block as i64, (g.block / 2) as i64);
     (0..g.len())
         .map(|k| {
             let (col, row) = (k % g.cols, k / g.cols);
@@ -43,24 +66,16 @@ fn inconsistent(this: &GridMatch, other: &GridMatch, tolerance: u32, rule: LrRul
             if cell.reason == Reason::OutOfImage {
                 return true;
             }
-            let (x0, _) = g.origin(col, row);
-            let x = x0 as i64 + i64::from(cell.dx);
             let confirms = |c: Option<usize>| {
                 c.is_some_and(|c| {
                     let o = other.cell(c, row);
-                    o.reason != Reason::OutOfImage
+                    o.min_sad != NO_SAD
                         && (i64::from(cell.dx) + i64::from(o.dx)).unsigned_abs()
                             <= u64::from(tolerance)
                 })
             };
-            let confirmed = match rule {
-                LrRule::Centre => confirms(other.grid.col_of(x + half)),
-                // The first and last pixel's cells: the same one when the block fits a cell.
-                LrRule::Overlap => {
-                    confirms(other.grid.col_of(x)) || confirms(other.grid.col_of(x + b - 1))
-                }
-            };
-            !confirmed
+            let [a, b] = partners(this, other, (col, row), cell.dx, rule);
+            !(confirms(a) || confirms(b))
         })
         .collect()
 }
@@ -108,8 +123,14 @@ mod tests {
             inconsistent(&left, &right, 1, LrRule::Overlap),
             [false, false, false, false]
         );
-        // A partner out of image confirms nothing, under either rule.
+        // A partner with no candidate inside the image confirms nothing, under either rule;
+        // one whose best the edge rule rejected still has a best, and confirms.
         right.cells[2].reason = Reason::OutOfImage;
+        assert_eq!(
+            inconsistent(&left, &right, 1, LrRule::Overlap),
+            [false, false, false, false]
+        );
+        right.cells[2].min_sad = NO_SAD;
         assert_eq!(
             inconsistent(&left, &right, 1, LrRule::Overlap),
             [false, false, true, false]

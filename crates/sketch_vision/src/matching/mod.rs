@@ -9,6 +9,7 @@
 //! - [`stereo`]: the stereo matcher;
 //! - [`lr`]: its left–right check;
 //! - [`dy_rule`]: its frame-wide rule on the vertical displacement;
+//! - [`rematch`]: its second look at the cells a periodic texture misled;
 //! - [`motion`]: the motion matcher.
 
 pub mod block;
@@ -18,4 +19,5 @@ pub mod kernel;
 pub mod lr;
 pub mod motion;
 pub mod prefilter;
+pub mod rematch;
 pub mod stereo;

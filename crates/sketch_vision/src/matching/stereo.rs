@@ -6,8 +6,8 @@
 //! edge reach and the prefilter on one file's fixtures.
 
 use super::block::{
-    match_grid, GridMatch, Images, LevelConfig, LevelJob, Reason, Rules, SubpixelFit, Thresholds,
-    UniquenessSpan, Window, NO_SAD,
+    match_cell, match_grid, GridMatch, Images, LevelConfig, LevelJob, Reason, Rules, SubpixelFit,
+    Thresholds, UniquenessSpan, Window, NO_SAD,
 };
 use super::dy_rule::apply_dy_rule;
 use super::image::{downsample_2x2, same_shape, GrayImage};
@@ -15,6 +15,7 @@ use super::kernel::Kernel;
 use super::lr::lr_check;
 pub use super::lr::LrRule;
 use super::prefilter::{xsobel, Prefilter, MAX_CAP};
+use super::rematch::{neighbour_proposals, partner_proposals, take_valid, Proposals};
 use crate::error::{Result, VisionError};
 
 /// Which image holds the templates.
@@ -67,6 +68,13 @@ pub struct StereoConfig {
     /// calibrated rig has one vertical offset for the frame; a periodic texture's repeat a few
     /// rows off passes every per-cell rule and the left–right check.
     pub max_dy_from_median: f64,
+    /// The re-match of `match_both` (`docs/matching.md`): a fine cell that is not unique or
+    /// fails the left–right check is matched once more, its window centred on its valid
+    /// neighbours' median, and the invalid partners of a cell that its neighbours back but the
+    /// other direction does not are matched centred on that cell's displacement; then both
+    /// directions are checked again. On a periodic texture the coarse level often picks a
+    /// repeat that the fine window, centred on it, cannot leave.
+    pub rematch: bool,
     /// Refine dx to sub-pixel precision from the neighbouring SADs.
     pub subpixel: bool,
     /// How the sub-pixel offset is fitted (see [`SubpixelFit`]); ignored without `subpixel`.
@@ -108,6 +116,7 @@ impl StereoConfig {
         lr_tolerance: 1,
         lr_rule: LrRule::Overlap,
         max_dy_from_median: 2.0,
+        rematch: true,
         subpixel: true,
         subpixel_fit: SubpixelFit::Equiangular,
         prefilter: Prefilter::XSobel,
@@ -302,15 +311,57 @@ impl StereoMatcher {
         let coarse = LevelPair::new(cl, cr, &coarse)?;
         let mut l = self.levels(&fine, &coarse, Reference::Left);
         let mut r = self.levels(&fine, &coarse, Reference::Right);
-        lr_check(
-            &mut l.fine,
-            &mut r.fine,
-            self.config.lr_tolerance,
-            self.config.lr_rule,
+        if !self.config.rematch {
+            self.checks(&mut l.fine, &mut r.fine);
+            return Ok(StereoPairMatch { left: l, right: r });
+        }
+        // The matches as found (`l0`, `r0`) take the re-matched cells; the checks always run
+        // on a copy of them, so that a cell's first rejection never sticks.
+        let (mut l0, mut r0) = (l.fine.clone(), r.fine.clone());
+        self.checks(&mut l.fine, &mut r.fine);
+        let (pl, pr) = (neighbour_proposals(&l.fine), neighbour_proposals(&r.fine));
+        self.rematch(&fine, Reference::Left, &mut l0, &pl);
+        self.rematch(&fine, Reference::Right, &mut r0, &pr);
+        (l.fine, r.fine) = (l0.clone(), r0.clone());
+        self.checks(&mut l.fine, &mut r.fine);
+        let rule = self.config.lr_rule;
+        let (ql, qr) = (
+            partner_proposals(&r.fine, &l.fine, rule),
+            partner_proposals(&l.fine, &r.fine, rule),
         );
-        apply_dy_rule(&mut l.fine, self.config.max_dy_from_median);
-        apply_dy_rule(&mut r.fine, self.config.max_dy_from_median);
+        self.rematch(&fine, Reference::Left, &mut l0, &ql);
+        self.rematch(&fine, Reference::Right, &mut r0, &qr);
+        (l.fine, r.fine) = (l0, r0);
+        self.checks(&mut l.fine, &mut r.fine);
         Ok(StereoPairMatch { left: l, right: r })
+    }
+
+    /// The left–right check, then the dy rule in each direction.
+    fn checks(&self, l: &mut GridMatch, r: &mut GridMatch) {
+        lr_check(l, r, self.config.lr_tolerance, self.config.lr_rule);
+        apply_dy_rule(l, self.config.max_dy_from_median);
+        apply_dy_rule(r, self.config.max_dy_from_median);
+    }
+
+    /// Matches the proposed cells of one direction's fine level again, each window centred on
+    /// its proposal (no edge reach), and keeps the new matches that are valid.
+    fn rematch(
+        &self,
+        pair: &LevelPair<'_>,
+        reference: Reference,
+        level: &mut GridMatch,
+        proposals: &Proposals,
+    ) {
+        let images = pair.images(reference);
+        let (g, block) = (level.grid, self.config.fine.block);
+        let (nx, ny) = self.config.fine.counts();
+        let rules = self.rules();
+        let mut table = Vec::new();
+        take_valid(level, proposals, |k, (cx, cy)| {
+            let origin = g.origin(k % g.cols, k / g.cols);
+            let win = Window::centred(cx, cy, nx, ny);
+            match_cell(self.kernel, images, origin, block, win, rules, &mut table)
+        });
     }
 
     fn check_fine(&self, left: &GrayImage<'_>, right: &GrayImage<'_>) -> Result<()> {

@@ -1,0 +1,187 @@
+//! The re-match of `match_both` (`docs/matching.md`, "The re-match"): on a periodic texture the
+//! coarse level often picks a repeat, and the fine window centred on it cannot hold the true
+//! match; the cell is then not unique or fails the left–right check. A second look with the
+//! window centred where the evidence points (its valid neighbours, or the other direction's
+//! confirmed-by-its-neighbours cell) is narrower than the repeat, so the repeat no longer
+//! competes; the left–right check and the dy rule then judge the new match as any other.
+
+use super::block::{CellMatch, GridMatch, Reason};
+use super::lr::{partners, LrRule};
+
+/// Fewer valid neighbours (of the 8 around a cell) than this and they propose nothing.
+pub const REMATCH_MIN_NEIGHBOURS: usize = 2;
+
+/// The valid neighbours propose only when their integer dx lie within this many px of each
+/// other (one surface), and a cell agrees with them within it.
+pub const REMATCH_SPREAD: i32 = 2;
+
+/// A proposed window centre `(dx, dy)` per cell, row-major; `None` where nothing is proposed.
+pub(crate) type Proposals = Vec<Option<(i64, i64)>>;
+
+/// The lower median (the middle element, the lower of the two for an even count).
+fn lower_median(v: &mut [i32]) -> i32 {
+    v.sort_unstable();
+    v[(v.len() - 1) / 2]
+}
+
+/// The lower-median `(dx, dy)` of the valid cells among the 8 around `(col, row)`, or `None`
+/// with fewer than [`REMATCH_MIN_NEIGHBOURS`] of them or their dx spread over more than
+/// [`REMATCH_SPREAD`].
+pub(crate) fn neighbour_centre(level: &GridMatch, col: usize, row: usize) -> Option<(i32, i32)> {
+    let g = level.grid;
+    let (mut dxs, mut dys) = (Vec::with_capacity(8), Vec::with_capacity(8));
+    for r in row.saturating_sub(1)..(row + 2).min(g.rows) {
+        for c in col.saturating_sub(1)..(col + 2).min(g.cols) {
+            let n = level.cell(c, r);
+            if (c, r) != (col, row) && n.valid() {
+                dxs.push(n.dx);
+                dys.push(n.dy);
+            }
+        }
+    }
+    if dxs.len() < REMATCH_MIN_NEIGHBOURS {
+        return None;
+    }
+    let (lo, hi) = (dxs.iter().min()?, dxs.iter().max()?);
+    if hi - lo > REMATCH_SPREAD {
+        return None;
+    }
+    Some((lower_median(&mut dxs), lower_median(&mut dys)))
+}
+
+/// The neighbour pass: each cell of `level` (after the checks) that is not unique or failed the
+/// left–right check, centred on its valid neighbours' median.
+pub(crate) fn neighbour_proposals(level: &GridMatch) -> Proposals {
+    let g = level.grid;
+    (0..g.len())
+        .map(|k| {
+            let c = &level.cells[k];
+            if !matches!(c.reason, Reason::NotUnique | Reason::LrInconsistent) {
+                return None;
+            }
+            let (dx, dy) = neighbour_centre(level, k % g.cols, k / g.cols)?;
+            Some((i64::from(dx), i64::from(dy)))
+        })
+        .collect()
+}
+
+/// The partner pass: for each cell of `this` (after the checks) that failed the left–right
+/// check although its valid neighbours agree with it (within [`REMATCH_SPREAD`]), its invalid
+/// partners in `other` under `rule`, centred on the opposite displacement; where two cells
+/// propose to one partner, the first in row-major order wins.
+pub(crate) fn partner_proposals(this: &GridMatch, other: &GridMatch, rule: LrRule) -> Proposals {
+    let g = this.grid;
+    let mut out: Proposals = vec![None; other.grid.len()];
+    for k in 0..g.len() {
+        let (col, row) = (k % g.cols, k / g.cols);
+        let c = &this.cells[k];
+        if c.reason != Reason::LrInconsistent {
+            continue;
+        }
+        let Some((mdx, _)) = neighbour_centre(this, col, row) else {
+            continue;
+        };
+        if (c.dx - mdx).abs() > REMATCH_SPREAD {
+            continue;
+        }
+        for p in partners(this, other, (col, row), c.dx, rule)
+            .into_iter()
+            .flatten()
+        {
+            let slot = &mut out[row * other.grid.cols + p];
+            if slot.is_none() && !other.cell(p, row).valid() {
+                *slot = Some((-i64::from(c.dx), -i64::from(c.dy)));
+            }
+        }
+    }
+    out
+}
+
+/// Replaces the cells of `level` (as matched, before the checks) whose proposal `matched`
+/// turned into a match valid by the cell's own rules; the others keep their first match.
+pub(crate) fn take_valid(
+    level: &mut GridMatch,
+    proposals: &Proposals,
+    mut matched: impl FnMut(usize, (i64, i64)) -> CellMatch,
+) {
+    for (k, p) in proposals.iter().enumerate() {
+        if let Some(centre) = *p {
+            let new = matched(k, centre);
+            if new.valid() {
+                level.cells[k] = new;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::test_support::{grid, matched_cell};
+
+    fn level(d: f32) -> GridMatch {
+        let g = grid();
+        GridMatch {
+            grid: g,
+            cells: vec![matched_cell(d); g.len()],
+        }
+    }
+
+    #[test]
+    fn neighbours_propose_their_lower_median_when_enough_agree() {
+        let mut l = level(12.0);
+        let g = l.grid;
+        let at = |c: usize, r: usize| r * g.cols + c;
+        // Around (5, 3): dx −12 ×6, −13, −14 → sorted −14 −13 −12 … → lower median −12.
+        l.cells[at(4, 2)].dx = -13;
+        l.cells[at(6, 4)].dx = -14;
+        l.cells[at(5, 3)].reason = Reason::NotUnique;
+        assert_eq!(neighbour_centre(&l, 5, 3), Some((-12, 0)));
+        // Spread over 2 px: nothing.
+        l.cells[at(6, 4)].dx = -15;
+        assert_eq!(neighbour_centre(&l, 5, 3), None);
+        // A corner with one valid neighbour of three: nothing.
+        let mut l = level(12.0);
+        l.cells[at(1, 0)].reason = Reason::LowTexture;
+        l.cells[at(1, 1)].reason = Reason::LowTexture;
+        assert_eq!(neighbour_centre(&l, 0, 0), None);
+        l.cells[at(1, 1)].reason = Reason::Valid;
+        assert_eq!(neighbour_centre(&l, 0, 0), Some((-12, 0)));
+        // Only not-unique and left–right failures are proposed for.
+        let mut l = level(12.0);
+        l.cells[at(3, 3)].reason = Reason::LowTexture;
+        l.cells[at(4, 3)].reason = Reason::LrInconsistent;
+        let p = neighbour_proposals(&l);
+        assert_eq!(p[at(3, 3)], None);
+        assert_eq!(p[at(4, 3)], Some((-12, 0)));
+        assert_eq!(p.iter().flatten().count(), 1);
+    }
+
+    #[test]
+    fn a_supported_left_right_failure_proposes_its_invalid_partners() {
+        // Left cells at dx −16 land on right cell c − 1 alone (16-px cells, no margin).
+        let mut left = level(16.0);
+        let mut right = level(16.0);
+        for c in right.cells.iter_mut() {
+            c.dx = 16;
+        }
+        let cols = left.grid.cols;
+        left.cells[3 * cols + 8].reason = Reason::LrInconsistent;
+        left.cells[3 * cols + 8].dy = 1;
+        right.cells[3 * cols + 7].reason = Reason::NotUnique;
+        right.cells[3 * cols + 7].dx = 40;
+        let p = partner_proposals(&left, &right, LrRule::Overlap);
+        assert_eq!(p[3 * cols + 7], Some((16, -1)));
+        assert_eq!(p.iter().flatten().count(), 1);
+        // A valid partner is left alone; an unsupported failure proposes nothing.
+        right.cells[3 * cols + 7].reason = Reason::Valid;
+        assert!(partner_proposals(&left, &right, LrRule::Overlap)
+            .iter()
+            .all(Option::is_none));
+        right.cells[3 * cols + 7].reason = Reason::NotUnique;
+        left.cells[3 * cols + 8].dx = -30;
+        assert!(partner_proposals(&left, &right, LrRule::Overlap)
+            .iter()
+            .all(Option::is_none));
+    }
+}
