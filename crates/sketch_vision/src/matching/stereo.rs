@@ -759,9 +759,15 @@ pub(crate) mod tests {
         let (l, r) = shifted_pair(w, h, 12, 0);
         let li = GrayImage::new("left", &l, w, h).unwrap();
         let ri = GrayImage::new("right", &r, w, h).unwrap();
-        let on = StereoMatcher::new(StereoConfig::PAPER, Kernel::auto()).unwrap();
+        // The re-match (which recovers the cell another way) off in both.
+        let on = StereoConfig {
+            rematch: false,
+            ..StereoConfig::PAPER
+        };
+        let on = StereoMatcher::new(on, Kernel::auto()).unwrap();
         let off = StereoConfig {
             reject_cut_edge: false,
+            rematch: false,
             ..StereoConfig::PAPER
         };
         let off = StereoMatcher::new(off, Kernel::auto()).unwrap();
@@ -810,10 +816,15 @@ pub(crate) mod tests {
         }
         let li = GrayImage::new("left", &l, w, h).unwrap();
         let ri = GrayImage::new("right", &r, w, h).unwrap();
-        let on = StereoMatcher::new(StereoConfig::PAPER, Kernel::auto()).unwrap();
+        // The re-match off in both (it then finds the true match: below).
+        let no_rematch = StereoConfig {
+            rematch: false,
+            ..StereoConfig::PAPER
+        };
+        let on = StereoMatcher::new(no_rematch, Kernel::auto()).unwrap();
         let off = StereoConfig {
             max_dy_from_median: 0.0,
-            ..StereoConfig::PAPER
+            ..no_rematch
         };
         let off = StereoMatcher::new(off, Kernel::auto()).unwrap();
         let (a, b) = (
@@ -837,6 +848,14 @@ pub(crate) mod tests {
             }
         }
         assert!(caught >= 1 && kept > 100, "caught {caught} kept {kept}");
+        // The re-match centres the caught cell on its neighbours' dy 0: the window (dy −4..4)
+        // no longer holds the repeats 6 rows off.
+        let full = StereoMatcher::new(StereoConfig::PAPER, Kernel::auto()).unwrap();
+        let c = *full.match_both(&li, &ri).unwrap().left.fine.cell(8, 4);
+        assert_eq!(
+            (c.dx, c.dy, c.min_sad, c.reason),
+            (-12, 0, 0, Reason::Valid)
+        );
         // One direction alone (no left–right check) takes the rule as well.
         let one = on.match_pair(&li, &ri, Reference::Left).unwrap().fine;
         assert_eq!(one.cell(8, 4).reason, Reason::NotUnique);
@@ -891,6 +910,64 @@ pub(crate) mod tests {
                 ..
             })
         ));
+    }
+
+    #[test]
+    fn the_rematch_recovers_cells_that_a_periodic_strip_misled() {
+        // The pair at dx 12, dy 0, with a wide strip (left x 48..208, all rows) whose texture
+        // repeats every 20 columns: a coarse cell inside it ties at the repeats and takes the
+        // first in scan order, the farthest, so the fine windows (±8 px) centred there cannot
+        // hold the true match. The left cells of columns 6..=11 match a repeat 40–60 px off
+        // and fail the left–right check (the right reference scans from dx 0 and finds 12).
+        // Their neighbours nearer the strip's edges are valid at −12: the re-match centres
+        // the cells there, column by column inwards through the two passes.
+        let (w, h) = (256, 240);
+        let (mut l, mut r) = shifted_pair(w, h, 12, 0);
+        let periodic = |x: usize, y: usize| texture((x % 20) as i64, y as i64);
+        for y in 0..h {
+            for x in 48..208 {
+                l[y * w + x] = periodic(x, y);
+                r[y * w + x - 12] = periodic(x, y);
+            }
+        }
+        let li = GrayImage::new("left", &l, w, h).unwrap();
+        let ri = GrayImage::new("right", &r, w, h).unwrap();
+        let on = StereoMatcher::new(StereoConfig::PAPER, Kernel::auto()).unwrap();
+        let off = StereoConfig {
+            rematch: false,
+            ..StereoConfig::PAPER
+        };
+        let off = StereoMatcher::new(off, Kernel::auto()).unwrap();
+        let (a, b) = (
+            on.match_both(&li, &ri).unwrap().left.fine,
+            off.match_both(&li, &ri).unwrap().left.fine,
+        );
+        for col in 6..12 {
+            for row in 0..10 {
+                let (x, y) = (a.cell(col, row), b.cell(col, row));
+                assert_eq!(
+                    (y.reason, y.dx <= -52),
+                    (Reason::LrInconsistent, true),
+                    "off: cell {col},{row} dx {}",
+                    y.dx
+                );
+                assert_eq!(
+                    (x.reason, x.dx, x.dy, x.min_sad),
+                    (Reason::Valid, -12, 0, 0),
+                    "on: cell {col},{row}"
+                );
+            }
+        }
+        // The cells the first look got right keep their match; no valid cell of either is wrong.
+        for (x, y) in a.cells.iter().zip(&b.cells) {
+            if y.valid() {
+                assert_eq!(x, y);
+            }
+        }
+        for m in [&a, &b] {
+            assert!(m.cells.iter().filter(|c| c.valid()).all(|c| c.dx == -12));
+        }
+        assert!(b.cells.iter().filter(|c| c.valid()).count() >= 90);
     }
 
     #[test]
