@@ -255,6 +255,7 @@ STEREO_BAD_CONFIG: list[tuple[dict[str, Any], str]] = [
     ({"max_dy_from_median": float("nan")}, "max_dy_from_median"),
     ({"max_dy_from_median": float("inf")}, "max_dy_from_median"),
     ({"max_dy_from_median": "2"}, "max_dy_from_median"),
+    ({"rematch": "yes"}, "rematch"),
 ]
 
 

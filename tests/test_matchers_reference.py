@@ -630,3 +630,40 @@ def test_motion_prediction_rounds_the_given_value_exactly() -> None:
         inner = (slice(None), slice(1, 15))
         np.testing.assert_array_equal(got.dx[inner], centre, err_msg=f"predicted {value!r}")
         np.testing.assert_array_equal(got.dy[inner], centre, err_msg=f"predicted {value!r}")
+
+
+def _periodic_strip_pair() -> tuple[Image, Image]:
+    """A random texture at disparity 12 with a strip (left x 48..208, all rows) that repeats
+    every 20 columns: the coarse cells inside it tie at the repeats."""
+    rng = np.random.default_rng(7)
+    h, w = 240, 256
+    scene = rng.integers(0, 256, (h, w + 12)).astype(np.uint8)
+    period = rng.integers(0, 256, (h, 20)).astype(np.uint8)
+    xs = np.arange(48, 208)
+    scene[:, xs] = period[:, xs % 20]
+    left = np.ascontiguousarray(scene[:, :w])
+    right = np.ascontiguousarray(scene[:, 12 : w + 12])  # right x shows left x + 12
+    right[:, 36:196] = left[:, 48:208]
+    return left, right
+
+
+def test_the_rematch_recovers_a_periodic_strip_and_equals_reference() -> None:
+    """Without the re-match the left cells of columns 6..11 take a repeat 40 px or more off
+    and fail the left-right check; with it they are valid at dx -12, and the reference agrees
+    bit for bit either way."""
+    left, right = _periodic_strip_pair()
+    got = {}
+    for rematch in (False, True):
+        both = ss.StereoMatcher(ss.StereoConfig(rematch=rematch)).match_both(left, right)
+        want_l, want_r = ref.stereo_match_both(left, right, ref.RefStereoConfig(rematch=rematch))
+        assert_stereo(both.left, want_l, "left")
+        assert_stereo(both.right, want_r, "right")
+        got[rematch] = both.left
+    off, on = got[False], got[True]
+    inner = (slice(None), slice(6, 12))
+    assert np.all(np.asarray(off.reason)[inner] == ref.REASON_LR_INCONSISTENT)
+    assert np.all(np.asarray(off.dx)[inner] <= -52)
+    assert np.all(np.asarray(on.valid)[inner])
+    assert np.all(np.asarray(on.dx)[inner] == -12)
+    for res in (off, on):
+        assert np.all(np.asarray(res.dx)[np.asarray(res.valid)] == -12)

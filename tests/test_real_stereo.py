@@ -22,6 +22,7 @@ import stereo_sketch as ss
 from stereo_sketch.replay_vision import main as replay_main
 from stereo_sketch.replay_vision import parse_box, replay_vision
 from stereo_sketch.robot.frames import Frame, FrameError, FrameRecorder
+from tests import reference_matchers as ref
 
 ROOT = Path(__file__).resolve().parent.parent
 FIXTURE = ROOT / "tests" / "data" / "motorcycle_256x240.npz"
@@ -188,6 +189,34 @@ def test_the_edge_reach_on_the_real_pair() -> None:
         )
     assert counts[0] == 5 > counts[1]
     assert _score_both(no_dy, left, right, truths).matched >= 55
+
+
+def test_the_rematch_on_the_real_pair_equals_reference_and_loses_nothing() -> None:
+    """The re-match (``rematch``, default on, off in the pipeline's config) on the fixture, as
+    is and with the right image 2 px lower: the numpy reference agrees bit for bit, and it adds
+    valid cells (measured 112 -> 115 left, 109 -> 111 right as is) without losing a scored one
+    or making one wrong."""
+    _, left, right, truths = _fixture()
+    assert ss.StereoConfig().rematch and not ss.StereoConfig.pipeline_default().rematch
+    for k in (0, 2):
+        lower = rs.shift_down(right, k)
+        valid = []
+        for rematch in (False, True):
+            both = ss.StereoMatcher(ss.StereoConfig(rematch=rematch)).match_both(left, lower)
+            want_l, want_r = ref.stereo_match_both(
+                left, lower, ref.RefStereoConfig(rematch=rematch)
+            )
+            for got, want in ((both.left, want_l), (both.right, want_r)):
+                assert np.array_equal(np.asarray(got.reason), want.level.reason)
+                assert np.array_equal(np.asarray(got.dx), want.level.dx)
+                assert np.array_equal(np.asarray(got.disparity), want.disparity, equal_nan=True)
+            valid.append(
+                int(np.asarray(both.left.valid).sum() + np.asarray(both.right.valid).sum())
+            )
+        on = _score_both(ss.StereoConfig(), left, lower, truths)
+        off = _score_both(ss.StereoConfig(rematch=False), left, lower, truths)
+        assert on.matched >= off.matched and on.bad1 <= off.bad1
+        assert valid[1] > valid[0]
 
 
 def test_vertical_search_absorbs_a_2_px_calibration_error_on_the_real_pair() -> None:
