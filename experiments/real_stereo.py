@@ -37,6 +37,10 @@ Scoring, per fine cell of the 16×10 grid (rows 40..199; the same cells for ever
   scored cells per grid column, and the cells more than 1 px wrong with the brightness offset
   between the cameras there, the spread of their truth and their truth weighted by the
   x-gradient (what a block's SAD weighs).
+- Where StereoBM answers: the native density in grid columns 4–15 (x ≥ 64, where OpenCV gives
+  disparities at all) and on the scored cells StereoBM matched, against StereoBM's, per pair
+  and pooled, as is and with the right image 2 px lower (the density target's table), with
+  and without the re-match (``rematch``); the reason table also counts columns 4–15 alone.
 - The frame-wide dy rule (``max_dy_from_median``) at bounds 0 (off), 1, 2, 3 and 4 px, on the real
   views (as is and right image 2 px lower) and on the rendered pairs (``dy_rule_table``).
 - OpenCV ``StereoBM`` and ``StereoSGBM``: dense left-referenced disparities, taken per cell as
@@ -211,6 +215,7 @@ EARLIER: dict[str, Any] = {
     "low_texture_uniqueness": 0.0,
     "min_texture": 3.0,
     "max_dy_from_median": 0.0,
+    "rematch": False,
 }
 
 
@@ -282,34 +287,92 @@ def table(pairs: list[tuple[Pair, Truths]], rows: list[tuple[str, Method]]) -> l
 
 
 REASONS = ("valid", "out of image", "low texture", "not unique", "LR inconsistent")
+INNER = np.arange(COLS) * BLOCK >= CV_DISPARITIES
+"""The grid columns where OpenCV's matchers give disparities at all (4-15)."""
 
 
 def reason_table(pairs: list[tuple[Pair, Truths]], cv2: Any | None) -> list[str]:
-    """Which rule rejects the scored cells (left reference, match_both, unperturbed pairs), and
-    of the rejected ones how many StereoBM matches: where the density gap to it lies."""
+    """Which rule rejects the scored cells (left reference, match_both, unperturbed pairs), in
+    all columns and in columns 4-15 alone, and of the rejected ones how many StereoBM
+    matches: where the density gap to it lies."""
     head = "  " + f"{'':<44}" + "".join(f"{r:>16}" for r in REASONS)
     out = ["why the scored cells are not matched (native match_both, left reference)", head]
     cfg = ss.StereoConfig()
     bm = opencv_bm(cv2) if cv2 is not None else None
-    bm_kept = np.zeros(len(REASONS), np.int64)
+    no_rematch = with_fields(cfg, rematch=False)
+    every = np.ones(COLS, np.bool_)
     rows = (
-        ("defaults", cfg),
-        ("  low_texture_uniqueness=0.0", with_fields(cfg, low_texture_uniqueness=0.0)),
-        ("f830ae6's rules", with_fields(cfg, **EARLIER)),
+        ("defaults", cfg, every),
+        ("  low_texture_uniqueness=0.0", with_fields(cfg, low_texture_uniqueness=0.0), every),
+        ("  rematch=False", no_rematch, every),
+        ("f830ae6's rules", with_fields(cfg, **EARLIER), every),
+        ("defaults, columns 4-15", cfg, INNER),
+        ("  rematch=False, columns 4-15", no_rematch, INNER),
     )
-    for name, c in rows:
+    for name, c, cols in rows:
         m = ss.StereoMatcher(c)
         counts = np.zeros(len(REASONS), np.int64)
+        bm_kept = np.zeros(len(REASONS), np.int64)
         for pair, t in pairs:
-            reason = np.asarray(m.match_both(pair.left, pair.right).left.reason)[t.left[1]]
+            scored = t.left[1] & cols[None, :]
+            reason = np.asarray(m.match_both(pair.left, pair.right).left.reason)[scored]
             counts += np.bincount(reason, minlength=len(REASONS))[: len(REASONS)]
-            if bm is not None and c is cfg:
-                kept = np.isfinite(bm(pair.left, pair.right)[0])[t.left[1]]
+            if bm is not None:
+                kept = np.isfinite(bm(pair.left, pair.right)[0])[scored]
                 bm_kept += np.bincount(reason[kept], minlength=len(REASONS))[: len(REASONS)]
         out.append(f"  {name:<44}" + "".join(f"{int(n):>16}" for n in counts))
-    if bm is not None:
-        label = "  of the defaults' cells, BM matches"
-        out.append(f"  {label:<44}" + "".join(f"{int(n):>16}" for n in bm_kept))
+        if bm is not None and not name.startswith("  low") and "f830ae6" not in name:
+            label = "    of those, BM matches"
+            out.append(f"  {label:<44}" + "".join(f"{int(n):>16}" for n in bm_kept))
+    return out
+
+
+def where_bm_answers_table(pairs: list[tuple[Pair, Truths]], cv2: Any) -> list[str]:
+    """The density target read off one table: left reference, per pair and pooled, as is and
+    with the right image 2 px lower. "cols 4-15": the scored cells of the grid columns where
+    OpenCV answers at all (x >= CV_DISPARITIES); "BM's cells": the scored cells StereoBM
+    matched. The target: native within 5 points of StereoBM in columns 4-15."""
+    bm = opencv_bm(cv2)
+    rows = (
+        ("native match_both", native_both(ss.StereoConfig())),
+        ("  rematch=False", native_both(with_fields(ss.StereoConfig(), rematch=False))),
+        ("cv2.StereoBM (block 15)", bm),
+    )
+    out = [
+        "density where StereoBM answers (left reference; matched / scored cells)",
+        f"  {'':<34} {'pair':<11} {'cols 4-15':>17} {'BM gap':>8} {'BM cells':>17}",
+    ]
+    for shift in (0, 2):
+        out.append("as is" if shift == 0 else f"right {shift} px lower")
+        groups: dict[str, dict[str, list[int]]] = {}
+        for pair, t in pairs:
+            scored = t.left[1]
+            lower = shift_down(pair.right, shift)
+            bm_cells = scored & np.isfinite(bm(pair.left, lower)[0])
+            inner = scored & INNER[None, :]
+            for name, method in rows:
+                d, _ = method(pair.left, lower)
+                counts = groups.setdefault(pair.source, {}).setdefault(name, [0, 0, 0, 0])
+                counts[0] += int((inner & np.isfinite(d)).sum())
+                counts[1] += int(inner.sum())
+                counts[2] += int((bm_cells & np.isfinite(d)).sum())
+                counts[3] += int(bm_cells.sum())
+        pooled: dict[str, list[int]] = {}
+        for g in groups.values():
+            for name, counts in g.items():
+                acc = pooled.setdefault(name, [0, 0, 0, 0])
+                for i, v in enumerate(counts):
+                    acc[i] += v
+        groups["pooled"] = pooled
+        for source, g in groups.items():
+            bm_inner = 100.0 * g[rows[-1][0]][0] / max(g[rows[-1][0]][1], 1)
+            for name, (a, n, b, nb) in g.items():
+                pct = 100.0 * a / max(n, 1)
+                gap = "" if name == rows[-1][0] else f"{pct - bm_inner:+7.1f}"
+                out.append(
+                    f"  {name:<34} {source:<11} {pct:6.1f} % {a:>4}/{n:<4} {gap:>8}"
+                    f" {100.0 * b / max(nb, 1):6.1f} % {b:>4}/{nb:<4}"
+                )
     return out
 
 
@@ -545,6 +608,10 @@ def main(argv: list[str] | None = None) -> int:
     if cv2 is None:
         print("\nOpenCV is not installed: pip install '.[bench]' (or make bench-real)")
     print()
+    if cv2 is not None:
+        for line in where_bm_answers_table(real, cv2):
+            print(line)
+        print()
     for line in [
         *reason_table(real, cv2),
         "",
