@@ -36,6 +36,7 @@ pub(crate) fn lr_check(left: &mut GridMatch, right: &mut GridMatch, tolerance: u
 
 /// The cells of `other` (row `row`) that a cell of `this` at `col` matched at `dx` is compared
 /// with under `rule`: the same one twice when the block fits one cell.
+#[inline]
 pub(crate) fn partners(
     this: &GridMatch,
     other: &GridMatch,

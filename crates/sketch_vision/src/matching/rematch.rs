@@ -99,19 +99,23 @@ pub(crate) fn partner_proposals(this: &GridMatch, other: &GridMatch, rule: LrRul
 
 /// Replaces the cells of `level` (as matched, before the checks) whose proposal `matched`
 /// turned into a match valid by the cell's own rules; the others keep their first match.
+/// Returns how many it replaced.
 pub(crate) fn take_valid(
     level: &mut GridMatch,
     proposals: &Proposals,
     mut matched: impl FnMut(usize, (i64, i64)) -> CellMatch,
-) {
+) -> usize {
+    let mut taken = 0;
     for (k, p) in proposals.iter().enumerate() {
         if let Some(centre) = *p {
             let new = matched(k, centre);
             if new.valid() {
                 level.cells[k] = new;
+                taken += 1;
             }
         }
     }
+    taken
 }
 
 #[cfg(test)]

@@ -316,23 +316,28 @@ impl StereoMatcher {
             return Ok(StereoPairMatch { left: l, right: r });
         }
         // The matches as found (`l0`, `r0`) take the re-matched cells; the checks always run
-        // on a copy of them, so that a cell's first rejection never sticks.
+        // on a copy of them, so that a cell's first rejection never sticks. Where a pass
+        // replaced no cell, the checks' result stands as it is.
         let (mut l0, mut r0) = (l.fine.clone(), r.fine.clone());
         self.checks(&mut l.fine, &mut r.fine);
         let (pl, pr) = (neighbour_proposals(&l.fine), neighbour_proposals(&r.fine));
-        self.rematch(&fine, Reference::Left, &mut l0, &pl);
-        self.rematch(&fine, Reference::Right, &mut r0, &pr);
-        (l.fine, r.fine) = (l0.clone(), r0.clone());
-        self.checks(&mut l.fine, &mut r.fine);
+        let taken = self.rematch(&fine, Reference::Left, &mut l0, &pl)
+            + self.rematch(&fine, Reference::Right, &mut r0, &pr);
+        if taken > 0 {
+            (l.fine, r.fine) = (l0.clone(), r0.clone());
+            self.checks(&mut l.fine, &mut r.fine);
+        }
         let rule = self.config.lr_rule;
         let (ql, qr) = (
             partner_proposals(&r.fine, &l.fine, rule),
             partner_proposals(&l.fine, &r.fine, rule),
         );
-        self.rematch(&fine, Reference::Left, &mut l0, &ql);
-        self.rematch(&fine, Reference::Right, &mut r0, &qr);
-        (l.fine, r.fine) = (l0, r0);
-        self.checks(&mut l.fine, &mut r.fine);
+        let taken = self.rematch(&fine, Reference::Left, &mut l0, &ql)
+            + self.rematch(&fine, Reference::Right, &mut r0, &qr);
+        if taken > 0 {
+            (l.fine, r.fine) = (l0, r0);
+            self.checks(&mut l.fine, &mut r.fine);
+        }
         Ok(StereoPairMatch { left: l, right: r })
     }
 
@@ -344,14 +349,15 @@ impl StereoMatcher {
     }
 
     /// Matches the proposed cells of one direction's fine level again, each window centred on
-    /// its proposal (no edge reach), and keeps the new matches that are valid.
+    /// its proposal (no edge reach), and keeps the new matches that are valid; returns how
+    /// many it kept.
     fn rematch(
         &self,
         pair: &LevelPair<'_>,
         reference: Reference,
         level: &mut GridMatch,
         proposals: &Proposals,
-    ) {
+    ) -> usize {
         let images = pair.images(reference);
         let (g, block) = (level.grid, self.config.fine.block);
         let (nx, ny) = self.config.fine.counts();
@@ -361,7 +367,7 @@ impl StereoMatcher {
             let origin = g.origin(k % g.cols, k / g.cols);
             let win = Window::centred(cx, cy, nx, ny);
             match_cell(self.kernel, images, origin, block, win, rules, &mut table)
-        });
+        })
     }
 
     fn check_fine(&self, left: &GrayImage<'_>, right: &GrayImage<'_>) -> Result<()> {
