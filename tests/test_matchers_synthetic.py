@@ -251,8 +251,10 @@ def occluded_cells(pair: Pair, reference: Reference) -> list[tuple[int, int]]:
 def test_half_occluded_band_is_caught_by_the_lr_check(seed: int) -> None:
     pair = occlusion_scene(seed)
     # uniqueness = 1 turns the uniqueness test off (and the dy rule is off, as it calls an
-    # ambiguous cell matched rows off not unique), so that only the LR check can reject.
-    m = ss.StereoMatcher(ss.StereoConfig(uniqueness=1.0, max_dy_from_median=0.0))
+    # ambiguous cell matched rows off not unique; and the re-match, whose second look at an LR
+    # failure the uniqueness test vets), so that only the LR check can reject. With the default
+    # thresholds the re-match leaves the band invalid (the test below).
+    m = ss.StereoMatcher(ss.StereoConfig(uniqueness=1.0, max_dy_from_median=0.0, rematch=False))
     both = m.match_both(pair.left, pair.right)
     sides: list[tuple[Reference, ss.StereoResult]] = [("left", both.left), ("right", both.right)]
     for reference, res in sides:

@@ -253,6 +253,7 @@ def test_the_pipeline_default_is_one_named_stereo_config() -> None:
         reject_cut_edge=False,
         low_texture_uniqueness=0.0,
         max_dy_from_median=0.0,
+        rematch=False,
     )
     left, right = good_pair()
     outs = []
