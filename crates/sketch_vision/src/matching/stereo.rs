@@ -2,12 +2,12 @@
 //! one-sided search copes with rough calibration; a fine pass centred on twice the coarse match
 //! refines it at full resolution. Both reference directions and a left–right check.
 //!
-//! Longer than 700 lines for a reason: about 200 of them are the tests of the two passes, the
-//! edge reach and the prefilter on one file's fixtures.
+//! Longer than 700 lines for a reason: about 390 of them are the tests of the two passes, the
+//! edge reach, the dy rule, the re-match and the prefilter on one file's fixtures.
 
 use super::block::{
-    match_grid, GridMatch, Images, LevelConfig, LevelJob, Reason, Rules, SubpixelFit, Thresholds,
-    UniquenessSpan, Window, NO_SAD,
+    match_cell, match_grid, GridMatch, Images, LevelConfig, LevelJob, Reason, Rules, SubpixelFit,
+    Thresholds, UniquenessSpan, Window, NO_SAD,
 };
 use super::dy_rule::apply_dy_rule;
 use super::image::{downsample_2x2, same_shape, GrayImage};
@@ -15,6 +15,7 @@ use super::kernel::Kernel;
 use super::lr::lr_check;
 pub use super::lr::LrRule;
 use super::prefilter::{xsobel, Prefilter, MAX_CAP};
+use super::rematch::{neighbour_proposals, partner_proposals, take_valid, Proposals};
 use crate::error::{Result, VisionError};
 
 /// Which image holds the templates.
@@ -67,6 +68,13 @@ pub struct StereoConfig {
     /// calibrated rig has one vertical offset for the frame; a periodic texture's repeat a few
     /// rows off passes every per-cell rule and the left–right check.
     pub max_dy_from_median: f64,
+    /// The re-match of `match_both` (`docs/matching.md`): a fine cell that is not unique or
+    /// fails the left–right check is matched once more, its window centred on its valid
+    /// neighbours' median, and the invalid partners of a cell that its neighbours back but the
+    /// other direction does not are matched centred on that cell's displacement; then both
+    /// directions are checked again. On a periodic texture the coarse level often picks a
+    /// repeat that the fine window, centred on it, cannot leave.
+    pub rematch: bool,
     /// Refine dx to sub-pixel precision from the neighbouring SADs.
     pub subpixel: bool,
     /// How the sub-pixel offset is fitted (see [`SubpixelFit`]); ignored without `subpixel`.
@@ -108,6 +116,7 @@ impl StereoConfig {
         lr_tolerance: 1,
         lr_rule: LrRule::Overlap,
         max_dy_from_median: 2.0,
+        rematch: true,
         subpixel: true,
         subpixel_fit: SubpixelFit::Equiangular,
         prefilter: Prefilter::XSobel,
@@ -302,15 +311,63 @@ impl StereoMatcher {
         let coarse = LevelPair::new(cl, cr, &coarse)?;
         let mut l = self.levels(&fine, &coarse, Reference::Left);
         let mut r = self.levels(&fine, &coarse, Reference::Right);
-        lr_check(
-            &mut l.fine,
-            &mut r.fine,
-            self.config.lr_tolerance,
-            self.config.lr_rule,
+        if !self.config.rematch {
+            self.checks(&mut l.fine, &mut r.fine);
+            return Ok(StereoPairMatch { left: l, right: r });
+        }
+        // The matches as found (`l0`, `r0`) take the re-matched cells; the checks always run
+        // on a copy of them, so that a cell's first rejection never sticks. Where a pass
+        // replaced no cell, the checks' result stands as it is.
+        let (mut l0, mut r0) = (l.fine.clone(), r.fine.clone());
+        self.checks(&mut l.fine, &mut r.fine);
+        let (pl, pr) = (neighbour_proposals(&l.fine), neighbour_proposals(&r.fine));
+        let taken = self.rematch(&fine, Reference::Left, &mut l0, &pl)
+            + self.rematch(&fine, Reference::Right, &mut r0, &pr);
+        if taken > 0 {
+            (l.fine, r.fine) = (l0.clone(), r0.clone());
+            self.checks(&mut l.fine, &mut r.fine);
+        }
+        let rule = self.config.lr_rule;
+        let (ql, qr) = (
+            partner_proposals(&r.fine, &l.fine, rule),
+            partner_proposals(&l.fine, &r.fine, rule),
         );
-        apply_dy_rule(&mut l.fine, self.config.max_dy_from_median);
-        apply_dy_rule(&mut r.fine, self.config.max_dy_from_median);
+        let taken = self.rematch(&fine, Reference::Left, &mut l0, &ql)
+            + self.rematch(&fine, Reference::Right, &mut r0, &qr);
+        if taken > 0 {
+            (l.fine, r.fine) = (l0, r0);
+            self.checks(&mut l.fine, &mut r.fine);
+        }
         Ok(StereoPairMatch { left: l, right: r })
+    }
+
+    /// The left–right check, then the dy rule in each direction.
+    fn checks(&self, l: &mut GridMatch, r: &mut GridMatch) {
+        lr_check(l, r, self.config.lr_tolerance, self.config.lr_rule);
+        apply_dy_rule(l, self.config.max_dy_from_median);
+        apply_dy_rule(r, self.config.max_dy_from_median);
+    }
+
+    /// Matches the proposed cells of one direction's fine level again, each window centred on
+    /// its proposal (no edge reach), and keeps the new matches that are valid; returns how
+    /// many it kept.
+    fn rematch(
+        &self,
+        pair: &LevelPair<'_>,
+        reference: Reference,
+        level: &mut GridMatch,
+        proposals: &Proposals,
+    ) -> usize {
+        let images = pair.images(reference);
+        let (g, block) = (level.grid, self.config.fine.block);
+        let (nx, ny) = self.config.fine.counts();
+        let rules = self.rules();
+        let mut table = Vec::new();
+        take_valid(level, proposals, |k, (cx, cy)| {
+            let origin = g.origin(k % g.cols, k / g.cols);
+            let win = Window::centred(cx, cy, nx, ny);
+            match_cell(self.kernel, images, origin, block, win, rules, &mut table)
+        })
     }
 
     fn check_fine(&self, left: &GrayImage<'_>, right: &GrayImage<'_>) -> Result<()> {
@@ -708,9 +765,15 @@ pub(crate) mod tests {
         let (l, r) = shifted_pair(w, h, 12, 0);
         let li = GrayImage::new("left", &l, w, h).unwrap();
         let ri = GrayImage::new("right", &r, w, h).unwrap();
-        let on = StereoMatcher::new(StereoConfig::PAPER, Kernel::auto()).unwrap();
+        // The re-match (which recovers the cell another way) off in both.
+        let on = StereoConfig {
+            rematch: false,
+            ..StereoConfig::PAPER
+        };
+        let on = StereoMatcher::new(on, Kernel::auto()).unwrap();
         let off = StereoConfig {
             reject_cut_edge: false,
+            rematch: false,
             ..StereoConfig::PAPER
         };
         let off = StereoMatcher::new(off, Kernel::auto()).unwrap();
@@ -759,10 +822,15 @@ pub(crate) mod tests {
         }
         let li = GrayImage::new("left", &l, w, h).unwrap();
         let ri = GrayImage::new("right", &r, w, h).unwrap();
-        let on = StereoMatcher::new(StereoConfig::PAPER, Kernel::auto()).unwrap();
+        // The re-match off in both (it then finds the true match: below).
+        let no_rematch = StereoConfig {
+            rematch: false,
+            ..StereoConfig::PAPER
+        };
+        let on = StereoMatcher::new(no_rematch, Kernel::auto()).unwrap();
         let off = StereoConfig {
             max_dy_from_median: 0.0,
-            ..StereoConfig::PAPER
+            ..no_rematch
         };
         let off = StereoMatcher::new(off, Kernel::auto()).unwrap();
         let (a, b) = (
@@ -786,6 +854,14 @@ pub(crate) mod tests {
             }
         }
         assert!(caught >= 1 && kept > 100, "caught {caught} kept {kept}");
+        // The re-match centres the caught cell on its neighbours' dy 0: the window (dy −4..4)
+        // no longer holds the repeats 6 rows off.
+        let full = StereoMatcher::new(StereoConfig::PAPER, Kernel::auto()).unwrap();
+        let c = *full.match_both(&li, &ri).unwrap().left.fine.cell(8, 4);
+        assert_eq!(
+            (c.dx, c.dy, c.min_sad, c.reason),
+            (-12, 0, 0, Reason::Valid)
+        );
         // One direction alone (no left–right check) takes the rule as well.
         let one = on.match_pair(&li, &ri, Reference::Left).unwrap().fine;
         assert_eq!(one.cell(8, 4).reason, Reason::NotUnique);
@@ -840,6 +916,64 @@ pub(crate) mod tests {
                 ..
             })
         ));
+    }
+
+    #[test]
+    fn the_rematch_recovers_cells_that_a_periodic_strip_misled() {
+        // The pair at dx 12, dy 0, with a wide strip (left x 48..208, all rows) whose texture
+        // repeats every 20 columns: a coarse cell inside it ties at the repeats and takes the
+        // first in scan order, the farthest, so the fine windows (±8 px) centred there cannot
+        // hold the true match. The left cells of columns 6..=11 match a repeat 40–60 px off
+        // and fail the left–right check (the right reference scans from dx 0 and finds 12).
+        // Their neighbours nearer the strip's edges are valid at −12: the re-match centres
+        // the cells there, column by column inwards through the two passes.
+        let (w, h) = (256, 240);
+        let (mut l, mut r) = shifted_pair(w, h, 12, 0);
+        let periodic = |x: usize, y: usize| texture((x % 20) as i64, y as i64);
+        for y in 0..h {
+            for x in 48..208 {
+                l[y * w + x] = periodic(x, y);
+                r[y * w + x - 12] = periodic(x, y);
+            }
+        }
+        let li = GrayImage::new("left", &l, w, h).unwrap();
+        let ri = GrayImage::new("right", &r, w, h).unwrap();
+        let on = StereoMatcher::new(StereoConfig::PAPER, Kernel::auto()).unwrap();
+        let off = StereoConfig {
+            rematch: false,
+            ..StereoConfig::PAPER
+        };
+        let off = StereoMatcher::new(off, Kernel::auto()).unwrap();
+        let (a, b) = (
+            on.match_both(&li, &ri).unwrap().left.fine,
+            off.match_both(&li, &ri).unwrap().left.fine,
+        );
+        for col in 6..12 {
+            for row in 0..10 {
+                let (x, y) = (a.cell(col, row), b.cell(col, row));
+                assert_eq!(
+                    (y.reason, y.dx <= -52),
+                    (Reason::LrInconsistent, true),
+                    "off: cell {col},{row} dx {}",
+                    y.dx
+                );
+                assert_eq!(
+                    (x.reason, x.dx, x.dy, x.min_sad),
+                    (Reason::Valid, -12, 0, 0),
+                    "on: cell {col},{row}"
+                );
+            }
+        }
+        // The cells the first look got right keep their match; no valid cell of either is wrong.
+        for (x, y) in a.cells.iter().zip(&b.cells) {
+            if y.valid() {
+                assert_eq!(x, y);
+            }
+        }
+        for m in [&a, &b] {
+            assert!(m.cells.iter().filter(|c| c.valid()).all(|c| c.dx == -12));
+        }
+        assert!(b.cells.iter().filter(|c| c.valid()).count() >= 90);
     }
 
     #[test]
