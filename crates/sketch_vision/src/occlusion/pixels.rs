@@ -16,12 +16,12 @@ use crate::occlusion::columns::OWN_BAND;
 use crate::status::Appearance;
 
 /// Half-size (px) of the square window compared at each judged pixel.
-const RADIUS: i64 = 2;
+pub(super) const RADIUS: i64 = 2;
 /// Every this many rows and columns of the box a pixel is judged (the counts are ratios).
 const STEP: usize = 2;
 /// A pixel is textured when the window's mean absolute deviation from its mean exceeds this
 /// (grey levels; the renderer's noise on the plain floor stays below it).
-const TEXTURE_MIN: f64 = 6.0;
+pub(super) const TEXTURE_MIN: f64 = 6.0;
 /// A textured pixel shows the target when its best mean absolute difference within the
 /// target's disparity band is below this fraction of its texture.
 const MATCH_MAX: f64 = 0.4;

@@ -4,6 +4,8 @@
 
 use super::columns::{target_columns, ColumnQuery};
 use super::judge::{neighbours8, CellJudgement, Flags, OcclusionInput};
+use super::pixels::{RADIUS, TEXTURE_MIN};
+use crate::matching::image::GrayImage;
 use crate::matching::stereo::Reference;
 
 /// Neighbouring cells of one occluder differ in disparity by at most this much (px), or by
@@ -16,12 +18,20 @@ const CONTINUITY_FRACTION: f64 = 0.1;
 /// be taken as running on to the image's edge ([`occluder_reach`]).
 const BAND_SLACK_PX: f64 = 8.0;
 
+/// A pixel column belongs to an occluder's textured run while at least this share of its
+/// sampled pixels in the occluder's rows is textured ([`textured_run_end`]).
+const RUN_TEXTURED_MIN: f64 = 0.5;
+/// The run ends at the first of this many plain columns in a row (one plain column is a
+/// smooth patch of the occluder's own texture).
+const RUN_PLAIN_PX: i64 = 4;
+
 /// [`OcclusionResult::occluder_reach`]: the nearer cells connected (8-neighbours, through
 /// nearer cells and hidden mismatched ones) to the hidden cells of the extent, and how far their
 /// columns reach past `[t0, t1)`, the target's columns. With the images, the occluder's columns
 /// are its pixel columns over the rows it hides (the union of the runs found at its cells'
 /// nearest, median and farthest disparity, within a cell of its cells' span), and an occluder
-/// that reaches the edge band without stereo partners is taken to run on to the image's edge.
+/// that reaches the edge band without stereo partners runs on as far as its texture does in
+/// this image ([`textured_run_end`]): the background is plain.
 pub(super) fn occluder_reach(
     input: &OcclusionInput<'_>,
     f: &Flags,
@@ -113,17 +123,82 @@ pub(super) fn occluder_reach(
         }
         // The band along one edge whose pixels have no partner in the other image (the left
         // image's first d columns, the right image's last d) shows no disparity: an occluder
-        // that reaches it may go on to the edge, unseen, so it is taken to.
+        // that reaches it may go on unseen by stereo. This image still shows it there: its
+        // texture runs on to where the plain background starts (or to the edge).
         let near_px = d[d.len() / 2];
         let cell = |x: f64| (x - grid.margin_x as f64) / b;
         let width = input.image_width as f64;
+        let rows = (
+            grid.margin_y + r0 * grid.block,
+            grid.margin_y + r1 * grid.block,
+        );
+        let from = |x: f64| (grid.margin_x as f64 + x * b).round() as i64;
         match reference {
-            Reference::Left if o0 <= cell(near_px + BAND_SLACK_PX) => o0 = o0.min(cell(0.0)),
+            Reference::Left if o0 <= cell(near_px + BAND_SLACK_PX) => {
+                o0 = o0.min(cell(textured_run_end(&tmpl, rows, from(o0), -1)))
+            }
             Reference::Right if o1 >= cell(width - near_px - BAND_SLACK_PX) => {
-                o1 = o1.max(cell(width))
+                o1 = o1.max(cell(textured_run_end(&tmpl, rows, from(o1) - 1, 1)))
             }
             _ => {}
         }
     }
     Some([t0 - o0, o1 - t1])
+}
+
+/// Where the textured run of columns that holds column `from` (px) of `img` ends, going `step`
+/// (+1: right, −1: left) over rows `[y0, y1)`: the edge (px) between its last textured column
+/// and the first of [`RUN_PLAIN_PX`] plain ones, or the image's edge. A column is textured
+/// when [`RUN_TEXTURED_MIN`] of its pixels (every other row) are ([`TEXTURE_MIN`], as the
+/// pixel judgment's). An occluder nearer than half a metre has a no-partner band a third of
+/// the image wide; taking every occluder that reaches it to the image's edge swapped left and
+/// right occluded on 17 of the 200 first frames of the held-out own starts.
+fn textured_run_end(img: &GrayImage<'_>, (y0, y1): (usize, usize), from: i64, step: i64) -> f64 {
+    let (w, h) = (img.width() as i64, img.height() as i64);
+    let (y0, y1) = (
+        (y0 as i64).max(RADIUS),
+        (y1 as i64).min(h - RADIUS),
+    );
+    let edge = if step > 0 { w as f64 } else { 0.0 };
+    if y0 >= y1 {
+        return edge;
+    }
+    let textured = |x: i64| {
+        let (mut n, mut t) = (0u32, 0u32);
+        for y in (y0..y1).step_by(2) {
+            n += 1;
+            t += u32::from(window_texture(img, x, y) > TEXTURE_MIN);
+        }
+        f64::from(t) >= RUN_TEXTURED_MIN * f64::from(n)
+    };
+    let mut plain = 0;
+    let mut x = from.clamp(RADIUS, w - 1 - RADIUS);
+    while (RADIUS..w - RADIUS).contains(&x) {
+        if textured(x) {
+            plain = 0;
+        } else {
+            plain += 1;
+            if plain == RUN_PLAIN_PX {
+                // The first plain column of the run (right) or the one after it (left).
+                let first = x - step * (RUN_PLAIN_PX - 1);
+                return (if step > 0 { first } else { first + 1 }) as f64;
+            }
+        }
+        x += step;
+    }
+    edge
+}
+
+/// The mean absolute deviation from its mean of the (2 [`RADIUS`] + 1)² window at `(x, y)`,
+/// which must lie inside the image.
+fn window_texture(img: &GrayImage<'_>, x: i64, y: i64) -> f64 {
+    let (w, data) = (img.width(), img.data());
+    let side = (2 * RADIUS + 1) as usize;
+    let rows = (y - RADIUS..=y + RADIUS).map(|v| {
+        let i = v as usize * w + (x - RADIUS) as usize;
+        &data[i..i + side]
+    });
+    let n = (side * side) as f64;
+    let mean = rows.clone().flatten().map(|&p| f64::from(p)).sum::<f64>() / n;
+    rows.flatten().map(|&p| (f64::from(p) - mean).abs()).sum::<f64>() / n
 }
