@@ -125,20 +125,32 @@ pub(super) fn occluder_reach(
         // image's first d columns, the right image's last d) shows no disparity: an occluder
         // that reaches it may go on unseen by stereo. This image still shows it there: its
         // texture runs on to where the plain background starts (or to the edge).
-        let near_px = d[d.len() / 2];
+        let near_px = d[d.len() - 1];
         let cell = |x: f64| (x - grid.margin_x as f64) / b;
         let width = input.image_width as f64;
         let rows = (
             grid.margin_y + r0 * grid.block,
             grid.margin_y + r1 * grid.block,
         );
+        // Where the target's own columns lie on the way to the edge, the texture there may be
+        // the target's: the occluder is taken to the edge, as before the texture rule.
         let from = |x: f64| (grid.margin_x as f64 + x * b).round() as i64;
         match reference {
             Reference::Left if o0 <= cell(near_px + BAND_SLACK_PX) => {
-                o0 = o0.min(cell(textured_run_end(&tmpl, rows, from(o0), -1)))
+                let end = if t0 < o0 {
+                    0.0
+                } else {
+                    textured_run_end(&tmpl, rows, from(o0), -1)
+                };
+                o0 = o0.min(cell(end))
             }
             Reference::Right if o1 >= cell(width - near_px - BAND_SLACK_PX) => {
-                o1 = o1.max(cell(textured_run_end(&tmpl, rows, from(o1) - 1, 1)))
+                let end = if t1 > o1 {
+                    width
+                } else {
+                    textured_run_end(&tmpl, rows, from(o1) - 1, 1)
+                };
+                o1 = o1.max(cell(end))
             }
             _ => {}
         }
