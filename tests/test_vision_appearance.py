@@ -89,3 +89,17 @@ def test_a_target_partly_in_the_band_without_stereo_partners_is_not_occluded() -
     for truth, seen in frames:
         assert truth.left.appearance == Appearance.NO_OCCLUSION
         assert seen.left.appearance == Appearance.NO_OCCLUSION
+
+
+def test_a_near_occluder_in_the_band_without_stereo_partners_ends_where_its_texture_does() -> None:
+    # First frames of held-out own starts: a box 0.4-0.6 m ahead (60-100 px) hides the target's
+    # lower part and runs on into its no-partner band (a third of the image), ending there.
+    # Taken to the image's edge it reached farther on the band's side than on the other, so
+    # the side swapped (right images LO -> RO, left images RO -> LO: 17 of the 200 first
+    # frames); its texture in the image itself ends where it does.
+    cases = {6: "right", 10: "right", 43: "right", 53: "right", 52: "left", 64: "left"}
+    for index, side in cases.items():
+        truth, seen = statuses(index, [])[0]
+        t, s = getattr(truth, side), getattr(seen, side)
+        assert t.appearance in (Appearance.LEFT_OCCLUDED, Appearance.RIGHT_OCCLUDED), index
+        assert s.appearance == t.appearance, (index, side, t.short, s.short)

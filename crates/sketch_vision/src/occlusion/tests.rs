@@ -444,16 +444,29 @@ fn with_the_images_the_occluders_reach_is_measured_to_the_pixel() {
 }
 
 #[test]
-fn an_occluder_reaching_the_band_without_stereo_partners_runs_to_the_image_edge() {
+fn an_occluder_reaching_the_band_without_stereo_partners_runs_on_as_far_as_its_texture() {
     // The box covers left columns [20, 176); the left image's first 50 columns have no
     // partner in the right image at its disparity, so its pixels match from column 50 only
-    // (2.9 cells past the pole against 3 on the right); reaching that band, it is taken to
-    // run on to the edge: 6 cells left, left occluded (as the oracle, 4.75 against 3).
+    // (2.9 cells past the pole against 3 on the right); reaching that band, it runs on as far
+    // as its texture in the left image: to column 20, 4.75 cells left, left occluded (as the
+    // oracle, 4.75 against 3).
     let r = judge_box((20, 176), (4, 11), true);
     let [left, right] = r.occluder_reach.unwrap();
-    assert_eq!(left, 6.0);
+    assert!((left - 4.75).abs() < 0.2, "{left}");
     assert!((right - 3.0).abs() < 0.2, "{right}");
     assert_eq!(r.appearance, Appearance::LeftOccluded);
+}
+
+#[test]
+fn an_occluder_ending_inside_the_band_is_not_taken_to_the_image_edge() {
+    // The box covers left columns [44, 200): 3.25 cells past the pole on the left, 4.5 on the
+    // right, right occluded. Its pixels match from column 50 (the band's edge); taken to the
+    // image's edge it would reach 6 cells left and read left occluded.
+    let r = judge_box((44, 200), (4, 12), true);
+    let [left, right] = r.occluder_reach.unwrap();
+    assert!((left - 3.25).abs() < 0.3, "{left}");
+    assert!((right - 4.5).abs() < 0.2, "{right}");
+    assert_eq!(r.appearance, Appearance::RightOccluded);
 }
 
 #[test]
