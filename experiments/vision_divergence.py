@@ -34,7 +34,7 @@ from typing import Any
 from stereo_sketch.commands.common import load_policy, policy_env
 from stereo_sketch.experiments.evaluation import easy_starts, heldout_layouts
 from stereo_sketch.learn.context import START, ContextTracker
-from stereo_sketch.learn.policy_file import PolicyFile
+from stereo_sketch.learn.policy_file import PolicyFile, PolicyFileError
 from stereo_sketch.sim.oracle import OracleStatus
 from stereo_sketch.states import Appearance, ImageStatus, StereoState
 
@@ -167,7 +167,6 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--easy-starts", action="store_true")
     p.add_argument("--json", type=Path)
     args = p.parse_args(argv)
-    policy = load_policy(args.policy)
     layouts = heldout_layouts("paper", 100)
     if args.easy_starts:
         layouts = easy_starts(layouts)
@@ -175,6 +174,10 @@ def main(argv: list[str] | None = None) -> int:
     unknown = [n for n in args.layouts if n not in index]
     if unknown:
         p.error(f"no held-out layout named {', '.join(unknown)}")
+    try:
+        policy = load_policy(args.policy)
+    except PolicyFileError as e:
+        p.error(str(e))
     rows: list[Divergence] = []
     tally: Counter[str] = Counter()
     for name in args.layouts:
