@@ -2,6 +2,7 @@
 
     .venv/bin/python experiments/vision_divergence.py --policy P --layouts paper-03 paper-15
         [--easy-starts] [--json out.json]
+    .venv/bin/python experiments/vision_divergence.py --first-frames [--easy-starts]
 
 For each held-out layout the policy is driven by the vision exactly as ``evaluate --obs-mode
 vision --seed 0`` drives it (same reset seed: the layout's index). Beside it the oracle's state
@@ -16,6 +17,10 @@ differs from the oracle's, sorted into one class (first match wins per image):
 - ``occluded-read-plain``: CO / LO / RO read NO;
 - ``occlusion-side``: one occlusion kind read as another (e.g. RO→CO);
 - ``position`` / ``disparity``: the appearance agrees, the third or the range class differs.
+
+``--first-frames`` needs no policy: it compares the appearance on the first frame of each of the
+100 held-out starts (both images), where most own-start divergences happen, and prints the
+agreement and the confusions (oracle → vision).
 
 The oracle's measurements of that image (centre column, disparity, visible share) are printed
 with it, so the class can be checked against the picture (``stereo-sketch episode --heldout``).
@@ -35,6 +40,7 @@ from stereo_sketch.commands.common import load_policy, policy_env
 from stereo_sketch.experiments.evaluation import easy_starts, heldout_layouts
 from stereo_sketch.learn.context import START, ContextTracker
 from stereo_sketch.learn.policy_file import PolicyFile, PolicyFileError
+from stereo_sketch.sim.env import StereoSketchEnv
 from stereo_sketch.sim.oracle import OracleStatus
 from stereo_sketch.states import Appearance, ImageStatus, StereoState
 
@@ -160,16 +166,42 @@ def diverge(policy: PolicyFile, index: int, layout: Any) -> Divergence | None:
     return Divergence(**{**asdict(first), "outcome": outcome_of(info, truncated)})
 
 
+def first_frames(layouts: list[Any]) -> tuple[int, int, Counter[str]]:
+    """(agreeing, compared, confusions) of the appearance on each layout's first frame, in the
+    images where both the oracle and the vision see the target (reset as ``evaluate``)."""
+    agree = total = 0
+    confusions: Counter[str] = Counter()
+    for i, layout in enumerate(layouts):
+        _, info = StereoSketchEnv(obs_mode="vision").reset(seed=i, options={"layout": layout})
+        for side in ("left", "right"):
+            t, s = getattr(info["state"], side), getattr(info["vision_state"], side)
+            if t.appearance is None or s.appearance is None:
+                continue
+            total += 1
+            agree += t.appearance == s.appearance
+            if t.appearance != s.appearance:
+                confusions[f"{t.appearance.short}->{s.appearance.short}"] += 1
+    return agree, total, confusions
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--policy", required=True)
-    p.add_argument("--layouts", nargs="+", required=True, help="held-out names, e.g. paper-03")
+    p.add_argument("--policy")
+    p.add_argument("--layouts", nargs="+", help="held-out names, e.g. paper-03")
+    p.add_argument("--first-frames", action="store_true", help="appearance on the first frames")
     p.add_argument("--easy-starts", action="store_true")
     p.add_argument("--json", type=Path)
     args = p.parse_args(argv)
     layouts = heldout_layouts("paper", 100)
     if args.easy_starts:
         layouts = easy_starts(layouts)
+    if args.first_frames:
+        agree, total, confusions = first_frames(layouts)
+        print(f"first frames: appearance {agree} of {total} ({agree / max(total, 1):.1%})")
+        print("confusions:", dict(confusions.most_common()))
+        return 0
+    if not args.policy or not args.layouts:
+        p.error("--policy and --layouts are needed (or --first-frames)")
     index = {lay.name: i for i, lay in enumerate(layouts)}
     unknown = [n for n in args.layouts if n not in index]
     if unknown:

@@ -66,3 +66,11 @@ def test_a_missing_policy_is_refused(tmp_path: Path, capsys: pytest.CaptureFixtu
         _tool().main(["--policy", str(tmp_path / "none.npz"), "--layouts", "paper-03"])
     assert stop.value.code == 2
     assert "no such policy file" in capsys.readouterr().err
+
+
+def test_first_frames_count_every_image_that_both_see() -> None:
+    from stereo_sketch.experiments.evaluation import heldout_layouts
+
+    agree, total, confusions = _tool().first_frames(heldout_layouts("paper", 3))
+    assert 0 < total <= 6
+    assert agree + sum(confusions.values()) == total
