@@ -167,10 +167,7 @@ pub(super) fn occluder_reach(
 /// right occluded on 17 of the 200 first frames of the held-out own starts.
 fn textured_run_end(img: &GrayImage<'_>, (y0, y1): (usize, usize), from: i64, step: i64) -> f64 {
     let (w, h) = (img.width() as i64, img.height() as i64);
-    let (y0, y1) = (
-        (y0 as i64).max(RADIUS),
-        (y1 as i64).min(h - RADIUS),
-    );
+    let (y0, y1) = ((y0 as i64).max(RADIUS), (y1 as i64).min(h - RADIUS));
     let edge = if step > 0 { w as f64 } else { 0.0 };
     if y0 >= y1 {
         return edge;
@@ -212,5 +209,8 @@ fn window_texture(img: &GrayImage<'_>, x: i64, y: i64) -> f64 {
     });
     let n = (side * side) as f64;
     let mean = rows.clone().flatten().map(|&p| f64::from(p)).sum::<f64>() / n;
-    rows.flatten().map(|&p| (f64::from(p) - mean).abs()).sum::<f64>() / n
+    rows.flatten()
+        .map(|&p| (f64::from(p) - mean).abs())
+        .sum::<f64>()
+        / n
 }
