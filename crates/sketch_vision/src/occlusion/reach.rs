@@ -169,7 +169,8 @@ fn textured_run_end(img: &GrayImage<'_>, (y0, y1): (usize, usize), from: i64, st
     let (w, h) = (img.width() as i64, img.height() as i64);
     let (y0, y1) = ((y0 as i64).max(RADIUS), (y1 as i64).min(h - RADIUS));
     let edge = if step > 0 { w as f64 } else { 0.0 };
-    if y0 >= y1 {
+    // No window fits an image this narrow or a band of rows this short.
+    if y0 >= y1 || w <= 2 * RADIUS {
         return edge;
     }
     let textured = |x: i64| {
