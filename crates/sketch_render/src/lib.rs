@@ -93,6 +93,68 @@ pub struct Prisms {
     /// (n_obj, n_edges) perimeter position (m) of each edge's first vertex.
     perim0: Vec<f32>,
     texture: TextureMap,
+    /// Per object: a circle holding all its vertices, [`Prisms::table`]'s shortcut.
+    bounds: Vec<Option<Bound>>,
+}
+
+/// A circle (top view, `f64`) that holds an object's vertices, widened far beyond `f32`
+/// rounding: a ray that passes outside it misses the prism, so [`Prisms::table`] skips the
+/// entry (a pure shortcut, the table is the same).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Bound {
+    centre: [f64; 2],
+    radius: f64,
+}
+
+impl Bound {
+    /// The circle about the mean of the edges' first vertices (padding edges, with a zero
+    /// normal, left out); None for an object of padding edges only.
+    fn of(normals: &[f32], starts: &[f32]) -> Option<Bound> {
+        let real: Vec<[f64; 2]> = normals
+            .chunks_exact(2)
+            .zip(starts.chunks_exact(2))
+            .filter(|(n, _)| n[0] != 0.0 || n[1] != 0.0)
+            .map(|(_, s)| [f64::from(s[0]), f64::from(s[1])])
+            .collect();
+        if real.is_empty() {
+            return None;
+        }
+        let n = real.len() as f64;
+        let centre = [
+            real.iter().map(|p| p[0]).sum::<f64>() / n,
+            real.iter().map(|p| p[1]).sum::<f64>() / n,
+        ];
+        let far = real
+            .iter()
+            .map(|p| (p[0] - centre[0]).hypot(p[1] - centre[1]))
+            .fold(0.0, f64::max);
+        Some(Bound {
+            centre,
+            radius: far * (1.0 + 1e-3) + 1e-3,
+        })
+    }
+
+    /// Whether the ray along `(dx, dy)` from a camera outside the circle, `rel` from its
+    /// centre (see [`Bound::outside`]), surely misses the circle, so the prism.
+    #[inline]
+    fn misses(&self, rel: [f64; 2], dx: f32, dy: f32) -> bool {
+        let (dx, dy) = (f64::from(dx), f64::from(dy));
+        let along = rel[0] * dx + rel[1] * dy;
+        let across = rel[0] * dy - rel[1] * dx;
+        // The camera is outside the circle: a ray pointing away from the centre misses it,
+        // as does one that passes farther from the centre than the radius.
+        along < 0.0 || across * across > self.radius * self.radius * (dx * dx + dy * dy)
+    }
+
+    /// The camera's offset to the centre, or None when the camera is inside the circle (every
+    /// ray may meet the prism).
+    fn outside(&self, cam: [f32; 2]) -> Option<[f64; 2]> {
+        let rel = [
+            self.centre[0] - f64::from(cam[0]),
+            self.centre[1] - f64::from(cam[1]),
+        ];
+        (rel[0].hypot(rel[1]) > self.radius).then_some(rel)
+    }
 }
 
 /// One pose's azimuth table, (object, camera, entry) row-major with `n_az` entries per camera.
@@ -133,6 +195,10 @@ impl Prisms {
         check_len("perim0", perim0.len(), pairs)?;
         check_len("inv_texel_h", texture.inv_texel_h.len(), n_obj)?;
         check_len("ncols", texture.ncols.len(), n_obj)?;
+        let per = 2 * n_edges;
+        let bounds = (0..n_obj)
+            .map(|j| Bound::of(&normals[j * per..][..per], &starts[j * per..][..per]))
+            .collect();
         Ok(Prisms {
             n_obj,
             n_edges,
@@ -141,6 +207,7 @@ impl Prisms {
             tangents,
             perim0,
             texture,
+            bounds,
         })
     }
 
@@ -156,6 +223,9 @@ impl Prisms {
     /// the world direction of each entry's azimuth. Entries outside the range count as
     /// misses. With `texture`, also the texture index of each entry point (only for a table
     /// over every entry: `lo == 0` and `dx.len() == n_az`).
+    ///
+    /// `num` must come from these prisms' own edges (as its definition says): entries whose
+    /// rays pass outside a circle round an object's vertices are skipped as misses.
     #[allow(clippy::too_many_arguments)]
     pub fn table(
         &self,
@@ -194,12 +264,22 @@ impl Prisms {
         // Per (object, edge): den = n·d per entry, computed once for both cameras.
         let mut den = vec![0f32; n_e];
         for j in 0..n_obj {
+            // Per camera: its offset to the object's circle when outside it (entries whose
+            // rays miss the circle are skipped), None when every entry must be intersected.
+            let rel = cams.map(|cam| self.bounds[j].and_then(|b| b.outside(cam).map(|r| (b, r))));
             for i in 0..m {
+                let work = rel.map(|r| r.is_none_or(|(b, rel)| !b.misses(rel, dx[i], dy[i])));
+                if !work[0] && !work[1] {
+                    continue;
+                }
                 for (e, d) in den.iter_mut().enumerate() {
                     let n = &self.normals[(j * n_e + e) * 2..];
                     *d = n[0] * dx[i] + n[1] * dy[i];
                 }
                 for (c, cam) in cams.iter().enumerate() {
+                    if !work[c] {
+                        continue;
+                    }
                     let nums = &num[(c * n_obj + j) * n_e..][..n_e];
                     let mut t_in = f32::NEG_INFINITY;
                     let mut e_in = 0usize;
@@ -494,6 +574,17 @@ fn clip(x: f32, hi: f32) -> f32 {
     x.max(0.0).min(hi)
 }
 
+/// A grey level already clipped by [`clip`] to `0..=255` as 8 bits, truncated (what `as u8`
+/// gives). `as` checks for NaN and overflow value by value, which keeps [`finish`]'s loop
+/// scalar; after `clip` neither can occur, so the unchecked cast is the same and vectorises.
+#[inline(always)]
+fn to_u8(x: f32) -> u8 {
+    debug_assert!((0.0..=255.0).contains(&x));
+    // SAFETY: `clip` returns a finite value in 0..=255 (NaN becomes 0), which an `i32` holds.
+    let i: i32 = unsafe { x.to_int_unchecked() };
+    i as u8
+}
+
 /// 8-bit images from painted grey levels: per camera `grey * gain + offset`, plus
 /// `noise_sigma * noise`, clipped to 0..255 and truncated (offsets carry the +0.5 that rounds).
 ///
@@ -524,11 +615,11 @@ pub fn finish(
         let pixels = out[span.clone()].iter_mut().zip(&image[span.clone()]);
         if noisy {
             for ((p, &grey), &z) in pixels.zip(&noise[span]) {
-                *p = clip((grey * g + o) + noise_sigma * z, 255.0) as u8;
+                *p = to_u8(clip((grey * g + o) + noise_sigma * z, 255.0));
             }
         } else {
             for (p, &grey) in pixels {
-                *p = clip(grey * g + o, 255.0) as u8;
+                *p = to_u8(clip(grey * g + o, 255.0));
             }
         }
     }
@@ -589,6 +680,63 @@ mod tests {
         assert_eq!(t.s_in[1], f32::INFINITY); // looking sideways: a miss
                                               // Entry on the edge x = 2 (index 3, perimeter 3 m at (2, 0.5)), 0.5 m along it.
         assert_eq!(t.tex_base.as_ref().unwrap()[0], 35);
+    }
+
+    /// `offset - normal·camera` per (camera, edge) for the square's edges.
+    fn num_at(cams: [[f32; 2]; 2]) -> Vec<f32> {
+        let offsets = [0.5f32, 3.0, 0.5, -2.0];
+        let normals = [[0.0f32, -1.0], [1.0, 0.0], [0.0, 1.0], [-1.0, 0.0]];
+        cams.iter()
+            .flat_map(|c| {
+                (0..4).map(move |e| offsets[e] - (normals[e][0] * c[0] + normals[e][1] * c[1]))
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_circle_shortcut_leaves_the_table_as_it_was() {
+        let p = square();
+        assert!(p.bounds[0].is_some());
+        let plain = Prisms {
+            bounds: vec![None],
+            ..p.clone()
+        };
+        // Cameras far, near and inside the square (centre (2.5, 0)), directions all round,
+        // some of them not unit vectors; a tiny LCG keeps the test free of dependencies.
+        let mut seed = 12345u64;
+        let mut uniform = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let n_az = 720;
+        let (mut dx, mut dy) = (Vec::new(), Vec::new());
+        for i in 0..n_az {
+            let a = i as f32 * std::f32::consts::TAU / n_az as f32;
+            let scale = if i % 3 == 0 { 0.5 } else { 1.0 };
+            dx.push(scale * a.cos());
+            dy.push(scale * a.sin());
+        }
+        let mut skipped = false;
+        for _ in 0..60 {
+            let r = 4.0 * uniform() * uniform();
+            let a = std::f32::consts::TAU * uniform();
+            let cam = [2.5 + r * a.cos(), r * a.sin()];
+            let other = [cam[0] + 0.1, cam[1] - 0.05];
+            let cams = [cam, other];
+            let num = num_at(cams);
+            for texture in [false, true] {
+                let fast = p.table(&num, cams, &dx, &dy, 0, n_az, texture).unwrap();
+                let slow = plain.table(&num, cams, &dx, &dy, 0, n_az, texture).unwrap();
+                assert_eq!(fast, slow, "camera at {cam:?}");
+            }
+            skipped |= p.bounds[0].unwrap().outside(cam).is_some();
+        }
+        assert!(
+            skipped,
+            "no camera outside the circle: the shortcut went untested"
+        );
     }
 
     #[test]
@@ -729,5 +877,9 @@ mod tests {
         )
         .unwrap();
         assert_eq!(out, vec![101, 255, 52, 2]);
+        // NaN grey levels become 0 (no panic, no undefined cast); infinities clip.
+        let odd = [f32::NAN, f32::INFINITY, f32::NEG_INFINITY, 254.9];
+        let out = finish(&odd, [1.0; 2], [0.0; 2], 0.0, &[]).unwrap();
+        assert_eq!(out, vec![0, 255, 0, 254]);
     }
 }
