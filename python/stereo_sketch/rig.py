@@ -101,11 +101,16 @@ class CameraConfig:
 
     def centres(self, pose: PlanarPose) -> NDArray[np.float64]:
         """(2, 2): top-view positions of the left and right optical centres for a robot pose."""
+        return np.array(self.centre_points(pose))
+
+    def centre_points(self, pose: PlanarPose) -> tuple[tuple[float, float], tuple[float, float]]:
+        """:meth:`centres` as Python floats (the same values): the per-step code that reads a
+        few of them would spend more on building and indexing the array than on the sums."""
         fx, fy = pose.forward
         lx, ly = pose.left
         mx, my = pose.x + self.mount_forward * fx, pose.y + self.mount_forward * fy
         half = self.baseline / 2.0
-        return np.array([[mx + half * lx, my + half * ly], [mx - half * lx, my - half * ly]])
+        return (mx + half * lx, my + half * ly), (mx - half * lx, my - half * ly)
 
     def to_camera(
         self, pose: PlanarPose, camera: int, point: tuple[float, float, float]

@@ -274,6 +274,15 @@ class SceneRenderer:
         self._caster = self._ray_caster() if native else None
         self._projector = self._prism_projector() if native else None
         self._noise: Array | None = None
+        rc = self.config
+        offset = np.asarray(rc.offset, dtype=np.float32) + np.float32(0.5)
+        # The native render's scalars, as float32 values: the same every frame.
+        self._paint_scalars = (
+            float(np.float32(1.0 / rc.texture.texel)),
+            (float(rc.gain[0]), float(rc.gain[1])),
+            (float(offset[0]), float(offset[1])),
+            float(np.float32(rc.noise_sigma)),
+        )
         self._base_grey = np.where(
             self.full.base_ids == ID_FLOOR,
             np.float32(self.config.floor_grey),
@@ -323,6 +332,7 @@ class SceneRenderer:
         self._perim0 = perim0.astype(f32)
         self._heights = [p.height for p in prisms]
         self._target_verts = layout.target.array
+        self._target_points = tuple((x, y) for x, y in self._target_verts.tolist())
         self._target_centre = layout.target.centre
         self._ncols = np.array(
             [max(8, round(c[-1] / tc.texel)) for c in self._perimeters], dtype=np.intp
@@ -698,21 +708,24 @@ class SceneRenderer:
 
     def _target_entries(self, rays: _Rays, pose: Pose) -> tuple[int, int] | None:
         """The azimuth grid entries the target spans in either camera; None when unseen."""
-        verts = self._target_verts
+        # In Python floats: a few vertices, where numpy's per-call cost would dominate.
         fx, fy = pose.forward
-        cams = self.camera.centres(pose)
-        rx = verts[None, :, 0] - cams[:, 0, None]  # (2 cameras, n vertices)
-        ry = verts[None, :, 1] - cams[:, 1, None]
-        fwd = rx * fx + ry * fy
-        behind = fwd <= 0.0
-        seen = ~behind.all(axis=1)  # wholly behind: the field of view is far narrower than 180°
-        if not seen.any():
+        psi: list[float] = []
+        for cx, cy in self.camera.centre_points(pose):
+            rel = [(x - cx, y - cy) for x, y in self._target_points]
+            fwd = [rx * fx + ry * fy for rx, ry in rel]
+            behind = [f <= 0.0 for f in fwd]
+            if all(behind):
+                continue  # wholly behind: the field of view is far narrower than 180°
+            if any(behind):
+                return 0, rays.n_az  # straddles a camera's side line: cast everything
+            psi.extend(
+                math.atan2(rx * fy - ry * fx, f) for (rx, ry), f in zip(rel, fwd, strict=True)
+            )
+        if not psi:
             return None
-        if behind[seen].any():
-            return 0, rays.n_az  # straddles a camera's side line: cast everything
-        psi = np.arctan2(rx * fy - ry * fx, fwd)[seen]
-        lo = max(math.floor((float(psi.min()) - rays.psi0) / rays.dpsi) - 1, 0)
-        hi = min(math.ceil((float(psi.max()) - rays.psi0) / rays.dpsi) + 2, rays.n_az)
+        lo = max(math.floor((min(psi) - rays.psi0) / rays.dpsi) - 1, 0)
+        hi = min(math.ceil((max(psi) - rays.psi0) / rays.dpsi) + 2, rays.n_az)
         if hi <= lo:
             return None
         return lo, hi
@@ -749,8 +762,7 @@ class SceneRenderer:
         grey = self._base_grey
         if rc.light_patches:
             grey = grey + self._patch_light(pose)
-        offset = np.asarray(rc.offset, dtype=np.float32) + np.float32(0.5)
-        sigma = np.float32(rc.noise_sigma)
+        inv_texel, gain, offset, sigma = self._paint_scalars
         noise = self._noise_slice(rays.shape, rng) if sigma > 0.0 else np.empty(0, np.float32)
         flat = self._caster.render(
             num,
@@ -769,10 +781,10 @@ class SceneRenderer:
             self._tex,
             self._tex_h,
             self._tex_w,
-            float(np.float32(1.0 / rc.texture.texel)),
-            (float(rc.gain[0]), float(rc.gain[1])),
-            (float(offset[0]), float(offset[1])),
-            float(sigma),
+            inv_texel,
+            gain,
+            offset,
+            sigma,
             noise,
             rays.inv_h,
         )
@@ -807,7 +819,7 @@ class SceneRenderer:
 
         Drawing 120k normals per frame would cost more than the whole render.
         """
-        size = int(np.prod(shape))
+        size = math.prod(shape)
         if self._noise is None:
             bank_rng = np.random.default_rng([self.layout.target.texture_seed, 104729])
             self._noise = bank_rng.standard_normal(size * 4, dtype=np.float32)

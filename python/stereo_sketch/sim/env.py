@@ -109,6 +109,12 @@ def episode_end(obs: int, true_id: int, hit: CollisionType | None) -> tuple[bool
     return obs == GOAL_ID and not collision, true_id == GOAL_ID and not collision, collision
 
 
+def _midpoint(points: tuple[tuple[float, float], tuple[float, float]]) -> tuple[float, float]:
+    """The mean of two top-view points, as ``numpy.mean(axis=0)`` computes it (sum, halve)."""
+    (x0, y0), (x1, y1) = points
+    return (x0 + x1) / 2.0, (y0 + y1) / 2.0
+
+
 class StereoSketchEnv(gym.Env[int, int]):
     """The target-reaching task of the paper in the pymunk world, with discrete states.
 
@@ -198,7 +204,9 @@ class StereoSketchEnv(gym.Env[int, int]):
         """Drive one primitive for one control period and observe."""
         if self._world is None:
             raise RuntimeError("call reset() before step()")
-        if not self.action_space.contains(action):
+        # A plain int in range is what every caller passes: skip gymnasium's general check.
+        plain = type(action) is int and 0 <= action < N_ACTIONS
+        if not plain and not self.action_space.contains(action):
             raise ValueError(f"action must be in 0..{N_ACTIONS - 1}, got {action!r}")
         outcome = self._world.step(int(action))
         self._steps += 1
@@ -280,11 +288,14 @@ class StereoSketchEnv(gym.Env[int, int]):
         if len(self._path) >= 2:
             before = self._path[-2]
             turn = math.remainder(pose.theta - before.theta, math.tau)
-            ego = self.config.camera.focal * math.tan(turn)
-            moved = self.config.camera.centres(pose).mean(axis=0)
-            moved -= self.config.camera.centres(before).mean(axis=0)
+            cam = self.config.camera
+            ego = cam.focal * math.tan(turn)
+            # The rig centre (the cameras' mean) moved by (mx, my); in floats, as numpy's mean.
+            ax, ay = _midpoint(cam.centre_points(pose))
+            bx, by = _midpoint(cam.centre_points(before))
+            mx, my = ax - bx, ay - by
             fx, fy = before.forward
-            step = (float(moved[0] * fy - moved[1] * fx), float(moved[0] * fx + moved[1] * fy))
+            step = (float(mx * fy - my * fx), float(mx * fx + my * fy))
         out = self._pipeline.step(self._frame.left.image, self._frame.right.image, ego, step)
         seen = StereoState(
             status_or_lost(out.left.status_index, self._selection[0]),
