@@ -12,7 +12,7 @@ use numpy::{
 };
 use pyo3::prelude::*;
 use sketch_render::{
-    self as core, ColumnCamera, ColumnPose, Paint, Prisms, Rays, RenderError, TextureMap,
+    self as core, ColumnCamera, ColumnPose, Paint, Prisms, Rays, RenderError, Sensor, TextureMap,
 };
 
 use crate::vision_error;
@@ -289,8 +289,8 @@ impl RayCaster {
     }
 
     /// The stereo pair: the textured table over every entry, every ray cast with textures
-    /// painted into a copy of `image` (the plain grey levels), then per camera `gain`,
-    /// `offset` and `noise_sigma * noise`, clipped, as uint8. Flat
+    /// painted over `image` (the plain grey levels, left as they are), then per camera
+    /// `gain`, `offset` and `noise_sigma * noise`, clipped, as uint8. Flat
     /// `(depth, ids, target_depth, pixels)` per ray: the distances times `inv_h`.
     #[allow(clippy::too_many_arguments)]
     #[pyo3(signature = (num, cams, dx, dy, az, k, s_floor, base_ids, col_lo, col_hi, row_k_min, row_k_max, image, tex, tex_h, tex_w, inv_texel, gain, offset, noise_sigma, noise, inv_h))]
@@ -334,15 +334,24 @@ impl RayCaster {
             slice("dy", &pose.dy)?,
         );
         let rays = rays_in.rays()?;
-        let mut grey = slice("image", &image_in)?.to_vec();
+        let grey = slice("image", &image_in)?;
         let tex = slice("tex", &tex_in)?;
-        let noise = slice("noise", &noise_in)?;
+        let sensor = Sensor {
+            gain: [gain.0, gain.1],
+            offset: [offset.0, offset.1],
+            noise_sigma,
+            noise: slice("noise", &noise_in)?,
+        };
         let n_az = dx.len();
         let (out, pixels) = py
             .detach(|| {
                 let table = self.prisms.table(num, pose.cams, dx, dy, 0, n_az, true)?;
+                // The plain floor and background's pixels first; the cast then paints the
+                // prisms' pixels over them.
+                let mut pixels = core::finish(grey, &sensor)?;
                 let paint = Paint {
-                    image: &mut grey,
+                    pixels: &mut pixels,
+                    sensor,
                     tex,
                     tex_h,
                     tex_w,
@@ -352,13 +361,6 @@ impl RayCaster {
                     core::cast(&table, &self.heights, rays, self.mount_height, Some(paint))?;
                 core::to_depth(&mut out.s_best, inv_h)?;
                 core::to_depth(&mut out.s_target, inv_h)?;
-                let pixels = core::finish(
-                    &grey,
-                    [gain.0, gain.1],
-                    [offset.0, offset.1],
-                    noise_sigma,
-                    noise,
-                )?;
                 Ok::<_, RenderError>((out, pixels))
             })
             .map_err(render_error)?;

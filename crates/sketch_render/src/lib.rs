@@ -5,8 +5,9 @@
 //! on the ray's azimuth alone, so per pose [`Prisms::table`] intersects a fine grid of azimuths
 //! with every prism in the top view (entry and exit distances, and the texture column of the
 //! entry point), and [`cast`] then only looks up each pixel's azimuth entry and checks the
-//! height at that distance along its elevation. [`finish`] turns the painted grey levels into
-//! 8-bit images (per-camera gain and offset, sensor noise, clipping).
+//! height at that distance along its elevation. [`finish`] turns grey levels into 8-bit images
+//! (per-camera gain and offset, sensor noise, clipping): the plain floor and background's, over
+//! which [`cast`] then paints each prism pixel's texel through the same [`Sensor`].
 //!
 //! Every operation is the numpy renderer's, in the same order and in `f32` (no fused
 //! multiply-adds, which Rust never forms on its own), so the images, ids and depths are
@@ -360,8 +361,12 @@ pub struct Rays<'a> {
 /// Where and with what [`cast`] paints prism textures.
 #[derive(Debug)]
 pub struct Paint<'a> {
-    /// Grey levels per ray, the plain floor and background on entry.
-    pub image: &'a mut [f32],
+    /// 8-bit pixels per ray: on entry the plain floor and background through [`finish`]; a
+    /// painted ray gets its texel's grey level through `sensor`, the pixel `finish` would give
+    /// it (so the grey image is never copied nor passed over twice).
+    pub pixels: &'a mut [u8],
+    /// How grey levels become pixels.
+    pub sensor: Sensor<'a>,
     /// Every prism's shaded texture levels, flat: (object, level, row, column).
     pub tex: &'a [f32],
     /// Texture rows (all objects padded to the tallest).
@@ -451,7 +456,8 @@ pub fn cast(
     check_len("table.s_out", table.s_out.len(), n_obj * row_len)?;
     let tex_base = match (&paint, &table.tex_base) {
         (Some(p), Some(base)) => {
-            check_len("image", p.image.len(), n)?;
+            check_len("pixels", p.pixels.len(), n)?;
+            p.sensor.check(n)?;
             if p.tex_h == 0 || p.tex_w == 0 {
                 return Err(RenderError::Size("tex_h and tex_w must be >= 1".into()));
             }
@@ -543,7 +549,7 @@ pub fn cast(
                             len: p.tex.len(),
                         },
                     )?;
-                    p.image[r] = *grey;
+                    p.pixels[r] = p.sensor.pixel(r, n, *grey);
                 }
             }
         }
@@ -585,28 +591,64 @@ fn to_u8(x: f32) -> u8 {
     i as u8
 }
 
-/// 8-bit images from painted grey levels: per camera `grey * gain + offset`, plus
+/// How grey levels become 8-bit pixels: per camera `grey * gain + offset`, plus
 /// `noise_sigma * noise`, clipped to 0..255 and truncated (offsets carry the +0.5 that rounds).
-///
-/// `image` and `noise` are (camera, pixel) with `image.len() / 2` pixels per camera; `noise`
-/// is ignored when `noise_sigma` is 0.
-pub fn finish(
-    image: &[f32],
-    gain: [f32; 2],
-    offset: [f32; 2],
-    noise_sigma: f32,
-    noise: &[f32],
-) -> Result<Vec<u8>, RenderError> {
-    if image.len() % 2 != 0 {
-        return Err(RenderError::Size(format!(
-            "image: expected two cameras' pixels, got an odd length {}",
-            image.len()
-        )));
+#[derive(Debug, Clone, Copy)]
+pub struct Sensor<'a> {
+    /// Per camera.
+    pub gain: [f32; 2],
+    /// Per camera.
+    pub offset: [f32; 2],
+    /// Standard deviation of the noise (grey levels); 0 for none.
+    pub noise_sigma: f32,
+    /// Unit noise per pixel, (camera, pixel); ignored (and may be empty) when `noise_sigma`
+    /// is 0.
+    pub noise: &'a [f32],
+}
+
+impl Sensor<'_> {
+    /// Checks that `n` pixels are two cameras' and that the noise covers them.
+    fn check(&self, n: usize) -> Result<(), RenderError> {
+        if n % 2 != 0 {
+            return Err(RenderError::Size(format!(
+                "image: expected two cameras' pixels, got an odd length {n}"
+            )));
+        }
+        if self.noise_sigma > 0.0 {
+            check_len("noise", self.noise.len(), n)?;
+        }
+        Ok(())
     }
+
+    /// Pixel `r` of `n` (checked by [`Sensor::check`]) from its grey level: what [`finish`]
+    /// makes of it.
+    #[inline]
+    fn pixel(&self, r: usize, n: usize, grey: f32) -> u8 {
+        let c = usize::from(r >= n / 2);
+        let (g, o) = (self.gain[c], self.offset[c]);
+        if self.noise_sigma > 0.0 {
+            to_u8(clip(
+                (grey * g + o) + self.noise_sigma * self.noise[r],
+                255.0,
+            ))
+        } else {
+            to_u8(clip(grey * g + o, 255.0))
+        }
+    }
+}
+
+/// 8-bit images from grey levels through `sensor` (see [`Sensor`]); `image` is (camera,
+/// pixel) with `image.len() / 2` pixels per camera. The same values as [`Sensor::pixel`], in a
+/// loop that vectorises.
+pub fn finish(image: &[f32], sensor: &Sensor<'_>) -> Result<Vec<u8>, RenderError> {
+    sensor.check(image.len())?;
+    let Sensor {
+        gain,
+        offset,
+        noise_sigma,
+        noise,
+    } = *sensor;
     let noisy = noise_sigma > 0.0;
-    if noisy {
-        check_len("noise", noise.len(), image.len())?;
-    }
     let per = image.len() / 2;
     let mut out = vec![0u8; image.len()];
     for c in 0..2 {
@@ -851,8 +893,8 @@ mod tests {
                 len: 2
             })
         );
-        assert!(finish(&[1.0; 3], [1.0; 2], [0.0; 2], 0.0, &[]).is_err());
-        assert!(finish(&[1.0; 4], [1.0; 2], [0.0; 2], 1.0, &[0.0; 3]).is_err());
+        assert!(finish(&[1.0; 3], &sensor([1.0; 2], [0.0; 2], 0.0, &[])).is_err());
+        assert!(finish(&[1.0; 4], &sensor([1.0; 2], [0.0; 2], 1.0, &[0.0; 3])).is_err());
     }
 
     #[test]
@@ -868,18 +910,27 @@ mod tests {
 
     #[test]
     fn finish_applies_gain_offset_noise_and_clips() {
-        let out = finish(
-            &[100.0, 300.0, 100.0, -5.0],
-            [1.0, 0.5],
-            [0.5, 4.5],
-            2.0,
-            &[0.25, 0.0, -1.0, 0.0],
-        )
-        .unwrap();
+        let noise = [0.25, 0.0, -1.0, 0.0];
+        let s = sensor([1.0, 0.5], [0.5, 4.5], 2.0, &noise);
+        let grey = [100.0, 300.0, 100.0, -5.0];
+        let out = finish(&grey, &s).unwrap();
         assert_eq!(out, vec![101, 255, 52, 2]);
+        // A painted pixel gets what finish gives it.
+        for (r, &g) in grey.iter().enumerate() {
+            assert_eq!(s.pixel(r, grey.len(), g), out[r]);
+        }
         // NaN grey levels become 0 (no panic, no undefined cast); infinities clip.
         let odd = [f32::NAN, f32::INFINITY, f32::NEG_INFINITY, 254.9];
-        let out = finish(&odd, [1.0; 2], [0.0; 2], 0.0, &[]).unwrap();
+        let out = finish(&odd, &sensor([1.0; 2], [0.0; 2], 0.0, &[])).unwrap();
         assert_eq!(out, vec![0, 255, 0, 254]);
+    }
+
+    fn sensor(gain: [f32; 2], offset: [f32; 2], noise_sigma: f32, noise: &[f32]) -> Sensor<'_> {
+        Sensor {
+            gain,
+            offset,
+            noise_sigma,
+            noise,
+        }
     }
 }
