@@ -139,11 +139,22 @@ class ImageStatus:
 
     @classmethod
     def from_index(cls, index: int) -> ImageStatus:
-        """The inverse of :attr:`index`."""
+        """The inverse of :attr:`index`; one shared instance per index (statuses are frozen):
+        the vision's statuses are looked up twice per env step."""
         if not 0 <= index < N_IMAGE_STATUSES:
             raise ValueError(
                 f"image status index must be in 0..{N_IMAGE_STATUSES - 1}, got {index}"
             )
+        if cls is not ImageStatus:
+            return cls._build(index)
+        status = _BY_INDEX.get(index)
+        if status is None:
+            status = _BY_INDEX[index] = cls._build(index)
+        return status
+
+    @classmethod
+    def _build(cls, index: int) -> ImageStatus:
+        """A new status for a checked index."""
         appearance, position, disparity, lost = _STATUS_TABLE[index]
         if lost is not None:
             return cls.lost_into(Side(lost))
@@ -158,6 +169,10 @@ class ImageStatus:
         assert self.appearance is not None and self.position is not None
         assert self.disparity is not None
         return f"({self.appearance.short},{self.position.short},{self.disparity.short})"
+
+
+_BY_INDEX: dict[int, ImageStatus] = {}
+"""The statuses :meth:`ImageStatus.from_index` has built, by index."""
 
 
 @dataclass(frozen=True, slots=True)
