@@ -419,9 +419,12 @@ fn match_cell(
         || dy_min > win.dy_lo
         || dx_max < win.dx_lo + win.nx as i64 - 1
         || dy_max < win.dy_lo + win.ny as i64 - 1;
-    table.resize(win.nx * win.ny, NO_SAD);
+    // The table, then one minimum per row (both searches for the best and second best read
+    // them: each row's entries are passed over once, not twice).
+    let cells = win.nx * win.ny;
+    table.resize(cells + win.ny, NO_SAD);
     if clipped {
-        table.fill(NO_SAD);
+        table[..cells].fill(NO_SAD);
     }
     let t_start = y0 * tmpl.width() + x0;
     let s_start = ((y0i + dy_min) * sw + x0i + dx_min) as usize;
@@ -439,12 +442,14 @@ fn match_cell(
         &tmpl.data()[t_start..],
         &search.data()[s_start..],
         scan,
-        &mut table[o_start..],
+        &mut table[o_start..cells],
     );
 
-    let (best, min_sad) = first_minimum(table, win.nx);
+    let (table, minima) = table.split_at_mut(cells);
+    row_minima(table, win.nx, minima);
+    let (best, min_sad) = first_minimum(table, win.nx, minima);
     let (bi, bj) = (best % win.nx, best / win.nx);
-    let second_sad = second_best(table, win.nx, (bi, bj), rules.span);
+    let second_sad = second_best(table, win.nx, (bi, bj), rules.span, minima);
     let dx = win.dx_lo + bi as i64;
     let dy = win.dy_lo + bj as i64;
     let mut delta = 0.0f64;
@@ -489,14 +494,21 @@ fn match_cell(
     }
 }
 
+/// Each row's smallest SAD of `table` (rows of `nx`) into `out` (one per row; a loop that
+/// vectorises).
+fn row_minima(table: &[u32], nx: usize, out: &mut [u32]) {
+    for (m, row) in out.iter_mut().zip(table.chunks_exact(nx)) {
+        *m = row.iter().copied().min().unwrap_or(NO_SAD);
+    }
+}
+
 /// Where the best is and its SAD: the first minimum in scan order (dy outer, dx inner), which
-/// is table order; `(0, NO_SAD)` for a table of misses. Each row's minimum first (a loop that
-/// vectorises), then the place in the first row that holds the smallest: the hot loop scans
-/// one row entry by entry, not the table.
-fn first_minimum(table: &[u32], nx: usize) -> (usize, u32) {
+/// is table order; `(0, NO_SAD)` for a table of misses. From the rows' `minima`
+/// ([`row_minima`]), then the place in the first row that holds the smallest: the hot loop
+/// scans one row entry by entry, not the table.
+fn first_minimum(table: &[u32], nx: usize, minima: &[u32]) -> (usize, u32) {
     let (mut min_sad, mut bj) = (NO_SAD, 0);
-    for (j, row) in table.chunks_exact(nx).enumerate() {
-        let m = row.iter().copied().min().unwrap_or(NO_SAD);
+    for (j, &m) in minima.iter().enumerate() {
         if m < min_sad {
             (min_sad, bj) = (m, j);
         }
@@ -507,9 +519,16 @@ fn first_minimum(table: &[u32], nx: usize) -> (usize, u32) {
 }
 
 /// The smallest SAD of `table` (rows of `nx`) outside the best `(bi, bj)`'s neighbourhood, or
-/// `NO_SAD`. Row by row over the slices left and right of the best's columns (a minimum, so the
-/// order does not matter), not entry by entry with a division: this loop is hot.
-fn second_best(table: &[u32], nx: usize, (bi, bj): (usize, usize), span: UniquenessSpan) -> u32 {
+/// `NO_SAD`. Row by row (a minimum, so the order does not matter), not entry by entry with a
+/// division: this loop is hot. A row wholly outside the neighbourhood gives its minimum from
+/// `minima` ([`row_minima`]); the others, the slices left and right of the best's columns.
+fn second_best(
+    table: &[u32],
+    nx: usize,
+    (bi, bj): (usize, usize),
+    span: UniquenessSpan,
+    minima: &[u32],
+) -> u32 {
     let min = |s: &[u32]| s.iter().copied().min().unwrap_or(NO_SAD);
     // Columns bi−1..=bi+1 (clipped to the row) are the best's neighbourhood.
     let (lo, hi) = (bi.saturating_sub(1), (bi + 2).min(nx));
@@ -520,7 +539,7 @@ fn second_best(table: &[u32], nx: usize, (bi, bj): (usize, usize), span: Uniquen
             UniquenessSpan::Dx => false,
         };
         let m = if whole_row {
-            min(row)
+            minima[j]
         } else {
             min(&row[..lo]).min(min(&row[hi..]))
         };
@@ -614,20 +633,27 @@ mod tests {
         }
     }
 
+    fn minima(table: &[u32], nx: usize) -> Vec<u32> {
+        let mut out = vec![0; table.len() / nx];
+        row_minima(table, nx, &mut out);
+        out
+    }
+
     #[test]
     fn first_minimum_is_the_first_smallest_in_table_order() {
         // Ties within a row and across rows; a table of misses.
         let t = [5, 3, 9, 3, 7, 3, 2, 8, 2, 2, 9, 9];
-        assert_eq!(first_minimum(&t, 4), (6, 2));
-        assert_eq!(first_minimum(&t, 3), (6, 2));
-        assert_eq!(first_minimum(&t[..6], 3), (1, 3));
-        assert_eq!(first_minimum(&[NO_SAD; 6], 2), (0, NO_SAD));
+        let first = |t: &[u32], nx: usize| first_minimum(t, nx, &minima(t, nx));
+        assert_eq!(first(&t, 4), (6, 2));
+        assert_eq!(first(&t, 3), (6, 2));
+        assert_eq!(first(&t[..6], 3), (1, 3));
+        assert_eq!(first(&[NO_SAD; 6], 2), (0, NO_SAD));
         for nx in [1, 2, 3, 4, 6, 12] {
             let want = t.iter().enumerate().fold(
                 (0, NO_SAD),
                 |(b, m), (k, &s)| if s < m { (k, s) } else { (b, m) },
             );
-            assert_eq!(first_minimum(&t, nx), want, "nx {nx}");
+            assert_eq!(first(&t, nx), want, "nx {nx}");
         }
     }
 
@@ -655,7 +681,7 @@ mod tests {
                         .map(|k| table[k])
                         .min()
                         .unwrap_or(NO_SAD);
-                    let got = second_best(&table, nx, (bi, bj), span);
+                    let got = second_best(&table, nx, (bi, bj), span, &minima(&table, nx));
                     assert_eq!(got, want, "{nx}x{ny} best {best} {span:?}");
                 }
             }
@@ -711,7 +737,8 @@ mod tests {
             &mut table,
         );
         // SADs: dx0: |0-0|+|100-0|+.. = 200, dx1: 0, dx2: 400, dx3: 0.
-        assert_eq!(table, vec![200, 0, 400, 0]);
+        // The table, then its one row's minimum.
+        assert_eq!(table, vec![200, 0, 400, 0, 0]);
         assert_eq!((m.dx, m.min_sad), (1, 0));
         // dx3 is outside ±1 of dx1, and ties the best.
         assert_eq!(m.second_sad, 0);
@@ -828,7 +855,7 @@ mod tests {
             rules(Some(SubpixelFit::Parabola)),
             &mut table,
         );
-        assert_eq!(table, vec![40, 10, 10, 20, 20]);
+        assert_eq!(table[..5], [40, 10, 10, 20, 20]);
         // The first minimum wins the tie: dx = 1. Parabola through 40, 10, 10:
         // delta = (40 - 10) / (2 * (40 - 20 + 10)) = 0.5.
         assert_eq!(m.dx, 1);
