@@ -8,7 +8,7 @@
 //! (second best, edge, sub-pixel fits) on hand-computed tables.
 
 use super::image::GrayImage;
-use super::kernel::{scan_window, Kernel, Scan};
+use super::kernel::{row_minima, scan_window, Kernel, Scan};
 use crate::error::{Result, VisionError};
 
 /// `second_sad` / `min_sad` when there is no such candidate.
@@ -446,7 +446,7 @@ fn match_cell(
     );
 
     let (table, minima) = table.split_at_mut(cells);
-    row_minima(table, win.nx, minima);
+    row_minima(kernel, table, win.nx, minima);
     let (best, min_sad) = first_minimum(table, win.nx, minima);
     let (bi, bj) = (best % win.nx, best / win.nx);
     let second_sad = second_best(table, win.nx, (bi, bj), rules.span, minima);
@@ -494,17 +494,9 @@ fn match_cell(
     }
 }
 
-/// Each row's smallest SAD of `table` (rows of `nx`) into `out` (one per row; a loop that
-/// vectorises).
-fn row_minima(table: &[u32], nx: usize, out: &mut [u32]) {
-    for (m, row) in out.iter_mut().zip(table.chunks_exact(nx)) {
-        *m = row.iter().copied().min().unwrap_or(NO_SAD);
-    }
-}
-
 /// Where the best is and its SAD: the first minimum in scan order (dy outer, dx inner), which
 /// is table order; `(0, NO_SAD)` for a table of misses. From the rows' `minima`
-/// ([`row_minima`]), then the place in the first row that holds the smallest: the hot loop
+/// ([`row_minima`], `NO_SAD` being `u32::MAX`), then the place in the first row that holds the smallest: the hot loop
 /// scans one row entry by entry, not the table.
 fn first_minimum(table: &[u32], nx: usize, minima: &[u32]) -> (usize, u32) {
     let (mut min_sad, mut bj) = (NO_SAD, 0);
@@ -635,7 +627,10 @@ mod tests {
 
     fn minima(table: &[u32], nx: usize) -> Vec<u32> {
         let mut out = vec![0; table.len() / nx];
-        row_minima(table, nx, &mut out);
+        row_minima(Kernel::Scalar, table, nx, &mut out);
+        let mut simd = vec![0; out.len()];
+        row_minima(Kernel::auto(), table, nx, &mut simd);
+        assert_eq!(simd, out);
         out
     }
 

@@ -98,6 +98,33 @@ pub(crate) fn scan_window(kernel: Kernel, t: &[u8], s: &[u8], scan: Scan, out: &
     }
 }
 
+/// Each row's smallest entry of `table` (rows of `nx`) into `out`, one per row (`u32::MAX` for
+/// an empty row). With [`Kernel::Simd`] compiled for AVX2 (`vpminud`, eight entries at a
+/// time; the baseline x86-64 target has no unsigned 32-bit minimum): the same minima.
+pub(crate) fn row_minima(kernel: Kernel, table: &[u32], nx: usize, out: &mut [u32]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if kernel == Kernel::Simd && simd_available() {
+            // SAFETY: AVX2 is present; the function is safe code compiled for it.
+            unsafe { avx2::row_minima(table, nx, out) };
+            return;
+        }
+    }
+    let _ = kernel;
+    row_minima_plain(table, nx, out);
+}
+
+#[inline(always)]
+fn row_minima_plain(table: &[u32], nx: usize, out: &mut [u32]) {
+    if nx == 0 {
+        out.fill(u32::MAX);
+        return;
+    }
+    for (m, row) in out.iter_mut().zip(table.chunks_exact(nx)) {
+        *m = row.iter().copied().min().unwrap_or(u32::MAX);
+    }
+}
+
 fn scan_scalar(t: &[u8], s: &[u8], scan: Scan, out: &mut [u32]) {
     let b = scan.block;
     for j in 0..scan.ny {
@@ -122,6 +149,12 @@ fn scan_scalar(t: &[u8], s: &[u8], scan: Scan, out: &mut [u32]) {
 mod avx2 {
     use super::Scan;
     use core::arch::x86_64::*;
+
+    /// [`super::row_minima_plain`] compiled for AVX2.
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn row_minima(table: &[u32], nx: usize, out: &mut [u32]) {
+        super::row_minima_plain(table, nx, out)
+    }
 
     /// Horizontal sum of the four 64-bit lanes (each holds a partial SAD).
     #[inline]
