@@ -184,17 +184,13 @@ class World:
             # The heading at mid-substep makes the chord follow the arc to second order.
             heading = self.robot.angle + 0.5 * omega * dt
             vel = (v * math.cos(heading), v * math.sin(heading))
-            _set_velocity(self.control, vel)
-            _set_velocity(self.robot, vel)
+            # pymunk's Python-level ``__setattr__`` (a typing shim) only calls object's: call that.
+            object.__setattr__(self.control, "velocity", vel)
+            object.__setattr__(self.robot, "velocity", vel)
             self.space.step(dt)
             if self._hit is not None:
                 break
         return StepOutcome(self._hit)
-
-
-_set_velocity = pymunk.Body.velocity.fset
-"""``body.velocity = v`` without pymunk's Python-level ``__setattr__`` (a typing shim that only
-calls object's): the substeps write two velocities each, twenty per primitive."""
 
 
 def _static_poly(space: pymunk.Space, prism: Prism, kind: CollisionType) -> pymunk.Poly:
