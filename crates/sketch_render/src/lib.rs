@@ -5,8 +5,9 @@
 //! on the ray's azimuth alone, so per pose [`Prisms::table`] intersects a fine grid of azimuths
 //! with every prism in the top view (entry and exit distances, and the texture column of the
 //! entry point), and [`cast`] then only looks up each pixel's azimuth entry and checks the
-//! height at that distance along its elevation. [`finish`] turns the painted grey levels into
-//! 8-bit images (per-camera gain and offset, sensor noise, clipping).
+//! height at that distance along its elevation. [`finish`] turns grey levels into 8-bit images
+//! (per-camera gain and offset, sensor noise, clipping): the plain floor and background's, over
+//! which [`cast`] then paints each prism pixel's texel through the same [`Sensor`].
 //!
 //! Every operation is the numpy renderer's, in the same order and in `f32` (no fused
 //! multiply-adds, which Rust never forms on its own), so the images, ids and depths are
@@ -93,6 +94,68 @@ pub struct Prisms {
     /// (n_obj, n_edges) perimeter position (m) of each edge's first vertex.
     perim0: Vec<f32>,
     texture: TextureMap,
+    /// Per object: a circle holding all its vertices, [`Prisms::table`]'s shortcut.
+    bounds: Vec<Option<Bound>>,
+}
+
+/// A circle (top view, `f64`) that holds an object's vertices, widened far beyond `f32`
+/// rounding: a ray that passes outside it misses the prism, so [`Prisms::table`] skips the
+/// entry (a pure shortcut, the table is the same).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Bound {
+    centre: [f64; 2],
+    radius: f64,
+}
+
+impl Bound {
+    /// The circle about the mean of the edges' first vertices (padding edges, with a zero
+    /// normal, left out); None for an object of padding edges only.
+    fn of(normals: &[f32], starts: &[f32]) -> Option<Bound> {
+        let real: Vec<[f64; 2]> = normals
+            .chunks_exact(2)
+            .zip(starts.chunks_exact(2))
+            .filter(|(n, _)| n[0] != 0.0 || n[1] != 0.0)
+            .map(|(_, s)| [f64::from(s[0]), f64::from(s[1])])
+            .collect();
+        if real.is_empty() {
+            return None;
+        }
+        let n = real.len() as f64;
+        let centre = [
+            real.iter().map(|p| p[0]).sum::<f64>() / n,
+            real.iter().map(|p| p[1]).sum::<f64>() / n,
+        ];
+        let far = real
+            .iter()
+            .map(|p| (p[0] - centre[0]).hypot(p[1] - centre[1]))
+            .fold(0.0, f64::max);
+        Some(Bound {
+            centre,
+            radius: far * (1.0 + 1e-3) + 1e-3,
+        })
+    }
+
+    /// Whether the ray along `(dx, dy)` from a camera outside the circle, `rel` from its
+    /// centre (see [`Bound::outside`]), surely misses the circle, so the prism.
+    #[inline]
+    fn misses(&self, rel: [f64; 2], dx: f32, dy: f32) -> bool {
+        let (dx, dy) = (f64::from(dx), f64::from(dy));
+        let along = rel[0] * dx + rel[1] * dy;
+        let across = rel[0] * dy - rel[1] * dx;
+        // The camera is outside the circle: a ray pointing away from the centre misses it,
+        // as does one that passes farther from the centre than the radius.
+        along < 0.0 || across * across > self.radius * self.radius * (dx * dx + dy * dy)
+    }
+
+    /// The camera's offset to the centre, or None when the camera is inside the circle (every
+    /// ray may meet the prism).
+    fn outside(&self, cam: [f32; 2]) -> Option<[f64; 2]> {
+        let rel = [
+            self.centre[0] - f64::from(cam[0]),
+            self.centre[1] - f64::from(cam[1]),
+        ];
+        (rel[0].hypot(rel[1]) > self.radius).then_some(rel)
+    }
 }
 
 /// One pose's azimuth table, (object, camera, entry) row-major with `n_az` entries per camera.
@@ -133,6 +196,10 @@ impl Prisms {
         check_len("perim0", perim0.len(), pairs)?;
         check_len("inv_texel_h", texture.inv_texel_h.len(), n_obj)?;
         check_len("ncols", texture.ncols.len(), n_obj)?;
+        let per = 2 * n_edges;
+        let bounds = (0..n_obj)
+            .map(|j| Bound::of(&normals[j * per..][..per], &starts[j * per..][..per]))
+            .collect();
         Ok(Prisms {
             n_obj,
             n_edges,
@@ -141,6 +208,7 @@ impl Prisms {
             tangents,
             perim0,
             texture,
+            bounds,
         })
     }
 
@@ -156,6 +224,9 @@ impl Prisms {
     /// the world direction of each entry's azimuth. Entries outside the range count as
     /// misses. With `texture`, also the texture index of each entry point (only for a table
     /// over every entry: `lo == 0` and `dx.len() == n_az`).
+    ///
+    /// `num` must come from these prisms' own edges (as its definition says): entries whose
+    /// rays pass outside a circle round an object's vertices are skipped as misses.
     #[allow(clippy::too_many_arguments)]
     pub fn table(
         &self,
@@ -194,12 +265,22 @@ impl Prisms {
         // Per (object, edge): den = n·d per entry, computed once for both cameras.
         let mut den = vec![0f32; n_e];
         for j in 0..n_obj {
+            // Per camera: its offset to the object's circle when outside it (entries whose
+            // rays miss the circle are skipped), None when every entry must be intersected.
+            let rel = cams.map(|cam| self.bounds[j].and_then(|b| b.outside(cam).map(|r| (b, r))));
             for i in 0..m {
+                let work = rel.map(|r| r.is_none_or(|(b, rel)| !b.misses(rel, dx[i], dy[i])));
+                if !work[0] && !work[1] {
+                    continue;
+                }
                 for (e, d) in den.iter_mut().enumerate() {
                     let n = &self.normals[(j * n_e + e) * 2..];
                     *d = n[0] * dx[i] + n[1] * dy[i];
                 }
                 for (c, cam) in cams.iter().enumerate() {
+                    if !work[c] {
+                        continue;
+                    }
                     let nums = &num[(c * n_obj + j) * n_e..][..n_e];
                     let mut t_in = f32::NEG_INFINITY;
                     let mut e_in = 0usize;
@@ -280,8 +361,12 @@ pub struct Rays<'a> {
 /// Where and with what [`cast`] paints prism textures.
 #[derive(Debug)]
 pub struct Paint<'a> {
-    /// Grey levels per ray, the plain floor and background on entry.
-    pub image: &'a mut [f32],
+    /// 8-bit pixels per ray: on entry the plain floor and background through [`finish`]; a
+    /// painted ray gets its texel's grey level through `sensor`, the pixel `finish` would give
+    /// it (so the grey image is never copied nor passed over twice).
+    pub pixels: &'a mut [u8],
+    /// How grey levels become pixels.
+    pub sensor: Sensor<'a>,
     /// Every prism's shaded texture levels, flat: (object, level, row, column).
     pub tex: &'a [f32],
     /// Texture rows (all objects padded to the tallest).
@@ -371,7 +456,8 @@ pub fn cast(
     check_len("table.s_out", table.s_out.len(), n_obj * row_len)?;
     let tex_base = match (&paint, &table.tex_base) {
         (Some(p), Some(base)) => {
-            check_len("image", p.image.len(), n)?;
+            check_len("pixels", p.pixels.len(), n)?;
+            p.sensor.check(n)?;
             if p.tex_h == 0 || p.tex_w == 0 {
                 return Err(RenderError::Size("tex_h and tex_w must be >= 1".into()));
             }
@@ -463,7 +549,7 @@ pub fn cast(
                             len: p.tex.len(),
                         },
                     )?;
-                    p.image[r] = *grey;
+                    p.pixels[r] = p.sensor.pixel(r, n, *grey);
                 }
             }
         }
@@ -494,28 +580,75 @@ fn clip(x: f32, hi: f32) -> f32 {
     x.max(0.0).min(hi)
 }
 
-/// 8-bit images from painted grey levels: per camera `grey * gain + offset`, plus
+/// A grey level already clipped by [`clip`] to `0..=255` as 8 bits, truncated (what `as u8`
+/// gives). `as` checks for NaN and overflow value by value, which keeps [`finish`]'s loop
+/// scalar; after `clip` neither can occur, so the unchecked cast is the same and vectorises.
+#[inline(always)]
+fn to_u8(x: f32) -> u8 {
+    debug_assert!((0.0..=255.0).contains(&x));
+    // SAFETY: `clip` returns a finite value in 0..=255 (NaN becomes 0), which an `i32` holds.
+    let i: i32 = unsafe { x.to_int_unchecked() };
+    i as u8
+}
+
+/// How grey levels become 8-bit pixels: per camera `grey * gain + offset`, plus
 /// `noise_sigma * noise`, clipped to 0..255 and truncated (offsets carry the +0.5 that rounds).
-///
-/// `image` and `noise` are (camera, pixel) with `image.len() / 2` pixels per camera; `noise`
-/// is ignored when `noise_sigma` is 0.
-pub fn finish(
-    image: &[f32],
-    gain: [f32; 2],
-    offset: [f32; 2],
-    noise_sigma: f32,
-    noise: &[f32],
-) -> Result<Vec<u8>, RenderError> {
-    if image.len() % 2 != 0 {
-        return Err(RenderError::Size(format!(
-            "image: expected two cameras' pixels, got an odd length {}",
-            image.len()
-        )));
+#[derive(Debug, Clone, Copy)]
+pub struct Sensor<'a> {
+    /// Per camera.
+    pub gain: [f32; 2],
+    /// Per camera.
+    pub offset: [f32; 2],
+    /// Standard deviation of the noise (grey levels); 0 for none.
+    pub noise_sigma: f32,
+    /// Unit noise per pixel, (camera, pixel); ignored (and may be empty) when `noise_sigma`
+    /// is 0.
+    pub noise: &'a [f32],
+}
+
+impl Sensor<'_> {
+    /// Checks that `n` pixels are two cameras' and that the noise covers them.
+    fn check(&self, n: usize) -> Result<(), RenderError> {
+        if n % 2 != 0 {
+            return Err(RenderError::Size(format!(
+                "image: expected two cameras' pixels, got an odd length {n}"
+            )));
+        }
+        if self.noise_sigma > 0.0 {
+            check_len("noise", self.noise.len(), n)?;
+        }
+        Ok(())
     }
+
+    /// Pixel `r` of `n` (checked by [`Sensor::check`]) from its grey level: what [`finish`]
+    /// makes of it.
+    #[inline]
+    fn pixel(&self, r: usize, n: usize, grey: f32) -> u8 {
+        let c = usize::from(r >= n / 2);
+        let (g, o) = (self.gain[c], self.offset[c]);
+        if self.noise_sigma > 0.0 {
+            to_u8(clip(
+                (grey * g + o) + self.noise_sigma * self.noise[r],
+                255.0,
+            ))
+        } else {
+            to_u8(clip(grey * g + o, 255.0))
+        }
+    }
+}
+
+/// 8-bit images from grey levels through `sensor` (see [`Sensor`]); `image` is (camera,
+/// pixel) with `image.len() / 2` pixels per camera. The same values as [`Sensor::pixel`], in a
+/// loop that vectorises.
+pub fn finish(image: &[f32], sensor: &Sensor<'_>) -> Result<Vec<u8>, RenderError> {
+    sensor.check(image.len())?;
+    let Sensor {
+        gain,
+        offset,
+        noise_sigma,
+        noise,
+    } = *sensor;
     let noisy = noise_sigma > 0.0;
-    if noisy {
-        check_len("noise", noise.len(), image.len())?;
-    }
     let per = image.len() / 2;
     let mut out = vec![0u8; image.len()];
     for c in 0..2 {
@@ -524,11 +657,11 @@ pub fn finish(
         let pixels = out[span.clone()].iter_mut().zip(&image[span.clone()]);
         if noisy {
             for ((p, &grey), &z) in pixels.zip(&noise[span]) {
-                *p = clip((grey * g + o) + noise_sigma * z, 255.0) as u8;
+                *p = to_u8(clip((grey * g + o) + noise_sigma * z, 255.0));
             }
         } else {
             for (p, &grey) in pixels {
-                *p = clip(grey * g + o, 255.0) as u8;
+                *p = to_u8(clip(grey * g + o, 255.0));
             }
         }
     }
@@ -536,198 +669,4 @@ pub fn finish(
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// A unit square prism at x in [2, 3], y in [-0.5, 0.5], 1 m tall, one camera at the
-    /// origin looking along +x (both cameras at the same place).
-    fn square() -> Prisms {
-        // Counter-clockwise edges with outward normals n (inside: n·p <= c).
-        let normals = vec![0.0, -1.0, 1.0, 0.0, 0.0, 1.0, -1.0, 0.0];
-        let starts = vec![2.0, -0.5, 3.0, -0.5, 3.0, 0.5, 2.0, 0.5];
-        let tangents = vec![1.0, 0.0, 0.0, 1.0, -1.0, 0.0, 0.0, -1.0];
-        let texture = TextureMap {
-            inv_texel_h: vec![10.0],
-            ncols: vec![40],
-            level_dist: vec![5.0],
-            obj_stride: 1000,
-            level_stride: 500,
-        };
-        Prisms::new(
-            1,
-            4,
-            normals,
-            starts,
-            tangents,
-            vec![0.0, 1.0, 2.0, 3.0],
-            texture,
-        )
-        .unwrap()
-    }
-
-    /// `offset - normal·camera` for a camera at the origin.
-    fn num_at_origin() -> Vec<f32> {
-        let offsets = [0.5f32, 3.0, 0.5, -2.0];
-        [offsets, offsets].concat()
-    }
-
-    #[test]
-    fn a_ray_straight_ahead_enters_at_two_and_leaves_at_three() {
-        let p = square();
-        let t = p
-            .table(
-                &num_at_origin(),
-                [[0.0; 2]; 2],
-                &[1.0, 0.0],
-                &[0.0, 1.0],
-                0,
-                2,
-                true,
-            )
-            .unwrap();
-        assert_eq!((t.s_in[0], t.s_out[0]), (2.0, 3.0));
-        assert_eq!(t.s_in[1], f32::INFINITY); // looking sideways: a miss
-                                              // Entry on the edge x = 2 (index 3, perimeter 3 m at (2, 0.5)), 0.5 m along it.
-        assert_eq!(t.tex_base.as_ref().unwrap()[0], 35);
-    }
-
-    #[test]
-    fn cast_sees_the_wall_and_the_floor_beyond() {
-        let p = square();
-        let t = p
-            .table(&num_at_origin(), [[0.0; 2]; 2], &[1.0], &[0.0], 0, 1, false)
-            .unwrap();
-        // Two rays per camera: level (k = 0) and steeply down (k = -0.6: floor at 1 m).
-        let az = [0, 0, 1, 1];
-        let k = [0.0, -0.6, 0.0, -0.6];
-        let s_floor = [f32::INFINITY, 1.0, f32::INFINITY, 1.0];
-        let base = [0, 1, 0, 1];
-        let rays = Rays {
-            az: &az,
-            k: &k,
-            s_floor: &s_floor,
-            base_ids: &base,
-            cols: 1,
-            col_lo: &[0, 0],
-            col_hi: &[0, 0],
-            row_k_min: &[0.0, -0.6],
-            row_k_max: &[0.0, -0.6],
-        };
-        let out = cast(&t, &[1.0], rays, 0.6, None).unwrap();
-        assert_eq!(out.ids, vec![2, 1, 2, 1]);
-        assert_eq!(out.s_best, vec![2.0, 1.0, 2.0, 1.0]);
-        assert_eq!(out.s_target[0], 2.0);
-        assert_eq!(out.s_target[1], f32::INFINITY);
-        // Rows whose slopes cannot meet the prism are skipped: the wall (entered at 2 m, 1 m
-        // tall, cameras 0.6 m up) needs -0.3 <= k <= 0.2; told the level row lies at k = 0.5,
-        // cast skips it, and with any bounds that hold it gives the same as with none.
-        let lying = Rays {
-            row_k_min: &[0.5, -0.6],
-            row_k_max: &[0.5, -0.6],
-            ..rays
-        };
-        assert_eq!(
-            cast(&t, &[1.0], lying, 0.6, None).unwrap().ids,
-            vec![0, 1, 0, 1]
-        );
-        let unbounded = Rays {
-            row_k_min: &[f32::NEG_INFINITY; 2],
-            row_k_max: &[f32::INFINITY; 2],
-            ..rays
-        };
-        assert_eq!(cast(&t, &[1.0], unbounded, 0.6, None).unwrap(), out);
-    }
-
-    #[test]
-    fn a_low_prism_shows_its_top_face() {
-        let p = square();
-        let t = p
-            .table(&num_at_origin(), [[0.0; 2]; 2], &[1.0], &[0.0], 0, 1, false)
-            .unwrap();
-        // A 0.3 m prism under a 0.6 m camera; a ray falling 0.12 per metre passes over the
-        // near wall (z = 0.36 at 2 m) and meets the top at s = 2.5.
-        let rays = Rays {
-            az: &[0, 1],
-            k: &[-0.12, -0.12],
-            s_floor: &[5.0, 5.0],
-            base_ids: &[1, 1],
-            cols: 1,
-            col_lo: &[0, 0],
-            col_hi: &[0, 0],
-            row_k_min: &[-0.12],
-            row_k_max: &[-0.12],
-        };
-        let out = cast(&t, &[0.3], rays, 0.6, None).unwrap();
-        assert_eq!(out.ids, vec![2, 2]);
-        assert!((out.s_best[0] - 2.5).abs() < 1e-6);
-    }
-
-    #[test]
-    fn bad_input_is_an_error_not_a_panic() {
-        let p = square();
-        let err = p.table(&[0.0; 3], [[0.0; 2]; 2], &[1.0], &[0.0], 0, 1, false);
-        assert!(matches!(err, Err(RenderError::Length { what: "num", .. })));
-        let err = p.table(&num_at_origin(), [[0.0; 2]; 2], &[1.0], &[0.0], 1, 1, false);
-        assert!(matches!(err, Err(RenderError::Size(_))));
-        let t = p
-            .table(&num_at_origin(), [[0.0; 2]; 2], &[1.0], &[0.0], 0, 1, false)
-            .unwrap();
-        let rays = Rays {
-            az: &[7, 1],
-            k: &[0.0, 0.0],
-            s_floor: &[1.0, 1.0],
-            base_ids: &[1, 1],
-            cols: 1,
-            col_lo: &[0, 0],
-            col_hi: &[0, 0],
-            row_k_min: &[0.0],
-            row_k_max: &[0.0],
-        };
-        let short = Rays {
-            row_k_max: &[],
-            ..rays
-        };
-        assert!(matches!(
-            cast(&t, &[1.0], short, 0.6, None),
-            Err(RenderError::Length {
-                what: "row_k_max",
-                ..
-            })
-        ));
-        let err = cast(&t, &[1.0], rays, 0.6, None);
-        assert_eq!(
-            err,
-            Err(RenderError::Index {
-                what: "az",
-                index: 7,
-                len: 2
-            })
-        );
-        assert!(finish(&[1.0; 3], [1.0; 2], [0.0; 2], 0.0, &[]).is_err());
-        assert!(finish(&[1.0; 4], [1.0; 2], [0.0; 2], 1.0, &[0.0; 3]).is_err());
-    }
-
-    #[test]
-    fn to_depth_scales_every_ray_and_checks_the_length() {
-        let mut s = vec![2.0, f32::INFINITY, 0.5];
-        to_depth(&mut s, &[0.5, 0.9, 4.0]).unwrap();
-        assert_eq!(s, vec![1.0, f32::INFINITY, 2.0]);
-        assert!(matches!(
-            to_depth(&mut s, &[1.0]),
-            Err(RenderError::Length { what: "inv_h", .. })
-        ));
-    }
-
-    #[test]
-    fn finish_applies_gain_offset_noise_and_clips() {
-        let out = finish(
-            &[100.0, 300.0, 100.0, -5.0],
-            [1.0, 0.5],
-            [0.5, 4.5],
-            2.0,
-            &[0.25, 0.0, -1.0, 0.0],
-        )
-        .unwrap();
-        assert_eq!(out, vec![101, 255, 52, 2]);
-    }
-}
+mod tests;

@@ -184,8 +184,9 @@ class World:
             # The heading at mid-substep makes the chord follow the arc to second order.
             heading = self.robot.angle + 0.5 * omega * dt
             vel = (v * math.cos(heading), v * math.sin(heading))
-            self.control.velocity = vel
-            self.robot.velocity = vel
+            # pymunk's Python-level ``__setattr__`` (a typing shim) only calls object's: call that.
+            object.__setattr__(self.control, "velocity", vel)
+            object.__setattr__(self.robot, "velocity", vel)
             self.space.step(dt)
             if self._hit is not None:
                 break
