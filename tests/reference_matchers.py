@@ -381,6 +381,42 @@ def _dy_rule(level: RefLevel, bound: float) -> None:
     level.reason[valid & (np.abs(dy - median) > bound)] = REASON_NOT_UNIQUE
 
 
+def _sad_image(image: Image, cfg: RefStereoConfig) -> Image:
+    """The image the SADs are taken on: as it is, or its capped x-Sobel."""
+    return image if cfg.prefilter == "none" else xsobel(image, cfg.prefilter_cap)
+
+
+def _fine_level(
+    tmpl: Image,
+    srch: Image,
+    cfg: RefStereoConfig,
+    centres: NDArray[np.int64],
+    reach: NDArray[np.int64] | None = None,
+) -> RefLevel:
+    """The fine grid with its windows centred on ``centres`` (the coarse level's or a
+    re-match's proposals), under the config's fine rules."""
+    return match_grid(
+        _sad_image(tmpl, cfg),
+        _sad_image(srch, cfg),
+        cols=cfg.fine_cols,
+        rows=cfg.fine_rows,
+        block=cfg.fine_block,
+        search_w=cfg.fine_search_w,
+        search_h=cfg.fine_search_h,
+        placement="centred",
+        centres=centres,
+        min_texture=cfg.min_texture,
+        uniqueness=cfg.uniqueness,
+        subpixel=cfg.subpixel,
+        subpixel_fit=cfg.subpixel_fit,
+        texture_image=tmpl,
+        uniqueness_span=cfg.uniqueness_span,
+        reject_cut_edge=cfg.reject_cut_edge,
+        low_texture_uniqueness=cfg.low_texture_uniqueness,
+        reach=reach,
+    )
+
+
 def _stereo_levels(
     left: Image,
     right: Image,
@@ -401,12 +437,9 @@ def _stereo_levels(
         tmpl, srch, ctmpl, csrch = right, left, cr, cl
         placement = "epipolar_right"
 
-    def sad_image(image: Image) -> Image:
-        return image if cfg.prefilter == "none" else xsobel(image, cfg.prefilter_cap)
-
     coarse = match_grid(
-        sad_image(ctmpl),
-        sad_image(csrch),
+        _sad_image(ctmpl, cfg),
+        _sad_image(csrch, cfg),
         cols=cfg.coarse_cols,
         rows=cfg.coarse_rows,
         block=cfg.coarse_block,
@@ -434,26 +467,7 @@ def _stereo_levels(
         reference,
         centres,
     )
-    fine = match_grid(
-        sad_image(tmpl),
-        sad_image(srch),
-        cols=cfg.fine_cols,
-        rows=cfg.fine_rows,
-        block=cfg.fine_block,
-        search_w=cfg.fine_search_w,
-        search_h=cfg.fine_search_h,
-        placement="centred",
-        centres=centres,
-        min_texture=cfg.min_texture,
-        uniqueness=cfg.uniqueness,
-        subpixel=cfg.subpixel,
-        subpixel_fit=cfg.subpixel_fit,
-        texture_image=tmpl,
-        uniqueness_span=cfg.uniqueness_span,
-        reject_cut_edge=cfg.reject_cut_edge,
-        low_texture_uniqueness=cfg.low_texture_uniqueness,
-        reach=reach,
-    )
+    fine = _fine_level(tmpl, srch, cfg, centres, reach)
     coarse_result = RefStereoResult(coarse, _disparity(coarse, reference), None)
     return RefStereoResult(fine, _disparity(fine, reference), coarse_result)
 
@@ -587,29 +601,7 @@ def _rematch(
     centres = np.zeros((cfg.fine_rows, cfg.fine_cols, 2), np.int64)
     for (r, c), centre in proposals.items():
         centres[r, c] = centre
-
-    def sad_image(image: Image) -> Image:
-        return image if cfg.prefilter == "none" else xsobel(image, cfg.prefilter_cap)
-
-    new = match_grid(
-        sad_image(tmpl),
-        sad_image(srch),
-        cols=cfg.fine_cols,
-        rows=cfg.fine_rows,
-        block=cfg.fine_block,
-        search_w=cfg.fine_search_w,
-        search_h=cfg.fine_search_h,
-        placement="centred",
-        centres=centres,
-        min_texture=cfg.min_texture,
-        uniqueness=cfg.uniqueness,
-        subpixel=cfg.subpixel,
-        subpixel_fit=cfg.subpixel_fit,
-        texture_image=tmpl,
-        uniqueness_span=cfg.uniqueness_span,
-        reject_cut_edge=cfg.reject_cut_edge,
-        low_texture_uniqueness=cfg.low_texture_uniqueness,
-    )
+    new = _fine_level(tmpl, srch, cfg, centres)
     take = np.zeros(level.reason.shape, np.bool_)
     for r, c in proposals:
         take[r, c] = new.reason[r, c] == REASON_VALID
