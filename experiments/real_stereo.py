@@ -301,15 +301,21 @@ def reason_table(pairs: list[tuple[Pair, Truths]], cv2: Any | None) -> list[str]
     bm = opencv_bm(cv2) if cv2 is not None else None
     no_rematch = with_fields(cfg, rematch=False)
     every = np.ones(COLS, np.bool_)
+    # (label, config, columns scored, whether StereoBM's share of the rejections is shown)
     rows = (
-        ("defaults", cfg, every),
-        ("  low_texture_uniqueness=0.0", with_fields(cfg, low_texture_uniqueness=0.0), every),
-        ("  rematch=False", no_rematch, every),
-        ("f830ae6's rules", with_fields(cfg, **EARLIER), every),
-        ("defaults, columns 4-15", cfg, INNER),
-        ("  rematch=False, columns 4-15", no_rematch, INNER),
+        ("defaults", cfg, every, True),
+        (
+            "  low_texture_uniqueness=0.0",
+            with_fields(cfg, low_texture_uniqueness=0.0),
+            every,
+            False,
+        ),
+        ("  rematch=False", no_rematch, every, True),
+        ("f830ae6's rules", with_fields(cfg, **EARLIER), every, False),
+        ("defaults, columns 4-15", cfg, INNER, True),
+        ("  rematch=False, columns 4-15", no_rematch, INNER, True),
     )
-    for name, c, cols in rows:
+    for name, c, cols, with_bm in rows:
         m = ss.StereoMatcher(c)
         counts = np.zeros(len(REASONS), np.int64)
         bm_kept = np.zeros(len(REASONS), np.int64)
@@ -321,7 +327,7 @@ def reason_table(pairs: list[tuple[Pair, Truths]], cv2: Any | None) -> list[str]
                 kept = np.isfinite(bm(pair.left, pair.right)[0])[scored]
                 bm_kept += np.bincount(reason[kept], minlength=len(REASONS))[: len(REASONS)]
         out.append(f"  {name:<44}" + "".join(f"{int(n):>16}" for n in counts))
-        if bm is not None and not name.startswith("  low") and "f830ae6" not in name:
+        if bm is not None and with_bm:
             label = "    of those, BM matches"
             out.append(f"  {label:<44}" + "".join(f"{int(n):>16}" for n in bm_kept))
     return out
