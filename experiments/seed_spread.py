@@ -1,7 +1,8 @@
 """Do two ways of training learn as well as each other? Their policies on the same held-out layouts.
 
     .venv/bin/python experiments/seed_spread.py --group "one core" A0.npz A1.npz ... \\
-        --group "two actors" B0.npz B1.npz ... [--count 500] [--workers 2] [--json FILE]
+        --group "two actors" B0.npz B1.npz ... [--count 500] [--workers 2] [--json FILE] \\
+        [--cache DIR] [--obs-mode oracle]
 
 Evaluates every policy file (greedy, oracle mode by default) on the first ``--count`` held-out
 layouts from their own starts and from the easy starts, and prints each policy's success and
@@ -20,6 +21,7 @@ in training), and every episode is seeded, so the same files give the same table
 from __future__ import annotations
 
 import argparse
+import hashlib
 import itertools
 import json
 import math
@@ -33,9 +35,12 @@ from stereo_sketch.commands.evaluate import evaluate_policy
 from stereo_sketch.experiments.evaluation import easy_starts, heldout_layouts
 from stereo_sketch.experiments.sweep_table import spread
 from stereo_sketch.learn.policy_file import PolicyFileError
+from stereo_sketch.paths import OutputPathError, output_file, write_text_atomic
 
 #: The figures of a policy, in table order: own-start and easy-start success, and their mean.
 FIGURES = ("own", "easy", "both")
+#: The fields of :class:`PolicyFigures` that ``--cache`` keeps, in order.
+CACHED = ("own", "own_collisions", "easy", "easy_collisions", "both")
 
 
 @dataclass(frozen=True, slots=True)
@@ -81,8 +86,26 @@ def within(values: Sequence[float], reference: Sequence[float]) -> int:
     return sum(1 for v in values if lo <= v <= hi)
 
 
-def measure(group: str, path: str, count: int, workers: int, obs_mode: str) -> PolicyFigures:
-    """One policy on the first ``count`` held-out layouts, own and easy starts."""
+def measure(
+    group: str, path: str, count: int, workers: int, obs_mode: str, cache: Path | None = None
+) -> PolicyFigures:
+    """One policy on the first ``count`` held-out layouts, own and easy starts.
+
+    With ``cache``, the figures are kept in that folder under the policy file's SHA-256, the
+    count and the mode, and taken from there on a later run (the episodes are seeded, so they
+    would come out the same on the same code; empty the folder when the simulator changes)."""
+    key = f"{hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]}_{count}_{obs_mode}.json"
+    if cache is not None and (cache / key).is_file():
+        kept = json.loads((cache / key).read_text())
+        return PolicyFigures(group, path, *(kept[f] for f in CACHED))
+    figures = _measure(group, path, count, workers, obs_mode)
+    if cache is not None:
+        cache.mkdir(parents=True, exist_ok=True)
+        (cache / key).write_text(json.dumps({f: getattr(figures, f) for f in CACHED}) + "\n")
+    return figures
+
+
+def _measure(group: str, path: str, count: int, workers: int, obs_mode: str) -> PolicyFigures:
     layouts = heldout_layouts("paper", count)
     own, _, _ = evaluate_policy(path, layouts, "paper", obs_mode, 0, workers)
     easy, _, _ = evaluate_policy(path, easy_starts(layouts), "paper", obs_mode, 0, workers)
@@ -156,6 +179,7 @@ def parse_groups(argv: Sequence[str]) -> tuple[argparse.Namespace, list[tuple[st
     p.add_argument("--workers", type=int, default=1, help="processes running episodes")
     p.add_argument("--obs-mode", choices=("oracle", "vision"), default="oracle")
     p.add_argument("--json", help="also write the figures here")
+    p.add_argument("--cache", help="keep each policy's figures in this folder and reuse them")
     args = p.parse_args(argv)
     groups = [(g[0], list(g[1:])) for g in args.group]
     if len(groups) < 2 or any(len(files) == 0 for _, files in groups):
@@ -169,23 +193,25 @@ def parse_groups(argv: Sequence[str]) -> tuple[argparse.Namespace, list[tuple[st
 
 def main(argv: Sequence[str] | None = None) -> int:
     args, groups = parse_groups(sys.argv[1:] if argv is None else argv)
-    for _, files in groups:
-        for f in files:
-            try:
-                load_policy(f)  # a bad file stops here, before hours of episodes
-            except (PolicyFileError, OSError) as e:
-                print(f"seed_spread: {e}", file=sys.stderr)
-                return 2
+    try:  # bad input stops here, before hours of episodes
+        json_path = output_file(args.json, "--json")
+        for _, files in groups:
+            for f in files:
+                load_policy(f)
+    except (PolicyFileError, OutputPathError, OSError) as e:
+        print(f"seed_spread: {e}", file=sys.stderr)
+        return 2
+    cache = Path(args.cache) if args.cache else None
     rows = [
-        measure(name, f, args.count, args.workers, args.obs_mode)
+        measure(name, f, args.count, args.workers, args.obs_mode, cache)
         for name, files in groups
         for f in files
     ]
     text, data = report(rows, [name for name, _ in groups])
     print(text)
-    if args.json:
+    if json_path is not None:
         meta = {"count": args.count, "obs_mode": args.obs_mode}
-        Path(args.json).write_text(json.dumps({**meta, **data}, indent=1) + "\n")
+        write_text_atomic(json_path, json.dumps({**meta, **data}, indent=1) + "\n")
     return 0
 
 

@@ -58,8 +58,16 @@ def test_two_groups_side_by_side_on_the_same_layouts(
     spin = _policy(tmp_path / "spin.npz", action_of(Wheel.FORWARD, Wheel.BACKWARD))
     out = tmp_path / "spread.json"
     argv = ["--group", "a", str(ahead), str(spin), "--group", "b", str(spin)]
-    assert seed_spread.main([*argv, "--count", "3", "--json", str(out)]) == 0
+    cache = tmp_path / "cache"
+    assert seed_spread.main([*argv, "--count", "3", "--json", str(out), "--cache", str(cache)]) == 0
     data = json.loads(out.read_text())
+    # One file a policy (spin is in both groups); a second run takes the same figures from it.
+    assert len(list(cache.iterdir())) == 2
+    again = tmp_path / "again.json"
+    assert (
+        seed_spread.main([*argv, "--count", "3", "--json", str(again), "--cache", str(cache)]) == 0
+    )
+    assert json.loads(again.read_text()) == data
     # Each row is what `evaluate` says of that file on the same layouts, own and easy starts.
     layouts = heldout_layouts("paper", 3)
     for row in data["policies"]:
@@ -83,6 +91,9 @@ def test_bad_input_is_refused_before_any_episode(
     good = _policy(tmp_path / "good.npz", 0)
     assert seed_spread.main(["--group", "a", str(good), "--group", "b", str(bad)]) == 2
     assert "bad.npz" in capsys.readouterr().err
+    json_dir = ["--group", "a", str(good), "--group", "b", str(good), "--json", str(tmp_path)]
+    assert seed_spread.main(json_dir) == 2
+    assert "--json" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         seed_spread.main(["--group", "a", str(good)])  # one group only
     with pytest.raises(SystemExit):
