@@ -310,6 +310,18 @@ pub struct CellMatch {
     pub reason: Reason,
 }
 
+/// A cell no candidate was evaluated for.
+pub(crate) const UNMATCHED: CellMatch = CellMatch {
+    dx: 0,
+    dy: 0,
+    dx_subpixel: 0.0,
+    min_sad: NO_SAD,
+    second_sad: NO_SAD,
+    texture_sum: 0,
+    texture: 0.0,
+    reason: Reason::OutOfImage,
+};
+
 impl CellMatch {
     /// Whether the cell is valid.
     pub fn valid(&self) -> bool {
@@ -575,17 +587,7 @@ pub(crate) fn match_grid<W: Fn(usize, usize) -> Window + Sync>(
             );
         }
     };
-    let empty = CellMatch {
-        dx: 0,
-        dy: 0,
-        dx_subpixel: 0.0,
-        min_sad: NO_SAD,
-        second_sad: NO_SAD,
-        texture_sum: 0,
-        texture: 0.0,
-        reason: Reason::OutOfImage,
-    };
-    let mut cells = vec![empty; grid.len()];
+    let mut cells = vec![UNMATCHED; grid.len()];
     let threads = if job.parallel {
         std::thread::available_parallelism()
             .map_or(1, |n| n.get())

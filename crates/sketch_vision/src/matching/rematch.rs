@@ -6,6 +6,7 @@
 //! competes; the left–right check and the dy rule then judge the new match as any other.
 
 use super::block::{CellMatch, GridMatch, Reason};
+use super::dy_rule::median_dy;
 use super::lr::{partners, LrRule};
 
 /// Fewer valid neighbours (of the 8 around a cell) than this and they propose nothing.
@@ -97,13 +98,52 @@ pub(crate) fn partner_proposals(this: &GridMatch, other: &GridMatch, rule: LrRul
     out
 }
 
+/// The dy-bounded pass's proposals for one direction: the median dy of the checked level's
+/// valid cells (`None` under [`super::dy_rule::DY_RULE_MIN_CELLS`] of them) and the cells that are not unique
+/// or failed the left–right check.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct DyProposals {
+    /// The frame's vertical offset, as the valid cells give it.
+    pub median: Option<f64>,
+    /// `Some(())` for each cell to match again, row-major.
+    pub cells: Vec<Option<()>>,
+}
+
+/// The dy-bounded pass (`docs/matching.md`, "The re-match"): a periodic texture's repeat a few
+/// rows off misleads the coarse level, whose window spans 9 coarse rows; searched again over the
+/// rows the dy rule accepts alone, the repeat is out of reach.
+pub(crate) fn dy_proposals(level: &GridMatch) -> DyProposals {
+    DyProposals {
+        median: median_dy(level),
+        cells: level
+            .cells
+            .iter()
+            .map(|c| matches!(c.reason, Reason::NotUnique | Reason::LrInconsistent).then_some(()))
+            .collect(),
+    }
+}
+
+/// The fine rows `lo..=hi` the dy rule accepts around `median` (`|dy − median| ≤ bound`), or
+/// `None` when the rule is off, no integer row is accepted, or the rows outnumber the fine
+/// window's `fny` (a bound that wide narrows nothing).
+pub(crate) fn dy_range(median: f64, bound: f64, fny: usize) -> Option<(i64, i64)> {
+    if bound <= 0.0 {
+        return None;
+    }
+    let (lo, hi) = (
+        (median - bound).ceil() as i64,
+        (median + bound).floor() as i64,
+    );
+    (lo <= hi && hi - lo + 1 <= fny as i64).then_some((lo, hi))
+}
+
 /// Replaces the cells of `level` (as matched, before the checks) whose proposal `matched`
 /// turned into a match valid by the cell's own rules; the others keep their first match.
 /// Returns how many it replaced.
-pub(crate) fn take_valid(
+pub(crate) fn take_valid<T: Copy>(
     level: &mut GridMatch,
-    proposals: &Proposals,
-    mut matched: impl FnMut(usize, (i64, i64)) -> CellMatch,
+    proposals: &[Option<T>],
+    mut matched: impl FnMut(usize, T) -> CellMatch,
 ) -> usize {
     let mut taken = 0;
     for (k, p) in proposals.iter().enumerate() {

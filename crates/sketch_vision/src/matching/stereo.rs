@@ -7,7 +7,7 @@
 
 use super::block::{
     match_cell, match_grid, GridMatch, Images, LevelConfig, LevelJob, Reason, Rules, SubpixelFit,
-    Thresholds, UniquenessSpan, Window, NO_SAD,
+    Thresholds, UniquenessSpan, Window, NO_SAD, UNMATCHED,
 };
 use super::dy_rule::apply_dy_rule;
 use super::image::{downsample_2x2, same_shape, GrayImage};
@@ -15,7 +15,10 @@ use super::kernel::Kernel;
 use super::lr::lr_check;
 pub use super::lr::LrRule;
 use super::prefilter::{xsobel, Prefilter, MAX_CAP};
-use super::rematch::{neighbour_proposals, partner_proposals, take_valid, Proposals};
+use super::rematch::{
+    dy_proposals, dy_range, neighbour_proposals, partner_proposals, take_valid, DyProposals,
+    Proposals,
+};
 use crate::error::{Result, VisionError};
 
 /// Which image holds the templates.
@@ -335,6 +338,13 @@ impl StereoMatcher {
         let taken = self.rematch(&fine, Reference::Left, &mut l0, &ql)
             + self.rematch(&fine, Reference::Right, &mut r0, &qr);
         if taken > 0 {
+            (l.fine, r.fine) = (l0.clone(), r0.clone());
+            self.checks(&mut l.fine, &mut r.fine);
+        }
+        let (dl, dr) = (dy_proposals(&l.fine), dy_proposals(&r.fine));
+        let taken = self.rematch_dy(&fine, &coarse, Reference::Left, &mut l0, &l.coarse, &dl)
+            + self.rematch_dy(&fine, &coarse, Reference::Right, &mut r0, &r.coarse, &dr);
+        if taken > 0 {
             (l.fine, r.fine) = (l0, r0);
             self.checks(&mut l.fine, &mut r.fine);
         }
@@ -367,6 +377,94 @@ impl StereoMatcher {
             let origin = g.origin(k % g.cols, k / g.cols);
             let win = Window::centred(cx, cy, nx, ny);
             match_cell(self.kernel, images, origin, block, win, rules, &mut table)
+        })
+    }
+
+    /// The dy-bounded pass: matches the proposed cells of one direction's fine level again
+    /// (`proposals` holding the frame's median dy, the proposal the checked level's cells
+    /// that are not unique or failed the left–right check), both levels searching only the
+    /// rows the dy rule accepts: the coarse cell holding the fine cell's centre over its whole
+    /// one-sided dx range, the fine cell centred on twice its new best. Keeps the new matches
+    /// that are valid; returns how many it kept.
+    fn rematch_dy(
+        &self,
+        fine: &LevelPair<'_>,
+        coarse: &LevelPair<'_>,
+        reference: Reference,
+        level: &mut GridMatch,
+        coarse_level: &GridMatch,
+        proposals: &DyProposals,
+    ) -> usize {
+        let cfg = &self.config;
+        let Some(median) = proposals.median else {
+            return 0;
+        };
+        let (fnx, fny) = cfg.fine.counts();
+        let Some((lo, hi)) = dy_range(median, cfg.max_dy_from_median, fny) else {
+            return 0;
+        };
+        let (cnx, _) = cfg.coarse.counts();
+        let (clo, chi) = (lo.div_euclid(2), (hi + 1).div_euclid(2));
+        let coarse_win = Window {
+            dx_lo: match reference {
+                Reference::Left => -(cnx as i64 - 1),
+                Reference::Right => 0,
+            },
+            dy_lo: clo,
+            nx: cnx,
+            ny: (chi - clo + 1) as usize,
+        };
+        let fine_rows = |cx: i64| Window {
+            dx_lo: cx - (fnx / 2) as i64,
+            dy_lo: lo,
+            nx: fnx,
+            ny: (hi - lo + 1) as usize,
+        };
+        let (fimg, cimg) = (fine.images(reference), coarse.images(reference));
+        let (g, cg) = (level.grid, coarse_level.grid);
+        let half = (cfg.fine.block / 2) as i64;
+        let rules = self.rules();
+        let mut table = Vec::new();
+        // The coarse cells searched again, each once.
+        let mut coarse_dx: Vec<Option<Option<i64>>> = vec![None; cg.len()];
+        take_valid(level, &proposals.cells, |k, ()| {
+            let (x0, y0) = g.origin(k % g.cols, k / g.cols);
+            let cc = coarse_cell_of(
+                (x0 as i64 + half).div_euclid(2),
+                cg.margin_x,
+                cg.block,
+                cg.cols,
+            );
+            let cr = coarse_cell_of(
+                (y0 as i64 + half).div_euclid(2),
+                cg.margin_y,
+                cg.block,
+                cg.rows,
+            );
+            let cdx = *coarse_dx[cr * cg.cols + cc].get_or_insert_with(|| {
+                let c = match_cell(
+                    self.kernel,
+                    cimg,
+                    cg.origin(cc, cr),
+                    cg.block,
+                    coarse_win,
+                    rules,
+                    &mut table,
+                );
+                (c.min_sad != NO_SAD).then_some(i64::from(c.dx))
+            });
+            match cdx {
+                Some(cdx) => match_cell(
+                    self.kernel,
+                    fimg,
+                    (x0, y0),
+                    g.block,
+                    fine_rows(2 * cdx),
+                    rules,
+                    &mut table,
+                ),
+                None => UNMATCHED,
+            }
         })
     }
 
