@@ -9,6 +9,7 @@ disparity. Nothing here imports the native module.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Literal
@@ -392,9 +393,11 @@ def _fine_level(
     cfg: RefStereoConfig,
     centres: NDArray[np.int64],
     reach: NDArray[np.int64] | None = None,
+    search_h: int | None = None,
 ) -> RefLevel:
     """The fine grid with its windows centred on ``centres`` (the coarse level's or a
-    re-match's proposals), under the config's fine rules."""
+    re-match's proposals), under the config's fine rules; ``search_h`` replaces the config's
+    (the dy-bounded pass)."""
     return match_grid(
         _sad_image(tmpl, cfg),
         _sad_image(srch, cfg),
@@ -402,7 +405,7 @@ def _fine_level(
         rows=cfg.fine_rows,
         block=cfg.fine_block,
         search_w=cfg.fine_search_w,
-        search_h=cfg.fine_search_h,
+        search_h=cfg.fine_search_h if search_h is None else search_h,
         placement="centred",
         centres=centres,
         min_texture=cfg.min_texture,
@@ -609,11 +612,82 @@ def _rematch(
         getattr(level, name)[take] = getattr(new, name)[take]
 
 
+def _dy_range(median: float, bound: float, fny: int) -> tuple[int, int] | None:
+    """The fine rows ``lo..=hi`` with ``|dy - median| <= bound``; None when the rule is off,
+    no row is accepted or they outnumber the fine window's ``fny`` rows."""
+    if bound <= 0:
+        return None
+    lo, hi = math.ceil(median - bound), math.floor(median + bound)
+    return (lo, hi) if lo <= hi and hi - lo + 1 <= fny else None
+
+
+def _dy_pass(
+    level: RefLevel,
+    checked: RefLevel,
+    images: tuple[Image, Image, Image, Image],
+    cfg: RefStereoConfig,
+    reference: Reference,
+) -> None:
+    """The dy-bounded pass of one direction: the checked level's cells that are not unique or
+    failed the left-right check, searched again over the rows the dy rule accepts around the
+    median dy of its valid cells: the coarse cell over its whole one-sided dx range, the fine
+    cell centred on twice that best. ``images``: template, searched, and their coarse
+    halves. Keeps the new matches that are valid."""
+    tmpl, srch, ctmpl, csrch = images
+    valid = checked.valid
+    todo = np.isin(checked.reason, (REASON_NOT_UNIQUE, REASON_LR_INCONSISTENT))
+    if int(valid.sum()) < DY_RULE_MIN_CELLS or not bool(todo.any()):
+        return
+    fny = cfg.fine_search_h - cfg.fine_block + 1
+    median = float(np.median(checked.dy[valid].astype(np.float64)))
+    rows = _dy_range(median, cfg.max_dy_from_median, fny)
+    if rows is None:
+        return
+    lo, hi = rows
+    clo, chi = lo // 2, (hi + 1) // 2
+    cnx, cny = cfg.coarse_search_w - cfg.coarse_block + 1, chi - clo + 1
+    dx_lo = -(cnx - 1) if reference == "left" else 0
+    coarse_centres = np.zeros((cfg.coarse_rows, cfg.coarse_cols, 2), np.int64)
+    coarse_centres[...] = (dx_lo + cnx // 2, clo + cny // 2)
+    coarse = match_grid(
+        _sad_image(ctmpl, cfg),
+        _sad_image(csrch, cfg),
+        cols=cfg.coarse_cols,
+        rows=cfg.coarse_rows,
+        block=cfg.coarse_block,
+        search_w=cfg.coarse_search_w,
+        search_h=cfg.coarse_block + cny - 1,
+        placement="centred",
+        centres=coarse_centres,
+        min_texture=cfg.min_texture,
+        uniqueness=cfg.uniqueness,
+        subpixel=cfg.subpixel,
+        subpixel_fit=cfg.subpixel_fit,
+        texture_image=ctmpl,
+        uniqueness_span=cfg.uniqueness_span,
+        reject_cut_edge=cfg.reject_cut_edge,
+        low_texture_uniqueness=cfg.low_texture_uniqueness,
+    )
+    ny = hi - lo + 1
+    centres = np.zeros((cfg.fine_rows, cfg.fine_cols, 2), np.int64)
+    searched = np.zeros(todo.shape, np.bool_)
+    shapes = ((tmpl.shape[0], tmpl.shape[1]), (ctmpl.shape[0], ctmpl.shape[1]))
+    for r, c, _, _, rr, cc in _fine_cells(*shapes, cfg):
+        if todo[r, c] and coarse.min_sad[rr, cc] != NO_SAD:
+            centres[r, c] = (2 * int(coarse.dx[rr, cc]), lo + ny // 2)
+            searched[r, c] = True
+    new = _fine_level(tmpl, srch, cfg, centres, search_h=cfg.fine_block + ny - 1)
+    take = searched & (new.reason == REASON_VALID)
+    for name in ("dx", "dy", "dx_subpixel", "min_sad", "second_sad", "texture", "reason"):
+        getattr(level, name)[take] = getattr(new, name)[take]
+
+
 def stereo_match_both(
     left: Image, right: Image, cfg: RefStereoConfig
 ) -> tuple[RefStereoResult, RefStereoResult]:
     """Both directions with the left-right check, then the dy rule, applied to the fine level;
-    with ``rematch``, the neighbour pass and the partner pass, each followed by the checks."""
+    with ``rematch``, the neighbour pass, the partner pass and the dy-bounded pass, each
+    followed by the checks."""
     res_l = _stereo_levels(left, right, cfg, "left", None, None)
     res_r = _stereo_levels(left, right, cfg, "right", None, None)
     width = left.shape[1]
@@ -627,6 +701,10 @@ def stereo_match_both(
         pr = _partner_proposals(lc, rc, cfg, width)
         _rematch(lv, pl, left, right, cfg)
         _rematch(rv, pr, right, left, cfg)
+        lc, rc = _checked(lv, rv, cfg, width)
+        cl, cr = downsample(left), downsample(right)
+        _dy_pass(lv, lc, (left, right, cl, cr), cfg, "left")
+        _dy_pass(rv, rc, (right, left, cr, cl), cfg, "right")
         lc, rc = _checked(lv, rv, cfg, width)
     res_l.level, res_r.level = lc, rc
     res_l.disparity = _disparity(lc, "left")

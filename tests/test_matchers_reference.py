@@ -667,3 +667,42 @@ def test_the_rematch_recovers_a_periodic_strip_and_equals_reference() -> None:
     assert np.all(np.asarray(on.dx)[inner] == -12)
     for res in (off, on):
         assert np.all(np.asarray(res.dx)[np.asarray(res.valid)] == -12)
+
+
+def _diagonal_print_pair() -> tuple[Image, Image]:
+    """A random texture at disparity 12 with a patch (x 40..220, y 40..200 of the scene) whose
+    texture repeats only along the diagonal (20, 6) px, as a print can: the coarse cells inside
+    it tie at the repeat 6 rows up, and take it (the first in scan order)."""
+    rng = np.random.default_rng(3)
+    h, w = 240, 256
+    scene = rng.integers(0, 256, (h, w + 12)).astype(np.uint8)
+    tile = rng.integers(0, 256, (6, 400)).astype(np.uint8)
+    ys, xs = np.mgrid[0:h, 0 : w + 12]
+    printed = tile[ys % 6, (xs - 20 * (ys // 6)) % 400]
+    patch = (ys >= 40) & (ys < 200) & (xs >= 40) & (xs < 220)
+    scene = np.where(patch, printed, scene).astype(np.uint8)
+    return np.ascontiguousarray(scene[:, :w]), np.ascontiguousarray(scene[:, 12 : w + 12])
+
+
+def test_the_dy_bounded_pass_recovers_a_patch_with_no_valid_neighbour() -> None:
+    """Without the re-match the left cells of rows 2..7, columns 4..11 take the repeat
+    (dx -32, dy -6) and fail the left-right check; the inner ones have no valid neighbour, so
+    only the dy-bounded pass (the rows within the dy rule's 2 px of the median 0) can find
+    them. With the re-match every cell is valid at dx -12, dy 0; the reference agrees bit for
+    bit either way."""
+    left, right = _diagonal_print_pair()
+    got = {}
+    for rematch in (False, True):
+        both = ss.StereoMatcher(ss.StereoConfig(rematch=rematch)).match_both(left, right)
+        want_l, want_r = ref.stereo_match_both(left, right, ref.RefStereoConfig(rematch=rematch))
+        assert_stereo(both.left, want_l, "left")
+        assert_stereo(both.right, want_r, "right")
+        got[rematch] = both.left
+    off, on = got[False], got[True]
+    patch = (slice(2, 8), slice(4, 12))
+    assert np.all(np.asarray(off.reason)[patch] == ref.REASON_LR_INCONSISTENT)
+    assert np.all(np.asarray(off.dx)[patch] == -32) and np.all(np.asarray(off.dy)[patch] == -6)
+    valid = np.asarray(off.valid)
+    assert not valid[2:8, 4:12].any()  # so no inner cell has a valid neighbour
+    assert np.all(np.asarray(on.valid)[:, 1:])
+    assert np.all(np.asarray(on.dx)[:, 1:] == -12) and np.all(np.asarray(on.dy)[:, 1:] == 0)

@@ -149,7 +149,7 @@ def test_fixture_is_a_real_pair_with_ground_truth() -> None:
 
 def test_native_matcher_on_the_real_pair() -> None:
     """The defaults' figures on the fixture (both references pooled; measured 55 of the 57
-    scored cells matched, none more than 1 px off, mean error 0.107 px; f830ae6's rules, plain
+    scored cells matched, none more than 1 px off, mean error 0.105 px; f830ae6's rules, plain
     SAD among them: 42, 3 and 0.222 px), with some margin."""
     _, left, right, truths = _fixture()
     s = _score_both(ss.StereoConfig(), left, right, truths)
@@ -182,7 +182,7 @@ def test_the_edge_reach_on_the_real_pair() -> None:
 def test_the_rematch_on_the_real_pair_equals_reference_and_loses_nothing() -> None:
     """The re-match (``rematch``, default on, off in the pipeline's config) on the fixture, as
     is and with the right image 2 px lower: the numpy reference agrees bit for bit, and it adds
-    valid cells (measured 112 -> 115 left, 109 -> 111 right as is) without losing a scored one
+    valid cells (measured 112 -> 119 left, 109 -> 117 right as is) without losing a scored one
     or making one wrong."""
     _, left, right, truths = _fixture()
     assert ss.StereoConfig().rematch and not ss.StereoConfig.pipeline_default().rematch
@@ -224,17 +224,19 @@ def test_the_dy_rule_on_the_real_pair_keeps_a_calibration_offset() -> None:
     calibration offset moves the median with every cell, so the rule keeps them; the cells it
     rejects are exactly the valid ones of the rule off more than the bound from their median,
     now not unique. Measured: it drops 2 of the fixture's scored cells either way, both right
-    in dx and matched 3 and 5 rows off (vertical structure), and no wrong one (there is none)."""
+    in dx and matched 3 and 5 rows off (vertical structure), and no wrong one (there is none).
+    The re-match off, which searches such cells again within the bound (its dy-bounded pass)."""
     _, left, right, truths = _fixture()
     assert ss.StereoConfig().max_dy_from_median == 2.0
     assert ss.StereoConfig.pipeline_default().max_dy_from_median == 0.0
-    off_cfg = ss.StereoConfig(max_dy_from_median=0.0)
+    on_cfg = ss.StereoConfig(rematch=False)
+    off_cfg = ss.StereoConfig(max_dy_from_median=0.0, rematch=False)
     for k in (0, 2):
         lower = rs.shift_down(right, k)
-        on = _score_both(ss.StereoConfig(), left, lower, truths)
+        on = _score_both(on_cfg, left, lower, truths)
         off = _score_both(off_cfg, left, lower, truths)
         assert on.bad1 == 0 and on.matched >= off.matched - 2 and on.matched >= 50
-        a = ss.StereoMatcher(ss.StereoConfig()).match_both(left, lower)
+        a = ss.StereoMatcher(on_cfg).match_both(left, lower)
         b = ss.StereoMatcher(off_cfg).match_both(left, lower)
         for ra, rb, median in ((a.left, b.left, k), (a.right, b.right, -k)):
             valid, dy = np.asarray(rb.valid), np.asarray(rb.dy)

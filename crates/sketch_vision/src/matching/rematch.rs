@@ -202,6 +202,41 @@ mod tests {
     }
 
     #[test]
+    fn the_dy_bounded_pass_searches_the_rows_the_dy_rule_accepts() {
+        // |dy − median| ≤ bound, in whole rows.
+        assert_eq!(dy_range(0.0, 2.0, 9), Some((-2, 2)));
+        assert_eq!(dy_range(2.0, 2.0, 9), Some((0, 4)));
+        assert_eq!(dy_range(0.5, 2.0, 9), Some((-1, 2)));
+        assert_eq!(dy_range(-1.5, 1.5, 9), Some((-3, 0)));
+        // Off, no row accepted, or wider than the fine window: no pass.
+        assert_eq!(dy_range(0.0, 0.0, 9), None);
+        assert_eq!(dy_range(0.5, 0.3, 9), None);
+        assert_eq!(dy_range(0.0, 4.0, 9), Some((-4, 4)));
+        assert_eq!(dy_range(0.0, 4.5, 9), Some((-4, 4)));
+        assert_eq!(dy_range(0.5, 4.5, 9), None);
+        // The proposals: the median of the valid cells, the not unique and LR-failing cells.
+        let mut l = level(12.0);
+        let g = l.grid;
+        for (k, c) in l.cells.iter_mut().enumerate() {
+            c.dy = (k % 3) as i32; // 0, 1, 2, …: median 1
+        }
+        l.cells[0].reason = Reason::NotUnique;
+        l.cells[1].reason = Reason::LrInconsistent;
+        l.cells[2].reason = Reason::LowTexture;
+        l.cells[3].reason = Reason::OutOfImage;
+        let p = dy_proposals(&l);
+        assert_eq!(p.median, Some(1.0));
+        assert_eq!(p.cells.iter().flatten().count(), 2);
+        assert!(p.cells[0].is_some() && p.cells[1].is_some());
+        // Under 8 valid cells the dy rule, and so the pass, has no median.
+        for c in l.cells.iter_mut().skip(7) {
+            c.reason = Reason::NotUnique;
+        }
+        assert_eq!(dy_proposals(&l).median, None);
+        assert_eq!(dy_proposals(&l).cells.len(), g.len());
+    }
+
+    #[test]
     fn a_supported_left_right_failure_proposes_its_invalid_partners() {
         // Left cells at dx −16 land on right cell c − 1 alone (16-px cells, no margin).
         let mut left = level(16.0);

@@ -761,7 +761,7 @@ fn coarse_cell_of(p: i64, margin: usize, block: usize, count: usize) -> usize {
 pub(crate) mod tests {
     use super::*;
 
-    use crate::test_support::texture;
+    use crate::test_support::{pixel_noise, texture};
 
     /// A pair where every right pixel at `x` shows the left pixel at `x + d`, shifted down by `vy`.
     fn shifted_pair(w: usize, h: usize, d: i64, vy: i64) -> (Vec<u8>, Vec<u8>) {
@@ -1072,6 +1072,62 @@ pub(crate) mod tests {
             assert!(m.cells.iter().filter(|c| c.valid()).all(|c| c.dx == -12));
         }
         assert!(b.cells.iter().filter(|c| c.valid()).count() >= 90);
+    }
+
+    #[test]
+    fn the_dy_bounded_pass_recovers_a_print_with_no_valid_neighbour() {
+        // The pair at dx 12, dy 0, with a patch (left x 40..220, y 40..200) whose texture
+        // repeats only along the diagonal (20, 6) px, as a print can: a coarse cell inside it
+        // ties at the repeat 3 coarse rows up and takes it (the first in scan order), so its
+        // left fine cells match dx −32, dy −6 and fail the left–right check. The inner ones
+        // have no valid neighbour, so neither the neighbour nor the partner pass proposes
+        // them; the dy-bounded pass searches rows −2..=2 alone (the dy rule's 2 px around the
+        // median 0), where the repeat is out of reach.
+        let (w, h) = (256, 240);
+        let (mut l, mut r) = shifted_pair(w, h, 12, 0);
+        let print = |x: usize, y: usize| {
+            pixel_noise(
+                ((x + 400 - 20 * (y / 6) % 400) % 400) as i64,
+                (y % 6) as i64,
+            )
+        };
+        for y in 40..200 {
+            for x in 40..220 {
+                l[y * w + x] = print(x, y);
+                if x >= 12 {
+                    r[y * w + x - 12] = print(x, y);
+                }
+            }
+        }
+        let li = GrayImage::new("left", &l, w, h).unwrap();
+        let ri = GrayImage::new("right", &r, w, h).unwrap();
+        let on = StereoMatcher::new(StereoConfig::PAPER, Kernel::auto()).unwrap();
+        let off = StereoConfig {
+            rematch: false,
+            ..StereoConfig::PAPER
+        };
+        let off = StereoMatcher::new(off, Kernel::auto()).unwrap();
+        let (a, b) = (
+            on.match_both(&li, &ri).unwrap().left.fine,
+            off.match_both(&li, &ri).unwrap().left.fine,
+        );
+        for col in 4..12 {
+            for row in 2..8 {
+                let (x, y) = (a.cell(col, row), b.cell(col, row));
+                assert_eq!(
+                    (y.reason, y.dx, y.dy),
+                    (Reason::LrInconsistent, -32, -6),
+                    "off: cell {col},{row}"
+                );
+                assert_eq!(
+                    (x.reason, x.dx, x.dy, x.min_sad),
+                    (Reason::Valid, -12, 0, 0),
+                    "on: cell {col},{row}"
+                );
+            }
+        }
+        assert!(a.cells.iter().filter(|c| c.valid()).all(|c| c.dx == -12));
+        assert!(a.cells.iter().filter(|c| c.valid()).count() >= 150);
     }
 
     #[test]
