@@ -2,8 +2,12 @@
 //! scalar and the SIMD kernel. `frame_loop` is the per-frame matching work of the paper's loop:
 //! coarse + fine stereo in both directions plus motion for both cameras; `stereo_both_xsobel`
 //! is both directions with the x-Sobel prefilter (its cost over `stereo_both_directions`).
+//! `stereo_both_print` is both directions on a scene with a patch of a print that repeats along
+//! a diagonal, where the re-match (on in the defaults) matches a third of the cells again:
+//! `stereo_both_print_no_rematch` is the same with `rematch` off, in the same run.
 //!
-//! Run: `cargo bench -p sketch_vision --bench matchers`.
+//! Run: `cargo bench -p sketch_vision --bench matchers` (the stereo rows alone:
+//! `cargo bench -p sketch_vision --bench matchers -- stereo_both`).
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use sketch_vision::{
@@ -33,6 +37,34 @@ fn scene(shift_far: i64, shift_near: i64, motion: i64) -> Vec<u8> {
         }
     }
     v
+}
+
+/// `scene(8, 8, 0)` for the left image and `scene(8, 8, 12)`-like for the right, with a patch
+/// (x 40..220, y 40..200 of the left) of a hashed texture periodic under (20, 6) px only, at
+/// disparity 12: the coarse cells inside it take the repeat 6 rows up.
+fn print_pair() -> (Vec<u8>, Vec<u8>) {
+    let hash = |x: usize, y: usize| {
+        let mut h = (x as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+            ^ (y as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F);
+        h ^= h >> 29;
+        h = h.wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        (h >> 56) as u8
+    };
+    let print = |x: usize, y: usize| hash((x + 400 - 20 * (y / 6) % 400) % 400, y % 6);
+    let base = scene(0, 0, 0);
+    let (mut l, mut r) = (base.clone(), vec![0u8; W * H]);
+    for y in 0..H {
+        for x in 0..W {
+            r[y * W + x] = base[y * W + (x + 12).min(W - 1)];
+        }
+    }
+    for y in 40..200 {
+        for x in 40..220 {
+            l[y * W + x] = print(x, y);
+            r[y * W + x - 12] = print(x, y);
+        }
+    }
+    (l, r)
 }
 
 fn kernels() -> Vec<(&'static str, Kernel)> {
@@ -81,6 +113,24 @@ fn bench_matchers(c: &mut Criterion) {
         group.bench_function(BenchmarkId::new("stereo_both_xsobel", name), |b| {
             b.iter(|| sobel.match_both(black_box(&l), black_box(&r)))
         });
+        let (pl, pr) = print_pair();
+        let pli = GrayImage::new("left", &pl, W, H).unwrap();
+        let pri = GrayImage::new("right", &pr, W, H).unwrap();
+        group.bench_function(BenchmarkId::new("stereo_both_print", name), |b| {
+            b.iter(|| stereo.match_both(black_box(&pli), black_box(&pri)))
+        });
+        let no_rematch = StereoMatcher::new(
+            StereoConfig {
+                rematch: false,
+                ..StereoConfig::PAPER
+            },
+            kernel,
+        )
+        .unwrap();
+        group.bench_function(
+            BenchmarkId::new("stereo_both_print_no_rematch", name),
+            |b| b.iter(|| no_rematch.match_both(black_box(&pli), black_box(&pri))),
+        );
         group.bench_function(BenchmarkId::new("motion", name), |b| {
             b.iter(|| motion.match_frames(black_box(&l), black_box(&ln), None))
         });
