@@ -612,8 +612,11 @@ def _rematch(
         getattr(level, name)[take] = getattr(new, name)[take]
 
 
+DY_PASS_BOUND = 1.0
+
+
 def _dy_range(median: float, bound: float, fny: int) -> tuple[int, int] | None:
-    """The fine rows ``lo..=hi`` with ``|dy - median| <= bound``; None when the rule is off,
+    """The fine rows ``lo..=hi`` with ``|dy - median| <= bound``; None when ``bound`` is 0,
     no row is accepted or they outnumber the fine window's ``fny`` rows."""
     if bound <= 0:
         return None
@@ -629,8 +632,8 @@ def _dy_pass(
     reference: Reference,
 ) -> None:
     """The dy-bounded pass of one direction: the checked level's cells that are not unique or
-    failed the left-right check, searched again over the rows the dy rule accepts around the
-    median dy of its valid cells: the coarse cell over its whole one-sided dx range, the fine
+    failed the left-right check, searched again over the rows within 1 px (``DY_PASS_BOUND``)
+    and the dy rule's bound of the median dy of its valid cells: the coarse cell over its whole one-sided dx range, the fine
     cell centred on twice that best. ``images``: template, searched, and their coarse
     halves. Keeps the new matches that are valid."""
     tmpl, srch, ctmpl, csrch = images
@@ -640,7 +643,7 @@ def _dy_pass(
         return
     fny = cfg.fine_search_h - cfg.fine_block + 1
     median = float(np.median(checked.dy[valid].astype(np.float64)))
-    rows = _dy_range(median, cfg.max_dy_from_median, fny)
+    rows = _dy_range(median, min(cfg.max_dy_from_median, DY_PASS_BOUND), fny)
     if rows is None:
         return
     lo, hi = rows

@@ -687,7 +687,7 @@ def _diagonal_print_pair() -> tuple[Image, Image]:
 def test_the_dy_bounded_pass_recovers_a_patch_with_no_valid_neighbour() -> None:
     """Without the re-match the left cells of rows 2..7, columns 4..11 take the repeat
     (dx -32, dy -6) and fail the left-right check; the inner ones have no valid neighbour, so
-    only the dy-bounded pass (the rows within the dy rule's 2 px of the median 0) can find
+    only the dy-bounded pass (the rows within 1 px of the median 0) can find
     them. With the re-match every cell is valid at dx -12, dy 0; the reference agrees bit for
     bit either way."""
     left, right = _diagonal_print_pair()

@@ -16,6 +16,13 @@ pub const REMATCH_MIN_NEIGHBOURS: usize = 2;
 /// other (one surface), and a cell agrees with them within it.
 pub const REMATCH_SPREAD: i32 = 2;
 
+/// The dy-bounded pass searches the rows within this many px of the frame's median dy (and
+/// within the dy rule's `max_dy_from_median`). Measured on the real views: the dy rule's own 2
+/// lets the print's repeat 2 rows from the median back in when the right image is 1 or 3 px
+/// lower (one cell 55 px off); 1 gives the same density as is and 2 px lower, with no such
+/// cell (`docs/matching.md`, *On real images*).
+pub const DY_PASS_BOUND: f64 = 1.0;
+
 /// A proposed window centre `(dx, dy)` per cell, row-major; `None` where nothing is proposed.
 pub(crate) type Proposals = Vec<Option<(i64, i64)>>;
 
@@ -111,7 +118,7 @@ pub(crate) struct DyProposals {
 
 /// The dy-bounded pass (`docs/matching.md`, "The re-match"): a periodic texture's repeat a few
 /// rows off misleads the coarse level, whose window spans 9 coarse rows; searched again over the
-/// rows the dy rule accepts alone, the repeat is out of reach.
+/// rows near the frame's median dy alone ([`DY_PASS_BOUND`]), the repeat is out of reach.
 pub(crate) fn dy_proposals(level: &GridMatch) -> DyProposals {
     DyProposals {
         median: median_dy(level),
@@ -123,9 +130,9 @@ pub(crate) fn dy_proposals(level: &GridMatch) -> DyProposals {
     }
 }
 
-/// The fine rows `lo..=hi` the dy rule accepts around `median` (`|dy − median| ≤ bound`), or
-/// `None` when the rule is off, no integer row is accepted, or the rows outnumber the fine
-/// window's `fny` (a bound that wide narrows nothing).
+/// The fine rows `lo..=hi` within `bound` of `median` (`|dy − median| ≤ bound`), or `None`
+/// when `bound` is 0 (the dy rule off), no integer row is accepted, or the rows outnumber the
+/// fine window's `fny` (a bound that wide narrows nothing).
 pub(crate) fn dy_range(median: f64, bound: f64, fny: usize) -> Option<(i64, i64)> {
     if bound <= 0.0 {
         return None;
@@ -204,6 +211,7 @@ mod tests {
     #[test]
     fn the_dy_bounded_pass_searches_the_rows_the_dy_rule_accepts() {
         // |dy − median| ≤ bound, in whole rows.
+        assert_eq!(dy_range(0.0, 2.0f64.min(DY_PASS_BOUND), 9), Some((-1, 1)));
         assert_eq!(dy_range(0.0, 2.0, 9), Some((-2, 2)));
         assert_eq!(dy_range(2.0, 2.0, 9), Some((0, 4)));
         assert_eq!(dy_range(0.5, 2.0, 9), Some((-1, 2)));

@@ -17,7 +17,7 @@ pub use super::lr::LrRule;
 use super::prefilter::{xsobel, Prefilter, MAX_CAP};
 use super::rematch::{
     dy_proposals, dy_range, neighbour_proposals, partner_proposals, take_valid, DyProposals,
-    Proposals,
+    Proposals, DY_PASS_BOUND,
 };
 use crate::error::{Result, VisionError};
 
@@ -383,9 +383,10 @@ impl StereoMatcher {
     /// The dy-bounded pass: matches the proposed cells of one direction's fine level again
     /// (`proposals` holding the frame's median dy, the proposal the checked level's cells
     /// that are not unique or failed the left–right check), both levels searching only the
-    /// rows the dy rule accepts: the coarse cell holding the fine cell's centre over its whole
-    /// one-sided dx range, the fine cell centred on twice its new best. Keeps the new matches
-    /// that are valid; returns how many it kept.
+    /// rows within [`DY_PASS_BOUND`] of the median (and within the dy rule's bound): the
+    /// coarse cell holding the fine cell's centre over its whole one-sided dx range, the fine
+    /// cell centred on twice its new best. Keeps the new matches that are valid; returns how
+    /// many it kept.
     fn rematch_dy(
         &self,
         fine: &LevelPair<'_>,
@@ -400,7 +401,8 @@ impl StereoMatcher {
             return 0;
         };
         let (fnx, fny) = cfg.fine.counts();
-        let Some((lo, hi)) = dy_range(median, cfg.max_dy_from_median, fny) else {
+        let Some((lo, hi)) = dy_range(median, cfg.max_dy_from_median.min(DY_PASS_BOUND), fny)
+        else {
             return 0;
         };
         let (cnx, _) = cfg.coarse.counts();
@@ -1081,7 +1083,7 @@ pub(crate) mod tests {
         // ties at the repeat 3 coarse rows up and takes it (the first in scan order), so its
         // left fine cells match dx −32, dy −6 and fail the left–right check. The inner ones
         // have no valid neighbour, so neither the neighbour nor the partner pass proposes
-        // them; the dy-bounded pass searches rows −2..=2 alone (the dy rule's 2 px around the
+        // them; the dy-bounded pass searches rows −1..=1 alone (`DY_PASS_BOUND` around the
         // median 0), where the repeat is out of reach.
         let (w, h) = (256, 240);
         let (mut l, mut r) = shifted_pair(w, h, 12, 0);
