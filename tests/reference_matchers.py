@@ -632,14 +632,14 @@ def _dy_pass(
     reference: Reference,
 ) -> None:
     """The dy-bounded pass of one direction: the checked level's cells that are not unique or
-    failed the left-right check, searched again over the rows within 1 px (``DY_PASS_BOUND``)
-    and the dy rule's bound of the median dy of its valid cells: the coarse cell over its whole one-sided dx range, the fine
+    failed the left-right check with their best outside the rows within 1 px
+    (``DY_PASS_BOUND``) and the dy rule's bound of the median dy of its valid cells, searched
+    again over those rows alone: the coarse cell over its whole one-sided dx range, the fine
     cell centred on twice that best. ``images``: template, searched, and their coarse
     halves. Keeps the new matches that are valid."""
     tmpl, srch, ctmpl, csrch = images
     valid = checked.valid
-    todo = np.isin(checked.reason, (REASON_NOT_UNIQUE, REASON_LR_INCONSISTENT))
-    if int(valid.sum()) < DY_RULE_MIN_CELLS or not bool(todo.any()):
+    if int(valid.sum()) < DY_RULE_MIN_CELLS:
         return
     fny = cfg.fine_search_h - cfg.fine_block + 1
     median = float(np.median(checked.dy[valid].astype(np.float64)))
@@ -647,6 +647,11 @@ def _dy_pass(
     if rows is None:
         return
     lo, hi = rows
+    todo = np.isin(checked.reason, (REASON_NOT_UNIQUE, REASON_LR_INCONSISTENT)) & (
+        (checked.dy < lo) | (checked.dy > hi)
+    )
+    if not bool(todo.any()):
+        return
     clo, chi = lo // 2, (hi + 1) // 2
     cnx, cny = cfg.coarse_search_w - cfg.coarse_block + 1, chi - clo + 1
     dx_lo = -(cnx - 1) if reference == "left" else 0

@@ -148,8 +148,8 @@ def test_fixture_is_a_real_pair_with_ground_truth() -> None:
 
 
 def test_native_matcher_on_the_real_pair() -> None:
-    """The defaults' figures on the fixture (both references pooled; measured 56 of the 57
-    scored cells matched, none more than 1 px off, mean error 0.111 px; f830ae6's rules, plain
+    """The defaults' figures on the fixture (both references pooled; measured 55 of the 57
+    scored cells matched, none more than 1 px off, mean error 0.106 px; f830ae6's rules, plain
     SAD among them: 42, 3 and 0.222 px), with some margin."""
     _, left, right, truths = _fixture()
     s = _score_both(ss.StereoConfig(), left, right, truths)
@@ -182,10 +182,8 @@ def test_the_edge_reach_on_the_real_pair() -> None:
 def test_the_rematch_on_the_real_pair_equals_reference_and_loses_nothing() -> None:
     """The re-match (``rematch``, default on, off in the pipeline's config) on the fixture, as
     is and with the right image 2 px lower: the numpy reference agrees bit for bit, and it adds
-    valid cells (measured 112 -> 121 left, 109 -> 119 right as is) without losing a scored one.
-    One of the scored cells it adds is 1.7 px off (measured: 2 px lower, right cell 6,13 at
-    25.6 px for 27.25, matched a row off the offset on a slanted surface: unique once the
-    dy-bounded pass searches rows -3..-1 alone), none 2 px."""
+    valid cells (measured 112 -> 119 left, 109 -> 117 right as is) without losing a scored one
+    or making one wrong."""
     _, left, right, truths = _fixture()
     assert ss.StereoConfig().rematch and not ss.StereoConfig.pipeline_default().rematch
     for k in (0, 2):
@@ -205,7 +203,7 @@ def test_the_rematch_on_the_real_pair_equals_reference_and_loses_nothing() -> No
             )
         on = _score_both(ss.StereoConfig(), left, lower, truths)
         off = _score_both(ss.StereoConfig(rematch=False), left, lower, truths)
-        assert on.matched >= off.matched and on.bad1 <= off.bad1 + 1 and on.bad2 == 0
+        assert on.matched >= off.matched and on.bad1 <= off.bad1
         assert valid[1] > valid[0]
 
 
@@ -216,9 +214,8 @@ def test_vertical_search_absorbs_a_2_px_calibration_error_on_the_real_pair() -> 
     without = _score_both(
         ss.StereoConfig(coarse_search_h=16, fine_search_h=16), left, lower, truths
     )
-    # Measured: 56 cells, one 1.7 px off (the re-match's test) and none 2 px, with the
-    # search; 19 of 44 bad without.
-    assert with_search.matched >= 50 and with_search.bad1 <= 1 and with_search.bad2 == 0
+    # Measured: 55 cells, none bad, with the search; 19 of 44 bad without.
+    assert with_search.matched >= 50 and with_search.bad1 == 0
     assert without.bad1 >= 10
 
 

@@ -397,14 +397,30 @@ impl<'a> Images<'a> {
 pub(crate) fn match_cell(
     kernel: Kernel,
     images: Images<'_>,
-    (x0, y0): (usize, usize),
+    origin: (usize, usize),
     block: usize,
     win: Window,
     rules: Rules,
     table: &mut Vec<u32>,
 ) -> CellMatch {
+    let tex = texture_sum(images.texture, origin.0, origin.1, block);
+    match_cell_textured(kernel, images, origin, block, win, rules, table, tex)
+}
+
+/// [`match_cell`] with the template's `texture_sum` known (a cell matched again: the same
+/// template has the same texture), which is a good part of a small window's cost.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn match_cell_textured(
+    kernel: Kernel,
+    images: Images<'_>,
+    (x0, y0): (usize, usize),
+    block: usize,
+    win: Window,
+    rules: Rules,
+    table: &mut Vec<u32>,
+    tex: u32,
+) -> CellMatch {
     let (tmpl, search) = (images.tmpl, images.search);
-    let tex = texture_sum(images.texture, x0, y0, block);
     let texture = tex as f32 / (2 * block * (block - 1)) as f32;
     let (sw, sh) = (search.width() as i64, search.height() as i64);
     let (x0i, y0i, b) = (x0 as i64, y0 as i64, block as i64);

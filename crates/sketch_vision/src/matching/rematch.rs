@@ -105,29 +105,37 @@ pub(crate) fn partner_proposals(this: &GridMatch, other: &GridMatch, rule: LrRul
     out
 }
 
-/// The dy-bounded pass's proposals for one direction: the median dy of the checked level's
-/// valid cells (`None` under [`super::dy_rule::DY_RULE_MIN_CELLS`] of them) and the cells that are not unique
-/// or failed the left–right check.
+/// The dy-bounded pass's proposals for one direction: the fine rows it searches and the cells
+/// to match again.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct DyProposals {
-    /// The frame's vertical offset, as the valid cells give it.
-    pub median: Option<f64>,
+    /// The rows `lo..=hi` (fine px) near the frame's vertical offset ([`dy_range`]).
+    pub rows: (i64, i64),
     /// `Some(())` for each cell to match again, row-major.
     pub cells: Vec<Option<()>>,
 }
 
 /// The dy-bounded pass (`docs/matching.md`, "The re-match"): a periodic texture's repeat a few
 /// rows off misleads the coarse level, whose window spans 9 coarse rows; searched again over the
-/// rows near the frame's median dy alone ([`DY_PASS_BOUND`]), the repeat is out of reach.
-pub(crate) fn dy_proposals(level: &GridMatch) -> DyProposals {
-    DyProposals {
-        median: median_dy(level),
-        cells: level
-            .cells
-            .iter()
-            .map(|c| matches!(c.reason, Reason::NotUnique | Reason::LrInconsistent).then_some(()))
-            .collect(),
-    }
+/// rows near the frame's median dy alone, the repeat is out of reach. The rows are those within
+/// `bound` of the median dy of the checked level's valid cells; the cells, those that are not
+/// unique or failed the left–right check with their best outside these rows (a best inside
+/// them would be found again). `None` under [`super::dy_rule::DY_RULE_MIN_CELLS`] valid cells
+/// or where [`dy_range`] gives no rows.
+pub(crate) fn dy_proposals(level: &GridMatch, bound: f64, fny: usize) -> Option<DyProposals> {
+    let (lo, hi) = dy_range(median_dy(level)?, bound, fny)?;
+    let cells = level
+        .cells
+        .iter()
+        .map(|c| {
+            let rejected = matches!(c.reason, Reason::NotUnique | Reason::LrInconsistent);
+            (rejected && !(lo..=hi).contains(&i64::from(c.dy))).then_some(())
+        })
+        .collect();
+    Some(DyProposals {
+        rows: (lo, hi),
+        cells,
+    })
 }
 
 /// The fine rows `lo..=hi` within `bound` of `median` (`|dy − median| ≤ bound`), or `None`
@@ -222,26 +230,34 @@ mod tests {
         assert_eq!(dy_range(0.0, 4.0, 9), Some((-4, 4)));
         assert_eq!(dy_range(0.0, 4.5, 9), Some((-4, 4)));
         assert_eq!(dy_range(0.5, 4.5, 9), None);
-        // The proposals: the median of the valid cells, the not unique and LR-failing cells.
+        // The proposals: the rows around the valid cells' median dy; the not unique and
+        // LR-failing cells whose best lies outside them.
         let mut l = level(12.0);
         let g = l.grid;
-        for (k, c) in l.cells.iter_mut().enumerate() {
-            c.dy = (k % 3) as i32; // 0, 1, 2, …: median 1
+        for c in l.cells.iter_mut() {
+            c.dy = 1;
         }
         l.cells[0].reason = Reason::NotUnique;
+        l.cells[0].dy = 5;
         l.cells[1].reason = Reason::LrInconsistent;
+        l.cells[1].dy = -1;
         l.cells[2].reason = Reason::LowTexture;
+        l.cells[2].dy = 6;
         l.cells[3].reason = Reason::OutOfImage;
-        let p = dy_proposals(&l);
-        assert_eq!(p.median, Some(1.0));
+        l.cells[3].dy = 6;
+        l.cells[4].reason = Reason::NotUnique; // its best in the rows: found again
+        l.cells[4].dy = 2;
+        let p = dy_proposals(&l, 1.0, 9).unwrap();
+        assert_eq!(p.rows, (0, 2));
+        assert_eq!(p.cells.len(), g.len());
         assert_eq!(p.cells.iter().flatten().count(), 2);
         assert!(p.cells[0].is_some() && p.cells[1].is_some());
-        // Under 8 valid cells the dy rule, and so the pass, has no median.
+        // The rule off, or under 8 valid cells (no median): no pass.
+        assert_eq!(dy_proposals(&l, 0.0, 9), None);
         for c in l.cells.iter_mut().skip(7) {
             c.reason = Reason::NotUnique;
         }
-        assert_eq!(dy_proposals(&l).median, None);
-        assert_eq!(dy_proposals(&l).cells.len(), g.len());
+        assert_eq!(dy_proposals(&l, 1.0, 9), None);
     }
 
     #[test]

@@ -6,8 +6,8 @@
 //! edge reach, the dy rule, the re-match and the prefilter on one file's fixtures.
 
 use super::block::{
-    match_cell, match_grid, GridMatch, Images, LevelConfig, LevelJob, Reason, Rules, SubpixelFit,
-    Thresholds, UniquenessSpan, Window, NO_SAD, UNMATCHED,
+    match_cell_textured, match_grid, GridMatch, Images, LevelConfig, LevelJob, Reason, Rules,
+    SubpixelFit, Thresholds, UniquenessSpan, Window, NO_SAD, UNMATCHED,
 };
 use super::dy_rule::apply_dy_rule;
 use super::image::{downsample_2x2, same_shape, GrayImage};
@@ -16,8 +16,8 @@ use super::lr::lr_check;
 pub use super::lr::LrRule;
 use super::prefilter::{xsobel, Prefilter, MAX_CAP};
 use super::rematch::{
-    dy_proposals, dy_range, neighbour_proposals, partner_proposals, take_valid, DyProposals,
-    Proposals, DY_PASS_BOUND,
+    dy_proposals, neighbour_proposals, partner_proposals, take_valid, DyProposals, Proposals,
+    DY_PASS_BOUND,
 };
 use crate::error::{Result, VisionError};
 
@@ -341,9 +341,17 @@ impl StereoMatcher {
             (l.fine, r.fine) = (l0.clone(), r0.clone());
             self.checks(&mut l.fine, &mut r.fine);
         }
-        let (dl, dr) = (dy_proposals(&l.fine), dy_proposals(&r.fine));
-        let taken = self.rematch_dy(&fine, &coarse, Reference::Left, &mut l0, &l.coarse, &dl)
-            + self.rematch_dy(&fine, &coarse, Reference::Right, &mut r0, &r.coarse, &dr);
+        let (bound, fny) = (
+            self.config.max_dy_from_median.min(DY_PASS_BOUND),
+            self.config.fine.counts().1,
+        );
+        let mut taken = 0;
+        if let Some(p) = dy_proposals(&l.fine, bound, fny) {
+            taken += self.rematch_dy(&fine, &coarse, Reference::Left, &mut l0, &l.coarse, &p);
+        }
+        if let Some(p) = dy_proposals(&r.fine, bound, fny) {
+            taken += self.rematch_dy(&fine, &coarse, Reference::Right, &mut r0, &r.coarse, &p);
+        }
         if taken > 0 {
             (l.fine, r.fine) = (l0, r0);
             self.checks(&mut l.fine, &mut r.fine);
@@ -373,20 +381,29 @@ impl StereoMatcher {
         let (nx, ny) = self.config.fine.counts();
         let rules = self.rules();
         let mut table = Vec::new();
+        let textures: Vec<u32> = level.cells.iter().map(|c| c.texture_sum).collect();
         take_valid(level, proposals, |k, (cx, cy)| {
             let origin = g.origin(k % g.cols, k / g.cols);
             let win = Window::centred(cx, cy, nx, ny);
-            match_cell(self.kernel, images, origin, block, win, rules, &mut table)
+            let tex = textures[k];
+            match_cell_textured(
+                self.kernel,
+                images,
+                origin,
+                block,
+                win,
+                rules,
+                &mut table,
+                tex,
+            )
         })
     }
 
     /// The dy-bounded pass: matches the proposed cells of one direction's fine level again
-    /// (`proposals` holding the frame's median dy, the proposal the checked level's cells
-    /// that are not unique or failed the left–right check), both levels searching only the
-    /// rows within [`DY_PASS_BOUND`] of the median (and within the dy rule's bound): the
-    /// coarse cell holding the fine cell's centre over its whole one-sided dx range, the fine
-    /// cell centred on twice its new best. Keeps the new matches that are valid; returns how
-    /// many it kept.
+    /// ([`dy_proposals`]), both levels searching only the proposals' rows: the coarse cell
+    /// holding the fine cell's centre over its whole one-sided dx range, the fine cell
+    /// centred on twice its new best. Keeps the new matches that are valid; returns how many
+    /// it kept.
     fn rematch_dy(
         &self,
         fine: &LevelPair<'_>,
@@ -397,14 +414,8 @@ impl StereoMatcher {
         proposals: &DyProposals,
     ) -> usize {
         let cfg = &self.config;
-        let Some(median) = proposals.median else {
-            return 0;
-        };
-        let (fnx, fny) = cfg.fine.counts();
-        let Some((lo, hi)) = dy_range(median, cfg.max_dy_from_median.min(DY_PASS_BOUND), fny)
-        else {
-            return 0;
-        };
+        let (fnx, _) = cfg.fine.counts();
+        let (lo, hi) = proposals.rows;
         let (cnx, _) = cfg.coarse.counts();
         let (clo, chi) = (lo.div_euclid(2), (hi + 1).div_euclid(2));
         let coarse_win = Window {
@@ -429,8 +440,10 @@ impl StereoMatcher {
         let mut table = Vec::new();
         // The coarse cells searched again, each once.
         let mut coarse_dx: Vec<Option<Option<i64>>> = vec![None; cg.len()];
+        let textures: Vec<u32> = level.cells.iter().map(|c| c.texture_sum).collect();
         take_valid(level, &proposals.cells, |k, ()| {
             let (x0, y0) = g.origin(k % g.cols, k / g.cols);
+            let tex = textures[k];
             let cc = coarse_cell_of(
                 (x0 as i64 + half).div_euclid(2),
                 cg.margin_x,
@@ -443,8 +456,9 @@ impl StereoMatcher {
                 cg.block,
                 cg.rows,
             );
+            let first = coarse_level.cell(cc, cr);
             let cdx = *coarse_dx[cr * cg.cols + cc].get_or_insert_with(|| {
-                let c = match_cell(
+                let c = match_cell_textured(
                     self.kernel,
                     cimg,
                     cg.origin(cc, cr),
@@ -452,11 +466,12 @@ impl StereoMatcher {
                     coarse_win,
                     rules,
                     &mut table,
+                    first.texture_sum,
                 );
                 (c.min_sad != NO_SAD).then_some(i64::from(c.dx))
             });
             match cdx {
-                Some(cdx) => match_cell(
+                Some(cdx) => match_cell_textured(
                     self.kernel,
                     fimg,
                     (x0, y0),
@@ -464,6 +479,7 @@ impl StereoMatcher {
                     fine_rows(2 * cdx),
                     rules,
                     &mut table,
+                    tex,
                 ),
                 None => UNMATCHED,
             }
