@@ -149,7 +149,7 @@ pub(crate) fn dy_range(median: f64, bound: f64, fny: usize) -> Option<(i64, i64)
         (median - bound).ceil() as i64,
         (median + bound).floor() as i64,
     );
-    (lo <= hi && hi - lo + 1 <= fny as i64).then_some((lo, hi))
+    (lo <= hi && hi - lo < fny as i64).then_some((lo, hi))
 }
 
 /// Replaces the cells of `level` (as matched, before the checks) whose proposal `matched`
