@@ -5,6 +5,9 @@ vectorised SAD volume over every candidate that lies inside the searched image
 (``sliding_window_view``). The native matchers must give the same integer results (dx, dy,
 min SAD, second SAD, reason), the same float32 texture bit for bit, and the same sub-pixel dx and
 disparity. Nothing here imports the native module.
+
+Longer than 700 lines for a reason: every matcher, rule and re-match pass of the text, each
+written once, so that one file reads against ``docs/matching.md``.
 """
 
 from __future__ import annotations

@@ -2,8 +2,9 @@
 //! one-sided search copes with rough calibration; a fine pass centred on twice the coarse match
 //! refines it at full resolution. Both reference directions and a left–right check.
 //!
-//! Longer than 700 lines for a reason: about 390 of them are the tests of the two passes, the
-//! edge reach, the dy rule, the re-match and the prefilter on one file's fixtures.
+//! Longer than 700 lines for a reason: about 450 of them are the tests of the two passes, the
+//! edge reach, the dy rule, the re-match and the prefilter on one file's fixtures, and the
+//! re-match's passes (`rematch.rs` holds their proposals) match on this file's level pairs.
 
 use super::block::{
     match_cell_textured, match_grid, GridMatch, Images, LevelConfig, LevelJob, Reason, Rules,
