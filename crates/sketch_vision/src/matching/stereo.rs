@@ -2,12 +2,13 @@
 //! one-sided search copes with rough calibration; a fine pass centred on twice the coarse match
 //! refines it at full resolution. Both reference directions and a left–right check.
 //!
-//! Longer than 700 lines for a reason: about 390 of them are the tests of the two passes, the
-//! edge reach, the dy rule, the re-match and the prefilter on one file's fixtures.
+//! Longer than 700 lines for a reason: about 450 of them are the tests of the two passes, the
+//! edge reach, the dy rule, the re-match and the prefilter on one file's fixtures, and the
+//! re-match's passes (`rematch.rs` holds their proposals) match on this file's level pairs.
 
 use super::block::{
-    match_cell, match_grid, GridMatch, Images, LevelConfig, LevelJob, Reason, Rules, SubpixelFit,
-    Thresholds, UniquenessSpan, Window, NO_SAD,
+    match_cell_textured, match_grid, GridMatch, Images, LevelConfig, LevelJob, Reason, Rules,
+    SubpixelFit, Thresholds, UniquenessSpan, Window, NO_SAD, UNMATCHED,
 };
 use super::dy_rule::apply_dy_rule;
 use super::image::{downsample_2x2, same_shape, GrayImage};
@@ -15,7 +16,10 @@ use super::kernel::Kernel;
 use super::lr::lr_check;
 pub use super::lr::LrRule;
 use super::prefilter::{xsobel, Prefilter, MAX_CAP};
-use super::rematch::{neighbour_proposals, partner_proposals, take_valid, Proposals};
+use super::rematch::{
+    dy_proposals, neighbour_proposals, partner_proposals, take_valid, DyProposals, Proposals,
+    DY_PASS_BOUND,
+};
 use crate::error::{Result, VisionError};
 
 /// Which image holds the templates.
@@ -335,6 +339,21 @@ impl StereoMatcher {
         let taken = self.rematch(&fine, Reference::Left, &mut l0, &ql)
             + self.rematch(&fine, Reference::Right, &mut r0, &qr);
         if taken > 0 {
+            (l.fine, r.fine) = (l0.clone(), r0.clone());
+            self.checks(&mut l.fine, &mut r.fine);
+        }
+        let (bound, fny) = (
+            self.config.max_dy_from_median.min(DY_PASS_BOUND),
+            self.config.fine.counts().1,
+        );
+        let mut taken = 0;
+        if let Some(p) = dy_proposals(&l.fine, bound, fny) {
+            taken += self.rematch_dy(&fine, &coarse, Reference::Left, &mut l0, &l.coarse, &p);
+        }
+        if let Some(p) = dy_proposals(&r.fine, bound, fny) {
+            taken += self.rematch_dy(&fine, &coarse, Reference::Right, &mut r0, &r.coarse, &p);
+        }
+        if taken > 0 {
             (l.fine, r.fine) = (l0, r0);
             self.checks(&mut l.fine, &mut r.fine);
         }
@@ -363,10 +382,108 @@ impl StereoMatcher {
         let (nx, ny) = self.config.fine.counts();
         let rules = self.rules();
         let mut table = Vec::new();
+        let textures: Vec<u32> = level.cells.iter().map(|c| c.texture_sum).collect();
         take_valid(level, proposals, |k, (cx, cy)| {
             let origin = g.origin(k % g.cols, k / g.cols);
             let win = Window::centred(cx, cy, nx, ny);
-            match_cell(self.kernel, images, origin, block, win, rules, &mut table)
+            let tex = textures[k];
+            match_cell_textured(
+                self.kernel,
+                images,
+                origin,
+                block,
+                win,
+                rules,
+                &mut table,
+                tex,
+            )
+        })
+    }
+
+    /// The dy-bounded pass: matches the proposed cells of one direction's fine level again
+    /// ([`dy_proposals`]), both levels searching only the proposals' rows: the coarse cell
+    /// holding the fine cell's centre over its whole one-sided dx range, the fine cell
+    /// centred on twice its new best. Keeps the new matches that are valid; returns how many
+    /// it kept.
+    fn rematch_dy(
+        &self,
+        fine: &LevelPair<'_>,
+        coarse: &LevelPair<'_>,
+        reference: Reference,
+        level: &mut GridMatch,
+        coarse_level: &GridMatch,
+        proposals: &DyProposals,
+    ) -> usize {
+        let cfg = &self.config;
+        let (fnx, _) = cfg.fine.counts();
+        let (lo, hi) = proposals.rows;
+        let (cnx, _) = cfg.coarse.counts();
+        let (clo, chi) = (lo.div_euclid(2), (hi + 1).div_euclid(2));
+        let coarse_win = Window {
+            dx_lo: match reference {
+                Reference::Left => -(cnx as i64 - 1),
+                Reference::Right => 0,
+            },
+            dy_lo: clo,
+            nx: cnx,
+            ny: (chi - clo + 1) as usize,
+        };
+        let fine_rows = |cx: i64| Window {
+            dx_lo: cx - (fnx / 2) as i64,
+            dy_lo: lo,
+            nx: fnx,
+            ny: (hi - lo + 1) as usize,
+        };
+        let (fimg, cimg) = (fine.images(reference), coarse.images(reference));
+        let (g, cg) = (level.grid, coarse_level.grid);
+        let half = (cfg.fine.block / 2) as i64;
+        let rules = self.rules();
+        let mut table = Vec::new();
+        // The coarse cells searched again, each once.
+        let mut coarse_dx: Vec<Option<Option<i64>>> = vec![None; cg.len()];
+        let textures: Vec<u32> = level.cells.iter().map(|c| c.texture_sum).collect();
+        take_valid(level, &proposals.cells, |k, ()| {
+            let (x0, y0) = g.origin(k % g.cols, k / g.cols);
+            let tex = textures[k];
+            let cc = coarse_cell_of(
+                (x0 as i64 + half).div_euclid(2),
+                cg.margin_x,
+                cg.block,
+                cg.cols,
+            );
+            let cr = coarse_cell_of(
+                (y0 as i64 + half).div_euclid(2),
+                cg.margin_y,
+                cg.block,
+                cg.rows,
+            );
+            let first = coarse_level.cell(cc, cr);
+            let cdx = *coarse_dx[cr * cg.cols + cc].get_or_insert_with(|| {
+                let c = match_cell_textured(
+                    self.kernel,
+                    cimg,
+                    cg.origin(cc, cr),
+                    cg.block,
+                    coarse_win,
+                    rules,
+                    &mut table,
+                    first.texture_sum,
+                );
+                (c.min_sad != NO_SAD).then_some(i64::from(c.dx))
+            });
+            match cdx {
+                Some(cdx) => match_cell_textured(
+                    self.kernel,
+                    fimg,
+                    (x0, y0),
+                    g.block,
+                    fine_rows(2 * cdx),
+                    rules,
+                    &mut table,
+                    tex,
+                ),
+                None => UNMATCHED,
+            }
         })
     }
 
@@ -663,7 +780,7 @@ fn coarse_cell_of(p: i64, margin: usize, block: usize, count: usize) -> usize {
 pub(crate) mod tests {
     use super::*;
 
-    use crate::test_support::texture;
+    use crate::test_support::{pixel_noise, texture};
 
     /// A pair where every right pixel at `x` shows the left pixel at `x + d`, shifted down by `vy`.
     fn shifted_pair(w: usize, h: usize, d: i64, vy: i64) -> (Vec<u8>, Vec<u8>) {
@@ -974,6 +1091,62 @@ pub(crate) mod tests {
             assert!(m.cells.iter().filter(|c| c.valid()).all(|c| c.dx == -12));
         }
         assert!(b.cells.iter().filter(|c| c.valid()).count() >= 90);
+    }
+
+    #[test]
+    fn the_dy_bounded_pass_recovers_a_print_with_no_valid_neighbour() {
+        // The pair at dx 12, dy 0, with a patch (left x 40..220, y 40..200) whose texture
+        // repeats only along the diagonal (20, 6) px, as a print can: a coarse cell inside it
+        // ties at the repeat 3 coarse rows up and takes it (the first in scan order), so its
+        // left fine cells match dx −32, dy −6 and fail the left–right check. The inner ones
+        // have no valid neighbour, so neither the neighbour nor the partner pass proposes
+        // them; the dy-bounded pass searches rows −1..=1 alone (`DY_PASS_BOUND` around the
+        // median 0), where the repeat is out of reach.
+        let (w, h) = (256, 240);
+        let (mut l, mut r) = shifted_pair(w, h, 12, 0);
+        let print = |x: usize, y: usize| {
+            pixel_noise(
+                ((x + 400 - 20 * (y / 6) % 400) % 400) as i64,
+                (y % 6) as i64,
+            )
+        };
+        for y in 40..200 {
+            for x in 40..220 {
+                l[y * w + x] = print(x, y);
+                if x >= 12 {
+                    r[y * w + x - 12] = print(x, y);
+                }
+            }
+        }
+        let li = GrayImage::new("left", &l, w, h).unwrap();
+        let ri = GrayImage::new("right", &r, w, h).unwrap();
+        let on = StereoMatcher::new(StereoConfig::PAPER, Kernel::auto()).unwrap();
+        let off = StereoConfig {
+            rematch: false,
+            ..StereoConfig::PAPER
+        };
+        let off = StereoMatcher::new(off, Kernel::auto()).unwrap();
+        let (a, b) = (
+            on.match_both(&li, &ri).unwrap().left.fine,
+            off.match_both(&li, &ri).unwrap().left.fine,
+        );
+        for col in 4..12 {
+            for row in 2..8 {
+                let (x, y) = (a.cell(col, row), b.cell(col, row));
+                assert_eq!(
+                    (y.reason, y.dx, y.dy),
+                    (Reason::LrInconsistent, -32, -6),
+                    "off: cell {col},{row}"
+                );
+                assert_eq!(
+                    (x.reason, x.dx, x.dy, x.min_sad),
+                    (Reason::Valid, -12, 0, 0),
+                    "on: cell {col},{row}"
+                );
+            }
+        }
+        assert!(a.cells.iter().filter(|c| c.valid()).all(|c| c.dx == -12));
+        assert!(a.cells.iter().filter(|c| c.valid()).count() >= 150);
     }
 
     #[test]
