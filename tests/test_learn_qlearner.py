@@ -13,6 +13,7 @@ from gymnasium import spaces
 from stereo_sketch.learn.baselines import value_iteration
 from stereo_sketch.learn.qlearner import QConfig, QLearner, Trace, episode_seed
 from stereo_sketch.learn.transitions import TransitionModel
+from stereo_sketch.learn.updates import step_size
 from tests.learn_envs import GridWorld
 
 
@@ -347,6 +348,26 @@ def test_alpha_by_visits_falls_to_alpha_and_steps_each_traced_pair_by_its_own_co
     off.rule.update(off.q, off.visits, 1, 1, 1.0, 2, True, 1, following=-1)
     assert off.q[1, 1] == pytest.approx(0.25)
     assert off.q[0, 0] == pytest.approx(0.25 * 0.25)
+
+
+def test_prior_visits_weighs_the_starting_value_as_returns() -> None:
+    # A warm value 0.5 counted as one return: targets 1, 0, 1 average with it to 0.75, 0.5,
+    # 0.625 (steps 1/2, 1/3, 1/4); with prior_visits 0 the first target replaces it (1, 0.5,
+    # 2/3). Both fall to α once n + prior_visits passes 1/α, and only with alpha_by_visits.
+    for prior, expected in ((1, [0.75, 0.5, 0.625]), (0, [1.0, 0.5, 2 / 3])):
+        cfg = QConfig(alpha=0.1, gamma=0.9, alpha_by_visits=True, prior_visits=prior)
+        learner = QLearner(2, 2, cfg)
+        learner.q[0, 0] = 0.5
+        values = []
+        for reward in (1.0, 0.0, 1.0):
+            learner.rule.update(learner.q, learner.visits, 0, 0, reward, 1, True, 1, -1)
+            values.append(float(learner.q[0, 0]))
+        assert values == pytest.approx(expected)
+    cfg = QConfig(alpha=0.1, alpha_by_visits=True, prior_visits=3)
+    assert [step_size(cfg, n) for n in (1, 7, 8)] == pytest.approx([0.25, 0.1, 0.1])
+    assert step_size(dataclasses.replace(cfg, alpha_by_visits=False), 1) == 0.1
+    with pytest.raises(ValueError, match="prior_visits"):
+        QConfig(prior_visits=-1)
 
 
 def test_alpha_by_visits_still_solves_the_gridworld() -> None:

@@ -40,6 +40,9 @@ def test_flags_set_both_phases_as_before() -> None:
     by_visits = parse(["--alpha-by-visits"])
     assert by_visits.q.alpha_by_visits and by_visits.memory_q.alpha_by_visits
     assert not TrainConfig().q.alpha_by_visits and not TrainConfig().memory_q.alpha_by_visits
+    warm = parse(["--alpha-by-visits", "--warm-visits", "2"])
+    assert warm.memory_q.prior_visits == 2 and warm.q.prior_visits == 0
+    assert TrainConfig().memory_q.prior_visits == 0
 
 
 def test_a_file_sets_values_and_flags_override_it(tmp_path: Path) -> None:

@@ -295,6 +295,13 @@ FLAGS = (
         "a pair's n-th update steps max(alpha, 1/n): its first returns are averaged (both phases)",
         bool,
     ),
+    Flag(
+        "--warm-visits",
+        ("memory_q.prior_visits",),
+        "with --alpha-by-visits, the memory phase's warm values count as this many returns: "
+        "a pair's n-th update there steps max(alpha, 1/(n + K))",
+        non_negative_int,
+    ),
     Flag("--gamma", _both("gamma"), "discount (both phases)", finite_float),
     Flag(
         "--discount-per-primitive",

@@ -34,6 +34,13 @@ class QConfig:
             up is taken a median 3-5 times in a default run against about 300 for the state's
             other actions, and its Q sits at 0.14-0.27 of the row's best while its one-step
             target under the same table is 0.83-0.94 of it (docs/learning.md).
+        prior_visits: with ``alpha_by_visits``, the value a pair starts from counts as that
+            many returns: the n-th update steps max(alpha, 1/(n + prior_visits)). 0 (the
+            default): the first return replaces the starting value. Why: the memory phase
+            starts from the plain phase's values with its counts at 0, so with 0 the first
+            memory-phase return of a pair replaces a warm value, and a rarely visited row's
+            greedy choice is then one return's luck (the limit cycles of
+            docs/learning.md "Where the learner fails"); 1 weighs that return half.
         gamma: discount in [0, 1); with reward only at the goal, larger prefers short paths less
             sharply but propagates the goal's value farther.
         discount_per_primitive: discount by ``gamma ** k`` for a held action of ``k``
@@ -72,6 +79,7 @@ class QConfig:
 
     alpha: float = 0.2
     alpha_by_visits: bool = False
+    prior_visits: int = 0
     gamma: float = 0.95
     discount_per_primitive: bool = False
     exploration: Exploration = "epsilon"
@@ -91,6 +99,8 @@ class QConfig:
         check_types(self)
         if not 0.0 < self.alpha <= 1.0:
             raise ValueError(f"alpha must be in (0, 1], got {self.alpha}")
+        if self.prior_visits < 0:
+            raise ValueError(f"prior_visits must be >= 0, got {self.prior_visits}")
         if not 0.0 <= self.gamma < 1.0:
             raise ValueError(f"gamma must be in [0, 1), got {self.gamma}")
         if self.exploration not in ("epsilon", "boltzmann"):

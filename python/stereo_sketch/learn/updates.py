@@ -30,9 +30,10 @@ def hold_discount(config: QConfig, primitives: int) -> float:
 
 def step_size(config: QConfig, visits: int) -> float:
     """The step of a pair's update after ``visits`` takes of it: ``alpha``, or with
-    ``alpha_by_visits`` max(alpha, 1/visits) (a sample average until it falls to alpha)."""
+    ``alpha_by_visits`` max(alpha, 1/(visits + prior_visits)) (a sample average, the starting
+    value counted as ``prior_visits`` returns, until it falls to alpha)."""
     if config.alpha_by_visits and visits > 0:
-        return max(config.alpha, 1.0 / visits)
+        return max(config.alpha, 1.0 / (visits + config.prior_visits))
     return config.alpha
 
 
