@@ -17,7 +17,6 @@ from stereo_sketch.commands.train import TrainConfig, TrainEnv, train
 from stereo_sketch.experiments.curriculum import Curriculum, CurriculumConfig
 from stereo_sketch.experiments.evaluation import evaluate, make_env
 from stereo_sketch.learn.baselines import RandomPolicy
-from stereo_sketch.learn.context import BOUNCE
 from stereo_sketch.learn.policy_file import read_policy, stereo_state_space
 from stereo_sketch.learn.qlearner import QConfig
 from stereo_sketch.sim.layout import Layout
@@ -135,22 +134,6 @@ def test_memory_for_the_candidates_with_the_cap_renewing_the_context(tmp_path: P
         TrainConfig(memory_for="all")
     with pytest.raises(ValueError, match="memory_share"):
         TrainConfig(memory_share=1.0)
-
-
-@pytest.mark.slow
-def test_bounce_rows_for_the_states_the_plain_phase_acted_in(tmp_path: Path) -> None:
-    out = tmp_path / "bounce"
-    args = [*SHORT, "--memory-for", "candidates", "--seed", "3", "--bounce-rows"]
-    assert main(["train", *args, "--out", str(out)]) == 0
-    report = json.loads((out / "hidden_states.json").read_text())
-    plain = read_policy(out / "policy_plain.npz", expected_space=stereo_state_space())
-    policy = read_policy(out / "policy.npz", expected_space=stereo_state_space())
-    assert policy.memory is not None and policy.config["bounce_rows"] is True
-    assert set(policy.memory.hidden_states) == set(report["candidates"])
-    bounce = {s: aug for (s, c), aug in policy.memory.table.items() if c == BOUNCE}
-    assert set(bounce) == set(np.flatnonzero(plain.visits.sum(axis=1)).tolist())
-    # The memory phase's greedy and exploring holds turned back, and learned in those rows.
-    assert policy.visits[sorted(bounce.values())].sum() > 0
 
 
 def test_the_training_step_limit_truncates_training_episodes_only(tmp_path: Path) -> None:

@@ -75,64 +75,11 @@ def test_the_loop_the_wrapper_and_the_robot_agree(renews: bool) -> None:
     lookups = []
     original = memory.augment
 
-    def spy(state: int, context: int, bounced: bool = False) -> int:
+    def spy(state: int, context: int) -> int:
         lookups.append(context)
-        return original(state, context, bounced)
+        return original(state, context)
 
     memory.augment = spy  # type: ignore[method-assign]
     for s, c in RUN:
         seen.append(policy.action(s, capped=c))
     assert lookups == [START, *expected]
-
-
-def test_a_bounce_is_a_return_to_the_state_of_two_decisions_ago() -> None:
-    for renews in (False, True):
-        tracker = ContextTracker(renews)
-        tracker.reset(0)
-        seen = []
-        for state, capped in [
-            (1, False),
-            (0, False),
-            (1, False),
-            (2, False),
-            (2, True),
-            (1, False),
-        ]:
-            tracker.enter(state, capped)
-            seen.append(tracker.bounced)
-        # 0 -> 1 -> 0 and 1 -> 0 -> 1 bounce; 2 is new; a capped hold in 2 is 2 -> 2 (not a
-        # bounce: the state in between is the same), and 1 after it was two decisions ago only
-        # without the renewal (2, 2 then 1: two decisions back is 2).
-        assert seen == [False, True, True, False, False, not renews]
-    start = ContextTracker()
-    start.reset(0)
-    assert not start.bounced
-
-
-def test_the_wrapper_and_the_robot_use_a_bounce_row_before_the_context_row() -> None:
-    from stereo_sketch.learn.context import BOUNCE
-
-    # 2 has a row for "from 3" and a bounce row; RUN ends 3 -> 2 after leaving 2 for 3.
-    memory = MemoryAugmentedStates(4, {2: [3, BOUNCE], 3: [BOUNCE]})
-    assert memory.hidden_states == [2]  # bounce rows are no hidden-state memory
-    bounce, from3 = memory.augment(2, 3, bounced=True), memory.augment(2, 3)
-    assert bounce != from3 and memory.base(bounce) == 2 and memory.context(bounce) == BOUNCE
-    assert memory.augment(1, 0, bounced=True) == 1  # no bounce row: the plain row
-    for renews in (False, True):
-        env = memory.wrap(Scripted(), renews)
-        env.reset()
-        wrapped = [int(env.step(0)[0]) for _ in RUN[1:]]
-        assert wrapped[-1] == bounce and bounce not in wrapped[:-1]
-
-        class File:
-            q = np.zeros((memory.n_augmented, 9))
-            visits = np.ones((memory.n_augmented, 9), dtype=np.int64)
-            max_repeats = None
-            cap_renews_context = renews
-
-        File.memory = memory  # type: ignore[attr-defined]
-        File.q[bounce, 5] = 1.0
-        policy = PolicyFilePolicy(File())
-        policy.reset()
-        actions = [policy.action(s, capped=c) for s, c in RUN]
-        assert actions[-1] == 5 and set(actions[:-1]) == {0}

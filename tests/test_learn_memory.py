@@ -10,8 +10,7 @@ import numpy as np
 import pytest
 from gymnasium import spaces
 
-from stereo_sketch.learn.context import BOUNCE
-from stereo_sketch.learn.memory import MemoryAugmentedStates, with_bounce_rows
+from stereo_sketch.learn.memory import MemoryAugmentedStates
 from stereo_sketch.learn.qlearner import QConfig, QLearner
 from stereo_sketch.learn.transitions import START, TransitionModel
 from tests.learn_envs import S1, S2, AliasEnv, X
@@ -35,9 +34,6 @@ def test_map_and_warm_start() -> None:
     assert again.table == memory.table
     with pytest.raises(ValueError):
         MemoryAugmentedStates(5, {7: [0]})
-    for bad in (5, -3):
-        with pytest.raises(ValueError, match="context"):
-            MemoryAugmentedStates(5, {1: [bad]})
     with pytest.raises(ValueError):
         memory.warm_start(np.zeros((4, 2)))
 
@@ -176,19 +172,3 @@ def test_one_memory_learns_a_bounded_blind_drive_when_the_cap_renews_the_context
     plain = QLearner(2, 2, cfg, seed=1)
     plain.fit(BlindDriveEnv(), episodes=800)
     assert not greedy_reaches_goal(plain, BlindDriveEnv())
-
-
-def test_bounce_rows_for_every_state_the_plain_phase_acted_in() -> None:
-    visits = np.zeros((5, 2), dtype=np.int64)
-    visits[[0, 3, 4], [1, 0, 1]] = 7
-    contexts = with_bounce_rows({3: [1, 0]}, visits)
-    assert contexts == {3: [1, 0, BOUNCE], 0: [BOUNCE], 4: [BOUNCE]}
-    memory = MemoryAugmentedStates(5, contexts)
-    assert memory.hidden_states == [3] and memory.n_augmented == 5 + 5
-    assert memory.augment(3, 1) != memory.augment(3, 1, bounced=True)
-    assert memory.augment(2, 1, bounced=True) == 2  # never acted in: no row
-    q = np.arange(10.0).reshape(5, 2)
-    warm = memory.warm_start(q)
-    np.testing.assert_array_equal(warm[memory.augment(4, 0, bounced=True)], q[4])
-    again = MemoryAugmentedStates.from_array(5, memory.to_array())
-    assert again.table == memory.table

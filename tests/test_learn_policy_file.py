@@ -376,16 +376,3 @@ def test_bad_transition_counts_and_learner_state_are_refused(tmp_path: Path) -> 
     _rewrite_meta(path, {"learner": {"config": {}}})
     with pytest.raises(PolicyFileError, match="bad learner state"):
         read_policy(path)
-
-
-def test_a_memory_with_bounce_rows_round_trips(tmp_path: Path) -> None:
-    from stereo_sketch.learn.context import BOUNCE
-
-    memory = MemoryAugmentedStates(25, {3: [2, BOUNCE], 7: [BOUNCE]})
-    learner = QLearner(memory.n_augmented, 4, seed=5)
-    policy = PolicyFile.from_learner(
-        learner, state_space=discrete_state_space(25, "grid"), memory=memory
-    )
-    back = read_policy(write_policy(tmp_path / "b.npz", policy))
-    assert back.memory is not None and back.memory.table == memory.table
-    assert back.memory.augment(7, 1, bounced=True) == memory.augment(7, 1, bounced=True) != 7

@@ -43,7 +43,6 @@ def test_flags_set_both_phases_as_before() -> None:
     warm = parse(["--alpha-by-visits", "--warm-visits", "2"])
     assert warm.memory_q.prior_visits == 2 and warm.q.prior_visits == 0
     assert TrainConfig().memory_q.prior_visits == 0
-    assert parse(["--bounce-rows"]).bounce_rows and not TrainConfig().bounce_rows
 
 
 def test_a_file_sets_values_and_flags_override_it(tmp_path: Path) -> None:

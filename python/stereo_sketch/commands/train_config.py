@@ -111,11 +111,6 @@ class TrainConfig:
             dependence one memory removes) or ``"candidates"`` (every state whose successor
             depends on the context, as the paper allocates "one memory to each candidate";
             a state needing a longer history then still gets the one).
-        bounce_rows: the memory also gives every state the plain phase acted in a row of its
-            own for being re-entered from the state it had just left for (A → B → A;
-            ``learn/memory.py``): the one-primitive limit cycles of a greedy table (turn one
-            way, then back, at a class boundary) then live in rows where the learner sees
-            what the cycle returns, apart from the state's other visits.
         workers: actor processes (1: the online learner in this process, no actors;
             ``learn/actors.py`` says what more of them change).
         sync_every: with workers > 1, episodes each actor plays on one snapshot of the tables.
@@ -148,7 +143,6 @@ class TrainConfig:
     curriculum_config: CurriculumConfig = field(default_factory=CurriculumConfig)
     detection: DetectionConfig = field(default_factory=DetectionConfig)
     memory_for: str = "candidates"
-    bounce_rows: bool = False
     workers: int = 1
     sync_every: int = 10
     select_every: int = 0
@@ -393,12 +387,6 @@ FLAGS = (
         bool,
     ),
     Flag("--memory-for", ("memory_for",), "which hidden states get one memory", choices=MEMORY_FOR),
-    Flag(
-        "--bounce-rows",
-        ("bounce_rows",),
-        "the memory phase gives each state a row for A -> B -> A (re-entered from where it went)",
-        bool,
-    ),
     Flag(
         "--memory-share",
         ("memory_share",),

@@ -15,11 +15,6 @@ from __future__ import annotations
 START = -1
 """The context of an episode's first state (nothing before it)."""
 
-BOUNCE = -2
-"""The memory's context for a state re-entered from the state it had just left for (A → B →
-A, :attr:`ContextTracker.bounced`): a greedy table that turns back there is in a limit cycle,
-so a row of its own lets the learner value the cycle apart from the state's other visits."""
-
 
 class ContextTracker:
     """The current state, its context and the context before that, through one episode."""
@@ -43,9 +38,3 @@ class ContextTracker:
             self.context2, self.context = self.context, self.state
         self.state = state
         return self.context
-
-    @property
-    def bounced(self) -> bool:
-        """The current state is the one of two decisions ago and the one in between differs
-        (A → B → A; with ``cap_renews_context`` a capped hold in A counts as a decision in A)."""
-        return self.state != START and self.context2 == self.state != self.context

@@ -4,10 +4,6 @@ Only the confirmed hidden states are split, and only by the contexts they were s
 from often enough; every other state, and a hidden state entered from an unknown context or at
 an episode start, keeps its own id. So the augmented space is the plain one plus a few rows,
 and a plain Q table warm-starts it by copying each split state's row into its new rows.
-
-A state may also have a row for :data:`~stereo_sketch.learn.context.BOUNCE`: it is used
-whenever the state is re-entered from the state it had just left for (A → B → A), before any
-context row (``train --bounce-rows``; why: docs/learning.md "Where the learner fails").
 """
 
 from __future__ import annotations
@@ -20,7 +16,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
-from stereo_sketch.learn.context import BOUNCE, START, ContextTracker
+from stereo_sketch.learn.context import START, ContextTracker
 
 
 class MemoryAugmentedStates:
@@ -28,9 +24,7 @@ class MemoryAugmentedStates:
 
     Args:
         n_states: the plain Discrete size; ids below it keep their meaning.
-        contexts: for each hidden state, the contexts that get a row of their own
-            (:data:`~stereo_sketch.learn.context.BOUNCE` among them: a row for re-entering it
-            from the state it had just left for).
+        contexts: for each hidden state, the contexts that get a row of their own.
     """
 
     def __init__(self, n_states: int, contexts: Mapping[int, Sequence[int]]) -> None:
@@ -43,8 +37,6 @@ class MemoryAugmentedStates:
             for c in sorted(set(contexts[state])):
                 if c == START:
                     continue
-                if c < BOUNCE or c >= n_states:
-                    raise ValueError(f"context {c} of state {state} outside 0..{n_states - 1}")
                 self.table[(state, c)] = next_id
                 next_id += 1
         self._base = {aug: s for (s, _), aug in self.table.items()}
@@ -56,14 +48,11 @@ class MemoryAugmentedStates:
 
     @property
     def hidden_states(self) -> list[int]:
-        """The states that have a memory of their context (bounce rows aside)."""
-        return sorted({s for s, c in self.table if c != BOUNCE})
+        """The states that have a memory."""
+        return sorted({s for s, _ in self.table})
 
-    def augment(self, state: int, context: int, bounced: bool = False) -> int:
-        """The augmented id of ``state`` entered from ``context``; ``bounced``
-        (:attr:`ContextTracker.bounced`): its bounce row, where it has one."""
-        if bounced and (state, BOUNCE) in self.table:
-            return self.table[(state, BOUNCE)]
+    def augment(self, state: int, context: int) -> int:
+        """The augmented id of ``state`` entered from ``context``."""
         return self.table.get((state, context), state)
 
     def base(self, augmented: int) -> int:
@@ -106,17 +95,6 @@ class MemoryAugmentedStates:
         return MemoryEnv(env, self, cap_renews_context)
 
 
-def with_bounce_rows(
-    contexts: Mapping[int, Sequence[int]], plain_visits: NDArray[np.int64]
-) -> dict[int, list[int]]:
-    """``contexts`` and a :data:`~stereo_sketch.learn.context.BOUNCE` row for every state
-    the plain phase took an action in (the others are never reached by its table)."""
-    out = {s: list(c) for s, c in contexts.items()}
-    for s in np.flatnonzero(np.asarray(plain_visits).sum(axis=1)):
-        out.setdefault(int(s), []).append(BOUNCE)
-    return out
-
-
 class MemoryEnv(gym.Wrapper[int, int, int, int]):
     """Observations become augmented ids; ``info["raw_state"]`` keeps the plain one.
 
@@ -155,5 +133,5 @@ class MemoryEnv(gym.Wrapper[int, int, int, int]):
         obs, reward, terminated, truncated, info = self.env.step(action)
         nxt = int(obs)
         context = self._context.enter(nxt, bool(info.get("capped", False)))
-        aug = self.memory.augment(nxt, context, self._context.bounced)
+        aug = self.memory.augment(nxt, context)
         return aug, reward, terminated, truncated, dict(info, raw_state=nxt)

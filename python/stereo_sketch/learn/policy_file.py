@@ -30,7 +30,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from stereo_sketch.actions import HOLD_CAP
-from stereo_sketch.learn.context import BOUNCE
 from stereo_sketch.learn.memory import MemoryAugmentedStates
 from stereo_sketch.learn.qlearner import QConfig, QLearner
 from stereo_sketch.learn.transitions import TransitionModel
@@ -437,8 +436,7 @@ def read_policy(
         table = arrays["memory"]
         if table.shape[1:] != (3,):
             raise PolicyFileError(f"{source}: bad memory table (shape {table.shape})")
-        contexts = table[:, 1]
-        if (((contexts < 0) & (contexts != BOUNCE)) | (contexts >= n_states)).any():
+        if ((table[:, 1] < 0) | (table[:, 1] >= n_states)).any():
             raise PolicyFileError(f"{source}: bad memory table (a context outside the states)")
         try:
             memory = MemoryAugmentedStates.from_array(n_states, table.astype(np.int64))

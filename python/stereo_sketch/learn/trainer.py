@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from stereo_sketch.learn.episode import EpisodeStats
-from stereo_sketch.learn.memory import MemoryAugmentedStates, with_bounce_rows
+from stereo_sketch.learn.memory import MemoryAugmentedStates
 from stereo_sketch.learn.policy_file import (
     PolicyFile,
     PolicyFileError,
@@ -80,8 +80,6 @@ class TrainPlan(Protocol):
     def detection(self) -> DetectionConfig: ...
     @property
     def memory_for(self) -> str: ...
-    @property
-    def bounce_rows(self) -> bool: ...
     @property
     def workers(self) -> int: ...
     @property
@@ -292,10 +290,8 @@ class Trainer:
                 s: self.transitions.contexts_of(s, plan.detection.min_context)
                 for s in report.candidates
             }
-        plain = self.learner
-        if plan.bounce_rows:
-            contexts = with_bounce_rows(contexts, plain.visits)
         self.memory = MemoryAugmentedStates(N_STATES, contexts)
+        plain = self.learner
         learner = QLearner(self.memory.n_augmented, plain.n_actions, plan.memory_q, plan.seed)
         learner.q = self.memory.warm_start(plain.q)
         learner.episodes_done = learner.schedule_start = plain.episodes_done

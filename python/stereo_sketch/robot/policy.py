@@ -121,8 +121,7 @@ class PolicyFilePolicy:
         if not 0 <= state < n_plain:
             raise NoPolicyEntry(state, "no row")
         context = self._context.enter(state, capped)
-        bounced = self._context.bounced
-        aug = state if self.memory is None else int(self.memory.augment(state, context, bounced))
+        aug = state if self.memory is None else int(self.memory.augment(state, context))
         if not self.visits[aug].any():
             raise NoPolicyEntry(state, "no learned entry (never visited in training)")
         return int(np.argmax(self.q[aug]))
