@@ -23,7 +23,8 @@ differs from the oracle's, sorted into one class (first match wins per image):
 agreement and the confusions (oracle → vision).
 
 The oracle's measurements of that image (centre column, disparity, visible share) are printed
-with it, so the class can be checked against the picture (``stereo-sketch episode --heldout``).
+with it, so the class can be checked against the picture (``stereo-sketch episode --heldout``),
+and the actions taken before the divergence, to replay the case (e.g. in a rendered test).
 """
 
 from __future__ import annotations
@@ -59,6 +60,8 @@ class Divergence:
     action_vision: int
     causes: dict[str, str]
     measures: dict[str, dict[str, float]]
+    actions: list[int]
+    """The actions taken before the divergence (to replay it, e.g. in a test)."""
 
 
 def image_cause(true: ImageStatus, seen: ImageStatus, measure: Any) -> str | None:
@@ -132,6 +135,7 @@ def diverge(policy: PolicyFile, index: int, layout: Any) -> Divergence | None:
     first: Divergence | None = None
     hold = primitive = 0
     done = truncated = False
+    taken: list[int] = []
     while not done:
         a_v, a_o = policy.greedy(int(obs)), policy.greedy(o_aug)
         if first is None and a_v != a_o:
@@ -155,7 +159,9 @@ def diverge(policy: PolicyFile, index: int, layout: Any) -> Divergence | None:
                 a_v,
                 causes,
                 {s: _measures(info[s], _camera(env, s)) for s in ("left", "right")},
+                list(taken),
             )
+        taken.append(a_v)
         obs, _, term, truncated, info = env.step(a_v)
         done = term or truncated
         hold += 1
@@ -222,7 +228,7 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"{name} {d.outcome:<14} hold {d.hold:>3} prim {d.primitive:>3}  "
             f"oracle {d.oracle:<18} vision {d.vision:<18} a {d.action_oracle}->{d.action_vision}  "
-            f"{d.causes}  {d.measures}"
+            f"{d.causes}  {d.measures}  actions {d.actions}"
         )
     print("causes:", dict(tally.most_common()))
     if args.json is not None:
