@@ -141,6 +141,7 @@ fn own_texture_beyond(
         reference,
         rect: [x0, my + e.y0 * b, x1, my + e.y1 * b],
         disparity_px: input.target_disparity_px,
+        vanishing_row_px: input.vanishing.map(|[_, v]| my + v * b),
     };
     pixel_visibility(&tmpl, &search, &q)
         .and_then(|p| p.fraction())

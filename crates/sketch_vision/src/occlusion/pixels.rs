@@ -9,6 +9,13 @@
 //! while a textured pixel of an occluder does not. The floor and the background are plain, so
 //! a pixel without texture is neither. [`PixelVisibility::refine`] uses the counts to correct
 //! the cells' verdict where they are too coarse.
+//!
+//! With the cameras tilted down, an upright target's disparity is not one number: it falls
+//! linearly towards the row where the images of vertical lines meet (below the image),
+//! `d(y) = d · (v − y) / (v − y_mid)` with `d` at the middle row `y_mid` of the box's in-image
+//! part. Over a 160-px tall target at 24 px that is 2 px, more than the ±6 % band the pixels
+//! are compared in: without it the top of a target showing above a low box failed to match
+//! and was counted hidden (the oracle 15–22 % visible, the pixels 2 %: completely occluded).
 
 use crate::matching::image::GrayImage;
 use crate::matching::stereo::Reference;
@@ -50,8 +57,25 @@ pub struct PixelQuery {
     pub reference: Reference,
     /// The box `[x0, y0, x1, y1)` in pixels; clipped to the image.
     pub rect: [f64; 4],
-    /// The target's disparity (px).
+    /// The target's disparity (px), at the middle row of the box's in-image part.
     pub disparity_px: f64,
+    /// The row (px) where the images of vertical lines meet ([`crate::rig::Rig::vanishing_row_px`]),
+    /// below the image for cameras tilted down: the disparity along an upright target falls
+    /// linearly towards it (see the module text). `None`: the same disparity in every row.
+    pub vanishing_row_px: Option<f64>,
+}
+
+impl PixelQuery {
+    /// The target's disparity (px) in image row `y` (see [`Self::vanishing_row_px`]); the query's
+    /// own where the vanishing row is not below `y` and the middle row `y_mid`.
+    fn disparity_at(&self, y: f64, y_mid: f64) -> f64 {
+        match self.vanishing_row_px {
+            Some(v) if v.is_finite() && v > y && v > y_mid => {
+                self.disparity_px * (v - y) / (v - y_mid)
+            }
+            _ => self.disparity_px,
+        }
+    }
 }
 
 /// The counts of judged pixels in the box (every second row and column).
@@ -173,21 +197,36 @@ pub fn pixel_visibility(
         Reference::Left => -1,
         Reference::Right => 1,
     };
-    let d = q.disparity_px.round() as i64;
-    let band = (OWN_BAND * d as f64).round().max(0.0) as i64;
+    let [_, ry0, _, ry1] = q.rect;
+    let y_mid = (ry0.max(0.0) + ry1.min(h as f64)) * 0.5;
+    let y0 = (ry0.floor() as i64).max(RADIUS);
+    let y1 = (ry1.ceil() as i64).min(h - RADIUS);
+    if y0 >= y1 {
+        return None;
+    }
+    // Each judged row's disparity and band (monotone in the row: the first and last rows bound
+    // them all).
+    let row_disparity = |y: i64| {
+        let d = q.disparity_at(y as f64, y_mid).round() as i64;
+        (d, (OWN_BAND * d as f64).round().max(0.0) as i64)
+    };
+    let (first, last) = (row_disparity(y0), row_disparity(y1 - 1));
+    let d_max = first.0.max(last.0);
+    let (k_lo, k_hi) = (
+        (first.0 - first.1).min(last.0 - last.1),
+        (first.0 + first.1).max(last.0 + last.1),
+    );
     // Judged pixels: their window must lie in the template image, and in the search image at
     // the target's disparity. A pixel of the band along the edge without stereo partners (the
-    // left image's first d columns, the right image's last d) is no evidence: compared only at
-    // the smaller disparities that still fit, the target's own texture there fails and would
-    // be counted hidden. (Where only part of the target's band fits, the rest is searched: a
-    // tall near pole's disparity drifts along its height.)
-    let x0 = (x0.floor() as i64).max(RADIUS).max(RADIUS - sign * d);
+    // left image's first d columns, the right image's last d, with d its largest over the rows)
+    // is no evidence: compared only at the smaller disparities that still fit, the target's own
+    // texture there fails and would be counted hidden. (Where only part of the target's band
+    // fits, the rest is searched: a tall near pole's disparity drifts along its height.)
+    let x0 = (x0.floor() as i64).max(RADIUS).max(RADIUS - sign * d_max);
     let x1 = (x1.ceil() as i64)
         .min(w - RADIUS)
-        .min(w - RADIUS - sign * d);
-    let y0 = (y0.floor() as i64).max(RADIUS);
-    let y1 = (y1.ceil() as i64).min(h - RADIUS);
-    if x0 >= x1 || y0 >= y1 {
+        .min(w - RADIUS - sign * d_max);
+    if x0 >= x1 {
         return None;
     }
     // The padded box the windows cover, and its summed-area tables.
@@ -204,11 +243,25 @@ pub fn pixel_visibility(
             - sat[y * row + x + side]
             - sat[(y + side) * row + x]
     };
+    // The judged rows whose band holds each disparity: one run of rows (the bands move
+    // monotonically with the row), so each disparity's table covers only those rows' windows.
+    let judged_rows: Vec<(i64, (i64, i64))> = (y0..y1)
+        .step_by(STEP)
+        .map(|y| (y, row_disparity(y)))
+        .collect();
     let mut best: Vec<Option<u32>> = vec![None; bw * bh];
     let mut sat = vec![0u32; row * (bh + 1)];
     let mut diff = vec![0u32; bw];
-    for k in -band..=band {
-        let shift = sign * (d + k);
+    for dk in k_lo..=k_hi {
+        let rows: Vec<i64> = judged_rows
+            .iter()
+            .filter(|(_, (d, band))| (dk - d).abs() <= *band)
+            .map(|(y, _)| *y)
+            .collect();
+        let (Some(&ya), Some(&yb)) = (rows.first(), rows.last()) else {
+            continue;
+        };
+        let shift = sign * dk;
         // Judged columns whose searched window lies in the search image.
         let (lo, hi) = ((RADIUS - shift).max(x0), (w - RADIUS - shift).min(x1));
         if lo >= hi {
@@ -216,7 +269,10 @@ pub fn pixel_visibility(
         }
         // Padded-box columns whose searched pixel exists: [a, z).
         let (a, z) = ((-shift).max(px0), (w - shift).min(px1));
-        for yy in 0..bh {
+        // Padded-box rows of those windows: the table starts (zero) at the first one's top.
+        let (ra, rb) = ((ya - y0) as usize, (yb - y0) as usize + side);
+        sat[ra * row..(ra + 1) * row].fill(0);
+        for yy in ra..rb {
             let y = (py0 + yy as i64) as usize * wu;
             diff.fill(0);
             if a < z {
@@ -234,7 +290,7 @@ pub fn pixel_visibility(
                 *out = up + run;
             }
         }
-        for y in (y0..y1).step_by(STEP) {
+        for &y in &rows {
             for x in (x0..x1).step_by(STEP).filter(|x| (lo..hi).contains(x)) {
                 let (xx, yy) = ((x - x0) as usize, (y - y0) as usize);
                 let v = window_sum(&sat, xx, yy);
@@ -337,6 +393,7 @@ mod tests {
             reference: Reference::Left,
             rect: [40.0, 8.0, 70.0, 56.0],
             disparity_px: 10.0,
+            vanishing_row_px: None,
         };
         pixel_visibility(&li, &ri, &q).unwrap()
     }
@@ -491,6 +548,7 @@ mod tests {
             reference: Reference::Left,
             rect: [0.0, 8.0, x1, 56.0],
             disparity_px: 30.0,
+            vanishing_row_px: None,
         };
         let p = pixel_visibility(&li, &ri, &q(40.0)).unwrap();
         assert!(p.visible > 20 && p.hidden == 0, "{p:?}");
@@ -501,6 +559,7 @@ mod tests {
             reference: Reference::Right,
             rect: [0.0, 8.0, 10.0, 56.0],
             disparity_px: 30.0,
+            vanishing_row_px: None,
         };
         let p = pixel_visibility(&ri, &li, &q).unwrap();
         assert!(p.visible > 0 && p.hidden == 0, "{p:?}");
@@ -514,6 +573,7 @@ mod tests {
             reference: Reference::Left,
             rect: [40.0, 8.0, 70.0, 56.0],
             disparity_px: 10.0,
+            vanishing_row_px: None,
         };
         let p = pixel_visibility(&li, &li, &q).unwrap();
         assert_eq!((p.visible, p.hidden, p.fraction()), (0, 0, None));

@@ -112,7 +112,7 @@ impl Ask {
         // The images serve only the full judgment (the occluder's pixel columns and the pixel
         // evidence), not the cells-only checks that share this input.
         oi.images = input.images;
-        oi.pixels = pixel_evidence(input, self.extent, self.disparity_px);
+        oi.pixels = pixel_evidence(input, self.extent, self.disparity_px, self.vanishing);
         oi
     }
 }
@@ -145,11 +145,13 @@ fn cells_input<'a>(
     }
 }
 
-/// The pixels' evidence over the extent ([`pixel_visibility`]), when the images are given.
+/// The pixels' evidence over the extent ([`pixel_visibility`]), when the images are given;
+/// `vanishing` (cells) is where vertical lines meet, for the disparity along the target's rows.
 fn pixel_evidence(
     input: &TrackInput<'_>,
     extent: CellBox,
     disparity_px: f64,
+    vanishing: Option<[f64; 2]>,
 ) -> Option<PixelVisibility> {
     let (reference, tmpl, search) = input.images?;
     let g = input.grid;
@@ -163,6 +165,7 @@ fn pixel_evidence(
             my + extent.y1 * b,
         ],
         disparity_px,
+        vanishing_row_px: vanishing.map(|[_, v]| my + v * b),
     };
     pixel_visibility(&tmpl, &search, &q)
 }
