@@ -103,3 +103,19 @@ def test_a_near_occluder_in_the_band_without_stereo_partners_ends_where_its_text
         t, s = getattr(truth, side), getattr(seen, side)
         assert t.appearance in (Appearance.LEFT_OCCLUDED, Appearance.RIGHT_OCCLUDED), index
         assert s.appearance == t.appearance, (index, side, t.short, s.short)
+
+
+def test_the_top_of_a_target_over_a_low_box_is_matched_at_its_own_disparity() -> None:
+    # Own starts of held-out layouts, the first primitives of a policy's episodes (the
+    # `--alpha-by-visits` table of seed 0): a box 0.7-1.1 m ahead hides all of the target but
+    # its top, 8-22 % of it by the oracle (partly occluded; the side by the box's reach). With
+    # the cameras tilted down an upright target's disparity grows towards its top (24.4 px at
+    # its middle, 26 at its top here); compared at one disparity for every row, the top's
+    # pixels failed, so the vision said completely occluded, and the policy turned away.
+    cases = {85: [5, 5, 5], 51: [5, 5], 28: [1], 0: [1]}
+    for index, actions in cases.items():
+        truth, seen = statuses(index, actions)[-1]
+        for side in ("left", "right"):
+            t, s = getattr(truth, side), getattr(seen, side)
+            assert t.appearance in (Appearance.LEFT_OCCLUDED, Appearance.RIGHT_OCCLUDED), index
+            assert s.appearance == t.appearance, (index, side, t.short, s.short)

@@ -566,6 +566,53 @@ mod tests {
     }
 
     #[test]
+    fn each_row_is_compared_at_its_own_disparity_under_tilted_cameras() {
+        // A pole over columns [40, 70) of the left image whose disparity falls linearly towards
+        // the row 96 where vertical lines meet (cameras tilted down): 20 px at the box's middle
+        // row 32, 27.5 at its top, 12.5 at its bottom, far outside the ±6 % band around 20.
+        let v = 96.0;
+        let d = |y: i64| (20.0 * (v - y as f64) / (v - 32.0)).round() as i64;
+        let mut l = vec![120u8; W * H];
+        let mut r = vec![120u8; W * H];
+        for y in 0..H as i64 {
+            for x in 0..W as i64 {
+                let i = y as usize * W + x as usize;
+                if (40..70).contains(&x) {
+                    l[i] = noise(x - d(y), y);
+                }
+                if (40..70).contains(&(x + d(y))) {
+                    r[i] = noise(x, y);
+                }
+            }
+        }
+        let (li, ri) = (
+            GrayImage::new("left", &l, W, H).unwrap(),
+            GrayImage::new("right", &r, W, H).unwrap(),
+        );
+        let q = PixelQuery {
+            reference: Reference::Left,
+            rect: [40.0, 8.0, 70.0, 56.0],
+            disparity_px: 20.0,
+            vanishing_row_px: Some(v),
+        };
+        let p = pixel_visibility(&li, &ri, &q).unwrap();
+        assert!(p.visible > 100 && p.fraction().unwrap() > 0.95, "{p:?}");
+        // At one disparity for every row only the rows near the middle match.
+        let flat = PixelQuery {
+            vanishing_row_px: None,
+            ..q
+        };
+        let p = pixel_visibility(&li, &ri, &flat).unwrap();
+        assert!(p.fraction().unwrap() < 0.5, "{p:?}");
+        // A vanishing row above the box (not a tilt down) is ignored.
+        let above = PixelQuery {
+            vanishing_row_px: Some(-10.0),
+            ..q
+        };
+        assert_eq!(pixel_visibility(&li, &ri, &above), Some(p));
+    }
+
+    #[test]
     fn a_plain_box_or_a_bad_query_gives_no_evidence() {
         let l = vec![120u8; W * H];
         let li = GrayImage::new("left", &l, W, H).unwrap();
