@@ -119,3 +119,14 @@ def test_the_top_of_a_target_over_a_low_box_is_matched_at_its_own_disparity() ->
             t, s = getattr(truth, side), getattr(seen, side)
             assert t.appearance in (Appearance.LEFT_OCCLUDED, Appearance.RIGHT_OCCLUDED), index
             assert s.appearance == t.appearance, (index, side, t.short, s.short)
+
+
+def test_a_partial_occlusion_the_pixels_find_takes_the_occluders_side() -> None:
+    # paper-91 from its own start after two primitives of action 5: the cells see none of the
+    # target in the right image (completely occluded) and the pixels see part of it; the box
+    # in front reaches 0 px past its left edge and stops 28 px short of its right one (the
+    # oracle: left-occluded). The side went to where the pixels that do not match lie (right),
+    # because the two reaches summed below zero; the policy then drove into the target.
+    truth, seen = statuses(91, [5, 5])[-1]
+    assert truth.right.appearance == Appearance.LEFT_OCCLUDED
+    assert seen.right.appearance == Appearance.LEFT_OCCLUDED

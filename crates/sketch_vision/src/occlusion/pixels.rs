@@ -112,8 +112,9 @@ impl PixelVisibility {
 
     /// The appearance after the pixels' evidence: a target the cells call completely occluded
     /// is seen when enough pixels show it (not occluded, or, when the hidden pixels lie apart
-    /// from the visible ones ([`Self::hidden_apart`]), occluded on the side the cells' hidden
-    /// counts give, else on the side where the hidden pixels lie); a target the cells call not
+    /// from the visible ones ([`Self::hidden_apart`]), occluded on the side the occluder's
+    /// reach gives, or without one the cells' hidden counts, else on the side where the hidden
+    /// pixels lie); a target the cells call not
     /// occluded is partly occluded when most of its textured pixels do not show it and those
     /// lie apart. Partial verdicts of the cells stand: their side comes from the leaning
     /// extent, which the pixel means cannot see.
@@ -136,11 +137,14 @@ impl PixelVisibility {
             return cells;
         };
         let spanning = reach.filter(|r| r.iter().all(|&x| x >= -SPAN_SLACK_CELLS));
+        // The occluder's reach where the cells measured one (the oracle's rule; it is negative
+        // where the occluder stops short of an edge, so its sum says nothing), else the hidden
+        // cells' counts, else where the hidden pixels lie.
         let side = || {
-            let right = if hidden_left + hidden_right > 0.0 {
-                hidden_right > hidden_left
-            } else {
-                self.hidden_at[0] > self.visible_at[0]
+            let right = match reach {
+                Some([l, r]) => r > l,
+                None if hidden_left + hidden_right > 0.0 => hidden_right > hidden_left,
+                None => self.hidden_at[0] > self.visible_at[0],
             };
             if right {
                 Appearance::RightOccluded
@@ -563,6 +567,24 @@ mod tests {
         };
         let p = pixel_visibility(&ri, &li, &q).unwrap();
         assert!(p.visible > 0 && p.hidden == 0, "{p:?}");
+    }
+
+    #[test]
+    fn the_side_comes_from_the_occluders_reach_where_it_stops_short_of_an_edge() {
+        // The right half hidden, but the cells' occluder reaches 0 cells past the target's left
+        // edge and stops 1.7 cells short of its right edge: the oracle's rule says left. The
+        // sum of the two is negative, which once sent the side to the pixels' means (right).
+        let p = judge(55);
+        assert!(p.hidden_apart(), "{p:?}");
+        let reach = Some([0.0, -1.7]);
+        assert_eq!(
+            p.refine(Appearance::CompletelyOccluded, 0.0, -1.7, reach),
+            Appearance::LeftOccluded
+        );
+        assert_eq!(
+            p.refine(Appearance::CompletelyOccluded, -1.7, 0.0, Some([-1.7, 0.0])),
+            Appearance::RightOccluded
+        );
     }
 
     #[test]
