@@ -24,7 +24,8 @@ agreement and the confusions (oracle → vision).
 
 The oracle's measurements of that image (centre column, disparity, visible share) are printed
 with it, so the class can be checked against the picture (``stereo-sketch episode --heldout``),
-and the actions taken before the divergence, to replay the case (e.g. in a rendered test).
+and the primitives taken before the divergence, to replay the case on a plain env (e.g. in a
+rendered test).
 """
 
 from __future__ import annotations
@@ -61,7 +62,8 @@ class Divergence:
     causes: dict[str, str]
     measures: dict[str, dict[str, float]]
     actions: list[int]
-    """The actions taken before the divergence (to replay it, e.g. in a test)."""
+    """The primitives taken before the divergence, each held action repeated as often as the
+    env held it: to replay the case on a plain env (e.g. in a rendered test)."""
 
 
 def image_cause(true: ImageStatus, seen: ImageStatus, measure: Any) -> str | None:
@@ -161,8 +163,8 @@ def diverge(policy: PolicyFile, index: int, layout: Any) -> Divergence | None:
                 {s: _measures(info[s], _camera(env, s)) for s in ("left", "right")},
                 list(taken),
             )
-        taken.append(a_v)
         obs, _, term, truncated, info = env.step(a_v)
+        taken.extend([a_v] * int(info.get("primitives", 1)))
         done = term or truncated
         hold += 1
         primitive += int(info.get("primitives", 1))
