@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from stereo_sketch.cli import main
-from stereo_sketch.learn.actors import _snapshot, actor_rng, apply_episode, play, run_parallel
+from stereo_sketch.learn.actors import _snapshot, apply_episode, play, run_parallel
 from stereo_sketch.learn.policy_file import read_policy
 from stereo_sketch.learn.qlearner import QConfig, QLearner
 from tests.learn_envs import GridWorld, GridWorldFactory, StartSchedule
@@ -56,45 +56,29 @@ def test_a_parallel_run_is_reproducible_and_learns_the_maze() -> None:
     assert terminated and reward == 1.0
 
 
-def test_one_actor_per_round_of_one_is_the_online_learner_on_its_own_draws() -> None:
-    # K = 1 with one worker: every episode starts from the Q after all the episodes before it
-    # and learns from its own steps as it plays, so the run is the online learner's, step for
-    # step, given the actor's exploration draws.
+def test_one_actor_per_round_of_one_is_the_online_rule_on_its_own_draws() -> None:
+    # K = 1 with one worker: every episode acts on the Q after all the episodes before it, so
+    # the learner learns exactly what an online learner with the actor's draws would.
     learner = parallel_run(1, 1, episodes=30)
-    online = QLearner(25, 4, CFG, seed=3)
+    again = QLearner(25, 4, CFG, seed=3)
     env = GridWorld()
     for i in range(30):
-        online.rng = actor_rng(3, i)
-        online.fit(env, episodes=1)
-    np.testing.assert_array_equal(learner.q, online.q)
-    np.testing.assert_array_equal(learner.visits, online.visits)
-    assert learner.history == online.history
-
-
-def test_an_actor_learns_its_own_episode_as_it_plays_it() -> None:
-    # A greedy actor on a table that prefers one move everywhere: acting on the bare snapshot
-    # it would make that move until the episode is cut off (into a wall, in the end); learning
-    # as it goes, the move's value falls below the others' and it turns, as the online learner
-    # does. Its copy is its own: the snapshot and its counts are left as they were.
-    snapshot = np.full((25, 4), 0.4)
-    snapshot[:, 0] = 0.5
-    visits = np.zeros((25, 4), dtype=np.int64)
-    steps, _ = play(GridWorld(), snapshot, visits, CFG, 3, 0, 0.0, None)
-    assert steps[0].action == 0 and len({s.action for s in steps}) > 1
-    assert (snapshot[:, 0] == 0.5).all() and (snapshot[:, 1:] == 0.4).all() and not visits.any()
+        steps, outcome = play(env, again.q, CFG, 3, i, again.exploration_value(i), None)
+        apply_episode(again, i, again.exploration_value(i), steps, outcome, None)
+    np.testing.assert_array_equal(learner.q, again.q)
 
 
 def test_two_actors_learn_what_rounds_played_on_the_round_start_snapshot_give() -> None:
     # The learner learns each episode as soon as it and the round's earlier ones are back,
-    # while the actors play on: the same as playing the whole round from the snapshot taken at
-    # its start (each episode on its own copy) and learning its episodes in index order after.
+    # while the actors play on: the same as playing the whole round on the snapshot taken at
+    # its start and learning its episodes in index order afterwards.
     learner = parallel_run(2, 5, episodes=40)
     again = QLearner(25, 4, CFG, seed=3)
     env = GridWorld()
     for base in range(0, 40, 10):
-        snapshot, visits = again.q.copy(), again.visits.copy()
+        snapshot = again.q.copy()
         played = [
-            play(env, snapshot, visits, CFG, 3, i, again.exploration_value(i), None)
+            play(env, snapshot, CFG, 3, i, again.exploration_value(i), None)
             for i in range(base, base + 10)
         ]
         for i, (steps, outcome) in enumerate(played, start=base):

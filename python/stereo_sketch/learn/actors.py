@@ -1,17 +1,14 @@
 """Parallel training with one learner: actor processes play, the learner learns in a fixed order.
 
 How it changes the algorithm (docs/learning.md, "Parallel training"): the episodes are played in
-*rounds* of ``workers × sync_every`` episodes. Every episode of a round starts from the snapshot
-of the Q table (with its update counts, and the memory) taken at the round's start, and the
-actor learns the episode on its own copy as it plays it, step by step, as the online learner
-does within an episode; the learner then applies each episode's recorded steps with the phase's
-update rule (one-step Q, Watkins's Q(λ) or Sarsa(λ)) to the shared table, episode by episode in
-index order, exactly as the online learner would have had it played them itself. It
+*rounds* of ``workers × sync_every`` episodes. Every episode of a round acts on the snapshot of
+the Q table (and the memory) taken at the round's start; the learner then applies each episode's
+recorded steps with the phase's update rule (one-step Q, Watkins's Q(λ) or Sarsa(λ)), episode by
+episode in index order, exactly as the online learner would have had it played them itself. It
 learns each episode as soon as it and every earlier one of the round are back, while the actors
 play the rest of the round: the order, and so the result, is that of learning them all at the
 round's end, but only the last few episodes' updates keep the actors waiting. So within a round
-the policy that acts lacks up to ``workers × sync_every - 1`` earlier episodes of learning
-(never its own episode's):
+the policy that acts is stale by up to ``workers × sync_every - 1`` episodes of learning:
 Sarsa's target is the Q of the action the stale policy drew, and Watkins's cut judges that
 action against the learner's current Q. The curriculum (reset options) is drawn at the round's
 start too, from the outcomes of the rounds before: the actors draw each episode's options from
@@ -58,6 +55,7 @@ from stereo_sketch.learn.memory import MemoryAugmentedStates
 from stereo_sketch.learn.qconfig import QConfig
 from stereo_sketch.learn.qlearner import QLearner
 from stereo_sketch.learn.transitions import TransitionModel
+from stereo_sketch.learn.updates import make_rule
 
 EnvFactory = Callable[[], gym.Env[Any, Any]]
 
@@ -84,37 +82,22 @@ def _env_of(factory: EnvFactory) -> gym.Env[Any, Any]:
 def play(
     env: gym.Env[Any, Any],
     q: NDArray[np.float64],
-    visits: NDArray[np.int64],
     config: QConfig,
     seed: int,
     index: int,
     exploration: float,
     options: dict[str, Any] | None,
 ) -> tuple[list[Step], tuple[int, int, float, bool, bool, bool]]:
-    """One episode on the snapshot ``q`` (and its update counts ``visits``): its steps and outcome.
-
-    The actor learns its own episode as it plays it, on a copy of the snapshot, with the phase's
-    rule after every step, as the online learner does: so a loop or a dead end found early in an
-    episode already changes the episode's later actions. (Acting on the bare snapshot instead
-    cost the own starts 4 points over six seeds: docs/learning.md, "Parallel training".) The
-    copy is dropped afterwards; the learner applies the returned steps to the shared table."""
+    """One episode acting on the Q table ``q`` (not learned from): its steps and outcome."""
     rng = actor_rng(seed, index)
-    local = QLearner(q.shape[0], q.shape[1], config, seed)
-    local.q, local.visits = q.copy(), visits.copy()
-    local.rule.start_episode()
     steps: list[Step] = []
-
-    def learn(step: Step) -> None:
-        steps.append(step)
-        local.learn(step)
-
     outcome = play_episode(
         env,
         episode_seed(seed, index),
         options,
-        lambda s: explore(local.q[s], exploration, config, rng),
-        learn,
-        draws_ahead=local.rule.draws_ahead,
+        lambda s: explore(q[s], exploration, config, rng),
+        steps.append,
+        draws_ahead=make_rule(config).draws_ahead,
         cap_renews_context=config.cap_renews_context,
     )
     return steps, outcome
@@ -124,7 +107,6 @@ def _actor_episode(
     factory: EnvFactory,
     memory: MemoryAugmentedStates | None,
     q: NDArray[np.float64],
-    visits: NDArray[np.int64],
     config: QConfig,
     seed: int,
     index: int,
@@ -142,7 +124,7 @@ def _actor_episode(
     env = _env_of(factory)
     if memory is not None:
         env = memory.wrap(env, config.cap_renews_context)
-    steps, outcome = play(env, q, visits, config, seed, index, exploration, options)
+    steps, outcome = play(env, q, config, seed, index, exploration, options)
     return steps, outcome, time.process_time() - start
 
 
@@ -236,7 +218,7 @@ def run_parallel(
                 size = min(size, episodes - done)
             base = learner.episodes_done
             round_start = time.process_time()
-            q, visits = learner.q.copy(), learner.visits.copy()
+            q = learner.q.copy()
             schedule = _snapshot(reset_options)
             pending: dict[Future[Any], int] = {}
             plan: dict[int, float] = {}
@@ -248,18 +230,7 @@ def run_parallel(
                 options = (
                     None if schedule is not None else reset_options_of(reset_options, seed, index)
                 )
-                task = (
-                    env_factory,
-                    memory,
-                    q,
-                    visits,
-                    config,
-                    seed,
-                    index,
-                    explore_at,
-                    options,
-                    schedule,
-                )
+                task = (env_factory, memory, q, config, seed, index, explore_at, options, schedule)
                 pending[pool.submit(_actor_episode, *task)] = index
             results: dict[int, tuple[list[Step], tuple[int, int, float, bool, bool, bool]]] = {}
             cpus: dict[int, float] = {}
