@@ -21,6 +21,7 @@ in training), and every episode is seeded, so the same files give the same table
 from __future__ import annotations
 
 import argparse
+import functools
 import hashlib
 import itertools
 import json
@@ -36,6 +37,7 @@ from stereo_sketch.experiments.evaluation import easy_starts, heldout_layouts
 from stereo_sketch.experiments.sweep_table import spread
 from stereo_sketch.learn.policy_file import PolicyFileError
 from stereo_sketch.paths import OutputPathError, output_file, write_text_atomic
+from stereo_sketch.sim.layout import Layout
 
 #: The figures of a policy, in table order: own-start and easy-start success, and their mean.
 FIGURES = ("own", "easy", "both")
@@ -94,21 +96,31 @@ def measure(
     With ``cache``, the figures are kept in that folder under the policy file's SHA-256, the
     count and the mode, and taken from there on a later run (the episodes are seeded, so they
     would come out the same on the same code; empty the folder when the simulator changes)."""
-    key = f"{hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]}_{count}_{obs_mode}.json"
-    if cache is not None and (cache / key).is_file():
-        kept = json.loads((cache / key).read_text())
-        return PolicyFigures(group, path, *(kept[f] for f in CACHED))
-    figures = _measure(group, path, count, workers, obs_mode)
-    if cache is not None:
-        cache.mkdir(parents=True, exist_ok=True)
-        (cache / key).write_text(json.dumps({f: getattr(figures, f) for f in CACHED}) + "\n")
-    return figures
+    if cache is None:
+        return _measure(group, path, count, workers, obs_mode)
+    digest = hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
+    kept = cache / f"{digest}_{count}_{obs_mode}.json"
+    if kept.is_file():
+        figures = json.loads(kept.read_text())
+        return PolicyFigures(group, path, *(figures[f] for f in CACHED))
+    measured = _measure(group, path, count, workers, obs_mode)
+    cache.mkdir(parents=True, exist_ok=True)
+    kept.write_text(json.dumps({f: getattr(measured, f) for f in CACHED}) + "\n")
+    return measured
+
+
+@functools.cache
+def layouts_of(count: int) -> tuple[list[Layout], list[Layout]]:
+    """The first ``count`` held-out layouts and their easy starts, made once for every policy
+    (500 of them take about 5 CPU s)."""
+    layouts = heldout_layouts("paper", count)
+    return layouts, easy_starts(layouts)
 
 
 def _measure(group: str, path: str, count: int, workers: int, obs_mode: str) -> PolicyFigures:
-    layouts = heldout_layouts("paper", count)
+    layouts, easy_layouts = layouts_of(count)
     own, _, _ = evaluate_policy(path, layouts, "paper", obs_mode, 0, workers)
-    easy, _, _ = evaluate_policy(path, easy_starts(layouts), "paper", obs_mode, 0, workers)
+    easy, _, _ = evaluate_policy(path, easy_layouts, "paper", obs_mode, 0, workers)
     o, e = own.success.value, easy.success.value
     return PolicyFigures(
         group,
