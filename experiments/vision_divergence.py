@@ -135,7 +135,7 @@ def diverge(policy: PolicyFile, index: int, layout: Any) -> Divergence | None:
 
     o_aug = oracle_id(START)
     first: Divergence | None = None
-    hold = primitive = 0
+    hold = 0
     done = truncated = False
     taken: list[int] = []
     while not done:
@@ -154,7 +154,7 @@ def diverge(policy: PolicyFile, index: int, layout: Any) -> Divergence | None:
                 layout.name,
                 "",
                 hold,
-                primitive,
+                len(taken),
                 true.short,
                 vision_state.short,
                 a_o,
@@ -167,7 +167,6 @@ def diverge(policy: PolicyFile, index: int, layout: Any) -> Divergence | None:
         taken.extend([a_v] * int(info.get("primitives", 1)))
         done = term or truncated
         hold += 1
-        primitive += int(info.get("primitives", 1))
         o_aug = oracle_id(oracle_ctx.enter(info["state"].id, bool(info.get("capped", False))))
     if first is None:
         return None
