@@ -390,6 +390,38 @@ def _sad_image(image: Image, cfg: RefStereoConfig) -> Image:
     return image if cfg.prefilter == "none" else xsobel(image, cfg.prefilter_cap)
 
 
+def _coarse_level(
+    ctmpl: Image,
+    csrch: Image,
+    cfg: RefStereoConfig,
+    placement: Placement,
+    centres: NDArray[np.int64] | None,
+    search_h: int,
+) -> RefLevel:
+    """The coarse grid on the half-size images under the config's rules: the one-sided search
+    (``placement`` epipolar, no centres) or the dy-bounded pass's (centred, ``search_h`` its
+    rows)."""
+    return match_grid(
+        _sad_image(ctmpl, cfg),
+        _sad_image(csrch, cfg),
+        cols=cfg.coarse_cols,
+        rows=cfg.coarse_rows,
+        block=cfg.coarse_block,
+        search_w=cfg.coarse_search_w,
+        search_h=search_h,
+        placement=placement,
+        centres=centres,
+        min_texture=cfg.min_texture,
+        uniqueness=cfg.uniqueness,
+        subpixel=cfg.subpixel,
+        subpixel_fit=cfg.subpixel_fit,
+        texture_image=ctmpl,
+        uniqueness_span=cfg.uniqueness_span,
+        reject_cut_edge=cfg.reject_cut_edge,
+        low_texture_uniqueness=cfg.low_texture_uniqueness,
+    )
+
+
 def _fine_level(
     tmpl: Image,
     srch: Image,
@@ -443,25 +475,7 @@ def _stereo_levels(
         tmpl, srch, ctmpl, csrch = right, left, cr, cl
         placement = "epipolar_right"
 
-    coarse = match_grid(
-        _sad_image(ctmpl, cfg),
-        _sad_image(csrch, cfg),
-        cols=cfg.coarse_cols,
-        rows=cfg.coarse_rows,
-        block=cfg.coarse_block,
-        search_w=cfg.coarse_search_w,
-        search_h=cfg.coarse_search_h,
-        placement=placement,
-        centres=None,
-        min_texture=cfg.min_texture,
-        uniqueness=cfg.uniqueness,
-        subpixel=cfg.subpixel,
-        subpixel_fit=cfg.subpixel_fit,
-        texture_image=ctmpl,
-        uniqueness_span=cfg.uniqueness_span,
-        reject_cut_edge=cfg.reject_cut_edge,
-        low_texture_uniqueness=cfg.low_texture_uniqueness,
-    )
+    coarse = _coarse_level(ctmpl, csrch, cfg, placement, None, cfg.coarse_search_h)
     centres = _coarse_centres(
         (tmpl.shape[0], tmpl.shape[1]), (ctmpl.shape[0], ctmpl.shape[1]), cfg, coarse
     )
@@ -660,25 +674,7 @@ def _dy_pass(
     dx_lo = -(cnx - 1) if reference == "left" else 0
     coarse_centres = np.zeros((cfg.coarse_rows, cfg.coarse_cols, 2), np.int64)
     coarse_centres[...] = (dx_lo + cnx // 2, clo + cny // 2)
-    coarse = match_grid(
-        _sad_image(ctmpl, cfg),
-        _sad_image(csrch, cfg),
-        cols=cfg.coarse_cols,
-        rows=cfg.coarse_rows,
-        block=cfg.coarse_block,
-        search_w=cfg.coarse_search_w,
-        search_h=cfg.coarse_block + cny - 1,
-        placement="centred",
-        centres=coarse_centres,
-        min_texture=cfg.min_texture,
-        uniqueness=cfg.uniqueness,
-        subpixel=cfg.subpixel,
-        subpixel_fit=cfg.subpixel_fit,
-        texture_image=ctmpl,
-        uniqueness_span=cfg.uniqueness_span,
-        reject_cut_edge=cfg.reject_cut_edge,
-        low_texture_uniqueness=cfg.low_texture_uniqueness,
-    )
+    coarse = _coarse_level(ctmpl, csrch, cfg, "centred", coarse_centres, cfg.coarse_block + cny - 1)
     ny = hi - lo + 1
     centres = np.zeros((cfg.fine_rows, cfg.fine_cols, 2), np.int64)
     searched = np.zeros(todo.shape, np.bool_)
