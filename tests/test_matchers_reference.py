@@ -647,11 +647,9 @@ def _periodic_strip_pair() -> tuple[Image, Image]:
     return left, right
 
 
-def test_the_rematch_recovers_a_periodic_strip_and_equals_reference() -> None:
-    """Without the re-match the left cells of columns 6..11 take a repeat 40 px or more off
-    and fail the left-right check; with it they are valid at dx -12, and the reference agrees
-    bit for bit either way."""
-    left, right = _periodic_strip_pair()
+def _left_without_and_with_rematch(left: Image, right: Image) -> tuple[Any, Any]:
+    """The native left result with the re-match off and on, each after checking both
+    directions against the reference bit for bit."""
     got = {}
     for rematch in (False, True):
         both = ss.StereoMatcher(ss.StereoConfig(rematch=rematch)).match_both(left, right)
@@ -659,7 +657,15 @@ def test_the_rematch_recovers_a_periodic_strip_and_equals_reference() -> None:
         assert_stereo(both.left, want_l, "left")
         assert_stereo(both.right, want_r, "right")
         got[rematch] = both.left
-    off, on = got[False], got[True]
+    return got[False], got[True]
+
+
+def test_the_rematch_recovers_a_periodic_strip_and_equals_reference() -> None:
+    """Without the re-match the left cells of columns 6..11 take a repeat 40 px or more off
+    and fail the left-right check; with it they are valid at dx -12, and the reference agrees
+    bit for bit either way."""
+    left, right = _periodic_strip_pair()
+    off, on = _left_without_and_with_rematch(left, right)
     inner = (slice(None), slice(6, 12))
     assert np.all(np.asarray(off.reason)[inner] == ref.REASON_LR_INCONSISTENT)
     assert np.all(np.asarray(off.dx)[inner] <= -52)
@@ -691,14 +697,7 @@ def test_the_dy_bounded_pass_recovers_a_patch_with_no_valid_neighbour() -> None:
     them. With the re-match every cell is valid at dx -12, dy 0; the reference agrees bit for
     bit either way."""
     left, right = _diagonal_print_pair()
-    got = {}
-    for rematch in (False, True):
-        both = ss.StereoMatcher(ss.StereoConfig(rematch=rematch)).match_both(left, right)
-        want_l, want_r = ref.stereo_match_both(left, right, ref.RefStereoConfig(rematch=rematch))
-        assert_stereo(both.left, want_l, "left")
-        assert_stereo(both.right, want_r, "right")
-        got[rematch] = both.left
-    off, on = got[False], got[True]
+    off, on = _left_without_and_with_rematch(left, right)
     patch = (slice(2, 8), slice(4, 12))
     assert np.all(np.asarray(off.reason)[patch] == ref.REASON_LR_INCONSISTENT)
     assert np.all(np.asarray(off.dx)[patch] == -32) and np.all(np.asarray(off.dy)[patch] == -6)
