@@ -1035,6 +1035,28 @@ pub(crate) mod tests {
         ));
     }
 
+    /// The left reference's fine level of `match_both` with the paper's config, the re-match
+    /// on and off.
+    fn left_fine_with_and_without_rematch(
+        l: &[u8],
+        r: &[u8],
+        w: usize,
+        h: usize,
+    ) -> (GridMatch, GridMatch) {
+        let li = GrayImage::new("left", l, w, h).unwrap();
+        let ri = GrayImage::new("right", r, w, h).unwrap();
+        let on = StereoMatcher::new(StereoConfig::PAPER, Kernel::auto()).unwrap();
+        let off = StereoConfig {
+            rematch: false,
+            ..StereoConfig::PAPER
+        };
+        let off = StereoMatcher::new(off, Kernel::auto()).unwrap();
+        (
+            on.match_both(&li, &ri).unwrap().left.fine,
+            off.match_both(&li, &ri).unwrap().left.fine,
+        )
+    }
+
     #[test]
     fn the_rematch_recovers_cells_that_a_periodic_strip_misled() {
         // The pair at dx 12, dy 0, with a wide strip (left x 48..208, all rows) whose texture
@@ -1053,18 +1075,7 @@ pub(crate) mod tests {
                 r[y * w + x - 12] = periodic(x, y);
             }
         }
-        let li = GrayImage::new("left", &l, w, h).unwrap();
-        let ri = GrayImage::new("right", &r, w, h).unwrap();
-        let on = StereoMatcher::new(StereoConfig::PAPER, Kernel::auto()).unwrap();
-        let off = StereoConfig {
-            rematch: false,
-            ..StereoConfig::PAPER
-        };
-        let off = StereoMatcher::new(off, Kernel::auto()).unwrap();
-        let (a, b) = (
-            on.match_both(&li, &ri).unwrap().left.fine,
-            off.match_both(&li, &ri).unwrap().left.fine,
-        );
+        let (a, b) = left_fine_with_and_without_rematch(&l, &r, w, h);
         for col in 6..12 {
             for row in 0..10 {
                 let (x, y) = (a.cell(col, row), b.cell(col, row));
@@ -1118,18 +1129,7 @@ pub(crate) mod tests {
                 }
             }
         }
-        let li = GrayImage::new("left", &l, w, h).unwrap();
-        let ri = GrayImage::new("right", &r, w, h).unwrap();
-        let on = StereoMatcher::new(StereoConfig::PAPER, Kernel::auto()).unwrap();
-        let off = StereoConfig {
-            rematch: false,
-            ..StereoConfig::PAPER
-        };
-        let off = StereoMatcher::new(off, Kernel::auto()).unwrap();
-        let (a, b) = (
-            on.match_both(&li, &ri).unwrap().left.fine,
-            off.match_both(&li, &ri).unwrap().left.fine,
-        );
+        let (a, b) = left_fine_with_and_without_rematch(&l, &r, w, h);
         for col in 4..12 {
             for row in 2..8 {
                 let (x, y) = (a.cell(col, row), b.cell(col, row));
