@@ -18,6 +18,7 @@ from stereo_sketch.learn.policy_file import PolicyFile, stereo_state_space, writ
 from stereo_sketch.learn.qlearner import QLearner
 from stereo_sketch.paths import OutputPathError, output_file, output_folder
 from stereo_sketch.states import N_STATES
+from tests.hand_policies import write_stereo_policy
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -58,15 +59,7 @@ def error_line(capsys: pytest.CaptureFixture[str]) -> str:
 
 @pytest.fixture()
 def policy_path(tmp_path: Path) -> Path:
-    learner = QLearner(N_STATES, 9)
-    path = tmp_path / "policy.npz"
-    write_policy(
-        path,
-        PolicyFile.from_learner(
-            learner, state_space=stereo_state_space(), config={"max_repeats": 10}
-        ),
-    )
-    return path
+    return write_stereo_policy(tmp_path / "policy.npz", QLearner(N_STATES, 9), 10)
 
 
 # ---------------------------------------------------------------------------------- --help

@@ -12,13 +12,13 @@ from types import ModuleType
 import pytest
 
 from stereo_sketch.actions import Wheel, action_of
-from stereo_sketch.learn.policy_file import PolicyFile, stereo_state_space, write_policy
 from stereo_sketch.learn.qlearner import QLearner
 from stereo_sketch.rig import CameraConfig
 from stereo_sketch.sim.env import EnvConfig
 from stereo_sketch.sim.scenarios import load_heldout
 from stereo_sketch.states import N_STATES, Appearance, Disparity, ImageStatus, Position, Side
 from tests.experiment_scripts import EXPERIMENTS, load
+from tests.hand_policies import write_stereo_policy
 
 
 @pytest.fixture()
@@ -33,12 +33,7 @@ def policy_path(tmp_path: Path) -> Path:
     learner = QLearner(N_STATES, 9)
     learner.q[:, action_of(Wheel.FORWARD, Wheel.FORWARD)] = 0.5
     learner.q[:40, action_of(Wheel.STOP, Wheel.BACKWARD)] = 0.9
-    path = tmp_path / "policy.npz"
-    config = {"max_repeats": 20}
-    write_policy(
-        path, PolicyFile.from_learner(learner, state_space=stereo_state_space(), config=config)
-    )
-    return path
+    return write_stereo_policy(tmp_path / "policy.npz", learner, 20)
 
 
 NO_C_M = ImageStatus.seen(Appearance.NO_OCCLUSION, Position.CENTRE, Disparity.MIDDLE)

@@ -30,7 +30,7 @@ from stereo_sketch.experiments.evaluation import (
     run_episode,
     summarise,
 )
-from stereo_sketch.learn.policy_file import PolicyFile, stereo_state_space, write_policy
+from stereo_sketch.learn.policy_file import PolicyFile, write_policy
 from stereo_sketch.learn.qlearner import QLearner
 from stereo_sketch.sim.scenarios import load_heldout
 from stereo_sketch.states import (
@@ -42,6 +42,7 @@ from stereo_sketch.states import (
     Side,
     StereoState,
 )
+from tests.hand_policies import write_stereo_policy
 
 BACK_LEFT = action_of(Wheel.STOP, Wheel.BACKWARD)
 
@@ -52,14 +53,7 @@ def policy_path(tmp_path: Path) -> Path:
     learner = QLearner(N_STATES, 9)
     learner.q[:, action_of(Wheel.FORWARD, Wheel.FORWARD)] = 0.5
     learner.q[:40, BACK_LEFT] = 0.9
-    path = tmp_path / "policy.npz"
-    write_policy(
-        path,
-        PolicyFile.from_learner(
-            learner, state_space=stereo_state_space(), config={"max_repeats": 20}
-        ),
-    )
-    return path
+    return write_stereo_policy(tmp_path / "policy.npz", learner, 20)
 
 
 @pytest.mark.slow

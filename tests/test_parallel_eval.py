@@ -22,10 +22,10 @@ from stereo_sketch.experiments.evaluation import (
     make_env,
 )
 from stereo_sketch.experiments.parallel import PolicyFor, check_workers, run_episodes
-from stereo_sketch.learn.policy_file import PolicyFile, stereo_state_space, write_policy
 from stereo_sketch.learn.qlearner import QLearner
 from stereo_sketch.sim.env import EnvConfig
 from stereo_sketch.states import N_STATES
+from tests.hand_policies import write_stereo_policy
 
 
 @pytest.fixture()
@@ -34,14 +34,7 @@ def policy_path(tmp_path: Path) -> Path:
     learner = QLearner(N_STATES, 9)
     learner.q[:, action_of(Wheel.FORWARD, Wheel.FORWARD)] = 0.5
     learner.q[:40, action_of(Wheel.STOP, Wheel.BACKWARD)] = 0.9
-    path = tmp_path / "policy.npz"
-    write_policy(
-        path,
-        PolicyFile.from_learner(
-            learner, state_space=stereo_state_space(), config={"max_repeats": 10}
-        ),
-    )
-    return path
+    return write_stereo_policy(tmp_path / "policy.npz", learner, 10)
 
 
 @pytest.mark.slow

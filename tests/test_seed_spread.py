@@ -11,10 +11,10 @@ import pytest
 from stereo_sketch.actions import Wheel, action_of
 from stereo_sketch.commands.evaluate import evaluate_policy
 from stereo_sketch.experiments.evaluation import easy_starts, heldout_layouts
-from stereo_sketch.learn.policy_file import PolicyFile, stereo_state_space, write_policy
 from stereo_sketch.learn.qlearner import QLearner
 from stereo_sketch.states import N_STATES
 from tests.experiment_scripts import load
+from tests.hand_policies import write_stereo_policy
 
 seed_spread = load("seed_spread")
 
@@ -41,13 +41,7 @@ def test_within_counts_the_values_inside_the_reference_range() -> None:
 def _policy(path: Path, action: int) -> Path:
     learner = QLearner(N_STATES, 9)
     learner.q[:, action] = 1.0
-    write_policy(
-        path,
-        PolicyFile.from_learner(
-            learner, state_space=stereo_state_space(), config={"max_repeats": 20}
-        ),
-    )
-    return path
+    return write_stereo_policy(path, learner, 20)
 
 
 @pytest.mark.slow
