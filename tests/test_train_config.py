@@ -37,12 +37,15 @@ def test_flags_set_both_phases_as_before() -> None:
     assert cfg.memory_q.epsilon_decay_episodes == TrainConfig().memory_q.epsilon_decay_episodes
     assert parse(["--no-curriculum"]).curriculum is False
     assert parse(["--steps", "50"]).episodes is None
-    by_visits = parse(["--alpha-by-visits"])
-    assert by_visits.q.alpha_by_visits and by_visits.memory_q.alpha_by_visits
-    assert not TrainConfig().q.alpha_by_visits and not TrainConfig().memory_q.alpha_by_visits
-    warm = parse(["--alpha-by-visits", "--warm-visits", "2"])
+    # Steps by visits with the memory phase's warm values counted as one return: the default.
+    assert TrainConfig().q.alpha_by_visits and TrainConfig().memory_q.alpha_by_visits
+    assert TrainConfig().q.prior_visits == 0 and TrainConfig().memory_q.prior_visits == 1
+    assert parse([]) == TrainConfig()
+    plain = parse(["--no-alpha-by-visits"])
+    assert not plain.q.alpha_by_visits and not plain.memory_q.alpha_by_visits
+    warm = parse(["--warm-visits", "2"])
     assert warm.memory_q.prior_visits == 2 and warm.q.prior_visits == 0
-    assert TrainConfig().memory_q.prior_visits == 0
+    assert parse(["--warm-visits", "0"]).memory_q.prior_visits == 0
 
 
 def test_a_file_sets_values_and_flags_override_it(tmp_path: Path) -> None:

@@ -42,7 +42,7 @@ OBS_MODES = ("oracle", "vision")
 MEMORY_EPSILON_START = 0.2
 
 
-def phase_learner(epsilon_start: float, decay_episodes: int) -> QConfig:
+def phase_learner(epsilon_start: float, decay_episodes: int, prior_visits: int = 0) -> QConfig:
     """A phase's default learner: α 0.1 and γ 0.98 per primitive (semi-Markov), Sarsa(λ = 0.9)
     traces, and a capped hold renewing the context, in both phases, which differ only in how
     much and how long they explore.
@@ -52,7 +52,11 @@ def phase_learner(epsilon_start: float, decay_episodes: int) -> QConfig:
     bootstrap from situations where the same action does lead on. The traces back up what the
     episode really returned instead, and with the context renewed by a capped hold the memory
     tells "just lost the target" from "driven on blind for a hold", which getting round an
-    obstacle needs. ``trace_lambda=0`` and ``cap_renews_context=False`` give the paper's learner.
+    obstacle needs. Steps by visits (``alpha_by_visits``): a rarely taken action, backing up
+    above all, is valued at the mean of its returns rather than at a fraction of it; the memory
+    phase passes ``prior_visits=1``, so its warm values count as one return instead of being
+    replaced by the first (docs/learning.md). ``trace_lambda=0``, ``cap_renews_context=False``
+    and ``alpha_by_visits=False`` give the paper's learner.
     """
     return QConfig(
         alpha=0.1,
@@ -65,6 +69,8 @@ def phase_learner(epsilon_start: float, decay_episodes: int) -> QConfig:
         trace_lambda=0.9,
         trace="sarsa",
         cap_renews_context=True,
+        alpha_by_visits=True,
+        prior_visits=prior_visits,
     )
 
 
@@ -139,7 +145,9 @@ class TrainConfig:
     # phase starts its own schedule at 0.2 (a plain schedule of 15 000 episodes left 0.24 after
     # 3 792, and the greedy policy wandered; docs/learning.md).
     q: QConfig = field(default_factory=lambda: phase_learner(0.3, 6_000))
-    memory_q: QConfig = field(default_factory=lambda: phase_learner(MEMORY_EPSILON_START, 3_000))
+    memory_q: QConfig = field(
+        default_factory=lambda: phase_learner(MEMORY_EPSILON_START, 3_000, prior_visits=1)
+    )
     curriculum_config: CurriculumConfig = field(default_factory=CurriculumConfig)
     detection: DetectionConfig = field(default_factory=DetectionConfig)
     memory_for: str = "candidates"
@@ -292,14 +300,16 @@ FLAGS = (
     Flag(
         "--alpha-by-visits",
         _both("alpha_by_visits"),
-        "a pair's n-th update steps max(alpha, 1/n): its first returns are averaged (both phases)",
+        "a pair's n-th update steps max(alpha, 1/n): its first returns are averaged (both "
+        "phases; the default); --no-alpha-by-visits steps alpha from the first update",
         bool,
     ),
     Flag(
         "--warm-visits",
         ("memory_q.prior_visits",),
         "with --alpha-by-visits, the memory phase's warm values count as this many returns: "
-        "a pair's n-th update there steps max(alpha, 1/(n + K))",
+        "a pair's n-th update there steps max(alpha, 1/(n + K)) (default 1; 0: the first "
+        "return replaces the warm value)",
         non_negative_int,
     ),
     Flag("--gamma", _both("gamma"), "discount (both phases)", finite_float),
