@@ -108,15 +108,39 @@ impl CellBox {
         }
     }
 
-    /// Whether a carried (unseen) target with this extent counts as in view: more than
-    /// [`IN_VIEW_FRACTION`] of its width lies in the grid's columns, and it overlaps the rows.
-    /// The oracle keeps a target in view to its last pixel, but a sliver at the edge shows no
-    /// target cells, and a carried extent is only as good as the odometry that moves it.
+    /// Whether a carried (unseen) target with this extent counts as in view, where it is not a
+    /// projection of a point on the floor (without the rig or the turn; with them,
+    /// [`Self::reaches_into`]): more than [`IN_VIEW_FRACTION`] of its width lies in the grid's
+    /// columns, and it overlaps the rows. Such an extent is only the last one seen moved by the
+    /// turn, so a sliver of it at the edge says little.
     pub fn in_view(&self, cols: usize, rows: usize) -> bool {
         let inside = (self.x1.min(cols as f64) - self.x0.max(0.0)).max(0.0);
         inside > IN_VIEW_FRACTION * self.width() && self.y1 > 0.0 && self.y0 < rows as f64
     }
+
+    /// Whether a carried target's projection ([`crate::rig`]: its silhouette's first and last
+    /// column over its rows) reaches into the image that `grid` tiles, `image_width` px wide:
+    /// more than [`IN_VIEW_MIN_PX`] of its columns lie in the image, and it overlaps the image's
+    /// rows. This is the oracle's definition (a target is lost when no pixel of its projection
+    /// is in the image), on the oracle's sampling.
+    pub fn reaches_into(&self, grid: &Grid, image_width: usize) -> bool {
+        let (b, mx, my) = (
+            grid.block as f64,
+            grid.margin_x as f64,
+            grid.margin_y as f64,
+        );
+        let (x0, x1) = (mx + self.x0 * b, mx + self.x1 * b);
+        let inside = x1.min(image_width as f64) - x0.max(0.0);
+        let height = (grid.rows * grid.block) as f64 + 2.0 * my;
+        inside > IN_VIEW_MIN_PX && my + self.y1 * b > 0.0 && my + self.y0 * b < height
+    }
 }
+
+/// How many pixel columns of a carried target's projection must lie in the image for it to
+/// count as in view ([`CellBox::reaches_into`]): the oracle samples every 4th column from the
+/// 3rd (pixel centres 2.5, 6.5, …, 254.5), so a projection reaching less than 1.5–2.5 px into
+/// the image has no sample in it and the oracle calls the target lost.
+pub const IN_VIEW_MIN_PX: f64 = 2.0;
 
 /// The share of a carried target's width that must lie in the image for it to count as in view
 /// ([`CellBox::in_view`]): 0.25, 0.35 and 0.4 measured the same on the accuracy bench (whole
@@ -143,6 +167,27 @@ mod tests {
         assert!(b.shifted(16.9, 0.0).in_view(16, 10));
         assert!(!b.shifted(17.0, 0.0).in_view(16, 10));
         assert!(!b.shifted(2.0, 8.0).in_view(16, 10), "below the rows");
+    }
+
+    #[test]
+    fn a_projection_is_in_view_while_it_reaches_into_the_image() {
+        // A 3-cell box beside the right edge of a 256-px image tiled with margins: in view
+        // from 2 px inside (the oracle's sampling), whatever the share of its width.
+        let g = Grid {
+            margin_x: 8,
+            margin_y: 40,
+            ..grid()
+        };
+        let at = |left_px: f64| CellBox::from_pixels(&g, left_px, 40.0, left_px + 48.0, 200.0);
+        assert!(at(253.0).reaches_into(&g, 256), "3 px in");
+        assert!(!at(254.5).reaches_into(&g, 256), "1.5 px in");
+        assert!(!at(256.0).reaches_into(&g, 256));
+        assert!(at(-45.0).reaches_into(&g, 256), "3 px in on the left");
+        assert!(!at(-47.0).reaches_into(&g, 256));
+        // Its rows must overlap the image's (the grid's and its margins).
+        let high = CellBox::from_pixels(&g, 100.0, -60.0, 140.0, -1.0);
+        assert!(!high.reaches_into(&g, 256));
+        assert!(CellBox::from_pixels(&g, 100.0, -60.0, 140.0, 1.0).reaches_into(&g, 256));
     }
 
     #[test]

@@ -57,6 +57,71 @@ fn camera_yz(r: &Rig, ahead: f64, below: f64) -> (f64, f64) {
     (ahead * c + below * s, below * c - ahead * s)
 }
 
+/// The lean of an upright target's outline in the tilted cameras, over the rows it covers in
+/// the image: vertical lines meet at the row `v` below the image ([`Rig::vanishing_row_px`]),
+/// so a point of an upright edge at column `u` in row `y_c` lies at `cx + (u − cx)·(v − y)/(v −
+/// y_c)` in row `y`; beside the optical axis the top leans outward and the bottom inward. The
+/// oracle's span of the target is the first and last column over all its rows in the image:
+/// at the image's side (30°) the silhouette's hull is 10–15 px wider than its centre row's
+/// columns (paper-00: 229–298 px against 237–288), so a target that re-enters the image shows
+/// its top or bottom corner first.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Lean {
+    /// Principal point column and the vanishing row (cells); `None` without tilt.
+    cx: f64,
+    v: Option<f64>,
+    /// The factors `(v − y)/(v − y_c)` at the top and bottom rows in the image.
+    top: f64,
+    bottom: f64,
+}
+
+impl Lean {
+    /// The lean between rows `y0` and `y1` (cells; clipped to the image's rows) of an outline
+    /// whose columns are given at row `centre` (cells).
+    pub fn new(r: &Rig, g: &Grid, y0: f64, y1: f64, centre: f64) -> Self {
+        let b = g.block as f64;
+        let cx = (r.centre_x_px - g.margin_x as f64) / b;
+        let v = r.vanishing_row_px().map(|v| (v - g.margin_y as f64) / b);
+        // The image's rows in cells: the grid's rows and its margins.
+        let (lo, hi) = (
+            -(g.margin_y as f64) / b,
+            (g.rows * g.block + g.margin_y) as f64 / b,
+        );
+        let (a, z) = (y0.max(lo), y1.min(hi));
+        let (top, bottom) = match v {
+            Some(v) if a < z && v > z && v > centre => {
+                ((v - a) / (v - centre), (v - z) / (v - centre))
+            }
+            _ => (1.0, 1.0),
+        };
+        Self { cx, v, top, bottom }
+    }
+
+    /// The first and last column over the rows of an upright outline whose edges lie at
+    /// columns `x0`, `x1` in the centre row.
+    pub fn hull(&self, x0: f64, x1: f64) -> [f64; 2] {
+        let at = |x: f64, k: f64| self.cx + (x - self.cx) * k;
+        [
+            at(x0, self.top).min(at(x0, self.bottom)),
+            at(x1, self.top).max(at(x1, self.bottom)),
+        ]
+    }
+
+    /// The inverse of [`Self::hull`]: the centre row's edges of an outline whose first and last
+    /// column over its rows are `x0`, `x1`.
+    pub fn upright(&self, x0: f64, x1: f64) -> [f64; 2] {
+        if self.v.is_none() {
+            return [x0, x1];
+        }
+        // Right of the principal point the first column is the bottom's, the last the top's
+        // (the factors are positive, the top's at least 1 and the bottom's at most 1).
+        let back = |x: f64, k: f64| self.cx + (x - self.cx) / k;
+        let first = if x0 >= self.cx { self.bottom } else { self.top };
+        let last = if x1 >= self.cx { self.top } else { self.bottom };
+        [back(x0, first), back(x1, last)]
+    }
+}
+
 impl FloorPoint {
     /// The point of a target seen (or predicted) at `extent` with disparity `d`: its centre
     /// column and row give the ray, the disparity the depth `Z = f·B/d` along the optical axis.
@@ -70,17 +135,19 @@ impl FloorPoint {
         let z_cam = f * r.baseline_m / d;
         let xn = |x: f64| (g.margin_x as f64 + x * b - r.centre_x_px) / f;
         let yn = |y: f64| (g.margin_y as f64 + y * b - r.centre_y_px) / f;
-        let (cx, cy) = extent.centre();
+        let (_, cy) = extent.centre();
+        // The extent's columns are the silhouette's first and last over its rows in the image
+        // (as [`Self::projected`] gives them): its edges at the centre row lie inward of them
+        // where the tilted cameras lean the pole.
+        let [x0, x1] = Lean::new(r, g, extent.y0, extent.y1, cy).upright(extent.x0, extent.x1);
+        let cx = 0.5 * (x0 + x1);
         let ahead = z_cam * (c - yn(cy) * s);
         // The rays through the top and bottom rows meet the target's upright axis `ahead` away.
         let below = |y: f64| ahead * (s + yn(y) * c) / (c - yn(y) * s).max(1e-3);
         Some(Self {
             x: xn(cx) * z_cam,
             z: ahead,
-            edges: [
-                [xn(extent.x0) * z_cam, ahead],
-                [xn(extent.x1) * z_cam, ahead],
-            ],
+            edges: [[xn(x0) * z_cam, ahead], [xn(x1) * z_cam, ahead]],
             top: below(extent.y0),
             centre: z_cam * (s + yn(cy) * c),
             bottom: below(extent.y1),
@@ -131,7 +198,9 @@ impl FloorPoint {
     /// Its extent (cells) and disparity (px) in the image, while it lies in front of the camera
     /// (within [`FRONT_RAD`] of the heading): the exact projection of its width, and of its rows
     /// at its depth within the field of view (beside the image, at its range's depth at the
-    /// image's edge). Beyond, `None`.
+    /// image's edge); its columns are the silhouette's first and last over the rows it covers in
+    /// the image, which the tilted cameras lean ([`Lean`]), as the oracle's span of the target's
+    /// projection. Beyond, `None`.
     pub fn projected(&self, r: &Rig, g: &Grid) -> Option<(CellBox, f64)> {
         if self.z <= 0.0 || self.bearing().abs() >= FRONT_RAD {
             return None;
@@ -155,12 +224,13 @@ impl FloorPoint {
             let (zc, yc) = camera_yz(r, ahead, below);
             (r.centre_y_px + f * yc / zc.max(1e-3) - g.margin_y as f64) / b
         };
-        let e = CellBox {
-            x0: column(self.edges[0])?,
-            y0: row(self.top),
-            x1: column(self.edges[1])?,
-            y1: row(self.bottom),
-        };
+        let (y0, y1) = (row(self.top), row(self.bottom));
+        // The row of the edges' columns: the centre's (the edges stand at its depth).
+        let (_, yc) = camera_yz(r, self.z, self.centre);
+        let centre_row = (r.centre_y_px + f * yc / z_cam - g.margin_y as f64) / b;
+        let [x0, x1] = Lean::new(r, g, y0, y1, centre_row)
+            .hull(column(self.edges[0])?, column(self.edges[1])?);
+        let e = CellBox { x0, y0, x1, y1 };
         e.is_valid().then(|| (e, f * r.baseline_m / z_cam))
     }
 
@@ -282,5 +352,53 @@ mod tests {
                 "{b:?} {e:?}"
             );
         }
+    }
+
+    #[test]
+    fn a_point_at_the_images_side_spans_the_silhouette_its_lean_gives_it() {
+        // A pole 0.24 m wide, 1.15 m tall on the floor (its top 0.5 m above the cameras, its
+        // bottom 0.55 m below), 2 m away at 28° to the right of the tilted cameras: its outline
+        // leans outward at the top and inward at the bottom, so its first and last column over
+        // its rows lie ~5 px outside its centre row's (the oracle's span is over all rows).
+        let r = Rig::paper();
+        let g = Grid {
+            margin_y: 40,
+            ..grid()
+        };
+        let (s, c) = r.tilt_rad.sin_cos();
+        let column = |x: f64, z: f64, below: f64| {
+            (r.centre_x_px + r.focal_px * x / (z * c + below * s)) / g.block as f64
+        };
+        let (range, bearing, hw) = (2.0, 28f64.to_radians(), 0.12);
+        let (x, z) = (range * bearing.sin(), range * bearing.cos());
+        // The edges across the ray, as a round pole's silhouette.
+        let edges = [
+            [x - hw * z / range, z + hw * x / range],
+            [x + hw * z / range, z - hw * x / range],
+        ];
+        let p = FloorPoint {
+            x,
+            z,
+            edges,
+            top: -0.5,
+            centre: 0.0,
+            bottom: 0.55,
+            sd: 0.01,
+        };
+        let (e, _) = p.projected(&r, &g).unwrap();
+        let cols = |[ex, ez]: [f64; 2]| [column(ex, ez, -0.5), column(ex, ez, 0.55)];
+        let [l, rr] = [cols(edges[0]), cols(edges[1])];
+        let (first, last) = (l[0].min(l[1]), rr[0].max(rr[1]));
+        assert!((e.x0 - first).abs() < 0.03, "{} {first}", e.x0);
+        assert!((e.x1 - last).abs() < 0.03, "{} {last}", e.x1);
+        // The centre row's columns are well inside.
+        let (mid0, mid1) = (
+            column(edges[0][0], edges[0][1], 0.0),
+            column(edges[1][0], edges[1][1], 0.0),
+        );
+        assert!(
+            mid0 - e.x0 > 0.25 && e.x1 - mid1 > 0.25,
+            "{e:?} {mid0} {mid1}"
+        );
     }
 }

@@ -79,9 +79,19 @@ impl RegionTracker {
             TrackState::Occluded(k) => k + 1,
             _ => 1,
         };
+        // Carried on the floor, the target is where its point projects, and in view while that
+        // projection reaches into the image (the oracle's definition); beside or behind the
+        // camera it is out of view.
+        let (pred, out_of_view) = match self.floor_view(input, floor) {
+            Some(Some((extent, _))) => (
+                Prediction { extent, ..pred },
+                !extent.reaches_into(&input.grid, input.image_width),
+            ),
+            Some(None) => (pred, true),
+            None => (pred, !pred.extent.in_view(input.grid.cols, input.grid.rows)),
+        };
         let (cx, cy) = pred.extent.centre();
         let cols = input.grid.cols as f64;
-        let out_of_view = !pred.extent.in_view(input.grid.cols, input.grid.rows);
         // Lost in view only after too many frames with no sight of it at all (see
         // `RegionTracker::unseen`): a target seen in part by its pixels stays tracked.
         let unseen = match self.state {
@@ -196,7 +206,10 @@ impl RegionTracker {
                 && self.looks_like_target(input, &cells, b, d)
                 && self.at_floor_depth(floor, disparity_px, d)
         });
-        let in_view = e.in_view(input.grid.cols, input.grid.rows);
+        let in_view = match floor {
+            Some(_) => e.reaches_into(&input.grid, input.image_width),
+            None => e.in_view(input.grid.cols, input.grid.rows),
+        };
         if found.is_none() && in_view && !self.lost_in_view {
             // Back in view but hidden: carried as completely occluded again.
             let (cx, cy) = e.centre();
@@ -244,6 +257,18 @@ impl RegionTracker {
             ..model
         };
         self.finish_visible(input, frame, cells, obs, Some(old), true)
+    }
+
+    /// The projection of a carried floor point (`Some(None)` beside or behind the camera), or
+    /// `None` without a point or the rig.
+    #[allow(clippy::option_option)]
+    fn floor_view(
+        &self,
+        input: &TrackInput<'_>,
+        floor: Option<FloorPoint>,
+    ) -> Option<Option<(CellBox, f64)>> {
+        let (p, r) = (floor?, self.config.rig?);
+        Some(p.projected(&r, &input.grid))
     }
 
     /// Whether a region found at disparity `d` stands as deep as the carried floor point

@@ -1,0 +1,51 @@
+"""A carried target at the image's edge, on rendered scenes (issue 14): the vision says it is in
+view while the projection of its point on the floor reaches into the image, as the oracle calls
+a target lost only when no pixel of its projection is in the image."""
+
+from __future__ import annotations
+
+import pytest
+
+from stereo_sketch.experiments.evaluation import heldout_layouts
+from stereo_sketch.sim.env import EnvConfig, StereoSketchEnv
+from stereo_sketch.states import StereoState
+
+
+def statuses(layout_index: int, actions: list[int]) -> list[tuple[StereoState, StereoState]]:
+    """(oracle, vision) statuses after every primitive on the held-out paper layout
+    ``layout_index``, reset as the benches reset it (its index as the seed)."""
+    cfg = EnvConfig()
+    layout = heldout_layouts("paper", layout_index + 1, cfg)[layout_index]
+    env = StereoSketchEnv(obs_mode="vision", config=cfg)
+    env.reset(seed=layout_index, options={"layout": layout})
+    frames = []
+    for a in actions:
+        _, _, terminated, truncated, info = env.step(a)
+        assert not (terminated or truncated), info["hit"]
+        frames.append((info["state"], info["vision_state"]))
+    return frames
+
+
+# A spin to the left until the target has left both images on the right, back to the right
+# until it has left them on the left, and to the left again: it crosses each image's edge four
+# times, hidden behind the box in front of it (the oracle: completely or partly occluded).
+SPINS = [6] * 5 + [2] * 11 + [6] * 6
+
+
+@pytest.mark.parametrize("layout_index", [0, 12, 17, 18])
+def test_a_carried_target_is_in_view_while_its_projection_reaches_into_the_image(
+    layout_index: int,
+) -> None:
+    # On e0773f3 these layouts had 2-4 frames each where the true projection reached into the
+    # image and the vision said lost (paper-00 after 12 primitives: the right image's target
+    # over columns -61..10, the carried box -55..1): the carried box was the centre row's
+    # columns (the tilted cameras lean the outline: at the image's side its top and bottom
+    # corners lie 5-7 px outside them) and counted in view only with a quarter of its width
+    # inside.
+    wrong = [
+        (k, side, getattr(truth, side).short, getattr(seen, side).short)
+        for k, (truth, seen) in enumerate(statuses(layout_index, SPINS))
+        for side in ("left", "right")
+        if (getattr(truth, side).lost is None) != (getattr(seen, side).lost is None)
+    ]
+    assert wrong == []
