@@ -243,6 +243,9 @@ pub struct OcclusionResult {
     pub position_fraction: f64,
     /// The target's disparity in fine pixels (as given): compare with `far_max_px` / `near_min_px`.
     pub disparity_px: f64,
+    /// The visible target's columns `[first, last)` (cells) measured at pixel resolution, as
+    /// given ([`OcclusionInput::visible_columns`]).
+    pub visible_columns: Option<(f64, f64)>,
 }
 
 fn check_len(what: &str, len: usize, cells: usize) -> Result<()> {
@@ -432,6 +435,7 @@ pub fn judge(config: &OcclusionConfig, input: &OcclusionInput<'_>) -> Result<Occ
         centre_column_px: grid.margin_x as f64 + position * grid.block as f64,
         position_fraction: 0.0,
         disparity_px: input.target_disparity_px,
+        visible_columns: input.visible_columns,
     };
     out.position_fraction = out.centre_column_px / input.image_width as f64;
     // The extent's horizontal offset at row centre y: 0 without a vanishing point, else the lean

@@ -52,6 +52,7 @@ mod tests {
             centre_column_px: 20.0,
             position_fraction: 0.1,
             disparity_px: 27.0,
+            visible_columns: None,
         }
     }
 

@@ -241,6 +241,7 @@ impl RegionTracker {
             history,
             velocity,
             floor: None,
+            sighted: None,
         };
         frame.state = TrackState::Visible;
         self.fill_frame(input, &mut frame, &model);

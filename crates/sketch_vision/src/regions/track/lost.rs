@@ -42,6 +42,7 @@ impl RegionTracker {
             history: VecDeque::new(),
             velocity: [0.0; 3],
             floor: None,
+            sighted: None,
         };
         frame.prediction = Some(pred);
         let floor = self
@@ -123,6 +124,7 @@ impl RegionTracker {
             history,
             velocity: Self::own(input, pred.velocity),
             floor,
+            sighted: None,
         };
         frame.target_clusters.clear();
         // Judged on the carried extent, with the last appearance kept where the judgment finds
@@ -259,6 +261,55 @@ impl RegionTracker {
         self.finish_visible(input, frame, cells, obs, Some(old), true)
     }
 
+    /// The extent a floor point is made from when a visible target goes out of sight: the last
+    /// extent, with the columns the judgment measured its visible part over at pixel
+    /// resolution where it measured them, widened to the target's own width at its depth
+    /// (learned when it was chosen, [`super::signature`]) on the side where the rest of it may
+    /// be out of sight: the image's edge, else the side of the centre with more hidden cells,
+    /// else both sides. (Not the appearance's side: a low occluder hiding the target's bottom
+    /// is named by the way it extends, not by where the target's columns are hidden.)
+    /// The cell box loses the target's outline cells and lags it at the edge (paper-10 turning
+    /// left: one cell, 16 px, of a target 57 px wide, its centre 22 px off), and a floor point
+    /// made from it carries the error through every turn.
+    pub(super) fn sighted(&self, input: &TrackInput<'_>, old: &Model) -> CellBox {
+        let e = old.extent;
+        let Some(((mut a, mut z), [hidden_left, hidden_right])) = old.sighted else {
+            return e;
+        };
+        let g = input.grid;
+        let b = g.block as f64;
+        let (width_m, r) = match (self.signature.and_then(|s| s.width_m), self.config.rig) {
+            (Some(w), Some(r)) if old.disparity_px.is_finite() && old.disparity_px > 0.0 => (w, r),
+            _ => return CellBox { x0: a, x1: z, ..e },
+        };
+        // Its width in the image at its depth and bearing: a round pole's silhouette spans
+        // `f·w / (Z·cos θ)` px at depth `Z` along the axis and bearing `θ` (1.08 times its
+        // width on the axis at 22°).
+        let z_cam = r.focal_px * r.baseline_m / old.disparity_px;
+        let tan = (g.margin_x as f64 + 0.5 * (a + z) * b - r.centre_x_px) / r.focal_px;
+        let short = width_m * r.focal_px * tan.hypot(1.0) / z_cam / b - (z - a);
+        if short > 0.0 {
+            // The image's first and last column in cells, with a tenth of a cell of slack.
+            let (first, last) = (
+                -(g.margin_x as f64) / b + 0.1,
+                (input.image_width - g.margin_x) as f64 / b - 0.1,
+            );
+            let (left, right) = if a <= first {
+                (short, 0.0)
+            } else if z >= last {
+                (0.0, short)
+            } else if hidden_left > hidden_right {
+                (short, 0.0)
+            } else if hidden_right > hidden_left {
+                (0.0, short)
+            } else {
+                (0.5 * short, 0.5 * short)
+            };
+            (a, z) = (a - left, z + right);
+        }
+        CellBox { x0: a, x1: z, ..e }
+    }
+
     /// The projection of a carried floor point (`Some(None)` beside or behind the camera), or
     /// `None` without a point or the rig.
     #[allow(clippy::option_option)]
@@ -311,7 +362,7 @@ impl RegionTracker {
         let g = input.grid;
         let p = match old.floor {
             Some(p) => p,
-            None => FloorPoint::from_extent(&r, &g, old.extent, old.disparity_px)?,
+            None => FloorPoint::from_extent(&r, &g, self.sighted(input, old), old.disparity_px)?,
         };
         let turn = (ego * g.block as f64 / r.focal_px).atan();
         Some(p.moved(input.ego_step_m.unwrap_or([0.0, 0.0]), turn))

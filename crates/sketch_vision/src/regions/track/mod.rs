@@ -112,6 +112,10 @@ struct Model {
     /// columns cannot hold a target beside or behind the robot. `None` while visible or
     /// hidden, and without the rig or the turn.
     floor: Option<FloorPoint>,
+    /// While visible: the columns (cells) the judgment measured its visible part over at pixel
+    /// resolution, and its hidden cells left and right of its centre; a floor point made when it
+    /// goes out of sight starts from them ([`RegionTracker::sighted`]), not from the cell box.
+    sighted: Option<((f64, f64), [f64; 2])>,
 }
 
 /// The region tracker of one camera.
@@ -395,7 +399,13 @@ impl RegionTracker {
                 frame.occlusion = Some(occlusion);
             }
         }
-        if let Some(model) = model {
+        if let Some(mut model) = model {
+            model.sighted = match (frame.state, &frame.occlusion) {
+                (TrackState::Visible, Some(o)) => o
+                    .visible_columns
+                    .map(|c| (c, [o.hidden_left, o.hidden_right])),
+                _ => None,
+            };
             self.model = Some(model);
         }
         if let Some(lost_in_view) = lost_in_view {
