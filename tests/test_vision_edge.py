@@ -37,13 +37,14 @@ def test_a_carried_target_is_in_view_while_its_projection_reaches_into_the_image
     layout_index: int,
 ) -> None:
     # On e0773f3 these layouts had 1-5 frames each where the true projection reached into the
-    # image and the vision said lost (or the reverse) (paper-00 after 12 primitives: the right image's target
-    # over columns -61..10, the carried box -55..1): the carried box was the centre row's
-    # columns (the tilted cameras lean the outline: at the image's side its top and bottom
-    # corners lie 5-7 px outside them) and counted in view only with a quarter of its width
-    # inside. Paper-03 needs the floor point made from the judgment's measured columns and the
-    # target's own width (the cell box there was 45 px of its 57, 5 px off): with the box alone
-    # the left image said in view for a projection starting 1 px past the image's edge.
+    # image and the vision said lost, or the reverse (paper-00 after 12 primitives: the right
+    # image's target over columns -61..10, the carried box -55..1): the carried box was the
+    # centre row's columns (the tilted cameras lean the outline: at the image's side its top
+    # and bottom corners lie 5-7 px outside them) and counted in view only with a quarter of
+    # its width inside. Paper-03 needs the floor point made from the judgment's measured
+    # columns and the target's own width (the cell box there was 45 px of its 57, 5 px off):
+    # with the box alone the left image said in view for a projection starting 1 px past the
+    # image's edge.
     wrong = [
         (k, side, getattr(truth, side).short, getattr(seen, side).short)
         for k, (truth, seen) in enumerate(statuses(layout_index, SPINS))

@@ -39,9 +39,12 @@
 //! `extent` (step 4), `occlusion_input` (what step 5 is given), `lost` (a hidden or lost
 //! target), `floor` (its point on the floor), `signature` (its appearance, for a take-back).
 //!
-//! The target is **lost** into the left or the right when no target cell is found and the
-//! predicted extent is out of view ([`CellBox::in_view`]: no more than a quarter of it in the
-//! grid), or when it stayed completely occluded for more than `max_occluded_frames` frames
+//! The target is **lost** into the left or the right when no target cell is found and it is out
+//! of view — carried on the floor (below), when its point's projection reaches no more than
+//! 2 px into the image ([`CellBox::reaches_into`]; the projection is the silhouette's first and
+//! last column over the rows it covers in the image, which the tilted cameras lean: the
+//! oracle's definition on the oracle's sampling); without the rig or the turn, when no more
+//! than a quarter of the predicted extent is in the grid ([`CellBox::in_view`]) — or when it stayed completely occluded for more than `max_occluded_frames` frames
 //! with no sight of it (no cell, and no part of it in the judgment's pixels: a target whose
 //! cells all fail at an occluder's edge is still in view); the side is the half of the image
 //! that holds the predicted centre. (A target cut by the image edge stays visible, as in Python's oracle, which calls a
@@ -49,7 +52,9 @@
 //! frame, at its last extent moved into the image on the side it was lost to. With the rig and
 //! the turn known, a hidden or lost target is a still **point on the floor** (`floor`: its place
 //! in the camera's level frame, its edges and rows, and the uncertainty the odometry's drift
-//! adds), moved each frame by the camera's step ([`TrackInput::ego_step_m`]) and turn through any
+//! adds; made, when a visible target goes out of sight, from the columns the judgment measured
+//! at pixel resolution, widened to the target's own width at its depth and bearing where part
+//! of it may be out of sight), moved each frame by the camera's step ([`TrackInput::ego_step_m`]) and turn through any
 //! number of revolutions and projected back into the image while in front: the lost side is the
 //! side its `x` points to, the side towards which the shorter turn brings the target back (the
 //! oracle's rule, which flips once the target passes behind the robot; a target passed while
