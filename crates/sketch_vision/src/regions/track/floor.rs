@@ -62,7 +62,7 @@ fn camera_yz(r: &Rig, ahead: f64, below: f64) -> (f64, f64) {
 /// so a point of an upright edge at column `u` in row `y_c` lies at `cx + (u − cx)·(v − y)/(v −
 /// y_c)` in row `y`; beside the optical axis the top leans outward and the bottom inward. The
 /// oracle's span of the target is the first and last column over all its rows in the image:
-/// at the image's side (30°) the silhouette's hull is 10–15 px wider than its centre row's
+/// at the image's side (30°) the silhouette's hull is 13–18 px wider than its centre row's
 /// columns (paper-00: 229–298 px against 237–288), so a target that re-enters the image shows
 /// its top or bottom corner first.
 #[derive(Debug, Clone, Copy)]

@@ -269,7 +269,7 @@ impl RegionTracker {
     /// else both sides. (Not the appearance's side: a low occluder hiding the target's bottom
     /// is named by the way it extends, not by where the target's columns are hidden.)
     /// The cell box loses the target's outline cells and lags it at the edge (paper-10 turning
-    /// left: one cell, 16 px, of a target 57 px wide, its centre 22 px off), and a floor point
+    /// right: one cell, 16 px, of a target 57 px wide, its centre 6 px off), and a floor point
     /// made from it carries the error through every turn.
     pub(super) fn sighted(&self, input: &TrackInput<'_>, old: &Model) -> CellBox {
         let e = old.extent;
