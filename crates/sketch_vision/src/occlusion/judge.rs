@@ -246,6 +246,9 @@ pub struct OcclusionResult {
     /// The visible target's columns `[first, last)` (cells) measured at pixel resolution, as
     /// given ([`OcclusionInput::visible_columns`]).
     pub visible_columns: Option<(f64, f64)>,
+    /// The target lies in the band without stereo partners with no evidence either way there,
+    /// so it was called not occluded ([`crate::occlusion::band`]).
+    pub plain_in_band: bool,
 }
 
 fn check_len(what: &str, len: usize, cells: usize) -> Result<()> {
@@ -436,6 +439,7 @@ pub fn judge(config: &OcclusionConfig, input: &OcclusionInput<'_>) -> Result<Occ
         position_fraction: 0.0,
         disparity_px: input.target_disparity_px,
         visible_columns: input.visible_columns,
+        plain_in_band: false,
     };
     out.position_fraction = out.centre_column_px / input.image_width as f64;
     // The extent's horizontal offset at row centre y: 0 without a vanishing point, else the lean
@@ -547,6 +551,7 @@ pub fn judge(config: &OcclusionConfig, input: &OcclusionInput<'_>) -> Result<Occ
         && in_plain_view_in_band(input, &f)
     {
         out.appearance = Appearance::NoOcclusion;
+        out.plain_in_band = true;
     }
     Ok(out)
 }

@@ -53,6 +53,7 @@ mod tests {
             position_fraction: 0.1,
             disparity_px: 27.0,
             visible_columns: None,
+            plain_in_band: false,
         }
     }
 

@@ -389,6 +389,16 @@ impl RegionTracker {
             // next to one): the paper's judgment has no evidence of an occlusion, so a target
             // seen in the last frame keeps its appearance (its cells were lost to a coarse grid
             // at the image's edge, or to a thin visible sliver).
+            // Carried hidden into the band without stereo partners, with no evidence either way
+            // there: it stays hidden (the band's "no evidence is no occlusion" is for a target
+            // that comes back into view there, not for one carried behind an occluder: paper-09
+            // read not occluded behind its box at the right image's edge, a limit cycle).
+            if ask.as_ref().is_some_and(|a| a.carried)
+                && occlusion.plain_in_band
+                && self.last_appearance == Some(Appearance::CompletelyOccluded)
+            {
+                occlusion.appearance = Appearance::CompletelyOccluded;
+            }
             if let (true, Appearance::CompletelyOccluded, Some(last)) = (
                 ask.is_some_and(|a| a.carried),
                 occlusion.appearance,
