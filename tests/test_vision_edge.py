@@ -8,7 +8,7 @@ import pytest
 
 from stereo_sketch.experiments.evaluation import heldout_layouts
 from stereo_sketch.sim.env import EnvConfig, StereoSketchEnv
-from stereo_sketch.states import StereoState
+from stereo_sketch.states import Appearance, StereoState
 
 
 def statuses(layout_index: int, actions: list[int]) -> list[tuple[StereoState, StereoState]]:
@@ -52,3 +52,18 @@ def test_a_carried_target_is_in_view_while_its_projection_reaches_into_the_image
         if (getattr(truth, side).lost is None) != (getattr(seen, side).lost is None)
     ]
     assert wrong == []
+
+
+def test_a_target_carried_hidden_into_the_band_without_stereo_partners_stays_hidden() -> None:
+    # paper-14 turning left while backing up, then right, then left again: after 29 primitives
+    # the left image's target is behind the box in front of it (the oracle: completely
+    # occluded) and its in-image part lies in the left image's first columns, which have no
+    # partner in the right image. No cell and no pixel there can say anything, and the band's
+    # rule (no evidence is no occlusion, for a target coming back into view there) called it
+    # not occluded; carried hidden into the band, it stays hidden. The same read, at the right
+    # image's edge, held paper-09 in a four-primitive limit cycle driven by the vision (on
+    # 6a1e6c2, with seed 0's `--alpha-by-visits --warm-visits 1` policy).
+    slow = [7] * 12 + [5] * 24 + [7] * 12
+    truth, seen = statuses(14, slow)[28]
+    assert truth.left.appearance == Appearance.COMPLETELY_OCCLUDED
+    assert seen.left.appearance == Appearance.COMPLETELY_OCCLUDED
