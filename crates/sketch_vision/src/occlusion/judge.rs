@@ -43,7 +43,9 @@
 //! all fail is seen, and one whose cells all match while most of its pixels are covered is
 //! occluded ([`PixelVisibility::refine`]). A target in the band along the edge whose pixels
 //! have no stereo partner, with no evidence of an occlusion at all (no hidden cell or pixel,
-//! no nearer region reaching the band), is not occluded ([`crate::occlusion::band`]).
+//! no nearer region reaching the band), is not occluded ([`crate::occlusion::band`];
+//! [`OcclusionResult::plain_in_band`] says so, and the tracker keeps a target it carried
+//! hidden into the band hidden).
 
 use super::band::in_plain_view_in_band;
 use super::pixels::PixelVisibility;
