@@ -43,7 +43,9 @@
 //! all fail is seen, and one whose cells all match while most of its pixels are covered is
 //! occluded ([`PixelVisibility::refine`]). A target in the band along the edge whose pixels
 //! have no stereo partner, with no evidence of an occlusion at all (no hidden cell or pixel,
-//! no nearer region reaching the band), is not occluded ([`crate::occlusion::band`]).
+//! no nearer region reaching the band), is not occluded ([`crate::occlusion::band`];
+//! [`OcclusionResult::plain_in_band`] says so, and the tracker keeps a target it carried
+//! hidden into the band hidden).
 
 use super::band::in_plain_view_in_band;
 use super::pixels::PixelVisibility;
@@ -243,6 +245,12 @@ pub struct OcclusionResult {
     pub position_fraction: f64,
     /// The target's disparity in fine pixels (as given): compare with `far_max_px` / `near_min_px`.
     pub disparity_px: f64,
+    /// The visible target's columns `[first, last)` (cells) measured at pixel resolution, as
+    /// given ([`OcclusionInput::visible_columns`]).
+    pub visible_columns: Option<(f64, f64)>,
+    /// The target lies in the band without stereo partners with no evidence either way there,
+    /// so it was called not occluded ([`crate::occlusion::band`]).
+    pub plain_in_band: bool,
 }
 
 fn check_len(what: &str, len: usize, cells: usize) -> Result<()> {
@@ -432,6 +440,8 @@ pub fn judge(config: &OcclusionConfig, input: &OcclusionInput<'_>) -> Result<Occ
         centre_column_px: grid.margin_x as f64 + position * grid.block as f64,
         position_fraction: 0.0,
         disparity_px: input.target_disparity_px,
+        visible_columns: input.visible_columns,
+        plain_in_band: false,
     };
     out.position_fraction = out.centre_column_px / input.image_width as f64;
     // The extent's horizontal offset at row centre y: 0 without a vanishing point, else the lean
@@ -543,6 +553,7 @@ pub fn judge(config: &OcclusionConfig, input: &OcclusionInput<'_>) -> Result<Occ
         && in_plain_view_in_band(input, &f)
     {
         out.appearance = Appearance::NoOcclusion;
+        out.plain_in_band = true;
     }
     Ok(out)
 }

@@ -42,6 +42,7 @@ impl RegionTracker {
             history: VecDeque::new(),
             velocity: [0.0; 3],
             floor: None,
+            sighted: None,
         };
         frame.prediction = Some(pred);
         let floor = self
@@ -79,9 +80,19 @@ impl RegionTracker {
             TrackState::Occluded(k) => k + 1,
             _ => 1,
         };
+        // Carried on the floor, the target is where its point projects, and in view while that
+        // projection reaches into the image (the oracle's definition); beside or behind the
+        // camera it is out of view.
+        let (pred, out_of_view) = match self.floor_view(input, floor) {
+            Some(Some((extent, _))) => (
+                Prediction { extent, ..pred },
+                !extent.reaches_into(&input.grid, input.image_width),
+            ),
+            Some(None) => (pred, true),
+            None => (pred, !pred.extent.in_view(input.grid.cols, input.grid.rows)),
+        };
         let (cx, cy) = pred.extent.centre();
         let cols = input.grid.cols as f64;
-        let out_of_view = !pred.extent.in_view(input.grid.cols, input.grid.rows);
         // Lost in view only after too many frames with no sight of it at all (see
         // `RegionTracker::unseen`): a target seen in part by its pixels stays tracked.
         let unseen = match self.state {
@@ -113,6 +124,7 @@ impl RegionTracker {
             history,
             velocity: Self::own(input, pred.velocity),
             floor,
+            sighted: None,
         };
         frame.target_clusters.clear();
         // Judged on the carried extent, with the last appearance kept where the judgment finds
@@ -196,7 +208,10 @@ impl RegionTracker {
                 && self.looks_like_target(input, &cells, b, d)
                 && self.at_floor_depth(floor, disparity_px, d)
         });
-        let in_view = e.in_view(input.grid.cols, input.grid.rows);
+        let in_view = match floor {
+            Some(_) => e.reaches_into(&input.grid, input.image_width),
+            None => e.in_view(input.grid.cols, input.grid.rows),
+        };
         if found.is_none() && in_view && !self.lost_in_view {
             // Back in view but hidden: carried as completely occluded again.
             let (cx, cy) = e.centre();
@@ -246,6 +261,67 @@ impl RegionTracker {
         self.finish_visible(input, frame, cells, obs, Some(old), true)
     }
 
+    /// The extent a floor point is made from when a visible target goes out of sight: the last
+    /// extent, with the columns the judgment measured its visible part over at pixel
+    /// resolution where it measured them, widened to the target's own width at its depth
+    /// (learned when it was chosen, [`super::signature`]) on the side where the rest of it may
+    /// be out of sight: the image's edge, else the side of the centre with more hidden cells,
+    /// else both sides. (Not the appearance's side: a low occluder hiding the target's bottom
+    /// is named by the way it extends, not by where the target's columns are hidden.)
+    /// The cell box loses the target's outline cells and lags it at the edge (paper-10 turning
+    /// right: one cell, 16 px, of a target 57 px wide, its centre 6 px off), and a floor point
+    /// made from it carries the error through every turn.
+    pub(super) fn sighted(&self, input: &TrackInput<'_>, old: &Model) -> CellBox {
+        let e = old.extent;
+        let Some(((mut a, mut z), [hidden_left, hidden_right])) = old.sighted else {
+            return e;
+        };
+        let g = input.grid;
+        let b = g.block as f64;
+        let (width_m, r) = match (self.signature.and_then(|s| s.width_m), self.config.rig) {
+            (Some(w), Some(r)) if old.disparity_px.is_finite() && old.disparity_px > 0.0 => (w, r),
+            _ => return CellBox { x0: a, x1: z, ..e },
+        };
+        // Its width in the image at its depth and bearing: a round pole's silhouette spans
+        // `f·w / (Z·cos θ)` px at depth `Z` along the axis and bearing `θ` (1.08 times its
+        // width on the axis at 22°).
+        let z_cam = r.focal_px * r.baseline_m / old.disparity_px;
+        let tan = (g.margin_x as f64 + 0.5 * (a + z) * b - r.centre_x_px) / r.focal_px;
+        let short = width_m * r.focal_px * tan.hypot(1.0) / z_cam / b - (z - a);
+        if short > 0.0 {
+            // The image's first and last column in cells, with a tenth of a cell of slack.
+            let (first, last) = (
+                -(g.margin_x as f64) / b + 0.1,
+                (input.image_width - g.margin_x) as f64 / b - 0.1,
+            );
+            let (left, right) = if a <= first {
+                (short, 0.0)
+            } else if z >= last {
+                (0.0, short)
+            } else if hidden_left > hidden_right {
+                (short, 0.0)
+            } else if hidden_right > hidden_left {
+                (0.0, short)
+            } else {
+                (0.5 * short, 0.5 * short)
+            };
+            (a, z) = (a - left, z + right);
+        }
+        CellBox { x0: a, x1: z, ..e }
+    }
+
+    /// The projection of a carried floor point (`Some(None)` beside or behind the camera), or
+    /// `None` without a point or the rig.
+    #[allow(clippy::option_option)]
+    fn floor_view(
+        &self,
+        input: &TrackInput<'_>,
+        floor: Option<FloorPoint>,
+    ) -> Option<Option<(CellBox, f64)>> {
+        let (p, r) = (floor?, self.config.rig?);
+        Some(p.projected(&r, &input.grid))
+    }
+
     /// Whether a region found at disparity `d` stands as deep as the carried floor point
     /// (expected at disparity `expected`, [`FloorPoint::admits_depth`]); true without a point
     /// or the rig. An obstacle in front of the target's place passed the depth gate (6 px, a
@@ -286,7 +362,7 @@ impl RegionTracker {
         let g = input.grid;
         let p = match old.floor {
             Some(p) => p,
-            None => FloorPoint::from_extent(&r, &g, old.extent, old.disparity_px)?,
+            None => FloorPoint::from_extent(&r, &g, self.sighted(input, old), old.disparity_px)?,
         };
         let turn = (ego * g.block as f64 / r.focal_px).atan();
         Some(p.moved(input.ego_step_m.unwrap_or([0.0, 0.0]), turn))
