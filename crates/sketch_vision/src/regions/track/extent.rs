@@ -36,7 +36,23 @@ impl RegionTracker {
                 (true, true) => (plo, phi),
             }
         };
-        let (x0, x1) = span(obs.x0, obs.x1, prev.x0, prev.x1, t[0], t[1]);
+        // The remembered width is the target's own width at this depth and bearing where it
+        // is known ([`Self::own_width_cells`]), not the last extent's: a box made from a
+        // target seen only in part (taken back one cell wide at the image's edge) kept its
+        // width while the target came into view (paper-10: one cell, 16 px, of a target
+        // 49 px wide, for every frame after it came back).
+        let (px0, px1) = match self.own_width_cells(input, disparity_px, 0.5 * (obs.x0 + obs.x1)) {
+            Some(w) => {
+                let c = match (t[0], t[1]) {
+                    (true, false) => obs.x1 - 0.5 * w,
+                    (false, true) => obs.x0 + 0.5 * w,
+                    _ => 0.5 * (prev.x0 + prev.x1),
+                };
+                (c - 0.5 * w, c + 0.5 * w)
+            }
+            None => (prev.x0, prev.x1),
+        };
+        let (x0, x1) = span(obs.x0, obs.x1, px0, px1, t[0], t[1]);
         let (y0, y1) = match (self.config.rig, t[2], t[3]) {
             // With the rig the bottom is the floor row ([`Self::grounded`]), not the lowest
             // visible cell: a hidden top keeps its predicted row. Anchored to the visible bottom
@@ -46,6 +62,27 @@ impl RegionTracker {
             _ => span(obs.y0, obs.y1, prev.y0, prev.y1, t[2], t[3]),
         };
         Ok((CellBox { x0, y0, x1, y1 }, !(t[0] && t[1])))
+    }
+
+    /// The target's own width in the image (cells) at disparity `d` with its centre at column
+    /// `centre` (cells), from the width learned when it was chosen ([`super::signature`]),
+    /// when that and the rig are known: a round pole's silhouette spans `f·w / (Z·cos θ)` px at
+    /// depth `Z` along the axis and bearing `θ` (1.08 times its width on the axis at 22°).
+    pub(super) fn own_width_cells(
+        &self,
+        input: &TrackInput<'_>,
+        d: f64,
+        centre: f64,
+    ) -> Option<f64> {
+        let (w, r) = (self.signature?.width_m?, self.config.rig?);
+        if !(d.is_finite() && d > 0.0) {
+            return None;
+        }
+        let g = input.grid;
+        let b = g.block as f64;
+        let z = r.focal_px * r.baseline_m / d;
+        let tan = (g.margin_x as f64 + centre * b - r.centre_x_px) / r.focal_px;
+        Some(w * r.focal_px * tan.hypot(1.0) / z / b)
     }
 
     /// Whether the target cells come within `touch_cells` of a hidden cell ([`hidden_cells`]) or

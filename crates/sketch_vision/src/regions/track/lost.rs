@@ -278,16 +278,11 @@ impl RegionTracker {
         };
         let g = input.grid;
         let b = g.block as f64;
-        let (width_m, r) = match (self.signature.and_then(|s| s.width_m), self.config.rig) {
-            (Some(w), Some(r)) if old.disparity_px.is_finite() && old.disparity_px > 0.0 => (w, r),
-            _ => return CellBox { x0: a, x1: z, ..e },
+        // Its width in the image at its depth and bearing.
+        let Some(width) = self.own_width_cells(input, old.disparity_px, 0.5 * (a + z)) else {
+            return CellBox { x0: a, x1: z, ..e };
         };
-        // Its width in the image at its depth and bearing: a round pole's silhouette spans
-        // `f·w / (Z·cos θ)` px at depth `Z` along the axis and bearing `θ` (1.08 times its
-        // width on the axis at 22°).
-        let z_cam = r.focal_px * r.baseline_m / old.disparity_px;
-        let tan = (g.margin_x as f64 + 0.5 * (a + z) * b - r.centre_x_px) / r.focal_px;
-        let short = width_m * r.focal_px * tan.hypot(1.0) / z_cam / b - (z - a);
+        let short = width - (z - a);
         if short > 0.0 {
             // The image's first and last column in cells, with a tenth of a cell of slack.
             let (first, last) = (
