@@ -67,3 +67,32 @@ def test_a_target_carried_hidden_into_the_band_without_stereo_partners_stays_hid
     truth, seen = statuses(14, slow)[28]
     assert truth.left.appearance == Appearance.COMPLETELY_OCCLUDED
     assert seen.left.appearance == Appearance.COMPLETELY_OCCLUDED
+
+
+def test_a_visible_target_coming_into_view_at_the_edge_gets_its_own_width() -> None:
+    # paper-10 spun as above: the target leaves the left image on the right, and when it comes
+    # back it is taken back from the one cell it shows at the edge (16 px). On 07a114e the box
+    # kept that width as the remembered one on every side it touched hidden cells, for every
+    # frame after, while the target came into full view (16 px of a 49 px span, paper-10 after
+    # 9 primitives). Now a hidden side takes the target's own width at its depth and bearing.
+    cfg = EnvConfig()
+    layout = heldout_layouts("paper", 11, cfg)[10]
+    env = StereoSketchEnv(obs_mode="vision", config=cfg)
+    env.reset(seed=10, options={"layout": layout})
+    assert env._renderer is not None and env._world is not None
+    narrow = []
+    for k, a in enumerate(SPINS):
+        env.step(a)
+        out = env.last_vision
+        assert out is not None
+        for camera, side in enumerate(("left", "right")):
+            seen = getattr(out, side)
+            true = env._renderer.target_columns(env._world.pose, camera)
+            box = seen.target_box
+            if seen.track_state != "visible" or true is None or box is None:
+                continue
+            if true[0] <= 0.5 or true[1] >= cfg.camera.width - 0.5:
+                continue  # cut by the image's edge: its true width is not the span's
+            if box[2] - box[0] < 0.75 * (true[1] - true[0]):
+                narrow.append((k, side, round(box[0]), round(box[2]), round(true[0]), round(true[1])))
+    assert narrow == []

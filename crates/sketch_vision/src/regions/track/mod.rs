@@ -26,10 +26,12 @@
 //!    inside the gate is the target);
 //! 4. **updates** the extent: it is the box around the target cells, except on the sides where
 //!    those cells come within `touch_cells` of a hidden cell (a valid nearer one, or a
-//!    mismatched one next to it) or of the grid's edge: there the target may go on out of sight, so the box keeps its remembered width
-//!    (height) and is anchored to the visible edge on the other side (hidden on both sides, it
-//!    is the predicted box). When no target cell is matched the extent is the prediction
-//!    (complete occlusion);
+//!    mismatched one next to it) or of the grid's edge: there the target may go on out of
+//!    sight, so the box keeps its remembered width (height) and is anchored to the visible edge
+//!    on the other side (hidden on both sides, it is centred on the predicted box). The width is
+//!    the target's own at its depth and bearing where it was learned with the rig
+//!    ([`RegionTracker::own_width_cells`]), else the predicted box's. When no target cell is
+//!    matched the extent is the prediction (complete occlusion);
 //! 5. **judges** the occlusion ([`crate::occlusion::judge()`]) on the updated extent.
 //!
 //! Steps 1, 3 and 4 are the tracker's; the pipeline runs the five in order, one call each
