@@ -94,5 +94,7 @@ def test_a_visible_target_coming_into_view_at_the_edge_gets_its_own_width() -> N
             if true[0] <= 0.5 or true[1] >= cfg.camera.width - 0.5:
                 continue  # cut by the image's edge: its true width is not the span's
             if box[2] - box[0] < 0.75 * (true[1] - true[0]):
-                narrow.append((k, side, round(box[0]), round(box[2]), round(true[0]), round(true[1])))
+                narrow.append(
+                    (k, side, round(box[0]), round(box[2]), round(true[0]), round(true[1]))
+                )
     assert narrow == []
