@@ -11,13 +11,20 @@ from stereo_sketch.sim.env import EnvConfig, StereoSketchEnv
 from stereo_sketch.states import Appearance, StereoState
 
 
-def statuses(layout_index: int, actions: list[int]) -> list[tuple[StereoState, StereoState]]:
-    """(oracle, vision) statuses after every primitive on the held-out paper layout
-    ``layout_index``, reset as the benches reset it (its index as the seed)."""
+def vision_env(layout_index: int) -> StereoSketchEnv:
+    """A vision-mode env reset on the held-out paper layout ``layout_index`` as the benches
+    reset it (its index as the seed)."""
     cfg = EnvConfig()
     layout = heldout_layouts("paper", layout_index + 1, cfg)[layout_index]
     env = StereoSketchEnv(obs_mode="vision", config=cfg)
     env.reset(seed=layout_index, options={"layout": layout})
+    return env
+
+
+def statuses(layout_index: int, actions: list[int]) -> list[tuple[StereoState, StereoState]]:
+    """(oracle, vision) statuses after every primitive on the held-out paper layout
+    ``layout_index`` (reset by ``vision_env``)."""
+    env = vision_env(layout_index)
     frames = []
     for a in actions:
         _, _, terminated, truncated, info = env.step(a)
@@ -75,10 +82,8 @@ def test_a_visible_target_coming_into_view_at_the_edge_gets_its_own_width() -> N
     # kept that width as the remembered one on every side it touched hidden cells, for every
     # frame after, while the target came into full view (16 px of a 49 px span, paper-10 after
     # 9 primitives). Now a hidden side takes the target's own width at its depth and bearing.
-    cfg = EnvConfig()
-    layout = heldout_layouts("paper", 11, cfg)[10]
-    env = StereoSketchEnv(obs_mode="vision", config=cfg)
-    env.reset(seed=10, options={"layout": layout})
+    env = vision_env(10)
+    width = env.config.camera.width
     assert env._renderer is not None and env._world is not None
     narrow = []
     for k, a in enumerate(SPINS):
@@ -91,7 +96,7 @@ def test_a_visible_target_coming_into_view_at_the_edge_gets_its_own_width() -> N
             box = seen.target_box
             if seen.track_state != "visible" or true is None or box is None:
                 continue
-            if true[0] <= 0.5 or true[1] >= cfg.camera.width - 0.5:
+            if true[0] <= 0.5 or true[1] >= width - 0.5:
                 continue  # cut by the image's edge: its true width is not the span's
             if box[2] - box[0] < 0.75 * (true[1] - true[0]):
                 narrow.append(
