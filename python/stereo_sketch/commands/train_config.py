@@ -334,6 +334,12 @@ FLAGS = (
     ),
     Flag("--epsilon-end", _both("epsilon_end"), "ε after the decay", finite_float),
     Flag(
+        "--memory-epsilon-end",
+        ("memory_q.epsilon_end",),
+        "ε after the memory phase's decay (over --epsilon-end for that phase)",
+        finite_float,
+    ),
+    Flag(
         "--epsilon-decay",
         ("q.epsilon_decay_episodes", "q.temperature_decay_episodes"),
         "episodes of linear decay",
