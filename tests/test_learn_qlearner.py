@@ -11,6 +11,7 @@ import pytest
 from gymnasium import spaces
 
 from stereo_sketch.learn.baselines import value_iteration
+from stereo_sketch.learn.episode import explore
 from stereo_sketch.learn.qlearner import QConfig, QLearner, Trace, episode_seed
 from stereo_sketch.learn.transitions import TransitionModel
 from stereo_sketch.learn.updates import step_size
@@ -373,3 +374,26 @@ def test_prior_visits_weighs_the_starting_value_as_returns() -> None:
 def test_alpha_by_visits_still_solves_the_gridworld() -> None:
     cfg = traced_gridworld_config(alpha=0.2, trace="sarsa", alpha_by_visits=True)
     assert_solves_gridworld(GridWorld(), cfg)
+
+
+@pytest.mark.parametrize("exploration", ["epsilon", "boltzmann"])
+def test_greedy_every_plays_every_kth_episode_of_the_schedule_greedily(exploration: str) -> None:
+    cfg = QConfig(
+        exploration=exploration,  # type: ignore[arg-type]
+        epsilon_start=1.0,
+        epsilon_end=1.0,
+        temperature_start=5.0,
+        temperature_end=5.0,
+        greedy_every=3,
+    )
+    learner = QLearner(25, 4, cfg, seed=1)
+    learner.schedule_start = 10  # a later phase counts its own episodes from its start
+    values = [learner.exploration_value(e) for e in range(10, 22)]
+    assert [e for e, v in zip(range(10, 22), values) if v == 0.0] == [12, 15, 18, 21]
+    assert all(v > 0.0 for e, v in zip(range(10, 22), values) if (e - 10) % 3 != 2)
+    # A greedy episode takes the row's best action at every step, even at ε (or T) this high.
+    row = np.array([0.1, 0.7, 0.3, 0.2])
+    assert {explore(row, 0.0, cfg, learner.rng) for _ in range(50)} == {1}
+    assert len({explore(row, values[0], cfg, learner.rng) for _ in range(200)}) > 1
+    with pytest.raises(ValueError, match="greedy_every"):
+        QConfig(greedy_every=-1)

@@ -48,6 +48,8 @@ def test_flags_set_both_phases_as_before() -> None:
     assert parse(["--warm-visits", "0"]).memory_q.prior_visits == 0
     greedy_end = parse(["--epsilon-end", "0.1", "--memory-epsilon-end", "0"])
     assert greedy_end.q.epsilon_end == 0.1 and greedy_end.memory_q.epsilon_end == 0.0
+    probes = parse(["--greedy-every", "10"])
+    assert probes.memory_q.greedy_every == 10 and probes.q.greedy_every == 0
 
 
 def test_a_file_sets_values_and_flags_override_it(tmp_path: Path) -> None:

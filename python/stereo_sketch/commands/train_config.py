@@ -345,6 +345,13 @@ FLAGS = (
         "episodes of linear decay",
         non_negative_int,
     ),
+    Flag(
+        "--greedy-every",
+        ("memory_q.greedy_every",),
+        "every K-th memory-phase episode is played greedily and learned from, so a limit "
+        "cycle that exploration escapes is unlearned (0: none)",
+        non_negative_int,
+    ),
     Flag("--curriculum", ("curriculum",), "learn from easy missions first", bool),
     Flag(
         "--curriculum-episodes",

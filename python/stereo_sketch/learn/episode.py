@@ -88,6 +88,9 @@ def explore(
             return int(rng.integers(n))
         best = np.flatnonzero(row == row.max())
         return int(best[0] if best.size == 1 else rng.choice(best))
+    if exploration <= 0.0:  # a greedy episode (QConfig.greedy_every)
+        best = np.flatnonzero(row == row.max())
+        return int(best[0] if best.size == 1 else rng.choice(best))
     z = (row - row.max()) / exploration
     p = np.exp(z)
     p /= p.sum()

@@ -51,6 +51,14 @@ class QConfig:
         epsilon_start, epsilon_end, epsilon_decay_episodes: ε falls linearly from start to end
             over that many episodes, then stays.
         temperature_start, temperature_end, temperature_decay_episodes: the same for Boltzmann.
+        greedy_every: every that many episodes of the schedule, the K-th, 2K-th ..., is
+            played greedily (ε 0, or the temperature 0) and learned from as any other; 0
+            (the default): none. Why: Sarsa(λ) values an action by what the ε-greedy policy
+            returns after it, so a limit cycle between two states that exploration leaves
+            after a few turns is valued as highly as the way out; the greedy policy then keeps
+            to the cycle to the step limit (docs/learning.md, "Where the learner fails"). A
+            greedy episode that enters the cycle stays in it and drives its values down, while
+            the ε-greedy episodes keep the margins exploration teaches.
         q_init: the initial Q value; a value above 0 is optimistic and drives the learner to
             try every action once in a state before it settles.
         cap_is_failure: learn a step whose ``info["capped"]`` is set (a held action that
@@ -89,6 +97,7 @@ class QConfig:
     temperature_start: float = 0.2
     temperature_end: float = 0.01
     temperature_decay_episodes: int = 2000
+    greedy_every: int = 0
     q_init: float = 0.0
     cap_is_failure: bool = False
     trace_lambda: float = 0.0
@@ -119,6 +128,8 @@ class QConfig:
                 "epsilon_decay_episodes and temperature_decay_episodes must be >= 0, got "
                 f"{self.epsilon_decay_episodes} and {self.temperature_decay_episodes}"
             )
+        if self.greedy_every < 0:
+            raise ValueError(f"greedy_every must be >= 0, got {self.greedy_every}")
         if not 0.0 <= self.trace_lambda < 1.0:
             raise ValueError(f"trace_lambda must be in [0, 1), got {self.trace_lambda}")
         if self.trace not in ("watkins", "sarsa"):

@@ -95,9 +95,12 @@ class QLearner:
         return int(np.argmax(self.q[state]))
 
     def exploration_value(self, episode: int | None = None) -> float:
-        """ε (or the temperature) at ``episode`` (default: the next one)."""
+        """ε (or the temperature) at ``episode`` (default: the next one); 0 for the greedy
+        episodes of ``QConfig.greedy_every``."""
         c = self.config
         e = (self.episodes_done if episode is None else episode) - self.schedule_start
+        if c.greedy_every > 0 and e >= 0 and (e + 1) % c.greedy_every == 0:
+            return 0.0
         if c.exploration == "epsilon":
             return _linear(c.epsilon_start, c.epsilon_end, c.epsilon_decay_episodes, e)
         return _linear(c.temperature_start, c.temperature_end, c.temperature_decay_episodes, e)
