@@ -388,12 +388,12 @@ def test_greedy_every_plays_every_kth_episode_of_the_schedule_greedily(explorati
     )
     learner = QLearner(25, 4, cfg, seed=1)
     learner.schedule_start = 10  # a later phase counts its own episodes from its start
-    values = [learner.exploration_value(e) for e in range(10, 22)]
-    assert [e for e, v in zip(range(10, 22), values) if v == 0.0] == [12, 15, 18, 21]
-    assert all(v > 0.0 for e, v in zip(range(10, 22), values) if (e - 10) % 3 != 2)
+    values = {e: learner.exploration_value(e) for e in range(10, 22)}
+    assert [e for e, v in values.items() if v == 0.0] == [12, 15, 18, 21]
+    assert all(v > 0.0 for e, v in values.items() if (e - 10) % 3 != 2)
     # A greedy episode takes the row's best action at every step, even at ε (or T) this high.
     row = np.array([0.1, 0.7, 0.3, 0.2])
     assert {explore(row, 0.0, cfg, learner.rng) for _ in range(50)} == {1}
-    assert len({explore(row, values[0], cfg, learner.rng) for _ in range(200)}) > 1
+    assert len({explore(row, values[10], cfg, learner.rng) for _ in range(200)}) > 1
     with pytest.raises(ValueError, match="greedy_every"):
         QConfig(greedy_every=-1)
