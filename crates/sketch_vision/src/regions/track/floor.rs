@@ -127,7 +127,25 @@ impl FloorPoint {
     /// column and row give the ray, the disparity the depth `Z = f·B/d` along the optical axis.
     /// `None` for a disparity that is not positive and finite.
     pub fn from_extent(r: &Rig, g: &Grid, extent: CellBox, d: f64) -> Option<Self> {
-        if !(d.is_finite() && d > 0.0 && extent.is_valid()) {
+        Self::from_extent_topped(r, g, extent, d, extent.y0)
+    }
+
+    /// [`Self::from_extent`] of a target whose top lies at row `top_row` (cells) or higher:
+    /// the extent's own top when that is higher. The ray and the depth are still the measured
+    /// extent's (its disparity was measured there); the top and the centre row are those of the
+    /// extent reaching up to `top_row`. An extent made from the few cells of the target's bottom
+    /// that showed (cut by the image's edge, its upper cells lost to the background mix) is one
+    /// cell tall at the floor: its point then projected below the image, at the depth of the
+    /// target's bottom, while the target filled the image (paper-48 with seed 1's policy, lost
+    /// in view for 25 primitives, then touched).
+    pub fn from_extent_topped(
+        r: &Rig,
+        g: &Grid,
+        extent: CellBox,
+        d: f64,
+        top_row: f64,
+    ) -> Option<Self> {
+        if !(d.is_finite() && d > 0.0 && extent.is_valid() && top_row.is_finite()) {
             return None;
         }
         let (b, f) = (g.block as f64, r.focal_px);
@@ -144,12 +162,18 @@ impl FloorPoint {
         let ahead = z_cam * (c - yn(cy) * s);
         // The rays through the top and bottom rows meet the target's upright axis `ahead` away.
         let below = |y: f64| ahead * (s + yn(y) * c) / (c - yn(y) * s).max(1e-3);
+        let y0 = extent.y0.min(top_row);
+        let centre = if y0 < extent.y0 {
+            below(0.5 * (y0 + extent.y1))
+        } else {
+            z_cam * (s + yn(cy) * c)
+        };
         Some(Self {
             x: xn(cx) * z_cam,
             z: ahead,
             edges: [[xn(x0) * z_cam, ahead], [xn(x1) * z_cam, ahead]],
-            top: below(extent.y0),
-            centre: z_cam * (s + yn(cy) * c),
+            top: below(y0),
+            centre,
             bottom: below(extent.y1),
             sd: 0.5 * b * z_cam / f,
         })

@@ -9,6 +9,7 @@ use std::collections::VecDeque;
 use nalgebra::Vector3;
 
 use super::floor::FloorPoint;
+use super::signature::TOP_SLACK_CELLS;
 use super::identify::{bbox, full_height};
 use super::predict::push;
 use super::{Followed, Model, Prediction, RegionTracker, TrackFrame, TrackInput, TrackState};
@@ -357,7 +358,23 @@ impl RegionTracker {
         let g = input.grid;
         let p = match old.floor {
             Some(p) => p,
-            None => FloorPoint::from_extent(&r, &g, self.sighted(input, old), old.disparity_px)?,
+            None => {
+                let e = self.sighted(input, old);
+                // Its top no lower than the target's own (within the grid, as a tracked extent
+                // reaches it): a point made from its bottom cells alone stood one cell tall.
+                let top = self
+                    .signature
+                    .and_then(|s| s.top_row(&r, input, old.disparity_px))
+                    .map_or(e.y0, |row| {
+                        let row = row.max(0.0);
+                        if e.y0 > row + TOP_SLACK_CELLS {
+                            row
+                        } else {
+                            e.y0
+                        }
+                    });
+                FloorPoint::from_extent_topped(&r, &g, e, old.disparity_px, top)?
+            }
         };
         let turn = (ego * g.block as f64 / r.focal_px).atan();
         Some(p.moved(input.ego_step_m.unwrap_or([0.0, 0.0]), turn))

@@ -15,7 +15,7 @@ const WIDTH_RATIO: f64 = 1.6;
 const WIDTH_SLACK_CELLS: f64 = 1.5;
 /// A region whose top lies this many cells below the target's top at its depth is lower than
 /// the target (an obstacle); the top cell of the target may be lost to the background mix.
-const TOP_SLACK_CELLS: f64 = 1.5;
+pub(super) const TOP_SLACK_CELLS: f64 = 1.5;
 /// The grey level of a region may differ from the target's by this factor: the faces the
 /// camera sees are shaded by the light's direction (ambient 0.6 of the light), the outline
 /// cells mix in the floor and the background.
@@ -95,6 +95,22 @@ impl Signature {
         }
     }
 
+    /// The row (cells, of this grid) of the target's top at the depth of disparity `d`, with
+    /// the rig and its top known.
+    pub fn top_row(&self, r: &Rig, input: &TrackInput<'_>, d: f64) -> Option<f64> {
+        let top = self.top_m?;
+        if !(d.is_finite() && d > 0.0) {
+            return None;
+        }
+        let g = input.grid;
+        let (s, c) = r.tilt_rad.sin_cos();
+        let dist = ahead(r, d);
+        let below = r.height_m - top;
+        let (zc, yc) = (dist * c + below * s, below * c - dist * s);
+        (zc > 1e-3)
+            .then(|| (r.centre_y_px + r.focal_px * yc / zc - g.margin_y as f64) / g.block as f64)
+    }
+
     /// Whether the region of cells `cells` (their box `found`, disparity `d`) may be the
     /// target: not much wider than it at that depth, its top not much lower than the target's
     /// there, its grey level within [`GREY_RATIO`]. What cannot be measured (no rig, no
@@ -117,17 +133,10 @@ impl Signature {
                     return false;
                 }
             }
-            if let Some(top) = self.top_m {
-                // The row of the target's top at this depth, no higher than the grid's top.
-                let (s, c) = r.tilt_rad.sin_cos();
-                let dist = ahead(&r, d);
-                let below = r.height_m - top;
-                let (zc, yc) = (dist * c + below * s, below * c - dist * s);
-                if zc > 1e-3 {
-                    let row = (r.centre_y_px + r.focal_px * yc / zc - g.margin_y as f64) / b;
-                    if found.y0 > row.max(0.0) + TOP_SLACK_CELLS {
-                        return false;
-                    }
+            // The row of the target's top at this depth, no higher than the grid's top.
+            if let Some(row) = self.top_row(&r, input, d) {
+                if found.y0 > row.max(0.0) + TOP_SLACK_CELLS {
+                    return false;
                 }
             }
         }
