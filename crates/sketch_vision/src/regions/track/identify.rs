@@ -245,10 +245,12 @@ impl RegionTracker {
         };
         frame.state = TrackState::Visible;
         self.fill_frame(input, &mut frame, &model);
-        // What it looks like when first seen confirms its take-backs later.
+        // What it looks like when first seen confirms its take-backs later; until it has been
+        // seen in plain view, each sighting offers its signature again (`conclude` takes it
+        // where the judgment finds no occlusion).
         let signature = self
             .signature
-            .is_none()
+            .is_none_or(|s| !s.plain)
             .then(|| Signature::learn(self.config.rig, input, &model.cells, model.extent, d));
         Followed {
             frame,

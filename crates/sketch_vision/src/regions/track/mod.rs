@@ -428,8 +428,21 @@ impl RegionTracker {
         if let Some(lost_in_view) = lost_in_view {
             self.lost_in_view = lost_in_view;
         }
-        if signature.is_some() {
-            self.signature = signature;
+        if let Some(mut learned) = signature {
+            // The first sighting's, replaced once by the first in plain view: not occluded and
+            // clear of the grid's sides (a target cut by the image's edge shows part of its
+            // width).
+            learned.plain = matches!(frame.state, TrackState::Visible)
+                && frame
+                    .occlusion
+                    .as_ref()
+                    .is_some_and(|o| o.appearance == Appearance::NoOcclusion)
+                && frame.target.as_ref().is_some_and(|t| {
+                    t.extent.x0 >= 1.0 && t.extent.x1 <= frame.segmentation.cols as f64 - 1.0
+                });
+            if self.signature.is_none() || learned.plain {
+                self.signature = Some(learned);
+            }
         }
         self.unseen = match frame.state {
             TrackState::Occluded(_) if !seen => self.unseen + 1,
