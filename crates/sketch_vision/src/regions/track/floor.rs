@@ -331,6 +331,40 @@ mod tests {
     }
 
     #[test]
+    fn a_point_made_from_a_targets_bottom_cell_keeps_its_own_top() {
+        // The target seen whole over rows 1..8 (disparity 20 at its centre row), and the same
+        // target seen by its bottom cell alone (rows 7..8, the disparity of that row on its
+        // axis): with its own top the second point stands where the first does, so it projects over the
+        // target's rows at the target's disparity, not one cell tall at its bottom's depth.
+        let (r, g, e, d) = seen();
+        let whole = FloorPoint::from_extent(&r, &g, e, d).unwrap();
+        let (s, c) = r.tilt_rad.sin_cos();
+        let yn = |y: f64| (g.margin_y as f64 + y * g.block as f64 - r.centre_y_px) / r.focal_px;
+        let bottom = CellBox { y0: 7.0, ..e };
+        let d_bottom = r.focal_px * r.baseline_m * (c - yn(7.5) * s) / whole.z;
+        let alone = FloorPoint::from_extent(&r, &g, bottom, d_bottom).unwrap();
+        let (low, d_low) = alone.projected(&r, &g).unwrap();
+        assert!(low.y0 > 6.9 && d_low < 0.97 * d, "{low:?} {d_low}");
+        let topped = FloorPoint::from_extent_topped(&r, &g, bottom, d_bottom, e.y0).unwrap();
+        // (Its columns are the bottom cell's, which the lean moves: not compared.)
+        for (a, b) in [
+            (topped.z, whole.z),
+            (topped.top, whole.top),
+            (topped.centre, whole.centre),
+            (topped.bottom, whole.bottom),
+        ] {
+            assert!((a - b).abs() < 1e-9, "{topped:?} {whole:?}");
+        }
+        let (back, db) = topped.projected(&r, &g).unwrap();
+        assert!((db - d).abs() < 1e-9 && (back.y0 - e.y0).abs() < 1e-9, "{back:?} {db}");
+        // A top lower than the extent's own changes nothing.
+        assert_eq!(
+            FloorPoint::from_extent_topped(&r, &g, e, d, 5.0),
+            FloorPoint::from_extent(&r, &g, e, d)
+        );
+    }
+
+    #[test]
     fn driving_past_a_target_keeps_its_side_and_a_full_turn_brings_it_back() {
         let (r, g, e, d) = seen();
         let p = FloorPoint::from_extent(&r, &g, e, d).unwrap();
