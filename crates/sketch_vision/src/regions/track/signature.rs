@@ -36,7 +36,9 @@ pub(super) struct Signature {
     /// occluder's edge and a part of its width: the held-out layouts' own starts put the
     /// target behind an obstacle (19-55 % visible), and a grey learned there (48 against
     /// its 74 in plain view, paper-99 with seed 1's policy; 125 against 85 on paper-15)
-    /// refused every take-back after the target was lost, while it filled the image.
+    /// refused every take-back after the target was lost, while it filled the image. Until
+    /// then its width and grey are not its own (a part of its width, the occluder's grey) and
+    /// do not count against a take-back; its top, the floor point's depth and the gates do.
     pub plain: bool,
 }
 
@@ -122,7 +124,7 @@ impl Signature {
     /// Whether the region of cells `cells` (their box `found`, disparity `d`) may be the
     /// target: not much wider than it at that depth, its top not much lower than the target's
     /// there, its grey level within [`GREY_RATIO`]. What cannot be measured (no rig, no
-    /// images) does not count against it.
+    /// images, a width and grey not learned in plain view) does not count against it.
     pub fn admits(
         &self,
         rig: Option<Rig>,
@@ -135,7 +137,7 @@ impl Signature {
         let b = g.block as f64;
         if let (Some(r), true) = (rig, d.is_finite() && d > 0.0) {
             let z = r.focal_px * r.baseline_m / d;
-            if let Some(w) = self.width_m {
+            if let (Some(w), true) = (self.width_m, self.plain) {
                 let cells_wide = w * r.focal_px / z / b;
                 if found.width() > WIDTH_RATIO * cells_wide + WIDTH_SLACK_CELLS {
                     return false;
@@ -149,7 +151,7 @@ impl Signature {
             }
         }
         match (self.grey, grey(input, cells)) {
-            (Some(want), Some(got)) if want > 0.0 && got > 0.0 => {
+            (Some(want), Some(got)) if self.plain && want > 0.0 && got > 0.0 => {
                 let ratio = got / want;
                 (1.0 / GREY_RATIO..=GREY_RATIO).contains(&ratio)
             }

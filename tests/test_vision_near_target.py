@@ -1,0 +1,66 @@
+"""A target near the robot taken back where it shows, on rendered scenes (issue 14): the vision
+episodes that ended touching the target had it in full view, 0.4-0.7 m ahead, while the vision
+said lost or completely hidden, and the policy drove on. Each case replays the primitives of a
+vision-driven episode of seed 1's final policy on 788da7a (`stereo-sketch evaluate --policy P
+--obs-mode vision`, the layout's index as the reset seed), so it needs no policy file."""
+
+from __future__ import annotations
+
+from stereo_sketch.experiments.evaluation import heldout_layouts
+from stereo_sketch.sim.env import EnvConfig, StereoSketchEnv
+from stereo_sketch.states import StereoState
+
+
+def replay(layout_index: int, runs: list[tuple[int, int]]) -> list[tuple[StereoState, StereoState]]:
+    """(oracle, vision) states after every primitive of the run-length list ``runs`` (action,
+    count) on the held-out paper layout ``layout_index``, reset as the benches reset it."""
+    cfg = EnvConfig()
+    layout = heldout_layouts("paper", layout_index + 1, cfg)[layout_index]
+    env = StereoSketchEnv(obs_mode="vision", config=cfg)
+    env.reset(seed=layout_index, options={"layout": layout})
+    frames = []
+    for action, count in runs:
+        for _ in range(count):
+            _, _, terminated, truncated, info = env.step(action)
+            assert not (terminated or truncated), info["hit"]
+            frames.append((info["state"], info["vision_state"]))
+    return frames
+
+
+def lost_in_view(frames: list[tuple[StereoState, StereoState]], side: str, first: int) -> list:
+    """Primitives (1-based) from ``first`` on where the oracle has the target in view in image
+    ``side`` and the vision says lost."""
+    return [
+        (k, truth.short, seen.short)
+        for k, (truth, seen) in enumerate(frames, start=1)
+        if k >= first and getattr(truth, side).lost is None and getattr(seen, side).lost is not None
+    ]
+
+
+def test_a_target_seen_by_its_bottom_cells_at_the_edge_is_carried_at_its_own_height() -> None:
+    # paper-48: after 126 primitives the left image showed only the target's bottom cell at
+    # its right edge; the floor point made from that one-cell extent stood at the floor, so the
+    # carried target projected below the image at its bottom's depth (46.7 px against 50.6 at
+    # primitive 148), its cells failed the depth gate, and from primitive 152 the target, in
+    # full view 0.6 m ahead, was lost in the left image until the robot touched it (on 788da7a:
+    # 9 primitives carried hidden, then lost at 152-160). With the target's own top the point
+    # stands where the target does and its cells are taken back.
+    runs = [(0, 18), (3, 2), (8, 3), (3, 1), (8, 4), (3, 1), (6, 1), (0, 75), (2, 7), (5, 1)]
+    runs += [(2, 1), (7, 1), (0, 12), (6, 1), (0, 11), (1, 1), (5, 1), (2, 2), (7, 2), (0, 7)]
+    runs += [(1, 2), (0, 6)]
+    frames = replay(48, runs)
+    assert lost_in_view(frames, "left", 141) == []
+    # Not carried hidden either: seen by its cells from primitive 145 on (NO, as the oracle).
+    assert [seen.left.appearance for _, seen in frames[144:]] == [
+        truth.left.appearance for truth, _ in frames[144:]
+    ]
+
+
+def test_a_target_chosen_behind_an_obstacle_is_taken_back_by_its_shape_and_depth() -> None:
+    # paper-99: the target starts behind a box (36 % visible) and leaves both images in a spin
+    # before it is ever seen in plain view; the grey learned from its first cells (48, the
+    # box's texture along its edge) refused its take-back in the left image (74 there) for
+    # every primitive from its re-entry at 93 to the touch at 129 (on 788da7a). A width and a
+    # grey not learned in plain view do not count against a take-back.
+    frames = replay(99, [(3, 1), (6, 1), (7, 3), (0, 79), (2, 10), (5, 2), (0, 4)])
+    assert lost_in_view(frames, "left", 95) == []
