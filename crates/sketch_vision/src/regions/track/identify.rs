@@ -12,11 +12,6 @@ use crate::error::Result;
 use crate::occlusion::judge;
 use crate::regions::segment::Segmentation;
 
-/// The share of the predicted disparity the depth gate spans at least
-/// ([`RegionTracker::depth_gate`]): 12 % is 7.2 px at 60 px (the near class), the fixed 6 px
-/// below 50 px.
-const DEPTH_GATE_SHARE: f64 = 0.12;
-
 impl RegionTracker {
     /// Chooses the target by the operator's selection (or as the nearest region) in this
     /// frame's clustering; until a choice succeeds the frame stays unselected.
@@ -172,23 +167,12 @@ impl RegionTracker {
             .filter(|&k| {
                 inside[k] > 0
                     && (seg.clusters[k].disparity_px(&self.config.segment) - disparity_px).abs()
-                        <= self.depth_gate(disparity_px)
+                        <= self.config.depth_gate_px
             })
             .collect();
         let merged = ks.iter().any(|&k| 2 * inside[k] < seg.clusters[k].count);
         let cells = cells_in(seg, &ks, |c, r| gate.holds_cell(c, r));
         (ks, cells, merged)
-    }
-
-    /// The depth gate (px) around a predicted disparity `d`: `depth_gate_px`, or
-    /// [`DEPTH_GATE_SHARE`] of `d` where that is wider. A disparity's error grows with it
-    /// (the depth's with its square), and one primitive towards a target 0.6 m ahead raises
-    /// its disparity by 5-8 %: at 60-120 px a prediction a frame or two behind the target
-    /// (carried, or measured on its outline cells as it came out from behind an occluder) missed
-    /// the fixed 6 px and left a target in full view completely occluded or lost until it was
-    /// touched (paper-05 with seed 1's policy: 65-115 px against 56-106 carried).
-    pub(super) fn depth_gate(&self, d: f64) -> f64 {
-        self.config.depth_gate_px.max(DEPTH_GATE_SHARE * d)
     }
 
     /// Whether the found cells (their box `found`, disparity `d`) look like the target chosen
