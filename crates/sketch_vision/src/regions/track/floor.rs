@@ -334,8 +334,9 @@ mod tests {
     fn a_point_made_from_a_targets_bottom_cell_keeps_its_own_top() {
         // The target seen whole over rows 1..8 (disparity 20 at its centre row), and the same
         // target seen by its bottom cell alone (rows 7..8, the disparity of that row on its
-        // axis): with its own top the second point stands where the first does, so it projects over the
-        // target's rows at the target's disparity, not one cell tall at its bottom's depth.
+        // axis): with its own top the second point stands where the first does, so it
+        // projects over the target's rows at the target's disparity, not one cell tall at its
+        // bottom's depth.
         let (r, g, e, d) = seen();
         let whole = FloorPoint::from_extent(&r, &g, e, d).unwrap();
         let (s, c) = r.tilt_rad.sin_cos();
@@ -356,7 +357,10 @@ mod tests {
             assert!((a - b).abs() < 1e-9, "{topped:?} {whole:?}");
         }
         let (back, db) = topped.projected(&r, &g).unwrap();
-        assert!((db - d).abs() < 1e-9 && (back.y0 - e.y0).abs() < 1e-9, "{back:?} {db}");
+        assert!(
+            (db - d).abs() < 1e-9 && (back.y0 - e.y0).abs() < 1e-9,
+            "{back:?} {db}"
+        );
         // A top lower than the extent's own changes nothing.
         assert_eq!(
             FloorPoint::from_extent_topped(&r, &g, e, d, 5.0),

@@ -9,9 +9,9 @@ use std::collections::VecDeque;
 use nalgebra::Vector3;
 
 use super::floor::FloorPoint;
-use super::signature::TOP_SLACK_CELLS;
 use super::identify::{bbox, full_height};
 use super::predict::push;
+use super::signature::TOP_SLACK_CELLS;
 use super::{Followed, Model, Prediction, RegionTracker, TrackFrame, TrackInput, TrackState};
 use crate::cell_box::CellBox;
 use crate::status::Side;
