@@ -24,16 +24,14 @@ import sys
 from collections import Counter
 from typing import Any
 
-from false_goals import SIDES, Frame, _line, _seen, _true  # type: ignore[import-not-found]
-
-from vision_divergence import image_cause  # type: ignore[import-not-found]
-
+from false_goals import SIDES, Frame, _line, _seen, _true
 from stereo_sketch.commands.common import load_policy, policy_env
-from stereo_sketch.learn.context import START, ContextTracker
 from stereo_sketch.experiments.evaluation import easy_starts, heldout_layouts
+from stereo_sketch.learn.context import START, ContextTracker
 from stereo_sketch.results import recorded
 from stereo_sketch.sim.env import StereoSketchEnv
 from stereo_sketch.states import GOAL_STATE, ImageStatus, StereoState
+from vision_divergence import image_cause
 
 
 def goal_misses(true: StereoState, seen: StereoState) -> list[str]:
@@ -155,8 +153,8 @@ def run(args: argparse.Namespace) -> int:
         while not (terminated or truncated):
             held[0], held[1] = policy.greedy(int(obs)), policy.greedy(o_aug)
             obs, _, terminated, truncated, info = env.step(held[0])
-            c = ctx.enter(info["state"].id, bool(info.get("capped", False)))
-            o_aug = memory.augment(ctx.state, c) if memory is not None else ctx.state
+            context = ctx.enter(info["state"].id, bool(info.get("capped", False)))
+            o_aug = memory.augment(ctx.state, context) if memory is not None else ctx.state
         if info.get("hit") != "target":
             continue
         c = cause(record, args.frames)
@@ -164,18 +162,20 @@ def run(args: argparse.Namespace) -> int:
         classes[c.split(":")[0].split(";")[0]] += 1
         d = divergence(record, actions, measures, args.frames)
         divergences[d] += 1
-        print(f"{lay.name}: hit the target after {len(record)} primitives; {c}; "
-              f"first action divergence in the window: {d}")
+        print(
+            f"{lay.name}: hit the target after {len(record)} primitives; {c}; "
+            f"first action divergence in the window: {d}"
+        )
         window = zip(record[-args.frames :], actions[-args.frames :], strict=True)
         for f, (a, ao) in window:
             print(f"  a{a}/{ao}" + _line(f))
     print("\nclasses:", dict(classes.most_common()))
     print("divergences:")
-    for c, n in divergences.most_common():
-        print(f"  {n:3d}  {c}")
+    for what, n in divergences.most_common():
+        print(f"  {n:3d}  {what}")
     print("causes:")
-    for c, n in causes.most_common():
-        print(f"  {n:3d}  {c}")
+    for what, n in causes.most_common():
+        print(f"  {n:3d}  {what}")
     return 0
 
 

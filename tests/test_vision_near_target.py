@@ -27,7 +27,9 @@ def replay(layout_index: int, runs: list[tuple[int, int]]) -> list[tuple[StereoS
     return frames
 
 
-def lost_in_view(frames: list[tuple[StereoState, StereoState]], side: str, first: int) -> list:
+def lost_in_view(
+    frames: list[tuple[StereoState, StereoState]], side: str, first: int
+) -> list[tuple[int, str, str]]:
     """Primitives (1-based) from ``first`` on where the oracle has the target in view in image
     ``side`` and the vision says lost."""
     return [
