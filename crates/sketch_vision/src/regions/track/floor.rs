@@ -127,7 +127,25 @@ impl FloorPoint {
     /// column and row give the ray, the disparity the depth `Z = f·B/d` along the optical axis.
     /// `None` for a disparity that is not positive and finite.
     pub fn from_extent(r: &Rig, g: &Grid, extent: CellBox, d: f64) -> Option<Self> {
-        if !(d.is_finite() && d > 0.0 && extent.is_valid()) {
+        Self::from_extent_topped(r, g, extent, d, extent.y0)
+    }
+
+    /// [`Self::from_extent`] of a target whose top lies at row `top_row` (cells) or higher:
+    /// the extent's own top when that is higher. The ray and the depth are still the measured
+    /// extent's (its disparity was measured there); the top and the centre row are those of the
+    /// extent reaching up to `top_row`. An extent made from the few cells of the target's bottom
+    /// that showed (cut by the image's edge, its upper cells lost to the background mix) is one
+    /// cell tall at the floor: its point then projected below the image, at the depth of the
+    /// target's bottom, while the target filled the image (paper-48 with seed 1's policy, lost
+    /// in view for 25 primitives, then touched).
+    pub fn from_extent_topped(
+        r: &Rig,
+        g: &Grid,
+        extent: CellBox,
+        d: f64,
+        top_row: f64,
+    ) -> Option<Self> {
+        if !(d.is_finite() && d > 0.0 && extent.is_valid() && top_row.is_finite()) {
             return None;
         }
         let (b, f) = (g.block as f64, r.focal_px);
@@ -144,12 +162,18 @@ impl FloorPoint {
         let ahead = z_cam * (c - yn(cy) * s);
         // The rays through the top and bottom rows meet the target's upright axis `ahead` away.
         let below = |y: f64| ahead * (s + yn(y) * c) / (c - yn(y) * s).max(1e-3);
+        let y0 = extent.y0.min(top_row);
+        let centre = if y0 < extent.y0 {
+            below(0.5 * (y0 + extent.y1))
+        } else {
+            z_cam * (s + yn(cy) * c)
+        };
         Some(Self {
             x: xn(cx) * z_cam,
             z: ahead,
             edges: [[xn(x0) * z_cam, ahead], [xn(x1) * z_cam, ahead]],
-            top: below(extent.y0),
-            centre: z_cam * (s + yn(cy) * c),
+            top: below(y0),
+            centre,
             bottom: below(extent.y1),
             sd: 0.5 * b * z_cam / f,
         })
@@ -304,6 +328,44 @@ mod tests {
         assert!(p.x > 0.0 && p.z > 0.0 && p.top < p.centre && p.centre < p.bottom);
         assert_eq!(FloorPoint::from_extent(&r, &g, e, 0.0), None);
         assert_eq!(FloorPoint::from_extent(&r, &g, e, f64::NAN), None);
+    }
+
+    #[test]
+    fn a_point_made_from_a_targets_bottom_cell_keeps_its_own_top() {
+        // The target seen whole over rows 1..8 (disparity 20 at its centre row), and the same
+        // target seen by its bottom cell alone (rows 7..8, the disparity of that row on its
+        // axis): with its own top the second point stands where the first does, so it
+        // projects over the target's rows at the target's disparity, not one cell tall at its
+        // bottom's depth.
+        let (r, g, e, d) = seen();
+        let whole = FloorPoint::from_extent(&r, &g, e, d).unwrap();
+        let (s, c) = r.tilt_rad.sin_cos();
+        let yn = |y: f64| (g.margin_y as f64 + y * g.block as f64 - r.centre_y_px) / r.focal_px;
+        let bottom = CellBox { y0: 7.0, ..e };
+        let d_bottom = r.focal_px * r.baseline_m * (c - yn(7.5) * s) / whole.z;
+        let alone = FloorPoint::from_extent(&r, &g, bottom, d_bottom).unwrap();
+        let (low, d_low) = alone.projected(&r, &g).unwrap();
+        assert!(low.y0 > 6.9 && d_low < 0.97 * d, "{low:?} {d_low}");
+        let topped = FloorPoint::from_extent_topped(&r, &g, bottom, d_bottom, e.y0).unwrap();
+        // (Its columns are the bottom cell's, which the lean moves: not compared.)
+        for (a, b) in [
+            (topped.z, whole.z),
+            (topped.top, whole.top),
+            (topped.centre, whole.centre),
+            (topped.bottom, whole.bottom),
+        ] {
+            assert!((a - b).abs() < 1e-9, "{topped:?} {whole:?}");
+        }
+        let (back, db) = topped.projected(&r, &g).unwrap();
+        assert!(
+            (db - d).abs() < 1e-9 && (back.y0 - e.y0).abs() < 1e-9,
+            "{back:?} {db}"
+        );
+        // A top lower than the extent's own changes nothing.
+        assert_eq!(
+            FloorPoint::from_extent_topped(&r, &g, e, d, 5.0),
+            FloorPoint::from_extent(&r, &g, e, d)
+        );
     }
 
     #[test]

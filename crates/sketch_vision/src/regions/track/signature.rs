@@ -15,7 +15,7 @@ const WIDTH_RATIO: f64 = 1.6;
 const WIDTH_SLACK_CELLS: f64 = 1.5;
 /// A region whose top lies this many cells below the target's top at its depth is lower than
 /// the target (an obstacle); the top cell of the target may be lost to the background mix.
-const TOP_SLACK_CELLS: f64 = 1.5;
+pub(super) const TOP_SLACK_CELLS: f64 = 1.5;
 /// The grey level of a region may differ from the target's by this factor: the faces the
 /// camera sees are shaded by the light's direction (ambient 0.6 of the light), the outline
 /// cells mix in the floor and the background.
@@ -31,6 +31,15 @@ pub(super) struct Signature {
     pub top_m: Option<f64>,
     /// The mean grey level of its cells in this camera's image, with the images given.
     pub grey: Option<f64>,
+    /// Learned where the target was in plain view (judged not occluded, clear of the grid's
+    /// sides). A target chosen partly hidden gives its cells the occluder's grey along the
+    /// occluder's edge and a part of its width: the held-out layouts' own starts put the
+    /// target behind an obstacle (19-55 % visible), and a grey learned there (48 against
+    /// its 74 in plain view, paper-99 with seed 1's policy; 125 against 85 on paper-15)
+    /// refused every take-back after the target was lost, while it filled the image. Until
+    /// then its width and grey are not its own (a part of its width, the occluder's grey) and
+    /// do not count against a take-back; its top, the floor point's depth and the gates do.
+    pub plain: bool,
 }
 
 /// Horizontal distance (m) to the floor point at the depth of disparity `d` (`rig.rs`).
@@ -92,13 +101,30 @@ impl Signature {
             width_m: s.map(|s| s.0),
             top_m: s.map(|s| s.1),
             grey: grey(input, cells),
+            plain: false,
         }
+    }
+
+    /// The row (cells, of this grid) of the target's top at the depth of disparity `d`, with
+    /// the rig and its top known.
+    pub fn top_row(&self, r: &Rig, input: &TrackInput<'_>, d: f64) -> Option<f64> {
+        let top = self.top_m?;
+        if !(d.is_finite() && d > 0.0) {
+            return None;
+        }
+        let g = input.grid;
+        let (s, c) = r.tilt_rad.sin_cos();
+        let dist = ahead(r, d);
+        let below = r.height_m - top;
+        let (zc, yc) = (dist * c + below * s, below * c - dist * s);
+        (zc > 1e-3)
+            .then(|| (r.centre_y_px + r.focal_px * yc / zc - g.margin_y as f64) / g.block as f64)
     }
 
     /// Whether the region of cells `cells` (their box `found`, disparity `d`) may be the
     /// target: not much wider than it at that depth, its top not much lower than the target's
     /// there, its grey level within [`GREY_RATIO`]. What cannot be measured (no rig, no
-    /// images) does not count against it.
+    /// images, a width and grey not learned in plain view) does not count against it.
     pub fn admits(
         &self,
         rig: Option<Rig>,
@@ -111,28 +137,21 @@ impl Signature {
         let b = g.block as f64;
         if let (Some(r), true) = (rig, d.is_finite() && d > 0.0) {
             let z = r.focal_px * r.baseline_m / d;
-            if let Some(w) = self.width_m {
+            if let (Some(w), true) = (self.width_m, self.plain) {
                 let cells_wide = w * r.focal_px / z / b;
                 if found.width() > WIDTH_RATIO * cells_wide + WIDTH_SLACK_CELLS {
                     return false;
                 }
             }
-            if let Some(top) = self.top_m {
-                // The row of the target's top at this depth, no higher than the grid's top.
-                let (s, c) = r.tilt_rad.sin_cos();
-                let dist = ahead(&r, d);
-                let below = r.height_m - top;
-                let (zc, yc) = (dist * c + below * s, below * c - dist * s);
-                if zc > 1e-3 {
-                    let row = (r.centre_y_px + r.focal_px * yc / zc - g.margin_y as f64) / b;
-                    if found.y0 > row.max(0.0) + TOP_SLACK_CELLS {
-                        return false;
-                    }
+            // The row of the target's top at this depth, no higher than the grid's top.
+            if let Some(row) = self.top_row(&r, input, d) {
+                if found.y0 > row.max(0.0) + TOP_SLACK_CELLS {
+                    return false;
                 }
             }
         }
         match (self.grey, grey(input, cells)) {
-            (Some(want), Some(got)) if want > 0.0 && got > 0.0 => {
+            (Some(want), Some(got)) if self.plain && want > 0.0 && got > 0.0 => {
                 let ratio = got / want;
                 (1.0 / GREY_RATIO..=GREY_RATIO).contains(&ratio)
             }
