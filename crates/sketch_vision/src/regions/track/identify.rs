@@ -12,6 +12,10 @@ use crate::error::Result;
 use crate::occlusion::judge;
 use crate::regions::segment::Segmentation;
 
+/// The share of its expected disparity by which a visible target's measured one may fall
+/// short before the expected one is kept ([`RegionTracker::fallen_behind`]).
+const FALL_BEHIND: f64 = 0.08;
+
 impl RegionTracker {
     /// Chooses the target by the operator's selection (or as the nearest region) in this
     /// frame's clustering; until a choice succeeds the frame stays unselected.
@@ -219,7 +223,11 @@ impl RegionTracker {
         old: Option<Model>,
         measured: bool,
     ) -> Followed {
-        let (mean, d) = self.cells_mean(input, &cells);
+        let (mut mean, mut d) = self.cells_mean(input, &cells);
+        if let Some(kept) = old.as_ref().and_then(|m| self.fallen_behind(input, m, d)) {
+            mean[2] = kept / self.config.segment.disparity_scale;
+            d = kept;
+        }
         let extent = self.grounded(input, extent, d);
         let ask = self.ask(input, cells.clone(), extent, d, true, false);
         let (cx, cy) = extent.centre();
@@ -259,6 +267,22 @@ impl RegionTracker {
             ask: Some(ask),
             signature,
         }
+    }
+
+    /// The disparity the target keeps when the one measured on this frame's cells (`d`) fell
+    /// behind where the odometry brings it: `old`'s floor point moved by this frame's step and
+    /// turn ([`Self::floor_after`]) projects at disparity `expected`, and `d` lies more than
+    /// [`FALL_BEHIND`] below it; `None` (the measurement stands) otherwise, or without the rig
+    /// and the turn. The target stands still on the floor, so its depth follows the robot's
+    /// motion; a few cells of its outline, which mix in the background, give a median well
+    /// behind it (paper-05 with seed 1's policy: a 4-cell fragment at 55.6 px against the
+    /// target's 62.6, which became the model; the next frame's region, at 71.2, lay outside
+    /// the depth gate of a prediction extrapolated from that fall, and the target in plain
+    /// view 0.5 m ahead was carried as hidden at the fragment's depth until it was touched).
+    pub(super) fn fallen_behind(&self, input: &TrackInput<'_>, old: &Model, d: f64) -> Option<f64> {
+        let r = self.config.rig?;
+        let (_, expected) = self.floor_after(input, old)?.projected(&r, &input.grid)?;
+        (expected.is_finite() && d < expected * (1.0 - FALL_BEHIND)).then_some(expected)
     }
 
     /// Fills the target and neighbours of a frame (the target is dropped when the frame ends
