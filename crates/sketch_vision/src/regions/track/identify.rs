@@ -12,13 +12,6 @@ use crate::error::Result;
 use crate::occlusion::judge;
 use crate::regions::segment::Segmentation;
 
-/// The share of its expected disparity by which a visible target's measured one may fall
-/// short before the expected one is kept ([`RegionTracker::fallen_behind`]).
-const FALL_BEHIND: f64 = 0.08;
-/// The cells a target must have been seen by for [`RegionTracker::fallen_behind`] to trust
-/// its model over a fragment's measurement.
-const SOLID_CELLS: usize = 16;
-
 impl RegionTracker {
     /// Chooses the target by the operator's selection (or as the nearest region) in this
     /// frame's clustering; until a choice succeeds the frame stays unselected.
@@ -226,14 +219,7 @@ impl RegionTracker {
         old: Option<Model>,
         measured: bool,
     ) -> Followed {
-        let (mut mean, mut d) = self.cells_mean(input, &cells);
-        if let Some(kept) = old
-            .as_ref()
-            .and_then(|m| self.fallen_behind(input, m, &cells, d))
-        {
-            mean[2] = kept / self.config.segment.disparity_scale;
-            d = kept;
-        }
+        let (mean, d) = self.cells_mean(input, &cells);
         let extent = self.grounded(input, extent, d);
         let ask = self.ask(input, cells.clone(), extent, d, true, false);
         let (cx, cy) = extent.centre();
@@ -273,38 +259,6 @@ impl RegionTracker {
             ask: Some(ask),
             signature,
         }
-    }
-
-    /// The disparity the target keeps when the one measured on this frame's `cells` (`d`) is
-    /// a fragment's, fallen behind where the odometry brings it: `old` was seen by at least
-    /// [`SOLID_CELLS`] cells and this frame by a quarter of them or fewer, and `d` lies more
-    /// than [`FALL_BEHIND`] below the disparity `expected` at which `old`'s floor point, moved
-    /// by this frame's step and turn ([`Self::floor_after`]), projects; then `expected`, else
-    /// `None` (the measurement stands), and `None` without the rig and the turn. The target
-    /// stands still on the floor, so its depth follows the robot's motion; a few cells of its
-    /// outline, which mix in the background, give a median well behind it (paper-05 with seed
-    /// 1's policy: 33 cells, then a 4-cell fragment at 55.6 px against the target's 65.8, which
-    /// became the model; the next frame's region lay outside the depth gate of a prediction
-    /// extrapolated from that fall, and the target in plain view 0.5 m ahead was carried as
-    /// hidden at the fragment's depth until it was touched). A model of a few cells is not
-    /// trusted over its measurement (each kept value leaves a fragment's model, so none is
-    /// kept twice in a row): kept from 1-2-cell models, the expected disparity ran ahead of
-    /// the target's by compounding the approach and the gate took a nearer obstacle.
-    pub(super) fn fallen_behind(
-        &self,
-        input: &TrackInput<'_>,
-        old: &Model,
-        cells: &[bool],
-        d: f64,
-    ) -> Option<f64> {
-        let before = old.cells.iter().filter(|c| **c).count();
-        let now = cells.iter().filter(|c| **c).count();
-        if before < SOLID_CELLS || 4 * now > before {
-            return None;
-        }
-        let r = self.config.rig?;
-        let (_, expected) = self.floor_after(input, old)?.projected(&r, &input.grid)?;
-        (expected.is_finite() && d < expected * (1.0 - FALL_BEHIND)).then_some(expected)
     }
 
     /// Fills the target and neighbours of a frame (the target is dropped when the frame ends
