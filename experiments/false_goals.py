@@ -67,6 +67,17 @@ def _seen(vision: Any, side: str, width: int) -> Seen:
     return Seen(None if f is None else f * width, cam.disparity_px, cam.visible_fraction)
 
 
+def frame_of(info: dict[str, Any], vision: Any, width: int) -> Frame:
+    """One primitive's record from the env's ``info`` and the pipeline's last output."""
+    return Frame(
+        info["steps"],
+        info["state"],
+        info["vision_state"],
+        (_true(info["left"]), _true(info["right"])),
+        (_seen(vision, "left", width), _seen(vision, "right", width)),
+    )
+
+
 def wrong_attributes(true: StereoState, seen: StereoState) -> list[str]:
     """Names ``side.attribute`` of the goal's attributes that the seen state has right and the
     true state wrong (what made the vision call a goal that was not)."""
@@ -118,15 +129,7 @@ def run(policy_path: str, count: int, easy: bool, seed: int, frames: int) -> int
         info = out[4]
         vision = base.last_vision
         assert vision is not None
-        record.append(
-            Frame(
-                info["steps"],
-                info["state"],
-                info["vision_state"],
-                (_true(info["left"]), _true(info["right"])),
-                (_seen(vision, "left", width), _seen(vision, "right", width)),
-            )
-        )
+        record.append(frame_of(info, vision, width))
         return out
 
     base.step = step  # type: ignore[method-assign]

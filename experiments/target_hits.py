@@ -24,7 +24,7 @@ import sys
 from collections import Counter
 from typing import Any
 
-from false_goals import SIDES, Frame, _line, _seen, _true
+from false_goals import SIDES, Frame, _line, frame_of
 from stereo_sketch.commands.common import load_policy, policy_env
 from stereo_sketch.experiments.evaluation import easy_starts, heldout_layouts
 from stereo_sketch.learn.context import START, ContextTracker
@@ -122,15 +122,7 @@ def run(args: argparse.Namespace) -> int:
         assert vision is not None
         actions.append((held[0], held[1]))
         measures.append((info["left"].measure, info["right"].measure))
-        record.append(
-            Frame(
-                info["steps"],
-                info["state"],
-                info["vision_state"],
-                (_true(info["left"]), _true(info["right"])),
-                (_seen(vision, "left", width), _seen(vision, "right", width)),
-            )
-        )
+        record.append(frame_of(info, vision, width))
         return out
 
     base.step = step  # type: ignore[method-assign]
