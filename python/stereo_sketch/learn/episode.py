@@ -78,6 +78,12 @@ def reset_options_of(reset_options: ResetOptions | None, seed: int, index: int) 
     return reset_options(index, np.random.default_rng(episode_seed(seed, index)))
 
 
+def _best(row: NDArray[np.float64], rng: np.random.Generator) -> int:
+    """The row's best action, ties among the best at random."""
+    best = np.flatnonzero(row == row.max())
+    return int(best[0] if best.size == 1 else rng.choice(best))
+
+
 def explore(
     row: NDArray[np.float64], exploration: float, config: QConfig, rng: np.random.Generator
 ) -> int:
@@ -86,11 +92,9 @@ def explore(
     if config.exploration == "epsilon":
         if rng.random() < exploration:
             return int(rng.integers(n))
-        best = np.flatnonzero(row == row.max())
-        return int(best[0] if best.size == 1 else rng.choice(best))
+        return _best(row, rng)
     if exploration <= 0.0:  # a greedy episode (QConfig.greedy_every)
-        best = np.flatnonzero(row == row.max())
-        return int(best[0] if best.size == 1 else rng.choice(best))
+        return _best(row, rng)
     z = (row - row.max()) / exploration
     p = np.exp(z)
     p /= p.sum()
