@@ -397,3 +397,58 @@ def test_greedy_every_plays_every_kth_episode_of_the_schedule_greedily(explorati
     assert len({explore(row, values[10], cfg, learner.rng) for _ in range(200)}) > 1
     with pytest.raises(ValueError, match="greedy_every"):
         QConfig(greedy_every=-1)
+
+
+class RiskEnv(_TwoActionEnv):
+    """State 0: action 0 reaches the goal at once but every 5th time it is taken collides
+    (terminated, reward 0, ``info["collision"]``); action 1 is a safe hold of 3 primitives to
+    state 1, from which any action reaches the goal."""
+
+    n_states = 2
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.risky_takes = 0
+
+    def step(self, action: int) -> tuple[int, float, bool, bool, dict[str, object]]:
+        if self._s == 1:
+            return 1, 1.0, True, False, {"primitives": 1}
+        if action == 1:
+            self._s = 1
+            return 1, 0.0, False, False, {"primitives": 3}
+        self.risky_takes += 1
+        if self.risky_takes % 5 == 0:
+            return 0, 0.0, True, False, {"primitives": 1, "collision": True}
+        return 0, 1.0, True, False, {"primitives": 1}
+
+
+@pytest.mark.parametrize("collision_reward", [0.0, -0.5])
+def test_a_collision_reward_makes_the_risky_shortcut_worth_less_than_the_safe_detour(
+    collision_reward: float,
+) -> None:
+    # Averaged returns (α by visits, α tiny): Q[0, 0] is the shortcut's mean, 0.8 without a
+    # penalty and 0.8 - 0.2 * 0.5 = 0.7 with -0.5; the detour is worth 0.9**3 = 0.729 either way.
+    cfg = QConfig(
+        alpha=0.001,
+        alpha_by_visits=True,
+        gamma=0.9,
+        discount_per_primitive=True,
+        epsilon_start=1.0,
+        epsilon_end=1.0,
+        collision_reward=collision_reward,
+    )
+    learner = QLearner(2, 2, cfg, seed=0)
+    model = TransitionModel(2, 2)
+    learner.fit(RiskEnv(), episodes=500, transitions=model)
+    assert learner.q[0, 0] == pytest.approx(0.8 + 0.2 * collision_reward, abs=0.01)
+    # (its first return bootstrapped on state 1 before state 1 was learned: 0 of n)
+    assert learner.q[0, 1] == pytest.approx(0.9**3, abs=0.01)
+    assert learner.greedy(0) == (0 if collision_reward == 0.0 else 1)
+    # The transition model keeps the env's reward: a collision is recorded as 0, not penalised.
+    assert all(r >= 0.0 for r in model.reward_sums.values())
+
+
+def test_collision_reward_must_be_a_finite_number() -> None:
+    for bad in ("-1", float("-inf"), float("nan")):
+        with pytest.raises(ValueError, match="collision_reward must be a finite number"):
+            QConfig(collision_reward=bad)  # type: ignore[arg-type]

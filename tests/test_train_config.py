@@ -50,6 +50,9 @@ def test_flags_set_both_phases_as_before() -> None:
     assert greedy_end.q.epsilon_end == 0.1 and greedy_end.memory_q.epsilon_end == 0.0
     probes = parse(["--greedy-every", "10"])
     assert probes.memory_q.greedy_every == 10 and probes.q.greedy_every == 0
+    risky = parse(["--collision-reward", "-0.5"])
+    assert risky.q.collision_reward == -0.5 and risky.memory_q.collision_reward == -0.5
+    assert parse([]).memory_q.collision_reward == 0.0  # the paper's: no penalty
 
 
 def test_a_file_sets_values_and_flags_override_it(tmp_path: Path) -> None:

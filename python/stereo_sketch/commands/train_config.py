@@ -383,6 +383,13 @@ FLAGS = (
         "after the curriculum, the share of episodes that still start moved (0 to 1)",
         finite_float,
     ),
+    Flag(
+        "--collision-reward",
+        _both("collision_reward"),
+        "the learner's reward for a step that ends in a collision (both phases; 0, the "
+        "paper's: no penalty; below 0 a collision costs more than the time it ends)",
+        finite_float,
+    ),
     Flag("--q-init", _both("q_init"), "initial Q (> 0 is optimistic)", finite_float),
     Flag(
         "--cap-is-failure",

@@ -60,6 +60,8 @@ class Step(NamedTuple):
     """The action drawn for ``next_state`` before this step was learned (-1: none drawn)."""
     context: int
     context2: int
+    collision: bool = False
+    """The step ended in a collision (``info["collision"]``)."""
 
 
 ResetOptions = Callable[[int, np.random.Generator], dict[str, Any] | None]
@@ -142,6 +144,7 @@ def play_episode(
                 following,
                 ctx.context,
                 ctx.context2,
+                bool(info.get("collision", False)),
             )
         )
         actions += 1

@@ -59,6 +59,13 @@ class QConfig:
             to the cycle to the step limit (docs/learning.md, "Where the learner fails"). A
             greedy episode that enters the cycle stays in it and drives its values down, while
             the ε-greedy episodes keep the margins exploration teaches.
+        collision_reward: what the learner adds to the reward of a step that ends in a
+            collision (the env's reward stays the paper's 0: a collision resets without
+            penalty, and the transition model records the env's reward). 0 (the default) is the
+            paper's; below 0 a collision costs more than the time it ends, so a detour that
+            risks the obstacle is worth less against a longer safe one. Why: the learner's
+            failures from the own starts are obstacle collisions (7-10 %), where the ``back-up``
+            ceiling collides in 1 % (docs/learning.md "Where the learner fails").
         q_init: the initial Q value; a value above 0 is optimistic and drives the learner to
             try every action once in a state before it settles.
         cap_is_failure: learn a step whose ``info["capped"]`` is set (a held action that
@@ -98,6 +105,7 @@ class QConfig:
     temperature_end: float = 0.01
     temperature_decay_episodes: int = 2000
     greedy_every: int = 0
+    collision_reward: float = 0.0
     q_init: float = 0.0
     cap_is_failure: bool = False
     trace_lambda: float = 0.0

@@ -112,12 +112,13 @@ class QLearner:
     def learn(self, step: Step, transitions: TransitionModel | None = None) -> None:
         """Apply the update rule to one step (and record it in ``transitions``)."""
         terminal = step.terminated or stalled(self.config, step.capped)
+        reward = step.reward + (self.config.collision_reward if step.collision else 0.0)
         self.rule.update(
             self.q,
             self.visits,
             step.state,
             step.action,
-            step.reward,
+            reward,
             step.next_state,
             terminal,
             step.primitives,
