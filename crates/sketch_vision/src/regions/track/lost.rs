@@ -11,7 +11,6 @@ use nalgebra::Vector3;
 use super::floor::FloorPoint;
 use super::identify::{bbox, full_height};
 use super::predict::push;
-use super::signature::TOP_SLACK_CELLS;
 use super::{Followed, Model, Prediction, RegionTracker, TrackFrame, TrackInput, TrackState};
 use crate::cell_box::CellBox;
 use crate::status::Side;
@@ -364,15 +363,8 @@ impl RegionTracker {
                 // reaches it): a point made from its bottom cells alone stood one cell tall.
                 let top = self
                     .signature
-                    .and_then(|s| s.top_row(&r, input, old.disparity_px))
-                    .map_or(e.y0, |row| {
-                        let row = row.max(0.0);
-                        if e.y0 > row + TOP_SLACK_CELLS {
-                            row
-                        } else {
-                            e.y0
-                        }
-                    });
+                    .and_then(|s| s.top_above(&r, input, e.y0, old.disparity_px))
+                    .unwrap_or(e.y0);
                 FloorPoint::from_extent_topped(&r, &g, e, old.disparity_px, top)?
             }
         };

@@ -15,7 +15,7 @@ const WIDTH_RATIO: f64 = 1.6;
 const WIDTH_SLACK_CELLS: f64 = 1.5;
 /// A region whose top lies this many cells below the target's top at its depth is lower than
 /// the target (an obstacle); the top cell of the target may be lost to the background mix.
-pub(super) const TOP_SLACK_CELLS: f64 = 1.5;
+const TOP_SLACK_CELLS: f64 = 1.5;
 /// The grey level of a region may differ from the target's by this factor: the faces the
 /// camera sees are shaded by the light's direction (ambient 0.6 of the light), the outline
 /// cells mix in the floor and the background.
@@ -107,7 +107,7 @@ impl Signature {
 
     /// The row (cells, of this grid) of the target's top at the depth of disparity `d`, with
     /// the rig and its top known.
-    pub fn top_row(&self, r: &Rig, input: &TrackInput<'_>, d: f64) -> Option<f64> {
+    fn top_row(&self, r: &Rig, input: &TrackInput<'_>, d: f64) -> Option<f64> {
         let top = self.top_m?;
         if !(d.is_finite() && d > 0.0) {
             return None;
@@ -119,6 +119,14 @@ impl Signature {
         let (zc, yc) = (dist * c + below * s, below * c - dist * s);
         (zc > 1e-3)
             .then(|| (r.centre_y_px + r.focal_px * yc / zc - g.margin_y as f64) / g.block as f64)
+    }
+
+    /// The row of the target's top at the depth of disparity `d`, no higher than the grid's
+    /// top, where a box whose top is row `y0` lies more than [`TOP_SLACK_CELLS`] below it
+    /// (the box is then lower than the target); `None` where it does not or cannot be told.
+    pub fn top_above(&self, r: &Rig, input: &TrackInput<'_>, y0: f64, d: f64) -> Option<f64> {
+        let row = self.top_row(r, input, d)?.max(0.0);
+        (y0 > row + TOP_SLACK_CELLS).then_some(row)
     }
 
     /// Whether the region of cells `cells` (their box `found`, disparity `d`) may be the
@@ -143,11 +151,8 @@ impl Signature {
                     return false;
                 }
             }
-            // The row of the target's top at this depth, no higher than the grid's top.
-            if let Some(row) = self.top_row(&r, input, d) {
-                if found.y0 > row.max(0.0) + TOP_SLACK_CELLS {
-                    return false;
-                }
+            if self.top_above(&r, input, found.y0, d).is_some() {
+                return false;
             }
         }
         match (self.grey, grey(input, cells)) {
