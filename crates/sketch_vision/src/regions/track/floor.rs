@@ -181,6 +181,19 @@ impl FloorPoint {
 
     /// The point after the camera stepped `[right, forward]` (m, in its previous pose's frame)
     /// and then turned so that the scene moved `turn` radians to the right.
+    ///
+    /// The target is upright and round (the paper's pole), so what the camera sees of it
+    /// depends on where the camera stands: its face towards the camera, and its silhouette's
+    /// edges across the ray. Its axis, half its width behind the face along the ray, is what
+    /// stands still, and the odometry moves it; the face and the edges are then placed again
+    /// across the new ray, at the same offsets across it ([`Self::round`]). Moved rigidly,
+    /// the face and the edges seen from where the point was made turned with the robot's path
+    /// around the target: a robot that drove past it and turned back (the right camera's
+    /// bearing to it from −34° through −118° to −26°, paper-72 with seed 2's policy) had the
+    /// edges nearly along the ray, the projection 0.7 cells wide against the target's 2.9,
+    /// and the old face, now on the target's side 0.1 m off its axis, as its centre: the
+    /// projection lay outside the image while the target stood in it, and it was not taken
+    /// back for 45 primitives. Driving straight at it, the two ways agree.
     pub fn moved(self, [right, forward]: [f64; 2], turn: f64) -> Self {
         let (s, c) = turn.sin_cos();
         let point = |[x, z]: [f64; 2]| {
@@ -189,13 +202,58 @@ impl FloorPoint {
         };
         let [x, z] = point([self.x, self.z]);
         let range = x.hypot(z);
-        Self {
+        let sd = self.sd + STEP_DRIFT * right.hypot(forward) + TURN_DRIFT * turn.abs() * range;
+        let rigid = Self {
             x,
             z,
             edges: self.edges.map(point),
-            sd: self.sd + STEP_DRIFT * right.hypot(forward) + TURN_DRIFT * turn.abs() * range,
+            sd,
+            ..self
+        };
+        let Some((axis, across)) = self.round() else {
+            return rigid;
+        };
+        let [ax, az] = point(axis);
+        let range = ax.hypot(az);
+        let radius = 0.5 * (across[0] + across[1]);
+        if range <= radius + 1e-6 {
+            return rigid;
+        }
+        // The unit ray to the axis, and the unit across it to the right.
+        let (ux, uz) = (ax / range, az / range);
+        let (nx, nz) = (uz, -ux);
+        let (fx, fz) = (ax - radius * ux, az - radius * uz);
+        Self {
+            x: fx,
+            z: fz,
+            edges: [
+                [fx - across[0] * nx, fz - across[0] * nz],
+                [fx + across[1] * nx, fz + across[1] * nz],
+            ],
+            sd,
             ..self
         }
+    }
+
+    /// Its axis `[x, z]` and its edges' offsets across the ray (left, right; m): the face
+    /// pushed back along the ray by half the width its edges span across the ray. `None` at
+    /// the camera or with no width across the ray.
+    fn round(&self) -> Option<([f64; 2], [f64; 2])> {
+        let range = self.x.hypot(self.z);
+        if !(range > 1e-6) {
+            return None;
+        }
+        let (ux, uz) = (self.x / range, self.z / range);
+        let (nx, nz) = (uz, -ux);
+        let across = |[ex, ez]: [f64; 2]| (ex - self.x) * nx + (ez - self.z) * nz;
+        let (left, right) = (-across(self.edges[0]), across(self.edges[1]));
+        let radius = 0.5 * (left + right);
+        (radius.is_finite() && radius > 0.0).then(|| {
+            (
+                [self.x + radius * ux, self.z + radius * uz],
+                [left.max(0.0), right.max(0.0)],
+            )
+        })
     }
 
     /// Half its width (m).
@@ -392,6 +450,67 @@ mod tests {
         // A turn that puts it just past the back flips the side (the shorter way back).
         let half = p.moved([0.0, 0.0], std::f64::consts::PI - p.bearing() + 0.05);
         assert_eq!(half.side(), Side::Left);
+    }
+
+    #[test]
+    fn a_round_target_shows_its_face_and_width_from_where_the_robot_drove_to() {
+        // A pole of radius 0.1 m, its axis 1.26 m left and 1.88 m ahead (paper-72's right
+        // camera at its start, seed 2's policy), made into a point as `from_extent` makes one:
+        // its face, and its silhouette's edges across the optical axis at the face's depth.
+        // The robot drives 2.5 m on past it and turns 1.6 rad back to the left, which brings
+        // it 1.4 m away at 24° to the left. Seen from there its face is another point of its
+        // surface and its silhouette spans 2·asin(R / D); carried rigidly, the old face lay
+        // 0.1 m to its side and the edges nearly along the ray (a third of its width).
+        let radius = 0.1;
+        let seen_from_here = |[ax, az]: [f64; 2]| {
+            let d = ax.hypot(az);
+            let (bearing, half) = (ax.atan2(az), (radius / d).asin());
+            let face = [ax - radius * ax / d, az - radius * az / d];
+            let z = face[1];
+            FloorPoint {
+                x: face[0],
+                z,
+                edges: [
+                    [z * (bearing - half).tan(), z],
+                    [z * (bearing + half).tan(), z],
+                ],
+                top: -0.5,
+                centre: 0.0,
+                bottom: 0.55,
+                sd: 0.01,
+            }
+        };
+        let mut axis = [-1.262, 1.878];
+        let mut p = seen_from_here(axis);
+        let mut carry = |step: [f64; 2], turn: f64, axis: &mut [f64; 2]| {
+            p = p.moved(step, turn);
+            let (s, c) = turn.sin_cos();
+            let (x, z) = (axis[0] - step[0], axis[1] - step[1]);
+            *axis = [x * c + z * s, z * c - x * s];
+        };
+        for _ in 0..83 {
+            carry([0.0, 0.03], 0.0, &mut axis);
+        }
+        for _ in 0..8 {
+            carry([0.0, 0.0], 0.2, &mut axis);
+        }
+        let want = seen_from_here(axis);
+        assert!(want.bearing() < -0.3 && want.bearing() > -0.5, "{want:?}");
+        assert!(
+            (p.x - want.x).hypot(p.z - want.z) < 0.01,
+            "face {p:?} against {want:?}"
+        );
+        let span = |q: &FloorPoint| {
+            let a = |[x, z]: [f64; 2]| x.atan2(z);
+            (a(q.edges[0]), a(q.edges[1]))
+        };
+        let ((l, r), (wl, wr)) = (span(&p), span(&want));
+        assert!(
+            (l - wl).abs() < 0.01 && (r - wr).abs() < 0.01,
+            "edges {:?} against {:?}",
+            (l, r),
+            (wl, wr)
+        );
     }
 
     #[test]
