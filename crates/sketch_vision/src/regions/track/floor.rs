@@ -48,6 +48,9 @@ pub(super) struct FloorPoint {
     /// The position's standard deviation: the extent's half cell when it was last seen, grown
     /// by the odometry's drift since.
     pub sd: f64,
+    /// The unit ray `[x, z]` along which its face and edges were placed (when it was made, or
+    /// last placed again by [`Self::moved`]), turned with the camera since.
+    pub view: [f64; 2],
 }
 
 /// Rows in the camera's image of a point `depth` ahead (horizontally) and `below` the optical
@@ -122,6 +125,16 @@ impl Lean {
     }
 }
 
+/// `v` scaled to unit length (`[0, 1]` for a zero vector).
+fn unit([x, z]: [f64; 2]) -> [f64; 2] {
+    let n = x.hypot(z);
+    if n > 0.0 {
+        [x / n, z / n]
+    } else {
+        [0.0, 1.0]
+    }
+}
+
 impl FloorPoint {
     /// The point of a target seen (or predicted) at `extent` with disparity `d`: its centre
     /// column and row give the ray, the disparity the depth `Z = f·B/d` along the optical axis.
@@ -176,24 +189,13 @@ impl FloorPoint {
             centre,
             bottom: below(extent.y1),
             sd: 0.5 * b * z_cam / f,
+            view: unit([xn(cx) * z_cam, ahead]),
         })
     }
 
     /// The point after the camera stepped `[right, forward]` (m, in its previous pose's frame)
-    /// and then turned so that the scene moved `turn` radians to the right.
-    ///
-    /// The target is upright and round (the paper's pole), so what the camera sees of it
-    /// depends on where the camera stands: its face towards the camera, and its silhouette's
-    /// edges across the ray. Its axis, half its width behind the face along the ray, is what
-    /// stands still, and the odometry moves it; the face and the edges are then placed again
-    /// across the new ray, at the same offsets across it ([`Self::round`]). Moved rigidly,
-    /// the face and the edges seen from where the point was made turned with the robot's path
-    /// around the target: a robot that drove past it and turned back (the right camera's
-    /// bearing to it from −34° through −118° to −26°, paper-72 with seed 2's policy) had the
-    /// edges nearly along the ray, the projection 0.7 cells wide against the target's 2.9,
-    /// and the old face, now on the target's side 0.1 m off its axis, as its centre: the
-    /// projection lay outside the image while the target stood in it, and it was not taken
-    /// back for 45 primitives. Driving straight at it, the two ways agree.
+    /// and then turned so that the scene moved `turn` radians to the right: moved rigidly, its
+    /// face and edges as they were placed.
     pub fn moved(self, [right, forward]: [f64; 2], turn: f64) -> Self {
         let (s, c) = turn.sin_cos();
         let point = |[x, z]: [f64; 2]| {
@@ -202,18 +204,38 @@ impl FloorPoint {
         };
         let [x, z] = point([self.x, self.z]);
         let range = x.hypot(z);
-        let sd = self.sd + STEP_DRIFT * right.hypot(forward) + TURN_DRIFT * turn.abs() * range;
-        let rigid = Self {
+        let [vx, vz] = self.view;
+        Self {
             x,
             z,
             edges: self.edges.map(point),
-            sd,
+            sd: self.sd + STEP_DRIFT * right.hypot(forward) + TURN_DRIFT * turn.abs() * range,
+            view: [vx * c + vz * s, vz * c - vx * s],
             ..self
-        };
-        let Some((axis, across)) = self.round() else {
+        }
+    }
+
+    /// [`Self::moved`] of a target out of the image, its face and edges placed again from
+    /// where the camera now stands. The target is upright and round (the paper's pole), so
+    /// what the camera sees of it depends on where it stands: its face, towards the camera,
+    /// and its silhouette's edges across the ray. Its axis, half its width behind the face
+    /// along the ray it was placed along, stands still; the face and the edges are placed
+    /// again across the ray to it, at the same offsets across. Moved rigidly, the face and
+    /// the edges seen from where the point was made turn with the robot's path around the
+    /// target: a robot that drove past it and turned back (the right camera's bearing to it
+    /// from −34° through −118° to −26°, paper-72 with seed 2's policy) had the edges nearly
+    /// along the ray, the projection 0.7 cells wide against the target's 2.9, and the old
+    /// face, now on the target's side 0.1 m off its axis, as its centre: the projection lay
+    /// left of the image while the target stood in it, and it was not taken back for 45
+    /// primitives. Only out of the image: placed again every frame in view too (hidden, or
+    /// near and carried), the point changed what the policies saw near the target and lost
+    /// 31 of the 298 goals of four 100-layout sets (seeds 0-2).
+    pub fn moved_round(self, step: [f64; 2], turn: f64) -> Self {
+        let rigid = self.moved(step, turn);
+        let Some((axis, across)) = rigid.round() else {
             return rigid;
         };
-        let [ax, az] = point(axis);
+        let [ax, az] = axis;
         let range = ax.hypot(az);
         let radius = 0.5 * (across[0] + across[1]);
         if range <= radius + 1e-6 {
@@ -230,20 +252,16 @@ impl FloorPoint {
                 [fx - across[0] * nx, fz - across[0] * nz],
                 [fx + across[1] * nx, fz + across[1] * nz],
             ],
-            sd,
-            ..self
+            view: [ux, uz],
+            ..rigid
         }
     }
 
-    /// Its axis `[x, z]` and its edges' offsets across the ray (left, right; m): the face
-    /// pushed back along the ray by half the width its edges span across the ray. `None` at
-    /// the camera or with no width across the ray.
+    /// Its axis `[x, z]` and its edges' offsets across the ray it was placed along (left,
+    /// right; m): the face pushed back along that ray by half the width its edges span across
+    /// it. `None` with no width across the ray.
     fn round(&self) -> Option<([f64; 2], [f64; 2])> {
-        let range = self.x.hypot(self.z);
-        if !(range > 1e-6) {
-            return None;
-        }
-        let (ux, uz) = (self.x / range, self.z / range);
+        let [ux, uz] = self.view;
         let (nx, nz) = (uz, -ux);
         let across = |[ex, ez]: [f64; 2]| (ex - self.x) * nx + (ez - self.z) * nz;
         let (left, right) = (-across(self.edges[0]), across(self.edges[1]));
@@ -478,12 +496,13 @@ mod tests {
                 centre: 0.0,
                 bottom: 0.55,
                 sd: 0.01,
+                view: unit(face),
             }
         };
         let mut axis = [-1.262, 1.878];
         let mut p = seen_from_here(axis);
         let mut carry = |step: [f64; 2], turn: f64, axis: &mut [f64; 2]| {
-            p = p.moved(step, turn);
+            p = p.moved_round(step, turn);
             let (s, c) = turn.sin_cos();
             let (x, z) = (axis[0] - step[0], axis[1] - step[1]);
             *axis = [x * c + z * s, z * c - x * s];
@@ -565,6 +584,7 @@ mod tests {
             centre: 0.0,
             bottom: 0.55,
             sd: 0.01,
+            view: unit([x, z]),
         };
         let (e, _) = p.projected(&r, &g).unwrap();
         let cols = |[ex, ez]: [f64; 2]| [column(ex, ez, -0.5), column(ex, ez, 0.55)];
