@@ -228,8 +228,8 @@ impl FloorPoint {
     /// face, now on the target's side 0.1 m off its axis, as its centre: the projection lay
     /// left of the image while the target stood in it, and it was not taken back for 45
     /// primitives. Only out of the image: placed again every frame in view too (hidden, or
-    /// near and carried), the point changed what the policies saw near the target and lost
-    /// 31 of the 298 goals of four 100-layout sets (seeds 0-2).
+    /// near and carried), the point lost 31 of the 298 goals of four 100-layout sets (seeds
+    /// 0-2, 5da3f16); out of the image only, 23 (not merged: docs/vision-accuracy.md).
     pub fn moved_round(self, step: [f64; 2], turn: f64) -> Self {
         let rigid = self.moved(step, turn);
         let Some((axis, across)) = rigid.round() else {
