@@ -132,11 +132,7 @@ impl RegionTracker {
         // front of it) is something else.
         if matches!(self.state, TrackState::Occluded(_))
             && !(self.looks_like_target(input, &cells, obs, d)
-                && self.at_floor_depth(
-                    self.floor_after(input, &model, false),
-                    pred.disparity_px,
-                    d,
-                ))
+                && self.at_floor_depth(self.floor_after(input, &model), pred.disparity_px, d))
         {
             frame.target_clusters.clear();
             return Ok(self.carry_moved(input, frame, pred, model));

@@ -62,7 +62,7 @@ impl RegionTracker {
         pred: Prediction,
         old: Model,
     ) -> Followed {
-        let floor = self.floor_after(input, &old, false);
+        let floor = self.floor_after(input, &old);
         self.carry(input, frame, pred, old, floor)
     }
 
@@ -341,7 +341,7 @@ impl RegionTracker {
         old: &Model,
     ) -> Option<(CellBox, f64, FloorPoint)> {
         let r = self.config.rig?;
-        let p = self.floor_after(input, old, true)?;
+        let p = self.floor_after(input, old)?;
         let (e, d) = p
             .projected(&r, &input.grid)
             .unwrap_or_else(|| p.beyond(&r, &input.grid, old.extent));
@@ -351,15 +351,8 @@ impl RegionTracker {
     /// The floor point of a target out of sight after this frame's motion, with the rig and
     /// the turn known (`None` otherwise): the model's point, or the one of its extent when it
     /// was seen in the last frame (its disparity measured there), moved by the cameras' step
-    /// (none when unknown) and turned by `atan(ego / f)`; with `out_of_view` (a lost target),
-    /// its face and edges placed again from where the camera now stands
-    /// ([`FloorPoint::moved_round`]).
-    pub(super) fn floor_after(
-        &self,
-        input: &TrackInput<'_>,
-        old: &Model,
-        out_of_view: bool,
-    ) -> Option<FloorPoint> {
+    /// (none when unknown) and turned by `atan(ego / f)`.
+    pub(super) fn floor_after(&self, input: &TrackInput<'_>, old: &Model) -> Option<FloorPoint> {
         let r = self.config.rig?;
         let ego = input.ego_shift_cells?;
         let g = input.grid;
@@ -384,11 +377,6 @@ impl RegionTracker {
             }
         };
         let turn = (ego * g.block as f64 / r.focal_px).atan();
-        let step = input.ego_step_m.unwrap_or([0.0, 0.0]);
-        Some(if out_of_view {
-            p.moved_round(step, turn)
-        } else {
-            p.moved(step, turn)
-        })
+        Some(p.moved(input.ego_step_m.unwrap_or([0.0, 0.0]), turn))
     }
 }

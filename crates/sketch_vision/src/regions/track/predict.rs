@@ -85,7 +85,7 @@ impl RegionTracker {
         // the turn move it exactly (see `floor`).
         let floor = match (self.state, self.config.rig) {
             (TrackState::Occluded(_), Some(r)) => self
-                .floor_after(input, model, false)
+                .floor_after(input, model)
                 .and_then(|p| p.projected(&r, &input.grid)),
             _ => None,
         };
