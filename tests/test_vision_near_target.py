@@ -1,8 +1,9 @@
 """A target near the robot taken back where it shows, on rendered scenes (issue 14): the vision
 episodes that ended touching the target had it in full view, 0.4-0.7 m ahead, while the vision
 said lost or completely hidden, and the policy drove on. Each case replays the primitives of a
-vision-driven episode of seed 1's final policy on 788da7a (`stereo-sketch evaluate --policy P
---obs-mode vision`, the layout's index as the reset seed), so it needs no policy file."""
+vision-driven episode of seed 1's final policy on 788da7a, or seed 2's on 1013f8e (`stereo-sketch
+evaluate --policy P --obs-mode vision`, the layout's index as the reset seed), so it needs no
+policy file."""
 
 from __future__ import annotations
 
@@ -66,3 +67,18 @@ def test_a_target_chosen_behind_an_obstacle_is_taken_back_by_its_shape_and_depth
     # grey not learned in plain view do not count against a take-back.
     frames = replay(99, [(3, 1), (6, 1), (7, 3), (0, 79), (2, 10), (5, 2), (0, 4)])
     assert lost_in_view(frames, "left", 95) == []
+
+
+def test_a_target_passed_and_turned_back_to_re_enters_where_its_axis_stands() -> None:
+    # paper-72 (seed 2's policy, own start): the target left the right image at primitive 3,
+    # 2.3 m away, and was carried on the floor while the robot drove 2.5 m on past it (its
+    # bearing from -34 to -118 degrees) and turned back left. Carried rigidly, the point kept
+    # the face and the silhouette's edges seen from the start: the edges came to lie nearly
+    # along the ray (the projection 0.7 cells wide against the target's 2.9) and the old face,
+    # 0.1 m off the axis, was its centre, so the projection lay left of the image while the
+    # target stood in it (columns 5-47, 0.9 m ahead), and the target was refused from its
+    # re-entry at primitive 95 on (on 1013f8e lost there for 45 primitives, then touched). It
+    # is looked for where it shows from here, as a round target.
+    frames = replay(72, [(5, 1), (1, 1), (2, 1), (0, 84), (6, 8), (0, 12)])
+    assert frames[93][0].right.lost is not None  # primitive 94: out of the right image
+    assert lost_in_view(frames, "right", 95) == []

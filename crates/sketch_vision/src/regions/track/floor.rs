@@ -48,6 +48,9 @@ pub(super) struct FloorPoint {
     /// The position's standard deviation: the extent's half cell when it was last seen, grown
     /// by the odometry's drift since.
     pub sd: f64,
+    /// The unit ray `[x, z]` along which its face and edges were placed (when it was made, or
+    /// last placed again by [`Self::moved`]), turned with the camera since.
+    pub view: [f64; 2],
 }
 
 /// Rows in the camera's image of a point `depth` ahead (horizontally) and `below` the optical
@@ -122,6 +125,16 @@ impl Lean {
     }
 }
 
+/// `v` scaled to unit length (`[0, 1]` for a zero vector).
+fn unit([x, z]: [f64; 2]) -> [f64; 2] {
+    let n = x.hypot(z);
+    if n > 0.0 {
+        [x / n, z / n]
+    } else {
+        [0.0, 1.0]
+    }
+}
+
 impl FloorPoint {
     /// The point of a target seen (or predicted) at `extent` with disparity `d`: its centre
     /// column and row give the ray, the disparity the depth `Z = f·B/d` along the optical axis.
@@ -176,11 +189,13 @@ impl FloorPoint {
             centre,
             bottom: below(extent.y1),
             sd: 0.5 * b * z_cam / f,
+            view: unit([xn(cx) * z_cam, ahead]),
         })
     }
 
     /// The point after the camera stepped `[right, forward]` (m, in its previous pose's frame)
-    /// and then turned so that the scene moved `turn` radians to the right.
+    /// and then turned so that the scene moved `turn` radians to the right: moved rigidly, its
+    /// face and edges as they were placed.
     pub fn moved(self, [right, forward]: [f64; 2], turn: f64) -> Self {
         let (s, c) = turn.sin_cos();
         let point = |[x, z]: [f64; 2]| {
@@ -189,13 +204,71 @@ impl FloorPoint {
         };
         let [x, z] = point([self.x, self.z]);
         let range = x.hypot(z);
+        let [vx, vz] = self.view;
         Self {
             x,
             z,
             edges: self.edges.map(point),
             sd: self.sd + STEP_DRIFT * right.hypot(forward) + TURN_DRIFT * turn.abs() * range,
+            view: [vx * c + vz * s, vz * c - vx * s],
             ..self
         }
+    }
+
+    /// This point as the camera would see it from where it now stands: its face and edges
+    /// placed again across the ray to its axis. The target is upright and round (the paper's
+    /// pole), so what the camera sees of it depends on where the camera stands: its face,
+    /// towards the camera, and its silhouette's edges across the ray. Its axis, half its width
+    /// behind the face along the ray the face was placed along ([`Self::round`]), stands
+    /// still, and [`Self::moved`] moves the face and edges rigidly around it, as they were
+    /// seen from where the point was made: a robot that drove past the target and turned back
+    /// (the right camera's bearing to it from −34° through −118° to −26°, paper-72 with seed
+    /// 2's policy) had the edges nearly along the ray, the projection 0.7 cells wide against
+    /// the target's 2.9, and the old face, now on the target's side 0.1 m off its axis, as its
+    /// centre. Placed again, the face and the edges lie across the ray to the axis, at the
+    /// offsets across the ray they had.
+    pub fn placed_round(self) -> Self {
+        let rigid = self;
+        let Some((axis, across)) = rigid.round() else {
+            return rigid;
+        };
+        let [ax, az] = axis;
+        let range = ax.hypot(az);
+        let radius = 0.5 * (across[0] + across[1]);
+        if range <= radius + 1e-6 {
+            return rigid;
+        }
+        // The unit ray to the axis, and the unit across it to the right.
+        let (ux, uz) = (ax / range, az / range);
+        let (nx, nz) = (uz, -ux);
+        let (fx, fz) = (ax - radius * ux, az - radius * uz);
+        Self {
+            x: fx,
+            z: fz,
+            edges: [
+                [fx - across[0] * nx, fz - across[0] * nz],
+                [fx + across[1] * nx, fz + across[1] * nz],
+            ],
+            view: [ux, uz],
+            ..rigid
+        }
+    }
+
+    /// Its axis `[x, z]` and its edges' offsets across the ray it was placed along (left,
+    /// right; m): the face pushed back along that ray by half the width its edges span across
+    /// it. `None` with no width across the ray.
+    fn round(&self) -> Option<([f64; 2], [f64; 2])> {
+        let [ux, uz] = self.view;
+        let (nx, nz) = (uz, -ux);
+        let across = |[ex, ez]: [f64; 2]| (ex - self.x) * nx + (ez - self.z) * nz;
+        let (left, right) = (-across(self.edges[0]), across(self.edges[1]));
+        let radius = 0.5 * (left + right);
+        (radius.is_finite() && radius > 0.0).then(|| {
+            (
+                [self.x + radius * ux, self.z + radius * uz],
+                [left.max(0.0), right.max(0.0)],
+            )
+        })
     }
 
     /// Half its width (m).
@@ -395,6 +468,75 @@ mod tests {
     }
 
     #[test]
+    fn a_round_target_shows_its_face_and_width_from_where_the_robot_drove_to() {
+        // A pole of radius 0.1 m, its axis 1.26 m left and 1.88 m ahead (paper-72's right
+        // camera at its start, seed 2's policy), made into a point as `from_extent` makes one:
+        // its face, and its silhouette's edges across the optical axis at the face's depth.
+        // The robot drives 2.5 m on past it and turns 1.6 rad back to the left, which brings
+        // it 1.4 m away at 24° to the left. Seen from there its face is another point of its
+        // surface and its silhouette spans 2·asin(R / D); carried rigidly, the old face lies
+        // 0.1 m to its side and the edges nearly along the ray (a third of its width).
+        let radius = 0.1;
+        let seen_from_here = |[ax, az]: [f64; 2]| {
+            let d = ax.hypot(az);
+            let (bearing, half) = (ax.atan2(az), (radius / d).asin());
+            let face = [ax - radius * ax / d, az - radius * az / d];
+            let z = face[1];
+            FloorPoint {
+                x: face[0],
+                z,
+                edges: [
+                    [z * (bearing - half).tan(), z],
+                    [z * (bearing + half).tan(), z],
+                ],
+                top: -0.5,
+                centre: 0.0,
+                bottom: 0.55,
+                sd: 0.01,
+                view: unit(face),
+            }
+        };
+        let mut axis = [-1.262, 1.878];
+        let mut p = seen_from_here(axis);
+        let mut carry = |step: [f64; 2], turn: f64, axis: &mut [f64; 2]| {
+            p = p.moved(step, turn);
+            let (s, c) = turn.sin_cos();
+            let (x, z) = (axis[0] - step[0], axis[1] - step[1]);
+            *axis = [x * c + z * s, z * c - x * s];
+        };
+        for _ in 0..83 {
+            carry([0.0, 0.03], 0.0, &mut axis);
+        }
+        for _ in 0..8 {
+            carry([0.0, 0.0], 0.2, &mut axis);
+        }
+        let want = seen_from_here(axis);
+        assert!(want.bearing() < -0.3 && want.bearing() > -0.5, "{want:?}");
+        let span = |q: &FloorPoint| {
+            let a = |[x, z]: [f64; 2]| x.atan2(z);
+            (a(q.edges[0]), a(q.edges[1]))
+        };
+        // Moved rigidly: the old face 0.1 m off, the edges spanning a third of the angle.
+        let ((l, r), (wl, wr)) = (span(&p), span(&want));
+        assert!((p.x - want.x).hypot(p.z - want.z) > 0.08, "{p:?}");
+        assert!((r - l).abs() < 0.4 * (wr - wl), "{:?}", (l, r));
+        // Placed again from here (after the moves, or after each: the axis is the same).
+        let placed = p.placed_round();
+        assert_eq!(placed.sd, p.sd);
+        assert!(
+            (placed.x - want.x).hypot(placed.z - want.z) < 0.01,
+            "face {placed:?} against {want:?}"
+        );
+        let ((l, r), (wl, wr)) = (span(&placed), span(&want));
+        assert!(
+            (l - wl).abs() < 0.01 && (r - wr).abs() < 0.01,
+            "edges {:?} against {:?}",
+            (l, r),
+            (wl, wr)
+        );
+    }
+
+    #[test]
     fn a_point_beside_the_camera_keeps_the_rows_of_its_range() {
         // Seen 1.9 m ahead, then turned until it lies 83° to the right: its depth along the
         // optical axis is 0.2 m there, and the exact rows of its top 0.5 m above the cameras
@@ -446,6 +588,7 @@ mod tests {
             centre: 0.0,
             bottom: 0.55,
             sd: 0.01,
+            view: unit([x, z]),
         };
         let (e, _) = p.projected(&r, &g).unwrap();
         let cols = |[ex, ez]: [f64; 2]| [column(ex, ez, -0.5), column(ex, ez, 0.55)];

@@ -179,15 +179,33 @@ impl RegionTracker {
         if let Some(p) = floor {
             frame.state = TrackState::Lost(p.side());
         }
+        // Where it shows from here, as a round target (`FloorPoint::placed_round`): the point
+        // moves its face and edges rigidly, as seen from where it was made, and a robot that
+        // went round the target carries them along the ray and off its axis (paper-72 with
+        // seed 2's policy: 1.4 cells left of the image, 0.7 cells wide against 2.9, while the
+        // target stood in columns 5-47). Only the look for it uses it: the point carried
+        // stays rigid, so no state changes while no region is found (the point placed again
+        // for the state too, 4fe2289, brought slivers at the image's edge into view as carried
+        // and occluded, and the policies looped: 275 successes against 298 over four
+        // 100-layout sets, results/2026-12-21_own2_round_floor_point.patch).
+        let seen = match (floor, self.config.rig) {
+            (Some(p), Some(r)) => p
+                .placed_round()
+                .projected(&r, &input.grid)
+                .map_or(e, |(s, _)| s),
+            _ => e,
+        };
         // Where the known motion leaves it wholly outside the image, a region at the edge is
         // something else (0.5 to 4 cells of slack measured the same or worse).
-        let far_out = e.x1 < 0.0 || e.x0 > cols;
+        let far_out = seen.x1 < 0.0 || seen.x0 > cols;
         // Probed at the edge the extent lies beyond: with a floor point that is the edge it
         // re-enters from, which after a turn past the back is not the one it left through.
         let probe = match (floor, side) {
-            (Some(_), _) | (None, Side::Left) if e.x0 < 0.0 => e.shifted(-e.x0, 0.0),
-            (Some(_), _) | (None, Side::Right) if e.x1 > cols => e.shifted(cols - e.x1, 0.0),
-            _ => e,
+            (Some(_), _) | (None, Side::Left) if seen.x0 < 0.0 => seen.shifted(-seen.x0, 0.0),
+            (Some(_), _) | (None, Side::Right) if seen.x1 > cols => {
+                seen.shifted(cols - seen.x1, 0.0)
+            }
+            _ => seen,
         };
         // After a loss the place is less sure than while tracking: a wider gate, wider still
         // by the odometry's drift (up to two cells).
