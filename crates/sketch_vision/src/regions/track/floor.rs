@@ -475,7 +475,7 @@ mod tests {
         // The robot drives 2.5 m on past it and turns 1.6 rad back to the left, which brings
         // it 1.4 m away at 24° to the left. Seen from there its face is another point of its
         // surface and its silhouette spans 2·asin(R / D); carried rigidly, the old face lies
-        // 0.1 m to its side and the edges nearly along the ray (a third of its width).
+        // 0.1 m to its side and the edges have turned past the ray.
         let radius = 0.1;
         let seen_from_here = |[ax, az]: [f64; 2]| {
             let d = ax.hypot(az);
@@ -516,10 +516,11 @@ mod tests {
             let a = |[x, z]: [f64; 2]| x.atan2(z);
             (a(q.edges[0]), a(q.edges[1]))
         };
-        // Moved rigidly: the old face 0.1 m off, the edges spanning a third of the angle.
-        let ((l, r), (wl, wr)) = (span(&p), span(&want));
+        // Moved rigidly: the old face 0.1 m off, the edges turned past the ray (the left one
+        // now right of the right one).
+        let (l, r) = span(&p);
         assert!((p.x - want.x).hypot(p.z - want.z) > 0.08, "{p:?}");
-        assert!((r - l).abs() < 0.4 * (wr - wl), "{:?}", (l, r));
+        assert!(r < l, "{:?}", (l, r));
         // Placed again from here (after the moves, or after each: the axis is the same).
         let placed = p.placed_round();
         assert_eq!(placed.sd, p.sd);
