@@ -38,7 +38,7 @@ from stereo_sketch.learn.context import START, ContextTracker
 from stereo_sketch.learn.policy_file import PolicyFile
 from stereo_sketch.sim.env import StereoSketchEnv
 from stereo_sketch.states import StereoState
-from vision_divergence import image_cause, outcome_of
+from vision_divergence import image_cause, image_causes, outcome_of
 
 SIDES = ("left", "right")
 
@@ -92,11 +92,7 @@ def drive(policy: PolicyFile, index: int, layout: Any, fix: set[str]) -> Episode
         if a_v != a_o:
             true: StereoState = info["state"]
             seen: StereoState = info.get("vision_state", true)
-            causes = []
-            for side in SIDES:
-                c = image_cause(getattr(true, side), getattr(seen, side), info[side].measure)
-                if c is not None:
-                    causes.append(f"{side[0]} {c}")
+            causes = [f"{side[0]} {c}" for side, c in image_causes(info).items()]
             what = ", ".join(causes) or "states equal (memory)"
             text = f"hold {hold} prim {ep.primitives} {true.short} seen {seen.short}: {what}"
             if ep.first == "none":

@@ -86,6 +86,19 @@ def image_cause(true: ImageStatus, seen: ImageStatus, measure: Any) -> str | Non
     return "position" if true.position != seen.position else "disparity"
 
 
+def image_causes(info: dict[str, Any]) -> dict[str, str]:
+    """Each image's class of wrong status (``image_cause``) in a vision-mode step's ``info``,
+    by side; the images the vision has right are left out."""
+    true: StereoState = info["state"]
+    seen: StereoState = info.get("vision_state", true)
+    causes = {}
+    for side in ("left", "right"):
+        c = image_cause(getattr(true, side), getattr(seen, side), info[side].measure)
+        if c is not None:
+            causes[side] = c
+    return causes
+
+
 def _measures(status: OracleStatus, seen: Any) -> dict[str, Any]:
     """The oracle's measurements of one image beside the vision's (``seen``: its
     :class:`~stereo_sketch.CameraOutput`, None when unknown)."""
@@ -143,13 +156,7 @@ def diverge(policy: PolicyFile, index: int, layout: Any) -> Divergence | None:
         if first is None and a_v != a_o:
             vision_state: StereoState = info.get("vision_state", info["state"])
             true: StereoState = info["state"]
-            causes = {}
-            for side in ("left", "right"):
-                c = image_cause(
-                    getattr(true, side), getattr(vision_state, side), info[side].measure
-                )
-                if c is not None:
-                    causes[side] = c
+            causes = image_causes(info)
             first = Divergence(
                 layout.name,
                 "",

@@ -49,7 +49,7 @@ pub(super) struct FloorPoint {
     /// by the odometry's drift since.
     pub sd: f64,
     /// The unit ray `[x, z]` along which its face and edges were placed (when it was made, or
-    /// last placed again by [`Self::moved`]), turned with the camera since.
+    /// by [`Self::placed_round`]), turned with the camera since.
     pub view: [f64; 2],
 }
 
