@@ -57,7 +57,7 @@ def scores(path: Path, count: int, validation: int) -> dict[str, Any]:
     env = policy_env(policy, scenario, "oracle")
     layouts = heldout_layouts(scenario, count)
     for kind, lays in (("own", layouts), ("easy", easy_starts(layouts))):
-        summary, _ = evaluate(env, policy.greedy, lays)
+        summary, _ = evaluate(env, policy.player(), lays)  # reset per episode
         row[kind] = summary.to_json()
     return row
 

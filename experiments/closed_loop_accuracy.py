@@ -307,11 +307,13 @@ def run_scripted(env: FrameLog, layout: Layout, seed: int) -> None:
 
 
 def run_policy(env: gym.Env[int, int], policy: PolicyFile, layout: Layout, seed: int) -> None:
-    """The policy's greedy held actions on ``layout`` to the episode's end."""
+    """The policy's held actions, played as ``evaluate`` plays them (``PolicyFile.player``),
+    on ``layout`` to the episode's end."""
     obs, _ = env.reset(seed=seed, options={"layout": layout})
+    player = policy.player()
     terminated = truncated = False
     while not (terminated or truncated):
-        obs, _, terminated, truncated, _ = env.step(policy.greedy(int(obs)))
+        obs, _, terminated, truncated, _ = env.step(player(int(obs)))
 
 
 def policy_stack(log: FrameLog, policy: PolicyFile) -> gym.Env[int, int]:

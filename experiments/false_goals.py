@@ -141,8 +141,9 @@ def run(policy_path: str, count: int, easy: bool, seed: int, frames: int) -> int
         record.clear()
         obs, info = env.reset(seed=seed + i, options={"layout": lay})
         terminated = truncated = False
+        player = policy.player()  # as evaluate plays it
         while not (terminated or truncated):
-            obs, _, terminated, truncated, info = env.step(policy.greedy(int(obs)))
+            obs, _, terminated, truncated, info = env.step(player(int(obs)))
         at_goal.extend(f for f in record if f.seen.id == GOAL_STATE.id)
         every.extend(record)
         false_goal = bool(info.get("goal")) and not bool(info.get("oracle_goal"))

@@ -87,8 +87,10 @@ def drive(policy: PolicyFile, index: int, layout: Any, fix: set[str]) -> Episode
     ep = Episode(layout.name)
     hold = 0
     done = truncated = False
+    # Each side played as evaluate plays it, with its own cycle history.
+    play_v, play_o = policy.player(), policy.player()
     while not done:
-        a_v, a_o = policy.greedy(int(obs)), policy.greedy(o_aug)
+        a_v, a_o = play_v(int(obs)), play_o(o_aug)
         if a_v != a_o:
             true: StereoState = info["state"]
             seen: StereoState = info.get("vision_state", true)

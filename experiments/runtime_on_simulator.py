@@ -55,7 +55,7 @@ def main(argv: list[str] | None = None) -> int:
             watchdog=False,
         )
         runtime = "goal" if loop.run().reason == "goal" else "no goal"
-        r = run_episode(env, file.greedy, layout, seed=i)
+        r = run_episode(env, file.player(), layout, seed=i)
         evaluated = "goal" if r.success else "no goal"
         agree += runtime == evaluated
         goals += runtime == "goal"

@@ -142,8 +142,9 @@ def run(args: argparse.Namespace) -> int:
         memory = policy.memory
         o_aug = memory.augment(ctx.state, START) if memory is not None else ctx.state
         terminated = truncated = False
+        play_v, play_o = policy.player(), policy.player()  # as evaluate plays it, per side
         while not (terminated or truncated):
-            held[0], held[1] = policy.greedy(int(obs)), policy.greedy(o_aug)
+            held[0], held[1] = play_v(int(obs)), play_o(o_aug)
             obs, _, terminated, truncated, info = env.step(held[0])
             context = ctx.enter(info["state"].id, bool(info.get("capped", False)))
             o_aug = memory.augment(ctx.state, context) if memory is not None else ctx.state

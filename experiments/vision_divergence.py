@@ -151,8 +151,10 @@ def diverge(policy: PolicyFile, index: int, layout: Any) -> Divergence | None:
     hold = 0
     done = truncated = False
     taken: list[int] = []
+    # Each side played as evaluate plays it, with its own cycle history.
+    play_v, play_o = policy.player(), policy.player()
     while not done:
-        a_v, a_o = policy.greedy(int(obs)), policy.greedy(o_aug)
+        a_v, a_o = play_v(int(obs)), play_o(o_aug)
         if first is None and a_v != a_o:
             vision_state: StereoState = info.get("vision_state", info["state"])
             true: StereoState = info["state"]

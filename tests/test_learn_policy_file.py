@@ -268,6 +268,8 @@ def _replace_member(path: Path, name: str, array: np.ndarray) -> None:
         ({"learner": 3}, "metadata 'learner' must be an object or null"),
         ({"config": {"max_repeats": "20"}}, "config.max_repeats must be an integer >= 1"),
         ({"config": {"max_repeats": 0}}, "config.max_repeats must be an integer >= 1"),
+        ({"config": {"cycle_repeats": -1}}, "config.cycle_repeats must be an integer >= 0"),
+        ({"config": {"cycle_repeats": True}}, "config.cycle_repeats must be an integer >= 0"),
         ({"config": {"position_band": "0"}}, "config.position_band is invalid"),
         ({"config": {"position_band": 0.5}}, "config.position_band is invalid"),
         ({"config": {"position_band": -0.01}}, "config.position_band is invalid"),

@@ -17,6 +17,7 @@ from stereo_sketch.commands.train import (
     load_train_config,
 )
 from stereo_sketch.commands.train_config import add_flags
+from stereo_sketch.learn.cycle_breaker import CYCLE_REPEATS
 
 
 def parse(argv: list[str]) -> TrainConfig:
@@ -53,6 +54,8 @@ def test_flags_set_both_phases_as_before() -> None:
     risky = parse(["--collision-reward", "-0.5"])
     assert risky.q.collision_reward == -0.5 and risky.memory_q.collision_reward == -0.5
     assert parse([]).memory_q.collision_reward == 0.0  # the paper's: no penalty
+    assert parse([]).cycle_repeats == CYCLE_REPEATS
+    assert parse(["--cycle-repeats", "0"]).cycle_repeats == 0  # the paper's plain greedy
 
 
 def test_a_file_sets_values_and_flags_override_it(tmp_path: Path) -> None:

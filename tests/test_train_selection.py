@@ -140,7 +140,7 @@ def test_selection_leaves_the_learning_alone_and_scores_as_evaluation_does(
     own, easy = validation_layouts("paper", 0, 2)
     env = policy_env(last, "paper", "oracle")
     for kind, layouts in (("own", own), ("easy", easy)):
-        result, _ = evaluate(env, last.greedy, layouts)
+        result, _ = evaluate(env, last.player(), layouts)  # as the file says to play it
         assert log[-1][kind] == round(result.success.value * 2)
     kept = read_policy(selected_run / "policy.npz")
     assert kept.config["select_every"] == 10 and kept.config["select_layouts"] == 2

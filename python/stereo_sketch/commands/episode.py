@@ -22,6 +22,7 @@ import numpy as np
 from PIL import Image
 
 from stereo_sketch.actions import wheels_of
+from stereo_sketch.commands.args import non_negative_int
 from stereo_sketch.commands.common import describe, load_policy, policy_env
 from stereo_sketch.experiments.evaluation import easy_starts, heldout_layouts, run_episode
 from stereo_sketch.paths import output_file, output_folder, write_text_atomic
@@ -129,10 +130,13 @@ def play(
     obs_mode: str = "oracle",
     recorder: Recorder | None = None,
     seed: int = 0,
+    cycle_repeats: int | None = None,
 ) -> tuple[list[StateStep], dict[str, Any]]:
-    """Run one greedy episode (the env reset with ``seed``: its sensor noise); the Table 2
-    rows and the episode's result."""
+    """Run one greedy episode (the env reset with ``seed``: its sensor noise), played as
+    ``evaluate`` plays it (``cycle_repeats``; None: the file's); the Table 2 rows and the
+    episode's result."""
     policy = load_policy(policy_path)
+    player = policy.player(cycle_repeats)
     render_mode = "rgb_array" if recorder is not None else None
     env = policy_env(
         policy, layout.scenario if layout.scenario in SCENARIOS else "paper", obs_mode, render_mode
@@ -149,7 +153,7 @@ def play(
         if recorder is not None:
             probe = StateStep(len(steps) + 1, primitive[0] + 1, primitive[0] + 1, "", "", "", "")
             marked[0] = recorder.on_step(probe, env)
-        return policy.greedy(obs)
+        return player(obs)
 
     def on_step(_obs: int, action: int, info: dict[str, Any]) -> None:
         state = before[-1]
@@ -233,7 +237,14 @@ def run(args: argparse.Namespace) -> int:
         recorder = SnapshotRecorder(snapshots)
     elif rerun is not None:
         recorder = RerunRecorder(rerun)
-    steps, result = play(args.policy, layout, args.obs_mode, recorder, reset_seed(args, layout))
+    steps, result = play(
+        args.policy,
+        layout,
+        args.obs_mode,
+        recorder,
+        reset_seed(args, layout),
+        args.cycle_repeats,
+    )
     outcome = outcome_name(result)
     print(
         f"layout {layout.name or '(drawn)'}: {outcome} after {result['actions']} state steps, "
@@ -268,6 +279,14 @@ def register(subparsers: Any) -> None:
         type=int,
         help="the env's reset seed (sensor noise); default: the one `evaluate --seed 0` gives "
         "the held-out layout (its index), so the episode is the evaluated one",
+    )
+    p.add_argument(
+        "--cycle-repeats",
+        type=non_negative_int,
+        default=None,
+        metavar="N",
+        help="play the policy leaving a cycle of holds that has run N times (0: the plain "
+        "greedy policy); default: the policy file's own, as evaluate",
     )
     shown = p.add_mutually_exclusive_group()
     shown.add_argument("--snapshots", metavar="DIR", help="write a picture per state step")

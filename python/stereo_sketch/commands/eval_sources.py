@@ -23,18 +23,19 @@ from stereo_sketch.sim.layout import Layout
 
 @dataclass(frozen=True, slots=True)
 class PolicySource:
-    """A policy file's greedy policy in its own env (held actions with its cap, its memory)."""
+    """A policy file's greedy policy in its own env (held actions with its cap, its memory),
+    played with ``cycle_repeats`` (None: the file's own)."""
 
     path: str
     scenario: str
     obs_mode: str
+    cycle_repeats: int | None = None
 
     def __call__(self) -> tuple[gym.Env[int, int], PolicyFor]:
-        """The env and the policy (the same greedy one for every episode)."""
+        """The env and, per episode, a fresh player of the policy (its cycle history empty)."""
         policy = load_policy(self.path)
         env = policy_env(policy, self.scenario, self.obs_mode)
-        greedy = policy.greedy
-        return env, lambda _index, _layout: greedy
+        return env, lambda _index, _layout: policy.player(self.cycle_repeats)
 
 
 @dataclass(frozen=True, slots=True)

@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from stereo_sketch.actions import HOLD_CAP
-from stereo_sketch.commands.args import positive_int
+from stereo_sketch.commands.args import non_negative_int, positive_int
 from stereo_sketch.commands.common import describe, load_policy
 from stereo_sketch.commands.eval_sources import PolicySource, PrivilegedSource, RandomSource
 from stereo_sketch.experiments.evaluation import (
@@ -43,12 +43,15 @@ def evaluate_policy(
     obs_mode: str,
     seed: int = 0,
     workers: int = 1,
+    cycle_repeats: int | None = None,
 ) -> tuple[Summary, list[EpisodeResult], dict[str, Any]]:
-    """A policy file's greedy policy on ``layouts`` (``workers`` processes)."""
+    """A policy file's greedy policy on ``layouts`` (``workers`` processes), played with
+    ``cycle_repeats`` (None: the file's own, ``PolicyFile.cycle_repeats``)."""
     policy = load_policy(path)  # here first, so that a bad file is reported before any worker
-    source = PolicySource(str(path), scenario, obs_mode)
+    source = PolicySource(str(path), scenario, obs_mode, cycle_repeats)
     results = run_episodes(source, layouts, seed, workers)
-    return summarise(results, seed), results, describe(policy)
+    repeats = policy.cycle_repeats if cycle_repeats is None else cycle_repeats
+    return summarise(results, seed), results, {**describe(policy), "cycle_repeats": repeats}
 
 
 def evaluate_random(
@@ -96,7 +99,13 @@ def run(args: argparse.Namespace) -> int:
     runs: list[tuple[str, Summary, list[EpisodeResult], dict[str, Any]]] = []
     if args.policy:
         s, r, meta = evaluate_policy(
-            args.policy, layouts, args.scenario, args.obs_mode, args.seed, args.workers
+            args.policy,
+            layouts,
+            args.scenario,
+            args.obs_mode,
+            args.seed,
+            args.workers,
+            args.cycle_repeats,
         )
         runs.append((f"policy {args.policy}", s, r, meta))
     for name in args.baseline or []:
@@ -145,6 +154,14 @@ def register(subparsers: Any) -> None:
         help="move each start 1.2-1.5 m from the target (the approach without the obstacle)",
     )
     p.add_argument("--json", metavar="FILE", help="write the JSON here instead of stdout")
+    p.add_argument(
+        "--cycle-repeats",
+        type=non_negative_int,
+        default=None,
+        metavar="N",
+        help="play the policy leaving a cycle of holds that has run N times (0: the plain "
+        "greedy policy); default: the policy file's own (train --cycle-repeats)",
+    )
     p.add_argument(
         "--workers",
         type=parse_workers,

@@ -151,6 +151,7 @@ def trainer_for(
             cfg.select_layouts,
             factory,
             trainer.env.unwrapped.config,  # type: ignore[attr-defined]
+            cfg.cycle_repeats,
         )
     trainer.summary_extra = {"curriculum_levels": cfg.curriculum_config.levels}
     return trainer

@@ -30,6 +30,7 @@ from stereo_sketch.commands.args import (
 )
 from stereo_sketch.config_types import check_types
 from stereo_sketch.experiments.curriculum import CurriculumConfig
+from stereo_sketch.learn.cycle_breaker import CYCLE_REPEATS
 from stereo_sketch.learn.qconfig import QConfig
 from stereo_sketch.learn.transitions import DetectionConfig
 from stereo_sketch.paths import read_config_text
@@ -126,6 +127,11 @@ class TrainConfig:
             set), and ``policy.npz`` is the best one (``policy_last.npz`` the final table).
             0 (the default): no selection, ``policy.npz`` is the final table.
         select_layouts: the validation layouts of each kind (own starts, easy starts).
+        cycle_repeats: how the greedy policy is played (``learn/cycle_breaker.py``): a cycle
+            of holds that has run this many times is left by the next-best action (0: the
+            plain greedy policy, the paper's). The checkpoint selection plays it so, and the
+            policy file records it, so that evaluation, ``episode`` and the robot play the
+            policy as it was selected.
     """
 
     scenario: str = "paper"
@@ -155,6 +161,7 @@ class TrainConfig:
     sync_every: int = 10
     select_every: int = 0
     select_layouts: int = 40
+    cycle_repeats: int = CYCLE_REPEATS
 
     def __post_init__(self) -> None:
         check_types(self)
@@ -177,6 +184,8 @@ class TrainConfig:
         for name in ("max_repeats", "checkpoint_every", "workers", "sync_every", "select_layouts"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.cycle_repeats < 0:
+            raise ValueError(f"cycle_repeats must be >= 0 (0: off), got {self.cycle_repeats}")
         if self.memory_episodes < 0:
             raise ValueError(f"memory_episodes must be >= 0, got {self.memory_episodes}")
         if self.max_minutes is not None and not 0.0 < self.max_minutes < float("inf"):
@@ -468,6 +477,13 @@ FLAGS = (
         ("select_layouts",),
         "with --select-every: validation layouts of each kind (own and easy starts)",
         positive_int,
+    ),
+    Flag(
+        "--cycle-repeats",
+        ("cycle_repeats",),
+        "play the greedy policy leaving a cycle of holds that has run N times by the "
+        "next-best action (0: the plain greedy policy, the paper's)",
+        non_negative_int,
     ),
 )
 

@@ -202,7 +202,12 @@ def run_episode(
     """One episode of ``policy`` on ``layout`` (``env`` holds actions, e.g. HoldUntilChange).
 
     ``on_step(obs_before, action, info_after)`` sees every step (for printing and recording).
+    A policy with a ``reset()`` (one that remembers, as ``learn.cycle_breaker.CycleBreaker``)
+    is reset first.
     """
+    reset = getattr(policy, "reset", None)
+    if callable(reset):
+        reset()
     obs, info = env.reset(seed=seed, options={"layout": layout})
     pose = info.get("pose")
     metres = 0.0

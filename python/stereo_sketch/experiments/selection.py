@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 
 from stereo_sketch.experiments.curriculum import EasyStarts
 from stereo_sketch.experiments.evaluation import run_episode
+from stereo_sketch.learn.cycle_breaker import CycleBreaker
 from stereo_sketch.learn.memory import MemoryAugmentedStates
 from stereo_sketch.learn.trainer import EnvFactory
 from stereo_sketch.sim.env import EnvConfig
@@ -56,6 +57,7 @@ class ValidationSet:
         scenario, seed, count: which layouts, and how many of each kind (own, easy starts).
         env_factory: builds the env (the training env's factory: same cap, band and mode).
         env_config: the config the layouts are drawn for (the training env's).
+        cycle_repeats: how the greedy policy is played (``TrainConfig.cycle_repeats``).
     """
 
     scenario: str
@@ -63,6 +65,7 @@ class ValidationSet:
     count: int
     env_factory: EnvFactory
     env_config: EnvConfig | None = None
+    cycle_repeats: int = 0
     _env: gym.Env[Any, Any] | None = None
     _layouts: tuple[list[Layout], list[Layout]] | None = None
 
@@ -85,7 +88,7 @@ class ValidationSet:
         memory: MemoryAugmentedStates | None,
         cap_renews_context: bool,
     ) -> dict[str, Any]:
-        """The greedy policy of ``q`` (lowest index on ties, as evaluation plays it) once on
+        """The greedy policy of ``q`` (played as evaluation plays it: ``cycle_repeats``) once on
         every validation layout: successes per kind, collisions, and ``score`` (the successes,
         then the fewer collisions), what the trainer maximises."""
         if self._env is None:
@@ -93,16 +96,13 @@ class ValidationSet:
         env: gym.Env[Any, Any] = self._env
         if memory is not None:
             env = memory.wrap(env, cap_renews_context)
-        table = q.copy()
-
-        def policy(state: int) -> int:
-            return int(np.argmax(table[state]))
-
+        policy = CycleBreaker(q.copy(), self.cycle_repeats)
         own, easy = self.layouts
         wins, crashes = [], 0
         for layouts in (own, easy):
             ok = 0
             for i, lay in enumerate(layouts):
+                policy.reset()
                 result = run_episode(env, policy, lay, seed=i)
                 ok += result.success
                 crashes += result.collision

@@ -30,6 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from stereo_sketch.actions import HOLD_CAP
+from stereo_sketch.learn.cycle_breaker import CycleBreaker
 from stereo_sketch.learn.memory import MemoryAugmentedStates
 from stereo_sketch.learn.qlearner import QConfig, QLearner
 from stereo_sketch.learn.transitions import TransitionModel
@@ -144,6 +145,13 @@ class PolicyFile:
         return float(self.config.get("position_band", POSITION_BAND))
 
     @property
+    def cycle_repeats(self) -> int:
+        """How the policy is played (``TrainConfig.cycle_repeats``, :mod:`cycle_breaker`): a
+        cycle of holds that has run this many times is left; 0 (files from before the option):
+        the plain greedy policy, as their checkpoints were selected."""
+        return int(self.config.get("cycle_repeats", 0))
+
+    @property
     def cap_renews_context(self) -> bool:
         """Whether its memory was learned with ``QConfig.cap_renews_context``: after a capped
         hold the state is its own context (the memory-phase learner's setting; False for files
@@ -168,6 +176,12 @@ class PolicyFile:
     def greedy(self, augmented_state: int) -> int:
         """The greedy action of a state (lowest index on ties)."""
         return int(np.argmax(self.q[augmented_state]))
+
+    def player(self, cycle_repeats: int | None = None) -> CycleBreaker:
+        """The policy as it is played for one episode: greedy, leaving a cycle that has run
+        ``cycle_repeats`` times (default: the file's :attr:`cycle_repeats`)."""
+        repeats = self.cycle_repeats if cycle_repeats is None else cycle_repeats
+        return CycleBreaker(self.q, repeats)
 
 
 def write_policy(path: str | os.PathLike[str], policy: PolicyFile) -> Path:
@@ -313,6 +327,13 @@ def _meta(source: Path, arrays: dict[str, NDArray[Any]]) -> dict[str, Any]:
         raise PolicyFileError(
             f"{source}: metadata config.max_repeats must be an integer >= 1, "
             f"got {config['max_repeats']!r}"
+        )
+    if "cycle_repeats" in config and not (
+        _is_int(config["cycle_repeats"]) and config["cycle_repeats"] >= 0
+    ):
+        raise PolicyFileError(
+            f"{source}: metadata config.cycle_repeats must be an integer >= 0, "
+            f"got {config['cycle_repeats']!r}"
         )
     if "position_band" in config:
         band = config["position_band"]

@@ -15,6 +15,7 @@ import numpy as np
 
 from stereo_sketch.actions import N_ACTIONS, PRIMITIVE_PERIOD
 from stereo_sketch.learn.context import ContextTracker
+from stereo_sketch.learn.cycle_breaker import CycleBreaker
 from stereo_sketch.learn.policy_file import read_policy, stereo_state_space
 from stereo_sketch.states import StereoState
 
@@ -84,7 +85,8 @@ class PolicyFilePolicy:
     (:class:`~stereo_sketch.learn.context.ContextTracker`, with the file's
     ``cap_renews_context``). The hold cap is the training's (``max_repeats`` primitives of
     ``actions.PRIMITIVE_PERIOD``): the learned blind drives are that long, at the simulator's
-    wheel speed.
+    wheel speed. The policy is played as evaluation plays it: greedy, leaving a cycle of holds
+    that has run the file's ``cycle_repeats`` times (:mod:`stereo_sketch.learn.cycle_breaker`).
 
     Uses ``stereo_sketch.learn.policy_file``: ``read_policy(path, expected_space)`` returning a
     ``PolicyFile`` with ``q``, ``visits``, ``memory`` (``augment(state, context)``) and
@@ -105,6 +107,7 @@ class PolicyFilePolicy:
             None if repeats is None else float(repeats) * PRIMITIVE_PERIOD
         )
         self._context = ContextTracker(self.cap_renews_context)
+        self._player = CycleBreaker(self.q, int(getattr(policy, "cycle_repeats", 0)))
 
     @classmethod
     def load(cls, path: str | Path) -> PolicyFilePolicy:
@@ -112,8 +115,9 @@ class PolicyFilePolicy:
         return cls(read_policy(path, expected_space=stereo_state_space()))
 
     def reset(self) -> None:
-        """A new run: the first state has no context."""
+        """A new run: the first state has no context, and no cycle is remembered."""
         self._context.reset()
+        self._player.reset()
 
     def action(self, state: int, capped: bool = False) -> int:
         """The greedy action of the (memory-augmented) state."""
@@ -124,4 +128,4 @@ class PolicyFilePolicy:
         aug = state if self.memory is None else int(self.memory.augment(state, context))
         if not self.visits[aug].any():
             raise NoPolicyEntry(state, "no learned entry (never visited in training)")
-        return int(np.argmax(self.q[aug]))
+        return self._player(aug)

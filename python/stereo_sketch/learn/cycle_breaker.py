@@ -1,0 +1,82 @@
+"""The greedy policy of a Q table, played with a way out of limit cycles.
+
+A tabular policy over the paper's states is deterministic, and the states alias many poses: in
+some of them the greedy action leads to a state whose greedy action leads straight back (behind
+the obstacle, a one-primitive step across a class boundary and back), and the robot repeats the
+pair until the episode ends. A player that remembers its last few holds sees the repetition:
+when the last ``repeats`` periods of its (state, action) history are one cycle of at most
+``max_period`` holds, and the greedy action would start it again, it takes the state's
+next-best action instead. Everywhere else it is the plain greedy policy (lowest index on ties),
+and ``repeats = 0`` is exactly that (the paper's greedy execution).
+
+The rule sees only what the robot has (its states and its own actions), so evaluation, the
+checkpoint selection of training, ``episode`` and the robot runtime all play it the same way
+(docs/learning.md, "A way out of limit cycles").
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+from numpy.typing import NDArray
+
+CYCLE_REPEATS = 3
+"""Default :attr:`CycleBreaker.repeats`: a cycle is left on its fourth start (docs/learning.md)."""
+
+MAX_CYCLE_PERIOD = 4
+"""The longest cycle (holds) looked for: the limit cycles measured have periods 1, 2 and 4."""
+
+
+class CycleBreaker:
+    """Greedy actions of ``q`` for one episode; call :meth:`reset` before the next.
+
+    Args:
+        q: the Q table (states × actions), read, not copied: a learner's live table plays its
+            current values.
+        repeats: how many times a cycle may run before it is left; 0 turns the rule off.
+        max_period: the longest cycle looked for, in holds.
+    """
+
+    def __init__(
+        self,
+        q: NDArray[np.float64],
+        repeats: int = CYCLE_REPEATS,
+        max_period: int = MAX_CYCLE_PERIOD,
+    ) -> None:
+        if isinstance(repeats, bool) or not isinstance(repeats, int) or repeats < 0:
+            raise ValueError(f"cycle repeats must be an integer >= 0, got {repeats!r}")
+        if isinstance(max_period, bool) or not isinstance(max_period, int) or max_period < 1:
+            raise ValueError(f"max_period must be an integer >= 1, got {max_period!r}")
+        self.q = q
+        self.repeats = repeats
+        self.max_period = max_period
+        self.breaks = 0
+        self._history: deque[tuple[int, int]] = deque(maxlen=repeats * max_period)
+
+    def reset(self) -> None:
+        """A new episode: no history."""
+        self._history.clear()
+        self.breaks = 0
+
+    def __call__(self, state: int) -> int:
+        row = self.q[state]
+        action = int(np.argmax(row))
+        if self.repeats and self._repeats_cycle(state, action):
+            # The next-best action (lowest index on ties), the way out of the cycle.
+            action = int(np.argsort(-row, kind="stable")[1])
+            self.breaks += 1
+        self._history.append((state, action))
+        return action
+
+    def _repeats_cycle(self, state: int, action: int) -> bool:
+        """Whether ``(state, action)`` would start a cycle that has run ``repeats`` times."""
+        h = self._history
+        for period in range(1, self.max_period + 1):
+            span = period * self.repeats
+            if len(h) < span or h[-period] != (state, action):
+                continue
+            tail = list(h)[-span:]
+            if all(tail[i] == tail[i + period] for i in range(span - period)):
+                return True
+        return False

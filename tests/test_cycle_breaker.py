@@ -1,0 +1,102 @@
+"""The cycle breaker: greedy play that leaves a cycle of holds after it has run N times."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from stereo_sketch.experiments.evaluation import heldout_layouts, run_episode
+from stereo_sketch.learn.cycle_breaker import CycleBreaker
+
+# Two states that send the greedy policy to each other; state 0's next-best action is the way out.
+Q = np.array(
+    [
+        [0.1, 0.9, 0.5],  # greedy 1 (to state 1), next-best 2 (the goal)
+        [0.8, 0.2, 0.0],  # greedy 0 (back to state 0)
+    ]
+)
+
+
+def test_off_it_is_the_plain_greedy_policy() -> None:
+    player = CycleBreaker(Q, repeats=0)
+    assert [player(s) for s in [0, 1] * 20] == [1, 0] * 20
+    assert player.breaks == 0
+
+
+def test_a_two_hold_cycle_is_left_on_its_fourth_start() -> None:
+    player = CycleBreaker(Q, repeats=3)
+    actions = [player(s) for s in [0, 1, 0, 1, 0, 1, 0]]
+    assert actions == [1, 0, 1, 0, 1, 0, 2]  # three full cycles, then the next-best action
+    assert player.breaks == 1
+
+
+def test_fewer_repeats_than_the_limit_are_played_greedily() -> None:
+    player = CycleBreaker(Q, repeats=3)
+    # Two cycles, then a different state: the history is no cycle of three.
+    assert [player(s) for s in [0, 1, 0, 1, 1, 0, 1, 0]] == [1, 0, 1, 0, 0, 1, 0, 1]
+    assert player.breaks == 0
+
+
+def test_a_state_repeated_with_the_same_action_is_a_cycle_of_one() -> None:
+    # A hold that ends at its cap in the same state (standing still, a blind drive into nothing).
+    player = CycleBreaker(Q, repeats=3)
+    assert [player(0) for _ in range(4)] == [1, 1, 1, 2]
+
+
+def test_longer_cycles_up_to_the_longest_are_found() -> None:
+    q = np.eye(4)[[1, 2, 3, 0]] + 0.5 * np.eye(4)[[2, 3, 0, 1]]  # 0→1→2→3→0, next-best +2
+    player = CycleBreaker(q, repeats=2, max_period=4)
+    assert [player(s) for s in [0, 1, 2, 3] * 2 + [0]][-1] == 2
+    short = CycleBreaker(q, repeats=2, max_period=3)
+    assert [short(s) for s in [0, 1, 2, 3] * 2 + [0]][-1] == 1  # period 4 not looked for
+
+
+def test_ties_take_the_lowest_index_for_the_greedy_and_the_next_best() -> None:
+    q = np.array([[0.5, 0.5, 0.5]])
+    player = CycleBreaker(q, repeats=1)
+    assert player(0) == 0
+    assert player(0) == 1  # the cycle of one ran once: the next action of the tie
+
+
+def test_reset_forgets_the_history() -> None:
+    player = CycleBreaker(Q, repeats=3)
+    for s in [0, 1, 0, 1, 0, 1]:
+        player(s)
+    player.reset()
+    assert player(0) == 1 and player.breaks == 0
+
+
+@pytest.mark.parametrize("repeats", [-1, 1.5, True, "3"])
+def test_repeats_must_be_a_non_negative_integer(repeats: Any) -> None:
+    with pytest.raises(ValueError, match="cycle repeats must be an integer >= 0"):
+        CycleBreaker(Q, repeats=repeats)
+
+
+class Ping(gym.Env[int, int]):
+    """State 0 --a1--> 1 --a0--> 0; a2 in state 0 reaches the goal; 100 steps truncate."""
+
+    def __init__(self) -> None:
+        self.observation_space = gym.spaces.Discrete(2)  # type: ignore[assignment]
+        self.action_space = gym.spaces.Discrete(3)  # type: ignore[assignment]
+        self.state = self.t = 0
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> Any:
+        self.state, self.t = 0, 0
+        return 0, {}
+
+    def step(self, action: int) -> Any:
+        self.t += 1
+        goal = self.state == 0 and action == 2
+        self.state = {(0, 1): 1, (1, 0): 0}.get((self.state, action), self.state)
+        return self.state, float(goal), goal, self.t >= 100, {"goal": goal}
+
+
+def test_an_episode_that_loops_greedily_reaches_the_goal_with_the_breaker() -> None:
+    layout = heldout_layouts("paper", 1)[0]  # only passed through to reset
+    stuck = run_episode(Ping(), CycleBreaker(Q, repeats=0), layout)
+    assert stuck.truncated and not stuck.success
+    out = run_episode(Ping(), CycleBreaker(Q, repeats=3), layout)
+    assert out.success and out.actions == 7
