@@ -54,6 +54,11 @@ def test_longer_cycles_up_to_the_longest_are_found() -> None:
     assert [short(s) for s in [0, 1, 2, 3] * 2 + [0]][-1] == 1  # period 4 not looked for
 
 
+def test_a_table_of_one_action_has_no_way_out_to_take() -> None:
+    player = CycleBreaker(np.ones((1, 1)), repeats=1)
+    assert [player(0) for _ in range(3)] == [0, 0, 0] and player.breaks == 0
+
+
 def test_ties_take_the_lowest_index_for_the_greedy_and_the_next_best() -> None:
     q = np.array([[0.5, 0.5, 0.5]])
     player = CycleBreaker(q, repeats=1)
@@ -100,3 +105,33 @@ def test_an_episode_that_loops_greedily_reaches_the_goal_with_the_breaker() -> N
     assert stuck.truncated and not stuck.success
     out = run_episode(Ping(), CycleBreaker(Q, repeats=3), layout)
     assert out.success and out.actions == 7
+
+
+class Detour(gym.Env[int, int]):
+    """As :class:`Ping`, but state 0's next-best action (a2) only leads through state 2 back to
+    state 0; its third-best (a0) reaches the goal."""
+
+    def __init__(self) -> None:
+        self.observation_space = gym.spaces.Discrete(3)  # type: ignore[assignment]
+        self.action_space = gym.spaces.Discrete(3)  # type: ignore[assignment]
+        self.state = self.t = 0
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> Any:
+        self.state, self.t = 0, 0
+        return 0, {}
+
+    def step(self, action: int) -> Any:
+        self.t += 1
+        goal = self.state == 0 and action == 0
+        self.state = {(0, 1): 1, (0, 2): 2}.get((self.state, action), 0)
+        return self.state, float(goal), goal, self.t >= 100, {"goal": goal}
+
+
+def test_each_later_break_of_a_state_takes_the_next_action_down_the_ranking() -> None:
+    q = np.array([[0.3, 0.9, 0.5], [0.8, 0.2, 0.0], [0.8, 0.0, 0.0]])
+    layout = heldout_layouts("paper", 1)[0]
+    player = CycleBreaker(q, repeats=3)
+    out = run_episode(Detour(), player, layout)
+    # Three cycles, the next-best (through state 2 and back), three cycles again, the third-best.
+    assert out.success and out.actions == 6 + 2 + 6 + 1
+    assert player.breaks == 2

@@ -6,8 +6,10 @@ the obstacle, a one-primitive step across a class boundary and back), and the ro
 pair until the episode ends. A player that remembers its last few holds sees the repetition:
 when the last ``repeats`` periods of its (state, action) history are one cycle of at most
 ``max_period`` holds, and the greedy action would start it again, it takes the state's
-next-best action instead. Everywhere else it is the plain greedy policy (lowest index on ties),
-and ``repeats = 0`` is exactly that (the paper's greedy execution).
+next-best action instead, and at each later break of the same state the next one down the
+ranking (a way out can lead back into the cycle; the next break then tries another). Everywhere
+else it is the plain greedy policy (lowest index on ties), and ``repeats = 0`` is exactly that
+(the paper's greedy execution).
 
 The rule sees only what the robot has (its states and its own actions), so evaluation, the
 checkpoint selection of training, ``episode`` and the robot runtime all play it the same way
@@ -16,7 +18,7 @@ checkpoint selection of training, ``episode`` and the robot runtime all play it 
 
 from __future__ import annotations
 
-from collections import deque
+from collections import Counter, deque
 
 import numpy as np
 from numpy.typing import NDArray
@@ -24,8 +26,9 @@ from numpy.typing import NDArray
 CYCLE_REPEATS = 3
 """Default :attr:`CycleBreaker.repeats`: a cycle is left on its fourth start (docs/learning.md)."""
 
-MAX_CYCLE_PERIOD = 4
-"""The longest cycle (holds) looked for: the limit cycles measured have periods 1, 2 and 4."""
+MAX_CYCLE_PERIOD = 8
+"""The longest cycle (holds) looked for: the limit cycles measured have periods 1, 2 and 4, and
+a way out that leads back into a cycle of 2 makes one of up to 8 (docs/learning.md)."""
 
 
 class CycleBreaker:
@@ -53,18 +56,23 @@ class CycleBreaker:
         self.max_period = max_period
         self.breaks = 0
         self._history: deque[tuple[int, int]] = deque(maxlen=repeats * max_period)
+        self._breaks_in: Counter[int] = Counter()
 
     def reset(self) -> None:
         """A new episode: no history."""
         self._history.clear()
+        self._breaks_in.clear()
         self.breaks = 0
 
     def __call__(self, state: int) -> int:
         row = self.q[state]
         action = int(np.argmax(row))
-        if self.repeats and self._repeats_cycle(state, action):
-            # The next-best action (lowest index on ties), the way out of the cycle.
-            action = int(np.argsort(-row, kind="stable")[1])
+        if self.repeats and len(row) > 1 and self._repeats_cycle(state, action):
+            # The next-best action (lowest index on ties), then at each later break of this
+            # state the next one down, round the ranking without the greedy one.
+            ranking = np.argsort(-row, kind="stable")
+            action = int(ranking[1 + self._breaks_in[state] % (len(ranking) - 1)])
+            self._breaks_in[state] += 1
             self.breaks += 1
         self._history.append((state, action))
         return action
