@@ -7,9 +7,11 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import pytest
+from numpy.typing import NDArray
 
+from stereo_sketch.actions import N_ACTIONS, Wheel, action_name, action_of
 from stereo_sketch.experiments.evaluation import heldout_layouts, run_episode
-from stereo_sketch.learn.cycle_breaker import CycleBreaker
+from stereo_sketch.learn.cycle_breaker import FORWARD_DRIVE, CycleBreaker
 
 # Two states that send the greedy policy to each other; state 0's next-best action is the way out.
 Q = np.array(
@@ -135,3 +137,32 @@ def test_each_later_break_of_a_state_takes_the_next_action_down_the_ranking() ->
     # Three cycles, the next-best (through state 2 and back), three cycles again, the third-best.
     assert out.success and out.actions == 6 + 2 + 6 + 1
     assert player.breaks == 2
+
+
+def _nine(greedy: dict[int, str], next_best: str = "SS") -> NDArray[np.float64]:
+    """A two-state table of the paper's 9 primitives with the given greedy actions."""
+    names = [action_name(a) for a in range(N_ACTIONS)]
+    q = np.zeros((2, N_ACTIONS))
+    for state, name in greedy.items():
+        q[state, names.index(name)] = 1.0
+        q[state, names.index(next_best)] = 0.5
+    return q
+
+
+def test_a_cycle_that_drives_forward_is_played_on() -> None:
+    # The final approach weaves between two position classes while it closes in.
+    weave = CycleBreaker(_nine({0: "SF", 1: "FS"}), repeats=3)
+    assert [action_name(weave(s)) for s in [0, 1] * 6] == ["SF", "FS"] * 6
+    assert weave.breaks == 0
+    # Back and forth on the spot (a spin each way) is a limit cycle.
+    spin = CycleBreaker(_nine({0: "FB", 1: "BF"}), repeats=3)
+    assert [action_name(spin(s)) for s in [0, 1] * 3 + [0]][-1] == "SS"
+    # So is a step forward and a step back.
+    step = CycleBreaker(_nine({0: "SF", 1: "SB"}), repeats=3)
+    assert [action_name(step(s)) for s in [0, 1] * 3 + [0]][-1] == "SS"
+    assert FORWARD_DRIVE[action_of(Wheel.FORWARD, Wheel.FORWARD)] == 2
+
+
+def test_a_drive_per_action_is_needed() -> None:
+    with pytest.raises(ValueError, match="one drive per action"):
+        CycleBreaker(Q, drive=(1, 0))
