@@ -2,9 +2,10 @@
 
     .venv/bin/python experiments/seed_spread.py --group "one core" A0.npz A1.npz ... \\
         --group "two actors" B0.npz B1.npz ... [--count 500] [--workers 2] [--json FILE] \\
-        [--cache DIR] [--obs-mode oracle]
+        [--cache DIR] [--obs-mode oracle] [--cycle-repeats N]
 
-Evaluates every policy file (greedy, oracle mode by default) on the first ``--count`` held-out
+Evaluates every policy file (played as ``evaluate`` plays it, or with ``--cycle-repeats N``;
+oracle mode by default) on the first ``--count`` held-out
 layouts from their own starts and from the easy starts, and prints each policy's success and
 collision rates, each group's mean, sample deviation, minimum and maximum, and every later group
 against the first: the difference of the means with an exact permutation p-value (every way of
@@ -89,7 +90,13 @@ def within(values: Sequence[float], reference: Sequence[float]) -> int:
 
 
 def measure(
-    group: str, path: str, count: int, workers: int, obs_mode: str, cache: Path | None = None
+    group: str,
+    path: str,
+    count: int,
+    workers: int,
+    obs_mode: str,
+    cache: Path | None = None,
+    cycle_repeats: int | None = None,
 ) -> PolicyFigures:
     """One policy on the first ``count`` held-out layouts, own and easy starts.
 
@@ -97,13 +104,14 @@ def measure(
     count and the mode, and taken from there on a later run (the episodes are seeded, so they
     would come out the same on the same code; empty the folder when the simulator changes)."""
     if cache is None:
-        return _measure(group, path, count, workers, obs_mode)
+        return _measure(group, path, count, workers, obs_mode, cycle_repeats)
     digest = hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
-    kept = cache / f"{digest}_{count}_{obs_mode}.json"
+    played = "" if cycle_repeats is None else f"_cycles{cycle_repeats}"
+    kept = cache / f"{digest}_{count}_{obs_mode}{played}.json"
     if kept.is_file():
         figures = json.loads(kept.read_text())
         return PolicyFigures(group, path, *(figures[f] for f in CACHED))
-    measured = _measure(group, path, count, workers, obs_mode)
+    measured = _measure(group, path, count, workers, obs_mode, cycle_repeats)
     cache.mkdir(parents=True, exist_ok=True)
     kept.write_text(json.dumps({f: getattr(measured, f) for f in CACHED}) + "\n")
     return measured
@@ -117,10 +125,12 @@ def layouts_of(count: int) -> tuple[list[Layout], list[Layout]]:
     return layouts, easy_starts(layouts)
 
 
-def _measure(group: str, path: str, count: int, workers: int, obs_mode: str) -> PolicyFigures:
+def _measure(
+    group: str, path: str, count: int, workers: int, obs_mode: str, cycle_repeats: int | None
+) -> PolicyFigures:
     layouts, easy_layouts = layouts_of(count)
-    own, _, _ = evaluate_policy(path, layouts, "paper", obs_mode, 0, workers)
-    easy, _, _ = evaluate_policy(path, easy_layouts, "paper", obs_mode, 0, workers)
+    own, _, _ = evaluate_policy(path, layouts, "paper", obs_mode, 0, workers, cycle_repeats)
+    easy, _, _ = evaluate_policy(path, easy_layouts, "paper", obs_mode, 0, workers, cycle_repeats)
     o, e = own.success.value, easy.success.value
     return PolicyFigures(
         group,
@@ -192,6 +202,12 @@ def parse_groups(argv: Sequence[str]) -> tuple[argparse.Namespace, list[tuple[st
     p.add_argument("--obs-mode", choices=("oracle", "vision"), default="oracle")
     p.add_argument("--json", help="also write the figures here")
     p.add_argument("--cache", help="keep each policy's figures in this folder and reuse them")
+    p.add_argument(
+        "--cycle-repeats",
+        type=int,
+        default=None,
+        help="play every policy with this cycle_repeats (default: each file's own)",
+    )
     args = p.parse_args(argv)
     groups = [(g[0], list(g[1:])) for g in args.group]
     if len(groups) < 2 or any(len(files) == 0 for _, files in groups):
@@ -200,6 +216,8 @@ def parse_groups(argv: Sequence[str]) -> tuple[argparse.Namespace, list[tuple[st
         p.error("the groups need different names")
     if args.count < 1 or args.workers < 1:
         p.error("--count and --workers must be >= 1")
+    if args.cycle_repeats is not None and args.cycle_repeats < 0:
+        p.error("--cycle-repeats must be >= 0")
     return args, groups
 
 
@@ -215,7 +233,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     cache = Path(args.cache) if args.cache else None
     rows = [
-        measure(name, f, args.count, args.workers, args.obs_mode, cache)
+        measure(name, f, args.count, args.workers, args.obs_mode, cache, args.cycle_repeats)
         for name, files in groups
         for f in files
     ]
