@@ -82,12 +82,20 @@ def test_repeats_must_be_a_non_negative_integer(repeats: Any) -> None:
         CycleBreaker(Q, repeats=repeats)
 
 
-class Ping(gym.Env[int, int]):
-    """State 0 --a1--> 1 --a0--> 0; a2 in state 0 reaches the goal; 100 steps truncate."""
+class Moves(gym.Env[int, int]):
+    """A table of moves: ``(state, action) -> next state`` (else ``stay``: the same state, or
+    the one given), ``goal`` the (state, action) that reaches the goal; 100 steps truncate."""
 
-    def __init__(self) -> None:
-        self.observation_space = gym.spaces.Discrete(2)  # type: ignore[assignment]
+    def __init__(
+        self,
+        n_states: int,
+        moves: dict[tuple[int, int], int],
+        goal: tuple[int, int],
+        stay: int | None = None,
+    ) -> None:
+        self.observation_space = gym.spaces.Discrete(n_states)  # type: ignore[assignment]
         self.action_space = gym.spaces.Discrete(3)  # type: ignore[assignment]
+        self.moves, self.goal, self.stay = moves, goal, stay
         self.state = self.t = 0
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> Any:
@@ -96,44 +104,36 @@ class Ping(gym.Env[int, int]):
 
     def step(self, action: int) -> Any:
         self.t += 1
-        goal = self.state == 0 and action == 2
-        self.state = {(0, 1): 1, (1, 0): 0}.get((self.state, action), self.state)
+        goal = (self.state, action) == self.goal
+        stay = self.state if self.stay is None else self.stay
+        self.state = self.moves.get((self.state, action), stay)
         return self.state, float(goal), goal, self.t >= 100, {"goal": goal}
+
+
+def ping() -> Moves:
+    """State 0 --a1--> 1 --a0--> 0; a2 in state 0 reaches the goal."""
+    return Moves(2, {(0, 1): 1, (1, 0): 0}, goal=(0, 2))
 
 
 def test_an_episode_that_loops_greedily_reaches_the_goal_with_the_breaker() -> None:
     layout = heldout_layouts("paper", 1)[0]  # only passed through to reset
-    stuck = run_episode(Ping(), CycleBreaker(Q, repeats=0), layout)
+    stuck = run_episode(ping(), CycleBreaker(Q, repeats=0), layout)
     assert stuck.truncated and not stuck.success
-    out = run_episode(Ping(), CycleBreaker(Q, repeats=3), layout)
+    out = run_episode(ping(), CycleBreaker(Q, repeats=3), layout)
     assert out.success and out.actions == 7
 
 
-class Detour(gym.Env[int, int]):
-    """As :class:`Ping`, but state 0's next-best action (a2) only leads through state 2 back to
+def detour() -> Moves:
+    """As :func:`ping`, but state 0's next-best action (a2) only leads through state 2 back to
     state 0; its third-best (a0) reaches the goal."""
-
-    def __init__(self) -> None:
-        self.observation_space = gym.spaces.Discrete(3)  # type: ignore[assignment]
-        self.action_space = gym.spaces.Discrete(3)  # type: ignore[assignment]
-        self.state = self.t = 0
-
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> Any:
-        self.state, self.t = 0, 0
-        return 0, {}
-
-    def step(self, action: int) -> Any:
-        self.t += 1
-        goal = self.state == 0 and action == 0
-        self.state = {(0, 1): 1, (0, 2): 2}.get((self.state, action), 0)
-        return self.state, float(goal), goal, self.t >= 100, {"goal": goal}
+    return Moves(3, {(0, 1): 1, (0, 2): 2}, goal=(0, 0), stay=0)
 
 
 def test_each_later_break_of_a_state_takes_the_next_action_down_the_ranking() -> None:
     q = np.array([[0.3, 0.9, 0.5], [0.8, 0.2, 0.0], [0.8, 0.0, 0.0]])
     layout = heldout_layouts("paper", 1)[0]
     player = CycleBreaker(q, repeats=3)
-    out = run_episode(Detour(), player, layout)
+    out = run_episode(detour(), player, layout)
     # Three cycles, the next-best (through state 2 and back), three cycles again, the third-best.
     assert out.success and out.actions == 6 + 2 + 6 + 1
     assert player.breaks == 2

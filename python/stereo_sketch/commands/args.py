@@ -56,3 +56,16 @@ def positive_float(text: str) -> float:
     if value <= 0.0:
         raise argparse.ArgumentTypeError(f"must be a number > 0, got {text!r}")
     return value
+
+
+def add_cycle_repeats(parser: argparse.ArgumentParser) -> None:
+    """``--cycle-repeats N``: how a policy file is played (``learn/cycle_breaker.py``); None, the
+    default, leaves the file's own (``train --cycle-repeats``)."""
+    parser.add_argument(
+        "--cycle-repeats",
+        type=non_negative_int,
+        default=None,
+        metavar="N",
+        help="play the policy leaving a cycle of holds that has run N times (0: the plain "
+        "greedy policy); default: the policy file's own (train --cycle-repeats)",
+    )

@@ -22,7 +22,7 @@ import numpy as np
 from PIL import Image
 
 from stereo_sketch.actions import wheels_of
-from stereo_sketch.commands.args import non_negative_int
+from stereo_sketch.commands.args import add_cycle_repeats
 from stereo_sketch.commands.common import describe, load_policy, policy_env
 from stereo_sketch.experiments.evaluation import easy_starts, heldout_layouts, run_episode
 from stereo_sketch.paths import output_file, output_folder, write_text_atomic
@@ -280,14 +280,7 @@ def register(subparsers: Any) -> None:
         help="the env's reset seed (sensor noise); default: the one `evaluate --seed 0` gives "
         "the held-out layout (its index), so the episode is the evaluated one",
     )
-    p.add_argument(
-        "--cycle-repeats",
-        type=non_negative_int,
-        default=None,
-        metavar="N",
-        help="play the policy leaving a cycle of holds that has run N times (0: the plain "
-        "greedy policy); default: the policy file's own, as evaluate",
-    )
+    add_cycle_repeats(p)
     shown = p.add_mutually_exclusive_group()
     shown.add_argument("--snapshots", metavar="DIR", help="write a picture per state step")
     shown.add_argument(

@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from stereo_sketch.actions import HOLD_CAP
-from stereo_sketch.commands.args import non_negative_int, positive_int
+from stereo_sketch.commands.args import add_cycle_repeats, positive_int
 from stereo_sketch.commands.common import describe, load_policy
 from stereo_sketch.commands.eval_sources import PolicySource, PrivilegedSource, RandomSource
 from stereo_sketch.experiments.evaluation import (
@@ -154,14 +154,7 @@ def register(subparsers: Any) -> None:
         help="move each start 1.2-1.5 m from the target (the approach without the obstacle)",
     )
     p.add_argument("--json", metavar="FILE", help="write the JSON here instead of stdout")
-    p.add_argument(
-        "--cycle-repeats",
-        type=non_negative_int,
-        default=None,
-        metavar="N",
-        help="play the policy leaving a cycle of holds that has run N times (0: the plain "
-        "greedy policy); default: the policy file's own (train --cycle-repeats)",
-    )
+    add_cycle_repeats(p)
     p.add_argument(
         "--workers",
         type=parse_workers,
