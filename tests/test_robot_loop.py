@@ -296,6 +296,22 @@ def test_policy_file_adapter(tmp_path: Path) -> None:
         PolicyFilePolicy.load(tmp_path / "junk.npz")
 
 
+def test_policy_file_adapter_plays_the_file_as_evaluate_does(tmp_path: Path) -> None:
+    """A file that says ``cycle_repeats = 2``: a spin back and forth between two states that has
+    run twice is left by the next-best action, and a new run starts with no history."""
+    from stereo_sketch.learn.policy_file import read_policy, write_policy
+
+    path = write_table_policy(tmp_path / "p.npz", lambda s: FB if s in (11, 13) else None)
+    file = read_policy(path)
+    file.config["cycle_repeats"] = 2
+    write_policy(path, file)
+    policy = PolicyFilePolicy.load(path)
+    assert [policy.action(s) for s in (11, 13, 11, 13)] == [FB] * 4
+    assert policy.action(11) != FB  # the cycle's third start: the way out
+    policy.reset()
+    assert policy.action(11) == FB
+
+
 def test_policy_file_with_a_hidden_state_memory(tmp_path: Path) -> None:
     """State 20 entered from 10 has its own row (memory), from anywhere else the plain row."""
     import numpy as np
