@@ -82,3 +82,25 @@ def test_a_target_passed_and_turned_back_to_re_enters_where_its_axis_stands() ->
     frames = replay(72, [(5, 1), (1, 1), (2, 1), (0, 84), (6, 8), (0, 12)])
     assert frames[93][0].right.lost is not None  # primitive 94: out of the right image
     assert lost_in_view(frames, "right", 95) == []
+
+
+def test_a_near_target_carried_at_the_edge_with_nothing_before_it_is_not_read_occluded() -> None:
+    # paper-27 (R = -0.1's seed 0 policy, /work/runs10/cr01_one_s0, own start, on e591cc2): the
+    # robot drove 24 primitives straight at the target, which came to stand 0.6 m ahead at the
+    # left image's right edge, in plain view (the oracle's NO; the image's edge is no occluder).
+    # There its stereo cells fail (not unique, left-right inconsistent: its disparity, 55-65 px,
+    # is not one number across it) and from primitive 116 the target was carried without a cell;
+    # the pixels, compared at the carried disparity, failed on part of it and named a side, with
+    # no nearer cell in or next to its extent and no hidden cell: read LO, then, turning back and
+    # forth between that and lost, for 380 primitives until the episode was cut. Carried from
+    # plain view or from out of sight with nothing that could hide it, it is not occluded.
+    runs = [(1, 1), (6, 1), (3, 3), (8, 2), (7, 1), (0, 75), (2, 6), (1, 2), (7, 1), (0, 24)]
+    runs += [(7, 1), (0, 1)] + [(1, 1), (7, 1)] * 3
+    frames = replay(27, runs)
+    read = [
+        (k, truth.left.appearance, seen.left.appearance)
+        for k, (truth, seen) in enumerate(frames, start=1)
+        if k >= 116 and truth.left.lost is None and seen.left.lost is None
+    ]
+    assert len(read) >= 5
+    assert [(k, seen) for k, truth, seen in read if seen != truth] == []

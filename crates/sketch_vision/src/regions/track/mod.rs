@@ -383,6 +383,7 @@ impl RegionTracker {
             ask,
             signature,
         } = followed;
+        let carried = ask.as_ref().is_some_and(|a| a.carried);
         // Seen in this frame: by its cells, or, carried, by the judgment's pixels.
         let mut seen = matches!(frame.state, TrackState::Visible);
         if let Some(mut occlusion) = occlusion {
@@ -395,14 +396,14 @@ impl RegionTracker {
             // there: it stays hidden (the band's "no evidence is no occlusion" is for a target
             // that comes back into view there, not for one carried behind an occluder: paper-09
             // read not occluded behind its box at the right image's edge, a limit cycle).
-            if ask.as_ref().is_some_and(|a| a.carried)
+            if carried
                 && occlusion.plain_in_band
                 && self.last_appearance == Some(Appearance::CompletelyOccluded)
             {
                 occlusion.appearance = Appearance::CompletelyOccluded;
             }
             if let (true, Appearance::CompletelyOccluded, Some(last)) = (
-                ask.is_some_and(|a| a.carried),
+                carried,
                 occlusion.appearance,
                 self.last_appearance,
             ) {
@@ -411,6 +412,26 @@ impl RegionTracker {
                 {
                     occlusion.appearance = last;
                 }
+            }
+            // Carried from plain view or from out of sight, the pixels seeing part of the target
+            // and the cells no occluder at all (no nearer cell in or next to the extent, no
+            // hidden cell): nothing there can hide it, so the pixels that fail at the carried
+            // disparity are its own. A target 0.6 m ahead at the image's edge loses its cells
+            // (its disparity is not one number across it) and was read occluded on one side
+            // while in plain view, turned back and forth between that and lost for hundreds of
+            // primitives (paper-27 with R = -0.1's seed 0 policy). One carried from an
+            // occlusion keeps the pixels' verdict: its occluder's cells may fail as well.
+            if carried
+                && matches!(
+                    occlusion.appearance,
+                    Appearance::LeftOccluded | Appearance::RightOccluded
+                )
+                && occlusion.matched + occlusion.mismatched + occlusion.occluder == 0
+                && !occlusion.neighbour_matched
+                && (matches!(self.state, TrackState::Lost(_))
+                    || self.last_appearance == Some(Appearance::NoOcclusion))
+            {
+                occlusion.appearance = Appearance::NoOcclusion;
             }
             if !matches!(frame.state, TrackState::Lost(_)) {
                 frame.occlusion = Some(occlusion);
