@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from stereo_sketch.experiments.evaluation import heldout_layouts
 from stereo_sketch.sim.env import EnvConfig, StereoSketchEnv
-from stereo_sketch.states import StereoState
+from stereo_sketch.states import Appearance, StereoState
 
 
 def replay(layout_index: int, runs: list[tuple[int, int]]) -> list[tuple[StereoState, StereoState]]:
@@ -104,3 +104,18 @@ def test_a_near_target_carried_at_the_edge_with_nothing_before_it_is_not_read_oc
     ]
     assert len(read) >= 5
     assert [(k, seen) for k, truth, seen in read if seen != truth] == []
+
+
+def test_a_far_target_carried_back_into_view_behind_an_occluder_stays_occluded() -> None:
+    # paper-64 (the default learner's seed 0 policy, /work/runs8/one_s0, own start): at primitive
+    # 17 the target comes back into the right image at its right edge, 2.1 m away (18 px), its
+    # left 16 % hidden by a box whose cells, in the band without stereo partners, fail as the
+    # target's do: no nearer cell, no hidden cell, and the pixels name the side (LO, as the
+    # oracle). The rule that reads a near target carried with nothing before it as not occluded
+    # (above) holds only where the target's own disparities span more than the pixels' band,
+    # nearer than about 1 m: without that bound this reads NO and the policy drives on into the
+    # box (evaluate: a collision after 115 primitives; a goal on e591cc2).
+    frames = replay(64, [(6, 1), (7, 4), (0, 11), (5, 1)])
+    truth, seen = frames[16]
+    assert truth.right.appearance == Appearance.LEFT_OCCLUDED
+    assert seen.right.appearance == Appearance.LEFT_OCCLUDED

@@ -96,6 +96,7 @@ pub use frame::{Prediction, TargetRegion, TargetView, TrackFrame, TrackInput, Tr
 
 use crate::cell_box::CellBox;
 use crate::error::{Result, VisionError};
+use crate::occlusion::columns::OWN_BAND;
 use crate::occlusion::{judge, OcclusionInput, OcclusionResult};
 use crate::regions::segment::{trusted_disparity, Segmentation, Segmenter};
 use crate::status::{Appearance, Side};
@@ -415,12 +416,15 @@ impl RegionTracker {
             }
             // Carried from plain view or from out of sight, the pixels seeing part of the target
             // and the cells no occluder at all (no nearer cell in or next to the extent, no
-            // hidden cell): nothing there can hide it, so the pixels that fail at the carried
-            // disparity are its own. A target 0.6 m ahead at the image's edge loses its cells
-            // (its disparity is not one number across it) and was read occluded on one side
-            // while in plain view, turned back and forth between that and lost for hundreds of
-            // primitives (paper-27 with R = -0.1's seed 0 policy). One carried from an
-            // occlusion keeps the pixels' verdict: its occluder's cells may fail as well.
+            // hidden cell), near enough that its own disparities, front to flanks, span more
+            // than the band the pixels are compared in ([`Self::spans_the_pixel_band`]): the
+            // pixels that fail at the carried disparity are then its own, nothing there hides
+            // it. A target 0.6 m ahead at the image's edge loses its cells (not unique, left-right
+            // inconsistent) and was read occluded on one side while in plain view, turning back
+            // and forth between that and lost for hundreds of primitives (paper-27 with R = -0.1's
+            // seed 0 policy). One carried from an occlusion keeps the pixels' verdict, and so does
+            // a farther one (its occluder's cells fail in the band without stereo partners, the
+            // default policies' paper-45 and 64: read plain behind it 2 m away).
             if carried
                 && matches!(
                     occlusion.appearance,
@@ -430,6 +434,7 @@ impl RegionTracker {
                 && !occlusion.neighbour_matched
                 && (matches!(self.state, TrackState::Lost(_))
                     || self.last_appearance == Some(Appearance::NoOcclusion))
+                && self.spans_the_pixel_band(occlusion.disparity_px)
             {
                 occlusion.appearance = Appearance::NoOcclusion;
             }
@@ -474,6 +479,22 @@ impl RegionTracker {
         self.prev = Some(frame.segmentation.clone());
         self.prev_target_clusters = frame.target_clusters.clone();
         frame
+    }
+
+    /// Whether the target at disparity `d` (px) is near enough that its own disparities, from
+    /// its front to its flanks half its width deeper, span more than the band the pixels'
+    /// evidence compares it in (±[`OWN_BAND`]): with its width learned with the rig, half of it
+    /// over the depth above twice the band, nearer than about 1 m for a target 0.24 m wide.
+    /// There the target's own pixels fail at one disparity. `false` without the rig or the
+    /// width.
+    fn spans_the_pixel_band(&self, d: f64) -> bool {
+        match (self.signature.and_then(|s| s.width_m), self.config.rig) {
+            (Some(w), Some(r)) if d.is_finite() && d > 0.0 => {
+                let z = r.focal_px * r.baseline_m / d;
+                0.5 * w / z > 2.0 * OWN_BAND
+            }
+            _ => false,
+        }
     }
 
     /// Checks one frame's input against the grid and the previous frame.

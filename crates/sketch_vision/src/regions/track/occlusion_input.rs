@@ -21,7 +21,9 @@ pub(super) struct Ask {
     /// Measure the visible target's columns at pixel resolution (a visible target).
     measure: bool,
     /// No target cell was found (the target is carried): a judgment without evidence of an
-    /// occlusion then keeps the last appearance.
+    /// occlusion then keeps the last appearance, and a side named by the pixels alone (no
+    /// nearer cell in or next to the extent, no hidden cell) is no occlusion for a target
+    /// carried from plain view or from out of sight.
     pub(super) carried: bool,
     prev_target: Option<Vec<bool>>,
     vanishing: Option<[f64; 2]>,
