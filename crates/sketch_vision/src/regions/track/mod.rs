@@ -403,11 +403,9 @@ impl RegionTracker {
             {
                 occlusion.appearance = Appearance::CompletelyOccluded;
             }
-            if let (true, Appearance::CompletelyOccluded, Some(last)) = (
-                carried,
-                occlusion.appearance,
-                self.last_appearance,
-            ) {
+            if let (true, Appearance::CompletelyOccluded, Some(last)) =
+                (carried, occlusion.appearance, self.last_appearance)
+            {
                 if last != Appearance::CompletelyOccluded
                     && occlusion.mismatched + occlusion.occluder == 0
                 {
