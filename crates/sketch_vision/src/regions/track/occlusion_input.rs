@@ -22,8 +22,8 @@ pub(super) struct Ask {
     measure: bool,
     /// No target cell was found (the target is carried): a judgment without evidence of an
     /// occlusion then keeps the last appearance, and a side named by the pixels alone (no
-    /// nearer cell in or next to the extent, no hidden cell) is no occlusion for a target
-    /// carried from plain view or from out of sight.
+    /// nearer cell in or next to the extent, no hidden cell) is no occlusion for a near target
+    /// carried from plain view or from out of sight (`RegionTracker::spans_the_pixel_band`).
     pub(super) carried: bool,
     prev_target: Option<Vec<bool>>,
     vanishing: Option<[f64; 2]>,
