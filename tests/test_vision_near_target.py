@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from stereo_sketch.experiments.evaluation import heldout_layouts
 from stereo_sketch.sim.env import EnvConfig, StereoSketchEnv
-from stereo_sketch.states import StereoState
+from stereo_sketch.states import Appearance, StereoState
 
 
 def replay(layout_index: int, runs: list[tuple[int, int]]) -> list[tuple[StereoState, StereoState]]:
@@ -82,3 +82,40 @@ def test_a_target_passed_and_turned_back_to_re_enters_where_its_axis_stands() ->
     frames = replay(72, [(5, 1), (1, 1), (2, 1), (0, 84), (6, 8), (0, 12)])
     assert frames[93][0].right.lost is not None  # primitive 94: out of the right image
     assert lost_in_view(frames, "right", 95) == []
+
+
+def test_a_near_target_carried_at_the_edge_with_nothing_before_it_is_not_read_occluded() -> None:
+    # paper-27 (R = -0.1's seed 0 policy, /work/runs10/cr01_one_s0, own start, on e591cc2): the
+    # robot drove 24 primitives straight at the target, which came to stand 0.6 m ahead at the
+    # left image's right edge, in plain view (the oracle's NO; the image's edge is no occluder).
+    # There its stereo cells fail (not unique, left-right inconsistent: its disparity, 55-65 px,
+    # is not one number across it) and from primitive 116 the target was carried without a cell;
+    # the pixels, compared at the carried disparity, failed on part of it and named a side, with
+    # no nearer cell in or next to its extent and no hidden cell: read LO, then, turning back and
+    # forth between that and lost, for 380 primitives until the episode was cut. Carried from
+    # plain view or from out of sight with nothing that could hide it, it is not occluded.
+    runs = [(1, 1), (6, 1), (3, 3), (8, 2), (7, 1), (0, 75), (2, 6), (1, 2), (7, 1), (0, 24)]
+    runs += [(7, 1), (0, 1)] + [(1, 1), (7, 1)] * 3
+    frames = replay(27, runs)
+    read = [
+        (k, truth.left.appearance, seen.left.appearance)
+        for k, (truth, seen) in enumerate(frames, start=1)
+        if k >= 116 and truth.left.lost is None and seen.left.lost is None
+    ]
+    assert len(read) >= 5
+    assert [(k, seen) for k, truth, seen in read if seen != truth] == []
+
+
+def test_a_far_target_carried_back_into_view_behind_an_occluder_stays_occluded() -> None:
+    # paper-64 (the default learner's seed 0 policy, /work/runs8/one_s0, own start): at primitive
+    # 17 the target comes back into the right image at its right edge, 2.1 m away (18 px), its
+    # left 16 % hidden by a box whose cells, in the band without stereo partners, fail as the
+    # target's do: no nearer cell, no hidden cell, and the pixels name the side (LO, as the
+    # oracle). The rule that reads a near target carried with nothing before it as not occluded
+    # (above) holds only where the target's own disparities span more than the pixels' band,
+    # nearer than about 1 m: without that bound this reads NO and the policy drives on into the
+    # box (evaluate: a collision after 115 primitives; a goal on e591cc2).
+    frames = replay(64, [(6, 1), (7, 4), (0, 11), (5, 1)])
+    truth, seen = frames[16]
+    assert truth.right.appearance == Appearance.LEFT_OCCLUDED
+    assert seen.right.appearance == Appearance.LEFT_OCCLUDED
