@@ -46,7 +46,9 @@ def scores(path: Path, count: int, validation: int) -> dict[str, Any]:
         None,
         float(cfg.get("position_band", POSITION_BAND)),
     )
-    check = ValidationSet(scenario, int(cfg.get("seed", 0)), validation, factory)
+    check = ValidationSet(
+        scenario, int(cfg.get("seed", 0)), validation, factory, cycle_repeats=policy.cycle_repeats
+    )
     row: dict[str, Any] = {
         "file": str(path),
         "memory_episode": episode,
