@@ -32,6 +32,7 @@ from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from stereo_sketch.commands.args import add_cycle_repeats
 from stereo_sketch.commands.common import load_policy
 from stereo_sketch.commands.evaluate import evaluate_policy
 from stereo_sketch.experiments.evaluation import easy_starts, heldout_layouts
@@ -202,12 +203,7 @@ def parse_groups(argv: Sequence[str]) -> tuple[argparse.Namespace, list[tuple[st
     p.add_argument("--obs-mode", choices=("oracle", "vision"), default="oracle")
     p.add_argument("--json", help="also write the figures here")
     p.add_argument("--cache", help="keep each policy's figures in this folder and reuse them")
-    p.add_argument(
-        "--cycle-repeats",
-        type=int,
-        default=None,
-        help="play every policy with this cycle_repeats (default: each file's own)",
-    )
+    add_cycle_repeats(p)
     args = p.parse_args(argv)
     groups = [(g[0], list(g[1:])) for g in args.group]
     if len(groups) < 2 or any(len(files) == 0 for _, files in groups):
@@ -216,8 +212,6 @@ def parse_groups(argv: Sequence[str]) -> tuple[argparse.Namespace, list[tuple[st
         p.error("the groups need different names")
     if args.count < 1 or args.workers < 1:
         p.error("--count and --workers must be >= 1")
-    if args.cycle_repeats is not None and args.cycle_repeats < 0:
-        p.error("--cycle-repeats must be >= 0")
     return args, groups
 
 

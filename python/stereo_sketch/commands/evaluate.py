@@ -50,8 +50,8 @@ def evaluate_policy(
     policy = load_policy(path)  # here first, so that a bad file is reported before any worker
     source = PolicySource(str(path), scenario, obs_mode, cycle_repeats)
     results = run_episodes(source, layouts, seed, workers)
-    repeats = policy.cycle_repeats if cycle_repeats is None else cycle_repeats
-    return summarise(results, seed), results, {**describe(policy), "cycle_repeats": repeats}
+    played = {"cycle_repeats": policy.player(cycle_repeats).repeats}
+    return summarise(results, seed), results, {**describe(policy), **played}
 
 
 def evaluate_random(

@@ -99,12 +99,12 @@ class CycleBreaker:
 
     def _repeats_cycle(self, state: int, action: int) -> bool:
         """Whether ``(state, action)`` would start a cycle that has run ``repeats`` times."""
-        h = self._history
+        h = list(self._history)
         for period in range(1, self.max_period + 1):
             span = period * self.repeats
             if len(h) < span or h[-period] != (state, action):
                 continue
-            tail = list(h)[-span:]
+            tail = h[-span:]
             if all(tail[i] == tail[i + period] for i in range(span - period)):
                 return sum(self.drive[a] for _, a in tail[-period:]) <= 0
         return False
