@@ -96,3 +96,22 @@ def test_an_obstacle_at_the_edge_is_not_taken_for_the_target() -> None:
     ]
     assert wrong == []
     assert check_lost_and_taken_back(statuses) == 2
+
+
+def test_an_obstacle_a_fifth_nearer_than_the_lost_target_is_not_taken_back_for_it() -> None:
+    # paper-28, the primitives of R = -0.2 seed 0's vision-driven episode (`train --seed 0
+    # --collision-reward -0.2` on 0507965, played with the way out of limit cycles): the
+    # target is lost to the left while the robot backs up (primitives 32-41) and shows again
+    # behind the box, 30 % visible at the far distance. With a depth slack of 20 % the box's
+    # edge at 1.2-1.4 times the carried point's disparity was taken back at primitive 41,
+    # read (NO,L,M), and tracked into a false goal at primitive 92.
+    from tests.test_vision_near_target import replay
+
+    runs = [(1, 1), (8, 12), (2, 1), (8, 4), (2, 1), (8, 6), (3, 1), (0, 4), (8, 1), (2, 1)]
+    runs += [(8, 9), (6, 1), (8, 4), (0, 1), (6, 1), (3, 1), (0, 1)]
+    frames = replay(28, runs)
+    seen = [(k, t.left.short, s.left.short) for k, (t, s) in enumerate(frames, start=1)]
+    window = seen[40:47]  # primitives 41-47
+    assert all(not s.startswith("(NO") for _, _, s in window), window
+    # Where the target shows again the vision reads its distance, not the box's.
+    assert all(t == s for _, t, s in window[1:]), window

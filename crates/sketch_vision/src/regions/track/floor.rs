@@ -22,8 +22,12 @@ const TURN_DRIFT: f64 = 0.03;
 /// How far (as a share of its depth) a region taken back for a carried point may stand from
 /// it, besides one standard deviation of the point's position: the disparity measured where
 /// the target was last seen (cut by the image's edge or an occluder, its outline cells mixed)
-/// and where it shows again. An obstacle in front of the target's place stands nearer.
-const DEPTH_SLACK: f64 = 0.2;
+/// and where it shows again. An obstacle in front of the target's place stands nearer: at 20 %
+/// the box before a target lost while backing up was taken back for it at 1.2-1.4 times the
+/// point's disparity (paper-28 with R = -0.2 seed 0's policy, then tracked into a false goal),
+/// and at 10 % none of the default policies' vision-mode episodes changed
+/// (docs/vision-accuracy.md, "An obstacle taken back for the target").
+const DEPTH_SLACK: f64 = 0.1;
 
 /// The widest bearing (radians) at which image columns still hold a point: beyond it the
 /// target is placed far outside the image on its side (the clamp of the tracker's
