@@ -452,3 +452,77 @@ def test_collision_reward_must_be_a_finite_number() -> None:
     for bad in ("-1", float("-inf"), float("nan")):
         with pytest.raises(ValueError, match="collision_reward must be a finite number"):
             QConfig(collision_reward=bad)  # type: ignore[arg-type]
+
+
+class StandOrRiskEnv(_TwoActionEnv):
+    """State 0: action 0 reaches the goal half the time and collides the other half; action 1
+    stands still to the cap (``capped`` and ``idle``: nothing changes), 10 primitives. With a
+    price on collisions of -4 the move is worth 0.5 - 0.5 * 4 = -1.5 < 0, and standing still,
+    a self-transition, is worth 0: the greedy policy stands until the step limit."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.moves = 0
+        self.steps = 0
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, object] | None = None
+    ) -> tuple[int, dict[str, object]]:
+        self.steps = 0
+        return super().reset(seed=seed, options=options)
+
+    def step(self, action: int) -> tuple[int, float, bool, bool, dict[str, object]]:
+        self.steps += 1
+        if action == 1:
+            info = {"primitives": 10, "capped": True, "idle": True}
+            return 0, 0.0, False, self.steps >= 20, info
+        self.moves += 1
+        if self.moves % 2 == 0:
+            return 0, 0.0, True, False, {"primitives": 1, "collision": True}
+        return 0, 1.0, True, False, {"primitives": 1}
+
+
+@pytest.mark.parametrize("idle_reward", [0.0, -4.0])
+def test_an_idle_reward_makes_standing_still_worth_less_than_a_risky_move(
+    idle_reward: float,
+) -> None:
+    cfg = QConfig(
+        alpha=0.001,
+        alpha_by_visits=True,
+        gamma=0.9,
+        discount_per_primitive=True,
+        epsilon_start=1.0,
+        epsilon_end=1.0,
+        collision_reward=-4.0,
+        idle_reward=idle_reward,
+    )
+    learner = QLearner(1, 2, cfg, seed=0)
+    learner.fit(StandOrRiskEnv(), episodes=400)
+    assert learner.q[0, 0] == pytest.approx(-1.5, abs=0.15)
+    if idle_reward == 0.0:
+        # Standing still bootstraps on the state itself: 0.9**10 of the best, never below 0.
+        assert learner.q[0, 1] == pytest.approx(0.0, abs=0.05)
+        assert learner.greedy(0) == 1
+    else:
+        # At least the price, below the risky move: the greedy policy moves.
+        assert learner.q[0, 1] < idle_reward + 0.9**10 * -1.5 + 0.2
+        assert learner.greedy(0) == 0
+
+
+def test_a_capped_hold_that_moves_is_not_priced() -> None:
+    # The same env with the standing hold flagged capped but not idle: no price, Q stays 0.
+    class Moving(StandOrRiskEnv):
+        def step(self, action: int) -> tuple[int, float, bool, bool, dict[str, object]]:
+            obs, r, term, trunc, info = super().step(action)
+            return obs, r, term, trunc, {k: v for k, v in info.items() if k != "idle"}
+
+    cfg = QConfig(alpha=0.1, epsilon_start=1.0, epsilon_end=1.0, idle_reward=-4.0)
+    learner = QLearner(1, 2, cfg, seed=0)
+    learner.fit(Moving(), episodes=100)
+    assert learner.q[0, 1] >= 0.0
+
+
+def test_idle_reward_must_be_a_finite_number() -> None:
+    for bad in ("-1", float("-inf"), float("nan")):
+        with pytest.raises(ValueError, match="idle_reward must be a finite number"):
+            QConfig(idle_reward=bad)  # type: ignore[arg-type]

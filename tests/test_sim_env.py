@@ -271,3 +271,32 @@ def test_a_collision_is_never_a_goal() -> None:
     # In vision mode the observation is the vision's: a false goal is not the true one.
     assert episode_end(GOAL_ID, other, None) == (True, False, False)
     assert episode_end(other, GOAL_ID, None) == (False, True, False)
+
+
+def test_standing_still_is_idle_and_a_capped_hold_of_it_is_learned_as_idle() -> None:
+    from stereo_sketch.actions import STOP_ACTION
+    from stereo_sketch.learn.episode import Step, play_episode
+
+    env = StereoSketchEnv()
+    env.reset(seed=0, options={"layout": AHEAD})
+    _, _, _, _, info = env.step(STOP_ACTION)
+    assert info["idle"] is True
+    _, _, _, _, info = env.step(0)
+    assert info["idle"] is False
+    # Held to the cap, standing still changes nothing: the learner's step is idle; a drive
+    # that changes the state is not.
+    held = HoldUntilChange(StereoSketchEnv(), max_repeats=5)
+    plan = iter([STOP_ACTION, 0] + [0] * 500)
+    steps: list[Step] = []
+    play_episode(
+        held,
+        0,
+        {"layout": AHEAD},
+        lambda s: next(plan),
+        steps.append,
+        draws_ahead=False,
+        cap_renews_context=True,
+    )
+    assert steps[0].action == STOP_ACTION and steps[0].capped and steps[0].idle
+    assert steps[0].primitives == 5 and steps[0].next_state == steps[0].state
+    assert not any(s.idle for s in steps[1:])

@@ -54,6 +54,9 @@ def test_flags_set_both_phases_as_before() -> None:
     risky = parse(["--collision-reward", "-0.5"])
     assert risky.q.collision_reward == -0.5 and risky.memory_q.collision_reward == -0.5
     assert parse([]).memory_q.collision_reward == 0.0  # the paper's: no penalty
+    still = parse(["--idle-reward", "-0.2"])
+    assert still.q.idle_reward == -0.2 and still.memory_q.idle_reward == -0.2
+    assert parse([]).q.idle_reward == 0.0
     assert parse([]).cycle_repeats == CYCLE_REPEATS
     assert parse(["--cycle-repeats", "0"]).cycle_repeats == 0  # the paper's plain greedy
 

@@ -24,6 +24,9 @@ primitives (7.5 s; a blind drive of 2.25 m at the simulator's wheel speed) was t
 caps measured with the hand-written reference policies in the 8 x 8 m room (docs/learning.md,
 "The hold cap")."""
 
+STOP_ACTION = 4
+"""(S, S): the primitive that drives neither wheel."""
+
 
 class Wheel(IntEnum):
     """One wheel's command; the value is its index in the action number."""

@@ -399,6 +399,13 @@ FLAGS = (
         "paper's: no penalty; below 0 a collision costs more than the time it ends)",
         finite_float,
     ),
+    Flag(
+        "--idle-reward",
+        _both("idle_reward"),
+        "the learner's reward for a hold of standing still that ran to the cap (both phases; "
+        "0, the paper's: only its discount; below 0 standing still costs at least that)",
+        finite_float,
+    ),
     Flag("--q-init", _both("q_init"), "initial Q (> 0 is optimistic)", finite_float),
     Flag(
         "--cap-is-failure",

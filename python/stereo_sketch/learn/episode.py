@@ -62,6 +62,8 @@ class Step(NamedTuple):
     context2: int
     collision: bool = False
     """The step ended in a collision (``info["collision"]``)."""
+    idle: bool = False
+    """A capped hold that changed nothing (``info["idle"]`` at the cap: standing still)."""
 
 
 ResetOptions = Callable[[int, np.random.Generator], dict[str, Any] | None]
@@ -145,6 +147,7 @@ def play_episode(
                 ctx.context,
                 ctx.context2,
                 bool(info.get("collision", False)),
+                capped and bool(info.get("idle", False)),
             )
         )
         actions += 1

@@ -66,6 +66,14 @@ class QConfig:
             risks the obstacle is worth less against a longer safe one. Why: the learner's
             failures from the own starts are obstacle collisions (7-10 %), where the ``back-up``
             ceiling collides in 1 % (docs/learning.md "Where the learner fails").
+        idle_reward: what the learner adds to the reward of a capped hold that changed
+            nothing (``info["idle"]``: standing still, which in a static scene never changes
+            the state). 0 (the default) is the paper's: such a hold costs only its discount.
+            Why: with ``collision_reward`` below 0, every move in a state where collisions
+            were frequent can be valued below 0 while standing still, a self-transition, keeps
+            0; the greedy policy then stands until the step limit (docs/learning.md, "A price
+            on standing still"). Below 0 a standing hold costs at least that, so a move that
+            can still reach the goal is worth more.
         q_init: the initial Q value; a value above 0 is optimistic and drives the learner to
             try every action once in a state before it settles.
         cap_is_failure: learn a step whose ``info["capped"]`` is set (a held action that
@@ -106,6 +114,7 @@ class QConfig:
     temperature_decay_episodes: int = 2000
     greedy_every: int = 0
     collision_reward: float = 0.0
+    idle_reward: float = 0.0
     q_init: float = 0.0
     cap_is_failure: bool = False
     trace_lambda: float = 0.0

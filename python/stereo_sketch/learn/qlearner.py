@@ -113,6 +113,7 @@ class QLearner:
         """Apply the update rule to one step (and record it in ``transitions``)."""
         terminal = step.terminated or stalled(self.config, step.capped)
         reward = step.reward + (self.config.collision_reward if step.collision else 0.0)
+        reward += self.config.idle_reward if step.idle else 0.0
         self.rule.update(
             self.q,
             self.visits,

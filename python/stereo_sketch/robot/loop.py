@@ -20,7 +20,7 @@ from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
-from stereo_sketch.actions import Wheel, action_name, action_of
+from stereo_sketch.actions import STOP_ACTION, action_name
 from stereo_sketch.robot.bases import MotorBase, SpeedMap
 from stereo_sketch.robot.config import LoopSettings
 from stereo_sketch.robot.frames import EndOfFrames, Frame, FrameError, FrameRecorder, FrameSource
@@ -44,7 +44,6 @@ from stereo_sketch.robot.safety import (
 )
 from stereo_sketch.states import GOAL_ID
 
-STOP_ACTION = action_of(Wheel.STOP, Wheel.STOP)
 FIRST_FRAME_S = 5.0
 """How long the first frame may take (cameras start slowly); the motors are idle until then."""
 NO_ODOMETRY = (

@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from stereo_sketch.actions import Wheel, action_of
+from stereo_sketch.actions import STOP_ACTION, Wheel, action_of
 from stereo_sketch.robot.frames import Frame, FrameError
 from stereo_sketch.robot.odometry import Motion
 from stereo_sketch.robot.perception import Grey, Perceived, TargetSelection
@@ -54,7 +54,7 @@ class SimulatorLink:
         self._pending: StereoFrame | None = info["frame"]
         self._pose: Pose = info["pose"]
         self.motion: Motion | None = None
-        self.action = action_of(Wheel.STOP, Wheel.STOP)
+        self.action = STOP_ACTION
         self.collided = False
         self.goal = False
         self.steps = 0

@@ -18,7 +18,9 @@
 - ``info``: ``state`` (:class:`~stereo_sketch.states.StereoState`), ``left`` and ``right``
   (:class:`~stereo_sketch.sim.oracle.OracleStatus`, with the measurements), ``collision``,
   ``hit`` (the name of what was touched, or None), ``goal``, ``pose``, ``steps``, ``layout``,
-  and ``frame`` (:class:`~stereo_sketch.sim.camera.StereoFrame`) when ``images=True``. In vision
+  ``idle`` (after a step: the primitive stood still, so in this static scene it changed
+  nothing; ``QConfig.idle_reward`` prices a capped hold of it), and ``frame``
+  (:class:`~stereo_sketch.sim.camera.StereoFrame`) when ``images=True``. In vision
   mode also ``vision_state`` (the observed :class:`~stereo_sketch.states.StereoState`; ``state``
   stays the true one) and, with ``images=True``, ``vision`` (the
   :class:`~stereo_sketch.PipelineOutput`).
@@ -41,7 +43,7 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from stereo_sketch._native import PipelineOutput
-from stereo_sketch.actions import N_ACTIONS
+from stereo_sketch.actions import N_ACTIONS, STOP_ACTION
 from stereo_sketch.config_types import check_types
 from stereo_sketch.rig import CameraConfig
 from stereo_sketch.sim.camera import RenderConfig, SceneRenderer, StereoFrame
@@ -216,6 +218,7 @@ class StereoSketchEnv(gym.Env[int, int]):
         info["goal"] = goal
         info["oracle_goal"] = oracle_goal
         info["collision"] = collision
+        info["idle"] = int(action) == STOP_ACTION
         terminated = goal or collision
         truncated = not terminated and self._steps >= self.config.max_steps
         return obs, 1.0 if goal else 0.0, terminated, truncated, info
