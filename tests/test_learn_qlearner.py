@@ -474,7 +474,7 @@ class StandOrRiskEnv(_TwoActionEnv):
     def step(self, action: int) -> tuple[int, float, bool, bool, dict[str, object]]:
         self.steps += 1
         if action == 1:
-            info = {"primitives": 10, "capped": True, "idle": True}
+            info: dict[str, object] = {"primitives": 10, "capped": True, "idle": True}
             return 0, 0.0, False, self.steps >= 20, info
         self.moves += 1
         if self.moves % 2 == 0:
