@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from stereo_sketch.commands.args import add_cycle_repeats
 from stereo_sketch.commands.common import load_policy, policy_env
 from stereo_sketch.experiments.evaluation import easy_starts, heldout_layouts
 from stereo_sketch.learn.context import START, ContextTracker
@@ -58,7 +59,9 @@ class Episode:
     holds: Counter[str] = field(default_factory=Counter)
 
 
-def drive(policy: PolicyFile, index: int, layout: Any, fix: set[str]) -> Episode:
+def drive(
+    policy: PolicyFile, index: int, layout: Any, fix: set[str], repeats: int | None = None
+) -> Episode:
     """One vision episode (see the module text)."""
     env = policy_env(policy, "paper", "vision")
     base = env.unwrapped
@@ -88,7 +91,7 @@ def drive(policy: PolicyFile, index: int, layout: Any, fix: set[str]) -> Episode
     hold = 0
     done = truncated = False
     # Each side played as evaluate plays it, with its own cycle history.
-    play_v, play_o = policy.player(), policy.player()
+    play_v, play_o = policy.player(repeats), policy.player(repeats)
     while not done:
         a_v, a_o = play_v(int(obs)), play_o(o_aug)
         if a_v != a_o:
@@ -131,6 +134,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--oracle-json", type=Path)
     p.add_argument("--easy-starts", action="store_true")
     p.add_argument("--fix", nargs="*", default=[], help="classes replaced by the true status")
+    add_cycle_repeats(p)
     args = p.parse_args(argv)
     layouts = heldout_layouts("paper", 100)
     if args.easy_starts:
@@ -146,7 +150,7 @@ def main(argv: list[str] | None = None) -> int:
     ends: Counter[str] = Counter()
     firsts: Counter[str] = Counter()
     for name in names:
-        ep = drive(policy, index[name], layouts[index[name]], fix)
+        ep = drive(policy, index[name], layouts[index[name]], fix, args.cycle_repeats)
         ends[ep.outcome] += 1
         firsts[ep.first.split(": ", 1)[-1] if ep.first != "none" else "none"] += 1
         print(

@@ -25,6 +25,7 @@ from collections import Counter
 from typing import Any
 
 from false_goals import SIDES, Frame, _line, frame_of
+from stereo_sketch.commands.args import add_cycle_repeats
 from stereo_sketch.commands.common import load_policy, policy_env
 from stereo_sketch.experiments.evaluation import easy_starts, heldout_layouts
 from stereo_sketch.learn.context import START, ContextTracker
@@ -142,7 +143,8 @@ def run(args: argparse.Namespace) -> int:
         memory = policy.memory
         o_aug = memory.augment(ctx.state, START) if memory is not None else ctx.state
         terminated = truncated = False
-        play_v, play_o = policy.player(), policy.player()  # as evaluate plays it, per side
+        # As evaluate plays it, per side (--cycle-repeats as evaluate's; default the file's).
+        play_v, play_o = policy.player(args.cycle_repeats), policy.player(args.cycle_repeats)
         while not (terminated or truncated):
             held[0], held[1] = play_v(int(obs)), play_o(o_aug)
             obs, _, terminated, truncated, info = env.step(held[0])
@@ -179,6 +181,7 @@ def main() -> int:
     p.add_argument("--easy-starts", action="store_true")
     p.add_argument("--layouts", nargs="+")
     p.add_argument("--frames", type=int, default=10, help="primitives shown before the touch")
+    add_cycle_repeats(p)
     return run(p.parse_args())
 
 

@@ -38,6 +38,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+from stereo_sketch.commands.args import add_cycle_repeats
 from stereo_sketch.commands.common import load_policy, policy_env
 from stereo_sketch.experiments.evaluation import easy_starts, heldout_layouts
 from stereo_sketch.learn.context import START, ContextTracker
@@ -135,7 +136,9 @@ def outcome_of(info: dict[str, Any], truncated: bool) -> str:
     return "truncated" if truncated else "?"
 
 
-def diverge(policy: PolicyFile, index: int, layout: Any) -> Divergence | None:
+def diverge(
+    policy: PolicyFile, index: int, layout: Any, repeats: int | None = None
+) -> Divergence | None:
     """Drive one vision episode; the first divergence (None when the actions never differ)."""
     env = policy_env(policy, "paper", "vision")
     obs, info = env.reset(seed=index, options={"layout": layout})
@@ -152,7 +155,7 @@ def diverge(policy: PolicyFile, index: int, layout: Any) -> Divergence | None:
     done = truncated = False
     taken: list[int] = []
     # Each side played as evaluate plays it, with its own cycle history.
-    play_v, play_o = policy.player(), policy.player()
+    play_v, play_o = policy.player(repeats), policy.player(repeats)
     while not done:
         a_v, a_o = play_v(int(obs)), play_o(o_aug)
         if first is None and a_v != a_o:
@@ -207,6 +210,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--first-frames", action="store_true", help="appearance on the first frames")
     p.add_argument("--easy-starts", action="store_true")
     p.add_argument("--json", type=Path)
+    add_cycle_repeats(p)
     args = p.parse_args(argv)
     layouts = heldout_layouts("paper", 100)
     if args.easy_starts:
@@ -229,7 +233,7 @@ def main(argv: list[str] | None = None) -> int:
     rows: list[Divergence] = []
     tally: Counter[str] = Counter()
     for name in args.layouts:
-        d = diverge(policy, index[name], layouts[index[name]])
+        d = diverge(policy, index[name], layouts[index[name]], args.cycle_repeats)
         if d is None:
             print(f"{name}: the actions never differ")
             continue

@@ -94,7 +94,16 @@ impl RegionTracker {
             return Followed::unchanged(frame);
         };
         frame.target_clusters = clusters;
-        self.finish_visible(input, frame, cells, extent, None, true)
+        // The operator's box is the target's whole unoccluded extent: where it lies clear of
+        // the grid's sides its width and top are the target's own (`Signature::boxed`).
+        let boxed = matches!(selection, TargetSelection::Box { .. })
+            && extent.x0 >= 1.0
+            && extent.x1 <= cols as f64 - 1.0;
+        let mut followed = self.finish_visible(input, frame, cells, extent, None, true);
+        if let Some(s) = followed.signature.as_mut() {
+            s.boxed = boxed && s.width_m.is_some();
+        }
+        followed
     }
 
     /// Finds the predicted target in this frame's clustering and updates its extent; carries

@@ -11,7 +11,8 @@ use nalgebra::Vector3;
 use super::floor::FloorPoint;
 use super::identify::{bbox, full_height};
 use super::predict::push;
-use super::{Followed, Model, Prediction, RegionTracker, TrackFrame, TrackInput, TrackState};
+use super::{Followed, Model, Prediction, RegionTracker, Signature, TrackFrame, TrackInput};
+use super::TrackState;
 use crate::cell_box::CellBox;
 use crate::status::Side;
 
@@ -49,7 +50,18 @@ impl RegionTracker {
             .config
             .rig
             .and_then(|r| FloorPoint::from_extent(&r, &input.grid, extent, disparity_px));
-        self.carry(input, frame, pred, model, floor)
+        // The box is the target's whole unoccluded extent: its width and top are the target's
+        // own where it lies clear of the grid's sides (`Signature::boxed`), learned here rather
+        // than from the part of it that shows first (the own starts put it behind an obstacle).
+        let mut signature =
+            Signature::learn(self.config.rig, input, &model.cells, extent, disparity_px);
+        signature.boxed = signature.width_m.is_some()
+            && extent.x0 >= 1.0
+            && extent.x1 <= input.grid.cols as f64 - 1.0;
+        Followed {
+            signature: Some(signature),
+            ..self.carry(input, frame, pred, model, floor)
+        }
     }
 
     /// [`Self::carry`] of a target that was tracked in the last frame: its floor point moved

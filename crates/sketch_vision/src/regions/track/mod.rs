@@ -455,7 +455,7 @@ impl RegionTracker {
         if let Some(mut learned) = signature {
             // The first sighting's, replaced once by the first in plain view: not occluded and
             // clear of the grid's sides (a target cut by the image's edge shows part of its
-            // width).
+            // width); a width and top from the operator's box stay (`Signature::replaced_by`).
             learned.plain = matches!(frame.state, TrackState::Visible)
                 && frame
                     .occlusion
@@ -464,9 +464,11 @@ impl RegionTracker {
                 && frame.target.as_ref().is_some_and(|t| {
                     t.extent.x0 >= 1.0 && t.extent.x1 <= frame.segmentation.cols as f64 - 1.0
                 });
-            if self.signature.is_none() || learned.plain {
-                self.signature = Some(learned);
-            }
+            self.signature = match self.signature {
+                None => Some(learned),
+                Some(old) if learned.plain => Some(old.replaced_by(learned)),
+                old => old,
+            };
         }
         self.unseen = match frame.state {
             TrackState::Occluded(_) if !seen => self.unseen + 1,

@@ -40,6 +40,11 @@ pub(super) struct Signature {
     /// then its width and grey are not its own (a part of its width, the occluder's grey) and
     /// do not count against a take-back; its top, the floor point's depth and the gates do.
     pub plain: bool,
+    /// Its width and top are the operator's box's ([`super::TargetSelection::Box`], the
+    /// target's whole unoccluded extent), which lay clear of the grid's sides: they are the
+    /// target's own however little of it showed, and a sighting in plain view replaces the
+    /// grey alone ([`Self::replaced_by`]).
+    pub boxed: bool,
 }
 
 /// Horizontal distance (m) to the floor point at the depth of disparity `d` (`rig.rs`).
@@ -102,6 +107,30 @@ impl Signature {
             top_m: s.map(|s| s.1),
             grey: grey(input, cells),
             plain: false,
+            boxed: false,
+        }
+    }
+
+    /// The signature after a sighting in plain view that learned `learned`: `learned`, but
+    /// where this one's width and top are the operator's box's ([`Self::boxed`]) it keeps
+    /// them. A sighting judged plain can show a part of the target: taken back by the one
+    /// column of its cells that matched at its flank (the rest not unique or left-right
+    /// inconsistent across its faces), it is a one-cell box. That box's width (0.077 m against
+    /// the box's 0.238, paper-13's right image with seed 1's policy at primitive 104) became
+    /// the target's own: the extent was anchored to it, one cell wide, at every frame the
+    /// target's cells touched a hidden cell, the gate dropped its front, the disparity measured
+    /// on its flank lagged the target's by 10-15 %, and, carried with it, the target's own front
+    /// was read as its occluder.
+    pub fn replaced_by(self, learned: Self) -> Self {
+        if self.boxed {
+            Self {
+                width_m: self.width_m,
+                top_m: self.top_m,
+                boxed: true,
+                ..learned
+            }
+        } else {
+            learned
         }
     }
 
