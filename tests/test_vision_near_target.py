@@ -119,3 +119,27 @@ def test_a_far_target_carried_back_into_view_behind_an_occluder_stays_occluded()
     truth, seen = frames[16]
     assert truth.right.appearance == Appearance.LEFT_OCCLUDED
     assert seen.right.appearance == Appearance.LEFT_OCCLUDED
+
+
+def test_a_target_taken_back_by_one_column_keeps_the_operators_width() -> None:
+    # paper-13 (seed 1's policy, /work/runs8/one_s1, own start, on efa9382): the target starts
+    # behind a box (24 % visible), so the operator's box (its whole unoccluded extent, 0.24 m
+    # wide) matched no region and the target was carried hidden. At primitive 104 the right
+    # image took it back by the one column of cells that matched at its left flank (the rest
+    # not unique or left-right inconsistent across its faces), judged in plain view: that
+    # one-cell box's width, 0.077 m, became the target's own. From then on the extent was
+    # anchored to it, one cell wide, wherever the target's cells touched a hidden cell; driving
+    # straight at the target (primitives 116-121) the gate dropped its front, the disparity
+    # measured on its flank fell behind (43.4 against 49.3 px at 120), and carried with that
+    # disparity the target's own front was read as its occluder (RO at 121, 44.3 against 51.3
+    # px), and the episode ended touching the target. The operator's box's width and top stay
+    # the target's own.
+    runs = [(6, 1), (0, 12), (7, 3), (8, 2), (5, 1), (7, 1), (0, 77), (2, 7), (3, 1), (0, 1)]
+    runs += [(1, 1), (7, 1), (0, 2), (8, 1), (2, 1), (1, 2), (7, 1), (0, 6)]
+    frames = replay(13, runs)
+    read = []
+    for k in (119, 120, 121):
+        truth, seen = frames[k - 1]
+        assert truth.right.appearance == Appearance.NO_OCCLUSION
+        read.append((k, seen.right.short))
+    assert read == [(k, frames[k - 1][0].right.short) for k in (119, 120, 121)]

@@ -11,8 +11,8 @@ use nalgebra::Vector3;
 use super::floor::FloorPoint;
 use super::identify::{bbox, full_height};
 use super::predict::push;
-use super::{Followed, Model, Prediction, RegionTracker, Signature, TrackFrame, TrackInput};
 use super::TrackState;
+use super::{Followed, Model, Prediction, RegionTracker, Signature, TrackFrame, TrackInput};
 use crate::cell_box::CellBox;
 use crate::status::Side;
 

@@ -193,3 +193,37 @@ impl Signature {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::Signature;
+
+    fn signature(width_m: f64, top_m: f64, grey: f64, boxed: bool) -> Signature {
+        Signature {
+            width_m: Some(width_m),
+            top_m: Some(top_m),
+            grey: Some(grey),
+            plain: false,
+            boxed,
+        }
+    }
+
+    #[test]
+    fn a_sighting_in_plain_view_keeps_the_operators_width_and_top() {
+        // paper-13's right image with seed 1's policy: the one column taken back at the
+        // target's flank, judged plain, 0.077 m wide against the operator's box's 0.238.
+        let one_column = Signature {
+            plain: true,
+            ..signature(0.077, 0.9, 80.0, false)
+        };
+        let kept = signature(0.238, 1.1, 120.0, true).replaced_by(one_column);
+        assert_eq!(kept.width_m, Some(0.238));
+        assert_eq!(kept.top_m, Some(1.1));
+        // The grey and the plain view are the sighting's: the box's cells were hidden.
+        assert_eq!(kept.grey, Some(80.0));
+        assert!(kept.plain && kept.boxed);
+        // Learned from the cells (no box, or a box cut by the grid's side), it is replaced.
+        let replaced = signature(0.1, 1.0, 120.0, false).replaced_by(one_column);
+        assert_eq!(replaced, one_column);
+    }
+}
