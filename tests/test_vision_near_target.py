@@ -143,15 +143,3 @@ def test_a_target_taken_back_by_one_column_keeps_the_operators_width() -> None:
         assert truth.right.appearance == Appearance.NO_OCCLUSION
         read.append((k, seen.right.short))
     assert read == [(k, frames[k - 1][0].right.short) for k in (119, 120, 121)]
-
-
-def test_a_target_cut_by_the_band_without_partners_is_carried_into_the_band() -> None:
-    # paper-21 (seed 1's policy, own start, on a692636): at primitive 4 the right image shows
-    # the target at 185-224 px, 25 px of disparity, its left hidden by a box (LO) and its right
-    # in the band without stereo partners (columns past 231): the floor point made as it went
-    # out of sight was widened to the left, towards the hidden cells, and, turning back, the
-    # carried target came into view five primitives before it (CO at 7-11, the oracle lost).
-    # Cut by the band, the rest of it lies in the band: widened there, it stays out of view.
-    frames = replay(21, [(2, 1), (3, 1), (6, 3), (8, 6)])
-    assert [truth.right.lost is not None for truth, _ in frames[4:]] == [True] * 7
-    assert [seen.right.short for _, seen in frames[4:]] == ["LOST-R"] * 7

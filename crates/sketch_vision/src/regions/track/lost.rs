@@ -14,13 +14,7 @@ use super::predict::push;
 use super::TrackState;
 use super::{Followed, Model, Prediction, RegionTracker, Signature, TrackFrame, TrackInput};
 use crate::cell_box::CellBox;
-use crate::matching::stereo::Reference;
 use crate::status::Side;
-
-/// How far (cells) inside the band without stereo partners a target's measured columns may end
-/// and still count as cut by it ([`RegionTracker::sighted`]): half a cell, the mixed pixels at
-/// the band's edge.
-const BAND_SLACK_CELLS: f64 = 0.5;
 
 impl RegionTracker {
     /// A boxed target that no region matches (completely hidden when chosen): carried from the
@@ -325,27 +319,9 @@ impl RegionTracker {
                 -(g.margin_x as f64) / b + 0.1,
                 (input.image_width - g.margin_x) as f64 / b - 0.1,
             );
-            // Cut by the band without stereo partners at its disparity (the left image's first
-            // `d` px, the right image's last `d`), the rest of it lies in the band, where none
-            // of its cells can match: as at the image's edge, it is widened into the band.
-            let d = old.disparity_px;
-            let (band_left, band_right) = match input.images.as_ref().map(|i| i.0) {
-                Some(Reference::Left) if d.is_finite() => {
-                    (a <= (d - g.margin_x as f64) / b + BAND_SLACK_CELLS, false)
-                }
-                Some(Reference::Right) if d.is_finite() => {
-                    let edge = (input.image_width as f64 - d - g.margin_x as f64) / b;
-                    (false, z >= edge - BAND_SLACK_CELLS)
-                }
-                _ => (false, false),
-            };
             let (left, right) = if a <= first {
                 (short, 0.0)
             } else if z >= last {
-                (0.0, short)
-            } else if band_left {
-                (short, 0.0)
-            } else if band_right {
                 (0.0, short)
             } else if hidden_left > hidden_right {
                 (short, 0.0)
