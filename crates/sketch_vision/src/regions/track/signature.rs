@@ -40,6 +40,11 @@ pub(super) struct Signature {
     /// then its width and grey are not its own (a part of its width, the occluder's grey) and
     /// do not count against a take-back; its top, the floor point's depth and the gates do.
     pub plain: bool,
+    /// Its width and top are the operator's box's ([`super::TargetSelection::Box`], the
+    /// target's whole unoccluded extent), which lay clear of the grid's sides: they are the
+    /// target's own however little of it showed, and a sighting in plain view replaces the
+    /// grey alone ([`Self::replaced_by`]).
+    pub boxed: bool,
 }
 
 /// Horizontal distance (m) to the floor point at the depth of disparity `d` (`rig.rs`).
@@ -102,6 +107,30 @@ impl Signature {
             top_m: s.map(|s| s.1),
             grey: grey(input, cells),
             plain: false,
+            boxed: false,
+        }
+    }
+
+    /// The signature after a sighting in plain view that learned `learned`: `learned`, but
+    /// where this one's width and top are the operator's box's ([`Self::boxed`]) it keeps
+    /// them. A sighting judged plain can show a part of the target: taken back by the one
+    /// column of its cells that matched at its flank (the rest not unique or left-right
+    /// inconsistent across its faces), it is a one-cell box. That box's width (0.077 m against
+    /// the box's 0.238, paper-13's right image with seed 1's policy at primitive 104) became
+    /// the target's own: the extent was anchored to it, one cell wide, at every frame the
+    /// target's cells touched a hidden cell, the gate dropped its front, the disparity measured
+    /// on its flank lagged the target's by 10-15 %, and, carried with it, the target's own front
+    /// was read as its occluder.
+    pub fn replaced_by(self, learned: Self) -> Self {
+        if self.boxed {
+            Self {
+                width_m: self.width_m,
+                top_m: self.top_m,
+                boxed: true,
+                ..learned
+            }
+        } else {
+            learned
         }
     }
 
@@ -162,5 +191,39 @@ impl Signature {
             }
             _ => true,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Signature;
+
+    fn signature(width_m: f64, top_m: f64, grey: f64, boxed: bool) -> Signature {
+        Signature {
+            width_m: Some(width_m),
+            top_m: Some(top_m),
+            grey: Some(grey),
+            plain: false,
+            boxed,
+        }
+    }
+
+    #[test]
+    fn a_sighting_in_plain_view_keeps_the_operators_width_and_top() {
+        // paper-13's right image with seed 1's policy: the one column taken back at the
+        // target's flank, judged plain, 0.077 m wide against the operator's box's 0.238.
+        let one_column = Signature {
+            plain: true,
+            ..signature(0.077, 0.9, 80.0, false)
+        };
+        let kept = signature(0.238, 1.1, 120.0, true).replaced_by(one_column);
+        assert_eq!(kept.width_m, Some(0.238));
+        assert_eq!(kept.top_m, Some(1.1));
+        // The grey and the plain view are the sighting's: the box's cells were hidden.
+        assert_eq!(kept.grey, Some(80.0));
+        assert!(kept.plain && kept.boxed);
+        // Learned from the cells (no box, or a box cut by the grid's side), it is replaced.
+        let replaced = signature(0.1, 1.0, 120.0, false).replaced_by(one_column);
+        assert_eq!(replaced, one_column);
     }
 }
