@@ -399,6 +399,21 @@ def test_greedy_every_plays_every_kth_episode_of_the_schedule_greedily(explorati
         QConfig(greedy_every=-1)
 
 
+def averaging(collision_reward: float = 0.0, idle_reward: float = 0.0) -> QConfig:
+    """A learner whose values are the mean of their returns (α by visits, α tiny) over uniform
+    exploration, discounted by 0.9 a primitive: each Q is what its action returned on average."""
+    return QConfig(
+        alpha=0.001,
+        alpha_by_visits=True,
+        gamma=0.9,
+        discount_per_primitive=True,
+        epsilon_start=1.0,
+        epsilon_end=1.0,
+        collision_reward=collision_reward,
+        idle_reward=idle_reward,
+    )
+
+
 class RiskEnv(_TwoActionEnv):
     """State 0: action 0 reaches the goal at once but every 5th time it is taken collides
     (terminated, reward 0, ``info["collision"]``); action 1 is a safe hold of 3 primitives to
@@ -428,15 +443,7 @@ def test_a_collision_reward_makes_the_risky_shortcut_worth_less_than_the_safe_de
 ) -> None:
     # Averaged returns (α by visits, α tiny): Q[0, 0] is the shortcut's mean, 0.8 without a
     # penalty and 0.8 - 0.2 * 0.5 = 0.7 with -0.5; the detour is worth 0.9**3 = 0.729 either way.
-    cfg = QConfig(
-        alpha=0.001,
-        alpha_by_visits=True,
-        gamma=0.9,
-        discount_per_primitive=True,
-        epsilon_start=1.0,
-        epsilon_end=1.0,
-        collision_reward=collision_reward,
-    )
+    cfg = averaging(collision_reward=collision_reward)
     learner = QLearner(2, 2, cfg, seed=0)
     model = TransitionModel(2, 2)
     learner.fit(RiskEnv(), episodes=500, transitions=model)
@@ -486,16 +493,7 @@ class StandOrRiskEnv(_TwoActionEnv):
 def test_an_idle_reward_makes_standing_still_worth_less_than_a_risky_move(
     idle_reward: float,
 ) -> None:
-    cfg = QConfig(
-        alpha=0.001,
-        alpha_by_visits=True,
-        gamma=0.9,
-        discount_per_primitive=True,
-        epsilon_start=1.0,
-        epsilon_end=1.0,
-        collision_reward=-4.0,
-        idle_reward=idle_reward,
-    )
+    cfg = averaging(collision_reward=-4.0, idle_reward=idle_reward)
     learner = QLearner(1, 2, cfg, seed=0)
     learner.fit(StandOrRiskEnv(), episodes=400)
     assert learner.q[0, 0] == pytest.approx(-1.5, abs=0.15)
