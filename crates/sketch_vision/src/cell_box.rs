@@ -108,6 +108,12 @@ impl CellBox {
         }
     }
 
+    /// Whether the extent lies clear of the grid's sides (a cell from each of its first and
+    /// last column): a target cut by the image's edge shows only a part of its width.
+    pub fn clear_of_sides(&self, cols: usize) -> bool {
+        self.x0 >= 1.0 && self.x1 <= cols as f64 - 1.0
+    }
+
     /// Whether a carried (unseen) target with this extent counts as in view, where it is not a
     /// projection of a point on the floor (without the rig or the turn; with them,
     /// [`Self::reaches_into`]): more than [`IN_VIEW_FRACTION`] of its width lies in the grid's

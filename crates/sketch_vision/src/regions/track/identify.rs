@@ -96,12 +96,9 @@ impl RegionTracker {
         frame.target_clusters = clusters;
         // The operator's box is the target's whole unoccluded extent: where it lies clear of
         // the grid's sides its width and top are the target's own (`Signature::boxed`).
-        let boxed = matches!(selection, TargetSelection::Box { .. })
-            && extent.x0 >= 1.0
-            && extent.x1 <= cols as f64 - 1.0;
         let mut followed = self.finish_visible(input, frame, cells, extent, None, true);
-        if let Some(s) = followed.signature.as_mut() {
-            s.boxed = boxed && s.width_m.is_some();
+        if matches!(selection, TargetSelection::Box { .. }) {
+            followed.signature = followed.signature.map(|s| s.with_box(extent, cols));
         }
         followed
     }

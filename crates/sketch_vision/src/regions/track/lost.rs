@@ -53,11 +53,9 @@ impl RegionTracker {
         // The box is the target's whole unoccluded extent: its width and top are the target's
         // own where it lies clear of the grid's sides (`Signature::boxed`), learned here rather
         // than from the part of it that shows first (the own starts put it behind an obstacle).
-        let mut signature =
-            Signature::learn(self.config.rig, input, &model.cells, extent, disparity_px);
-        signature.boxed = signature.width_m.is_some()
-            && extent.x0 >= 1.0
-            && extent.x1 <= input.grid.cols as f64 - 1.0;
+        let signature =
+            Signature::learn(self.config.rig, input, &model.cells, extent, disparity_px)
+                .with_box(extent, input.grid.cols);
         Followed {
             signature: Some(signature),
             ..self.carry(input, frame, pred, model, floor)

@@ -461,9 +461,10 @@ impl RegionTracker {
                     .occlusion
                     .as_ref()
                     .is_some_and(|o| o.appearance == Appearance::NoOcclusion)
-                && frame.target.as_ref().is_some_and(|t| {
-                    t.extent.x0 >= 1.0 && t.extent.x1 <= frame.segmentation.cols as f64 - 1.0
-                });
+                && frame
+                    .target
+                    .as_ref()
+                    .is_some_and(|t| t.extent.clear_of_sides(frame.segmentation.cols));
             self.signature = match self.signature {
                 None => Some(learned),
                 Some(old) if learned.plain => Some(old.replaced_by(learned)),

@@ -111,6 +111,15 @@ impl Signature {
         }
     }
 
+    /// This signature as learned from the operator's box `extent` ([`Self::boxed`] where the
+    /// box lies clear of the grid's sides and the width could be measured).
+    pub fn with_box(self, extent: CellBox, cols: usize) -> Self {
+        Self {
+            boxed: self.width_m.is_some() && extent.clear_of_sides(cols),
+            ..self
+        }
+    }
+
     /// The signature after a sighting in plain view that learned `learned`: `learned`, but
     /// where this one's width and top are the operator's box's ([`Self::boxed`]) it keeps
     /// them. A sighting judged plain can show a part of the target: taken back by the one
